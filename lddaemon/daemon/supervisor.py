@@ -1,0 +1,164 @@
+"""The daemon's state machine and fault bookkeeping (pure logic, no I/O).
+
+Modes (numbers as in ``daemon_status_t``)::
+
+    WAITING ──fresh state + pose──► STANDING_UP ──done──► BALANCING ──start──► WALKING
+       ▲                                 ▲                    ▲  │                │ course done / stop
+       │ reset                           │ state fresh again  │  └─stop/sit─┐     ▼
+      LIMP ◄──── sit done ──── SITTING ◄─┼────────────────────┴─────────────┴── STOPPING
+       ▲                                 │
+       └──── limp_after ──── SAFE ◄──────┴── stale state, fall (latched), e-stop (latched), control error
+
+Faults are a bit set (``daemon_status_t`` constants). :meth:`Faults.update`
+returns the faults that started and cleared this tick so the shell logs each
+exactly once at each edge.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+
+class Mode(enum.IntEnum):
+    WAITING = 0
+    STANDING_UP = 1
+    BALANCING = 2
+    WALKING = 3
+    STOPPING = 4
+    SITTING = 5
+    LIMP = 6
+    SAFE = 7
+
+
+class Fault(enum.IntFlag):
+    STALE_STATE = 1
+    BAD_INPUT = 2
+    STALE_MOCAP = 4
+    FALL = 8
+    ROBOT_FROZEN = 16
+    ESTOP = 32
+    CONTROL_ERROR = 64
+    DEADLINE = 128
+
+
+LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
+SAFE_FAULTS = Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
+
+
+def fault_names(faults: int) -> str:
+    return ",".join(f.name for f in Fault if faults & f)
+
+
+@dataclass
+class Faults:
+    """Active faults and the edges of the last update."""
+
+    active: Fault = Fault(0)
+    started: Fault = Fault(0)
+    cleared: Fault = Fault(0)
+
+    def update(self, observed: Fault) -> None:
+        """Set the faults observed this tick; latched faults stay until :meth:`reset`."""
+        new = Fault(observed | (self.active & LATCHED))
+        self.started = Fault(new & ~self.active)
+        self.cleared = Fault(self.active & ~new)
+        self.active = new
+
+    def reset(self) -> None:
+        """Operator RESET: drop latched faults (they re-latch if still observed)."""
+        self.active = Fault(self.active & ~LATCHED)
+
+
+@dataclass
+class Requests:
+    """Operator requests pending for the next tick (set by the shell)."""
+
+    start: bool = False
+    stop: bool = False
+    stand: bool = False
+    reset: bool = False
+    estop: bool = False
+
+    def clear(self) -> None:
+        self.start = self.stop = self.stand = self.reset = self.estop = False
+
+
+@dataclass
+class Supervisor:
+    """Chooses the mode each tick from health, operator requests and progress.
+
+    ``auto_stand``: stand up as soon as the robot is seen; ``auto_walk``: walk
+    the course after ``balance_s`` of balancing without an operator START;
+    ``sit_after_walk``: sit (then go limp) when the course is done, else keep
+    balancing; ``limp_after_s``: time in SAFE before the joints go limp
+    (a fall or e-stop ends limp; a stale state keeps the damped hold).
+    """
+
+    auto_stand: bool
+    auto_walk: bool
+    sit_after_walk: bool
+    balance_s: float
+    limp_after_s: float
+    mode: Mode = Mode.WAITING
+    mode_time: float = 0.0
+    faults: Faults = field(default_factory=Faults)
+    entered: bool = True  # True on the first tick of a mode
+
+    def _go(self, mode: Mode) -> None:
+        if mode != self.mode:
+            self.mode = mode
+            self.mode_time = 0.0
+            self.entered = True
+
+    def step(self, dt: float, observed: Fault, req: Requests, *, robot_seen: bool,
+             standup_done: bool, walk_done: bool, stop_point_reached: bool, sit_done: bool) -> Mode:
+        """Advance one tick of ``dt`` seconds and return the mode to run."""
+        if req.estop:
+            observed |= Fault.ESTOP
+        if req.reset:
+            self.faults.reset()
+        self.faults.update(observed)
+        self.entered = False
+        self.mode_time += dt
+        active = self.faults.active
+
+        if active & SAFE_FAULTS:
+            if self.mode != Mode.SAFE and self.mode != Mode.LIMP and self.mode != Mode.WAITING:
+                self._go(Mode.SAFE)
+            elif self.mode == Mode.WAITING and active & (Fault.ESTOP | Fault.FALL):
+                self._go(Mode.LIMP)
+            elif self.mode == Mode.SAFE and self.mode_time >= self.limp_after_s and active & LATCHED:
+                self._go(Mode.LIMP)
+        elif self.mode == Mode.SAFE:
+            # Healthy again (stale state recovered, or a fault reset): stand up from wherever it is.
+            self._go(Mode.STANDING_UP)
+        elif self.mode == Mode.WAITING:
+            if robot_seen and (self.auto_stand or req.stand or req.start):
+                self._go(Mode.STANDING_UP)
+        elif self.mode == Mode.LIMP:
+            if req.reset and robot_seen:
+                self._go(Mode.WAITING)
+            elif robot_seen and (req.stand or req.start):
+                self._go(Mode.STANDING_UP)
+        elif self.mode == Mode.STANDING_UP:
+            if standup_done:
+                self._go(Mode.BALANCING)
+        elif self.mode == Mode.BALANCING:
+            if req.stop:
+                self._go(Mode.SITTING)
+            elif req.start or (self.auto_walk and self.mode_time >= self.balance_s):
+                self._go(Mode.WALKING)
+                self.auto_walk = False  # the automatic course runs once
+        elif self.mode == Mode.WALKING:
+            if walk_done:
+                self._go(Mode.SITTING if self.sit_after_walk else Mode.BALANCING)
+            elif req.stop:
+                self._go(Mode.STOPPING)
+        elif self.mode == Mode.STOPPING:
+            if stop_point_reached or walk_done:
+                self._go(Mode.BALANCING)
+        elif self.mode == Mode.SITTING:
+            if sit_done:
+                self._go(Mode.LIMP)
+        return self.mode

@@ -1,0 +1,88 @@
+"""The daemon's state machine: transitions, latched faults, fault edges."""
+
+from __future__ import annotations
+
+from lddaemon.daemon.supervisor import Fault, Faults, Mode, Requests, Supervisor
+
+DT = 0.01
+
+
+def make(**kw) -> Supervisor:
+    args = dict(auto_stand=True, auto_walk=True, sit_after_walk=True, balance_s=0.5, limp_after_s=1.0)
+    args.update(kw)
+    return Supervisor(**args)
+
+
+def step(sv: Supervisor, observed=Fault(0), req: Requests | None = None, **progress) -> Mode:
+    flags = dict(robot_seen=True, standup_done=False, walk_done=False, stop_point_reached=False,
+                 sit_done=False)
+    flags.update(progress)
+    return sv.step(DT, observed, req or Requests(), **flags)
+
+
+def test_full_course_sequence():
+    sv = make()
+    assert step(sv, robot_seen=False) == Mode.WAITING
+    assert step(sv) == Mode.STANDING_UP and sv.entered
+    assert step(sv) == Mode.STANDING_UP and not sv.entered
+    assert step(sv, standup_done=True) == Mode.BALANCING
+    modes = [step(sv) for _ in range(60)]
+    assert Mode.WALKING in modes, "auto_walk starts the course after balance_s"
+    assert step(sv, walk_done=True) == Mode.SITTING
+    assert step(sv, sit_done=True) == Mode.LIMP
+    # The automatic course runs once: standing again does not re-walk by itself.
+    assert step(sv, req=Requests(stand=True)) == Mode.STANDING_UP
+    step(sv, standup_done=True)
+    assert all(step(sv) == Mode.BALANCING for _ in range(100))
+
+
+def test_stop_while_walking_waits_for_the_stop_point():
+    sv = make(auto_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    assert step(sv, req=Requests(start=True)) == Mode.WALKING
+    assert step(sv, req=Requests(stop=True)) == Mode.STOPPING
+    assert step(sv) == Mode.STOPPING
+    assert step(sv, stop_point_reached=True) == Mode.BALANCING
+
+
+def test_stale_state_goes_safe_and_recovers_by_standing_up():
+    sv = make(auto_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    assert step(sv, Fault.STALE_STATE) == Mode.SAFE
+    assert sv.faults.started == Fault.STALE_STATE
+    # A stale state is not latched: fresh again -> stand up from wherever the robot is.
+    assert step(sv) == Mode.STANDING_UP
+    assert sv.faults.cleared == Fault.STALE_STATE
+
+
+def test_fall_is_latched_then_limp_until_reset():
+    sv = make(auto_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    assert step(sv, Fault.FALL) == Mode.SAFE
+    for _ in range(int(1.0 / DT) + 1):
+        mode = step(sv)  # the tilt is gone but FALL stays latched
+    assert mode == Mode.LIMP and sv.faults.active & Fault.FALL
+    assert step(sv, req=Requests(stand=True)) == Mode.LIMP, "no stand-up while a fall is latched"
+    assert step(sv, req=Requests(reset=True)) == Mode.WAITING
+    assert not sv.faults.active
+
+
+def test_estop_latches_from_any_mode():
+    sv = make()
+    step(sv)
+    assert step(sv, req=Requests(estop=True)) == Mode.SAFE
+    assert sv.faults.active & Fault.ESTOP
+    assert step(sv) == Mode.SAFE
+
+
+def test_fault_edges_are_reported_once():
+    f = Faults()
+    f.update(Fault.BAD_INPUT)
+    assert f.started == Fault.BAD_INPUT and not f.cleared
+    f.update(Fault.BAD_INPUT)
+    assert not f.started and not f.cleared
+    f.update(Fault(0))
+    assert f.cleared == Fault.BAD_INPUT and not f.started
