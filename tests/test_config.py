@@ -14,6 +14,7 @@ from lddaemon.robot import CONFIG_DIR, RobotConfig
 # must be added here, so no config goes unchecked.
 SCHEMAS = {
     "robot.yaml": "lddaemon.robot:RobotConfig",
+    "controller.yaml": "lddaemon.control.controllers:ControllerConfig",
 }
 SCENARIO_SCHEMA = None  # set when sim_robot's scenarios land
 

@@ -1,0 +1,33 @@
+# Controller selection and gains: ControllerConfig (lddaemon/control/controllers.py).
+#
+# Default controller, "<gains>-<law>": gains HG | MG (= HG/2) | LG (= HG/6),
+# law PD | F (PD + force control) | F/ID (PD + force + inverse dynamics
+# feedforward) | ID (PD + inverse dynamics feedforward). Paper, section V.A.
+controller: LG-F/ID
+
+# HG gain set, the same for every leg. INITIAL ESTIMATES, to be tuned in
+# simulation (the paper does not publish its gains). MG and LG are derived by
+# scaling both kp and kd.
+#
+# Stability of the robot's 400 Hz servo (dt = 2.5 ms): the derivative term
+# acts like explicit Euler on the joint's own inertia I (link + rotor), so
+# kd * dt / I must stay well below 2; we keep it <= 1 over the whole joint
+# range. Smallest I (URDF link inertia + 1.0e-4 rotor, config/robot.yaml):
+# knee_ry 1.5e-4 (any posture), hip_rx 2.2e-4 (leg folded), hip_ry 4.0e-4
+# kg m^2. kd = 0.12 everywhere would give 1.95 at the knee and 1.36 at hip_rx,
+# so those get 0.06 (0.97) and 0.08 (0.91); hip_ry keeps 0.12 (0.75). Damping
+# ratio at the walking posture with kp = 12: ~0.4 (hip_rx), ~0.7 (hip_ry, knee).
+# tests/control/test_controllers.py checks the margin against the model.
+high_gains:
+  hip_rx:
+    kp: 12.0    # [N m/rad]
+    kd: 0.08    # [N m s/rad]
+  hip_ry:
+    kp: 12.0    # [N m/rad]
+    kd: 0.12    # [N m s/rad]
+  knee_ry:
+    kp: 12.0    # [N m/rad]
+    kd: 0.06    # [N m s/rad]
+
+# k_F [dimensionless]: force_gain[leg] = k_F J^T R_WL (eq. 9). Estimate.
+force_gain: 0.5
