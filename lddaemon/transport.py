@@ -1,29 +1,40 @@
 """LCM transport: the only code in the project that touches LCM.
 
 Typed subscriptions keep the newest valid message per channel. Each control
-tick calls :meth:`Transport.drain`, which handles everything pending (LCM's
-own receive queue drops *new* messages when it is full, so it must be
-emptied every tick). Nothing a peer sends can raise into the caller: a
-message that does not decode (wrong fingerprint, truncated packet), that
-holds a non-finite number, or that a subscriber's validator refuses, is
-counted by reason and dropped.
+tick calls :meth:`Transport.drain`, which handles everything pending: LCM's
+own per-subscription receive queue drops *new* messages when it is full, so
+it must be emptied every tick. Nothing a peer sends can raise into the
+caller: a message that is shorter than its type needs, carries another
+type's fingerprint, does not decode, holds a non-finite number, or that a
+subscriber's validator refuses, is counted by reason in
+:attr:`Transport.rejected` and dropped.
 
 URLs: ``udpm://239.255.76.67:7667?ttl=0`` between processes (inside the
-project's network namespace, see tools/netns), ``memq://`` inside one process.
+project's network namespace, see tools/netns and docs/lcm.md), ``memq://``
+inside one process (tests).
+
+Freshness caveat: after a stall longer than ``QUEUE_CAPACITY`` messages of a
+channel, LCM has kept the *oldest* ones; the first drain then ends on a
+message older than the newest sent. The next drain is fresh again. Judge a
+sample's age by its own ``seq``/``utime`` as well as by ``Inbox.recv_ns``.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import operator
 import select
+import struct
 import time
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from io import BytesIO
+from itertools import chain
 from typing import Any, Generic, TypeVar
 
 import lcm
-import numpy as np
 
 log = logging.getLogger(__name__)
 
@@ -42,27 +53,159 @@ CH_PARAM_REPLY = "LD_PARAM_REPLY"  # param_reply_t, daemon -> operator
 CH_SIM_TRUTH = "SIM_TRUTH"  # sim_truth_t, simulator -> tests/telemetry only
 
 # Reasons a message is dropped (keys of Transport.rejected).
-DECODE_ERROR = "decode_error"  # wrong fingerprint / garbage
 TRUNCATED = "truncated"  # packet shorter than the type needs
+FINGERPRINT = "fingerprint"  # another type's (or a stale definition's) fingerprint
+DECODE_ERROR = "decode_error"  # garbage: negative count, trailing bytes, bad string
 NON_FINITE = "non_finite"  # NaN or inf in a float field
-OUT_OF_RANGE = "out_of_range"  # validator refused a value
-HANDLER_ERROR = "handler_error"  # a subscriber callback raised
+OUT_OF_RANGE = "out_of_range"  # the subscription's validator refused a value
+HANDLER_ERROR = "handler_error"  # a validator or on_message callback raised (a bug on our side)
+REASONS = (TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE, OUT_OF_RANGE, HANDLER_ERROR)
+
+# Per-subscription LCM queue [messages]. Large so that a stall of a few
+# seconds at 100 Hz loses nothing (see the freshness caveat above).
+QUEUE_CAPACITY = 1000
+# Upper bound of events one drain handles, so a flooding peer cannot keep the
+# control loop inside drain forever.
+MAX_EVENTS_PER_DRAIN = 10_000
 
 Validator = Callable[[Any], str | None]
 
 
+class _Truncated(Exception):
+    pass
+
+
+class _StrictReader(BytesIO):
+    """BytesIO whose ``read(n)`` fails on a short or negative read.
+
+    The generated decoders read strings with ``buf.read(len)`` and never check
+    the length they got; this makes truncation inside a string detectable.
+    """
+
+    def read(self, n: int | None = -1) -> bytes:  # type: ignore[override]
+        if n is None or n < 0:
+            raise ValueError("negative length")
+        data = super().read(n)
+        if len(data) != n:
+            raise _Truncated
+        return data
+
+
+def _sum(value: Any, depth: int) -> float:
+    """Sum of the floats in ``value`` (a float or ``depth`` levels of sequences).
+
+    The sum of finite floats is finite unless it overflows, and one NaN or
+    inf makes it NaN or inf: a finite sum proves every element finite at
+    C speed. A non-finite sum is then resolved element by element.
+    """
+    if depth == 0:
+        return value
+    if depth == 1:
+        return sum(value)
+    if depth == 2:
+        return sum(map(sum, value))
+    if depth == 3:
+        return sum(map(sum, chain.from_iterable(value)))
+    return sum(_sum(v, depth - 1) for v in value)
+
+
+def _finite(value: Any, depth: int) -> bool:
+    """True if every float in ``value`` (a float or ``depth`` levels of sequences) is finite."""
+    if math.isfinite(_sum(value, depth)):
+        return True
+    if depth == 0:
+        return False
+    return all(_finite(v, depth - 1) for v in value)
+
+
+@dataclass(frozen=True)
+class _TypeInfo:
+    """What the transport needs to know about a generated LCM type."""
+
+    fingerprint: bytes
+    float_fields: tuple[tuple[str, int], ...]  # (field name, array depth)
+    count_fields: tuple[str, ...]  # fields giving variable array lengths
+    has_strings: bool
+    float_values: Callable[[Any], tuple]  # msg -> tuple of its float fields' values
+    float_depths: tuple[int, ...]
+
+    @classmethod
+    def of(cls, msg_type: type) -> _TypeInfo:
+        floats, counts = [], []
+        for name, typename, dims in zip(msg_type.__slots__, msg_type.__typenames__,
+                                        msg_type.__dimensions__, strict=True):
+            if typename in ("double", "float"):
+                floats.append((name, 0 if dims is None else len(dims)))
+            for d in dims or ():
+                if isinstance(d, str) and d not in counts:
+                    counts.append(d)
+        names = [n for n, _ in floats]
+        getter = operator.attrgetter(*names) if names else (lambda _msg: ())
+        values = getter if len(names) != 1 else (lambda msg: (getter(msg),))
+        return cls(msg_type._get_packed_fingerprint(), tuple(floats), tuple(counts),
+                   "string" in msg_type.__typenames__, values, tuple(d for _, d in floats))
+
+
+_TYPE_INFO: dict[type, _TypeInfo] = {}
+
+
+def _type_info(msg_type: type) -> _TypeInfo:
+    info = _TYPE_INFO.get(msg_type)
+    if info is None:
+        info = _TYPE_INFO[msg_type] = _TypeInfo.of(msg_type)
+    return info
+
+
 def non_finite_field(msg: Any) -> str | None:
     """Name of the first float field of ``msg`` holding NaN or inf, else None."""
-    for name in msg.__slots__:
-        value = getattr(msg, name)
-        if isinstance(value, float):
-            if not np.isfinite(value):
-                return name
-        elif isinstance(value, list | tuple) and value:
-            arr = np.asarray(value)
-            if arr.dtype.kind == "f" and not np.isfinite(arr).all():
-                return name
+    for name, depth in _type_info(type(msg)).float_fields:
+        if not _finite(getattr(msg, name), depth):
+            return name
     return None
+
+
+def decode(msg_type: type[M], data: bytes) -> tuple[M | None, str | None, str]:
+    """Decode ``data`` as ``msg_type`` without raising.
+
+    Returns ``(msg, None, "")`` or ``(None, reason, detail)`` with ``reason``
+    one of TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE and ``detail`` a
+    short human-readable explanation.
+    """
+    info = _type_info(msg_type)
+    if len(data) < 8:
+        return None, TRUNCATED, f"{len(data)} bytes, no fingerprint"
+    if data[:8] != info.fingerprint:
+        return None, FINGERPRINT, f"fingerprint {data[:8].hex()} != {info.fingerprint.hex()}"
+    buf = _StrictReader(data) if info.has_strings else BytesIO(data)
+    buf.seek(8)
+    try:
+        msg = msg_type._decode_one(buf)
+    except _Truncated:
+        return None, TRUNCATED, f"{len(data)} bytes"
+    except struct.error as e:
+        # "unpack requires a buffer of N bytes": ran off the end; anything else
+        # (e.g. a negative count in a format) is garbage.
+        if "requires a buffer" in str(e):
+            return None, TRUNCATED, f"{len(data)} bytes"
+        return None, DECODE_ERROR, str(e)
+    except (ValueError, TypeError, OverflowError, MemoryError) as e:
+        return None, DECODE_ERROR, f"{type(e).__name__}: {e}"
+    if buf.tell() != len(data):
+        return None, DECODE_ERROR, f"{len(data) - buf.tell()} trailing bytes"
+    for name in info.count_fields:
+        if getattr(msg, name) < 0:
+            return None, DECODE_ERROR, f"{name} = {getattr(msg, name)} < 0"
+    if info.has_strings and msg.encode() != data:
+        # A string without its NUL terminator or not valid UTF-8 (the generated
+        # decoder silently drops the last byte / substitutes U+FFFD).
+        return None, DECODE_ERROR, "malformed string"
+    # One sum over all float fields (see _sum); only a non-finite total is
+    # resolved field by field.
+    if not math.isfinite(sum(map(_sum, info.float_values(msg), info.float_depths))):
+        name = non_finite_field(msg)
+        if name is not None:
+            return None, NON_FINITE, name
+    return msg, None, ""
 
 
 @dataclass
@@ -70,9 +213,9 @@ class Inbox(Generic[M]):
     """Newest valid message of one channel.
 
     ``msg`` is the newest accepted message (None before the first),
-    ``recv_ns`` the monotonic time it was received [ns], ``count`` the number
-    accepted, ``fresh`` True when a message arrived since the last
-    :meth:`take`.
+    ``recv_ns`` the time it was received on the transport's clock [ns],
+    ``count`` the number accepted, ``fresh`` True when a message arrived
+    since the last :meth:`take`.
     """
 
     channel: str
@@ -91,118 +234,122 @@ class Inbox(Generic[M]):
         return self.msg
 
     def age_ns(self, now_ns: int) -> int | None:
+        """``now_ns - recv_ns`` [ns], None before the first message."""
         return None if self.msg is None else now_ns - self.recv_ns
 
 
+@dataclass
+class _Subscription:
+    inbox: Inbox
+    on_message: Callable[[Any], None] | None
+    lcm_sub: Any = field(default=None, repr=False)
+
+
 class Transport:
-    """An LCM instance with typed, validated, newest-wins subscriptions."""
+    """An LCM instance with typed, validated, newest-wins subscriptions.
+
+    ``url`` is an LCM provider URL (config), ``clock_ns`` the clock stamped
+    on received messages (monotonic ns; a simulated clock in lockstep tests).
+    """
 
     def __init__(self, url: str = DEFAULT_URL, clock_ns: Callable[[], int] = time.monotonic_ns):
         try:
             self.lc = lcm.LCM(url)
-        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError/IOError
+        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
             raise OSError(
-                f"cannot open LCM at {url!r}: {e}. For udpm:// the host needs a multicast route, "
-                "e.g. `sudo ip route add 224.0.0.0/4 dev lo` (see README), or run inside tools/netns"
+                f"cannot open LCM at {url!r}: {e}. For udpm:// the host needs a multicast "
+                "route, e.g. `sudo ip route add 224.0.0.0/4 dev lo` (docs/lcm.md), or run "
+                "inside tools/netns"
             ) from e
         self.url = url
         self.clock_ns = clock_ns
         self.rejected: Counter[str] = Counter()
         self.rejected_by_channel: Counter[tuple[str, str]] = Counter()
-        self._inboxes: list[Inbox] = []
-        self._subs = []
+        self.last_reject: dict[str, str] = {}  # channel -> "reason: detail" of its last drop
+        self.send_errors = 0
+        self._subs: list[_Subscription] = []
+
+    # -- receiving ---------------------------------------------------------
 
     def subscribe(self, channel: str, msg_type: type[M], validator: Validator | None = None,
                   on_message: Callable[[M], None] | None = None) -> Inbox[M]:
         """Subscribe ``channel`` as ``msg_type``; returns its :class:`Inbox`.
 
         ``validator(msg)`` returns None to accept or a short reason to refuse
-        (counted as out_of_range). ``on_message`` is called for every accepted
-        message, in arrival order (for channels where every message matters,
-        e.g. operator commands).
+        (counted as OUT_OF_RANGE; see lddaemon.protocol). ``on_message`` is
+        called for every accepted message, in arrival order (for channels
+        where every message matters, e.g. operator commands).
         """
+        _type_info(msg_type)  # fail at start-up, not on the first message, if not an LCM type
         inbox: Inbox[M] = Inbox(channel, msg_type, validator)
+        sub = _Subscription(inbox, on_message)
 
         def handler(_channel: str, data: bytes) -> None:
-            msg = self._decode(channel, msg_type, data, validator)
-            if msg is None:
-                return
-            inbox.msg = msg
-            inbox.recv_ns = self.clock_ns()
-            inbox.count += 1
-            inbox.fresh = True
-            if on_message is not None:
-                try:
-                    on_message(msg)
-                except Exception:  # noqa: BLE001 - a callback must never break the drain
-                    log.exception("handler for %s raised", channel)
-                    self._reject(channel, HANDLER_ERROR)
+            self._handle(sub, data)
 
-        sub = self.lc.subscribe(channel, handler)
-        sub.set_queue_capacity(1000)
+        sub.lcm_sub = self.lc.subscribe(channel, handler)
+        sub.lcm_sub.set_queue_capacity(QUEUE_CAPACITY)
         self._subs.append(sub)
-        self._inboxes.append(inbox)
         return inbox
 
-    def _decode(self, channel: str, msg_type: type, data: bytes, validator: Validator | None):
-        try:
-            msg = msg_type.decode(data)
-        except ValueError:
-            self._reject(channel, DECODE_ERROR)
-            return None
-        except Exception:  # noqa: BLE001 - struct.error etc. on short packets
-            self._reject(channel, TRUNCATED)
-            return None
-        if non_finite_field(msg) is not None:
-            self._reject(channel, NON_FINITE)
-            return None
-        if validator is not None:
+    def _handle(self, sub: _Subscription, data: bytes) -> None:
+        # Runs inside lc.handle(): must never raise.
+        inbox = sub.inbox
+        msg, reason, detail = decode(inbox.msg_type, data)
+        if msg is None:
+            self._reject(inbox.channel, reason or DECODE_ERROR, detail)
+            return
+        if inbox.validator is not None:
             try:
-                reason = validator(msg)
-            except Exception:  # noqa: BLE001 - a broken validator rejects, never raises
-                reason = "validator raised"
-            if reason is not None:
-                self._reject(channel, OUT_OF_RANGE)
-                return None
-        return msg
+                refused = inbox.validator(msg)
+            except Exception as e:  # noqa: BLE001 - a broken validator drops, never raises
+                self._reject(inbox.channel, HANDLER_ERROR, f"validator raised {e!r}")
+                return
+            if refused is not None:
+                self._reject(inbox.channel, OUT_OF_RANGE, str(refused))
+                return
+        inbox.msg = msg
+        inbox.recv_ns = self.clock_ns()
+        inbox.count += 1
+        inbox.fresh = True
+        if sub.on_message is not None:
+            try:
+                sub.on_message(msg)
+            except Exception as e:  # noqa: BLE001 - a callback must never break the drain
+                self._reject(inbox.channel, HANDLER_ERROR, f"on_message raised {e!r}")
 
-    def _reject(self, channel: str, reason: str) -> None:
-        if self.rejected[reason] == 0:
-            log.warning("dropping malformed message on %s: %s (logged once per reason)", channel, reason)
+    def _reject(self, channel: str, reason: str, detail: str) -> None:
+        key = (channel, reason)
+        if self.rejected_by_channel[key] == 0:
+            # Logged when a (channel, reason) first occurs, not per message.
+            log.warning("dropping message on %s: %s (%s); further ones are only counted",
+                        channel, reason, detail)
         self.rejected[reason] += 1
-        self.rejected_by_channel[(channel, reason)] += 1
+        self.rejected_by_channel[key] += 1
+        self.last_reject[channel] = f"{reason}: {detail}"
 
     @property
     def rejected_total(self) -> int:
+        """Messages dropped so far, all reasons."""
         return sum(self.rejected.values())
 
-    def publish(self, channel: str, msg: Any) -> None:
-        self.lc.publish(channel, msg.encode())
+    def drain(self, timeout_s: float = 0.0, max_events: int = MAX_EVENTS_PER_DRAIN) -> int:
+        """Handle every pending message; wait up to ``timeout_s`` [s] for the first.
 
-    def publish_raw(self, channel: str, data: bytes) -> None:
-        self.lc.publish(channel, data)
-
-    def fileno(self) -> int:
-        return self.lc.fileno()
-
-    def drain(self, timeout_s: float = 0.0) -> int:
-        """Handle every pending message; wait up to ``timeout_s`` for the first.
-
-        Returns the number of LCM events handled.
+        Returns the number of LCM events handled (accepted or dropped). Stops
+        after ``max_events`` so a flood cannot hold the caller.
         """
         handled = 0
-        fd = self.lc.fileno()
-        wait = max(0.0, timeout_s)
-        while True:
-            ready, _, _ = select.select([fd], [], [], wait)
+        if timeout_s > 0.0:
+            ready, _, _ = select.select([self.lc.fileno()], [], [], timeout_s)
             if not ready:
-                return handled
-            self.lc.handle()
+                return 0
+        while handled < max_events and self.lc.handle_timeout(0) > 0:
             handled += 1
-            wait = 0.0
+        return handled
 
     def wait_for(self, inbox: Inbox, timeout_s: float) -> bool:
-        """Drain until ``inbox`` has a fresh message or ``timeout_s`` passes."""
+        """Drain until ``inbox`` has a fresh message or ``timeout_s`` [s] of wall time pass."""
         deadline = time.monotonic() + timeout_s
         while not inbox.fresh:
             remaining = deadline - time.monotonic()
@@ -211,7 +358,40 @@ class Transport:
             self.drain(remaining)
         return True
 
+    def fileno(self) -> int:
+        """File descriptor that is readable when a message is pending (for select)."""
+        return self.lc.fileno()
+
+    # -- sending -----------------------------------------------------------
+
+    def publish(self, channel: str, msg: Any) -> bool:
+        """Encode and send ``msg``; False (counted in send_errors) if the send failed.
+
+        An encode error (a field of the wrong type or length) is a bug in the
+        caller and raises.
+        """
+        return self.publish_raw(channel, msg.encode())
+
+    def publish_raw(self, channel: str, data: bytes) -> bool:
+        """Send ``data`` as is (tests use it for malformed packets)."""
+        try:
+            self.lc.publish(channel, data)
+        except OSError as e:
+            if self.send_errors == 0:
+                log.error("LCM publish on %s failed: %s; further failures are only counted",
+                          channel, e)
+            self.send_errors += 1
+            return False
+        return True
+
     def close(self) -> None:
+        """Unsubscribe everything (the LCM instance is released with the object)."""
         for sub in self._subs:
-            self.lc.unsubscribe(sub)
+            self.lc.unsubscribe(sub.lcm_sub)
         self._subs.clear()
+
+    def __enter__(self) -> Transport:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -8,7 +8,10 @@ from io import BytesIO
 import struct
 
 class daemon_status_t(object):
-    """ Daemon -> anyone, channel LD_STATUS, 100 Hz (every control tick). """
+    """
+    Daemon -> anyone, channel LD_STATUS, 100 Hz (every control tick). All float
+    fields are finite (the receiving transport drops a message holding NaN or inf).
+    """
 
     __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance"]
 
@@ -17,153 +20,172 @@ class daemon_status_t(object):
     __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     WAITING = 0
-    """ control tick number since start """
+    """ Waiting for a fresh robot state. """
     STANDING_UP = 1
-    """ waiting for a fresh robot state """
+    """ Rising from sitting to the standing posture. """
     BALANCING = 2
+    """ Standing on four legs, balancing. """
     WALKING = 3
+    """ Crawling. """
     STOPPING = 4
+    """ Walking ends at a four-leg support phase. """
     SITTING = 5
-    """ walking ends at a four-leg support phase """
+    """ Lowering the trunk, then limp. """
     LIMP = 6
-    """ lowering the trunk, then limp """
+    """ All joints LIMP. """
     SAFE = 7
+    """ Fault: damped posture hold. """
     STALE_STATE = 1
     """
-    e.g. "LG-F/ID"
     Faults, as a bit set and as names. Each is logged when it starts and clears.
+    No fresh robot_state_t within the configured age.
     """
     BAD_INPUT = 2
-    """ no fresh robot_state_t within the configured age """
+    """ A message was rejected this tick (non-finite / out of range). """
     STALE_MOCAP = 4
-    """ a message was rejected this tick (non-finite / out of range) """
+    """ No fresh trunk pose from motion capture. """
     FALL = 8
-    """ no fresh trunk pose from motion capture """
+    """ Trunk roll or pitch beyond the threshold (latched). """
     ROBOT_FROZEN = 16
-    """ trunk roll or pitch beyond the threshold (latched) """
+    """ The robot reports FROZEN. """
     ESTOP = 32
-    """ the robot reports FROZEN """
+    """ Operator e-stop (latched). """
     CONTROL_ERROR = 64
-    """ operator e-stop (latched) """
+    """ An exception in the control step (caught, safe command sent). """
     DEADLINE = 128
-    """ an exception in the control step (caught, safe command sent) """
+    """ The last tick overran its period. """
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Host monotonic time when published [us].
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        host monotonic time [us]
+        Message sequence number, +1 per published status.
         LCM Type: int64_t
         """
 
         self.tick = 0
         """
-        +1 per tick
+        Control tick number since start (skipped ticks count).
         LCM Type: int64_t
         """
 
         self.mode = 0
         """
-        fault: damped posture hold
+        One of the modes above.
         LCM Type: int8_t
         """
 
         self.mode_name = ""
-        """ LCM Type: string """
+        """
+        Name of the mode, e.g. "WALKING".
+        LCM Type: string
+        """
+
         self.controller = ""
-        """ LCM Type: string """
+        """
+        Controller in use, e.g. "LG-F/ID".
+        LCM Type: string
+        """
+
         self.faults = 0
         """
-        the last tick overran its period
+        Bit set of the active faults above.
         LCM Type: int32_t
         """
 
         self.fault_names = ""
-        """ LCM Type: string """
+        """
+        Comma separated names of the active faults ("" if none).
+        LCM Type: string
+        """
+
         self.period_ms = 0.0
         """
-        comma separated names of active faults
         Loop timing of the last tick [ms] and running statistics.
+        Time since the previous tick started [ms].
         LCM Type: double
         """
 
         self.lateness_ms = 0.0
         """
-        time since the previous tick started
+        Wake-up time minus the tick's deadline [ms], >= 0 late.
         LCM Type: double
         """
 
         self.compute_ms = 0.0
         """
-        wake-up time minus the tick's deadline
+        Work time of the tick [ms].
         LCM Type: double
         """
 
         self.compute_p99_ms = 0.0
         """
-        work time of the tick
+        p99 of compute_ms over the last 1000 ticks [ms].
         LCM Type: double
         """
 
         self.deadline_misses = 0
         """
-        p99 of compute_ms over the last 1000 ticks
+        Ticks whose work ran past the next deadline (cumulative).
         LCM Type: int64_t
         """
 
         self.skipped_ticks = 0
         """
-        ticks whose work ran past the next deadline
+        Ticks dropped after overruns (cumulative).
         LCM Type: int64_t
         """
 
         self.rejected_messages = 0
         """
-        ticks dropped after overruns
+        Total messages dropped by the transport, all reasons (cumulative).
         LCM Type: int64_t
         """
 
         self.watchdog_freezes = 0
         """
-        total messages dropped by the transport (all reasons)
+        Times the robot was seen to enter FROZEN (cumulative).
         LCM Type: int64_t
         """
 
         self.state_age_ms = 0.0
         """
-        times the robot was seen to enter FROZEN
+        Age of the newest robot state when the tick ran [ms]; -1 if none yet.
         LCM Type: double
         """
 
         self.phase = ""
         """
-        age of the newest robot state when the tick ran
-        Planner
+        Planner phase: "four_leg", "swing_HL", ...
         LCM Type: string
         """
 
         self.swing_leg = 0
         """
-        "four_leg", "swing_HL", ...
+        Leg in swing (0..3, FL, FR, HL, HR) or -1.
         LCM Type: int8_t
         """
 
         self.step_progress = 0.0
         """
-        leg in swing (0..3) or -1
+        Progress within the current phase, 0..1.
         LCM Type: double
         """
 
         self.speed = 0.0
         """
-        0..1 within the current phase
+        Desired forward speed in force [m/s].
         LCM Type: double
         """
 
         self.distance = 0.0
         """
-        desired forward speed in force [m/s]
+        Trunk x travelled in W since walking began [m].
         LCM Type: double
         """
 

@@ -12,7 +12,9 @@ class heightmap_t(object):
     Perceived terrain -> host, channel LD_HEIGHTMAP. Only terrain the robot is
     meant to know is published; unperceived obstacles never appear here.
     Regular grid in the world frame W: cell (i, j) has its centre at
-    (x0 + i * resolution, y0 + j * resolution).
+    (x0 + i * resolution, y0 + j * resolution). All float fields are finite
+    (the receiving transport drops a message holding NaN or inf): a cell
+    with no data carries the nominal ground height, not NaN.
     """
 
     __slots__ = ["utime", "seq", "nx", "ny", "x0", "y0", "resolution", "height"]
@@ -23,42 +25,50 @@ class heightmap_t(object):
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Time of publication [us].
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        time of publication [us]
+        Message sequence number, +1 per published map.
         LCM Type: int64_t
         """
 
         self.nx = 0
-        """ LCM Type: int32_t """
+        """
+        Cells along x, >= 0.
+        LCM Type: int32_t
+        """
+
         self.ny = 0
         """
-        cells along x
+        Cells along y, >= 0.
         LCM Type: int32_t
         """
 
         self.x0 = 0.0
         """
-        cells along y
+        x of the centre of cell (0, 0) in W [m].
         LCM Type: double
         """
 
         self.y0 = 0.0
         """
-        x of cell (0, 0) centre in W [m]
+        y of the centre of cell (0, 0) in W [m].
         LCM Type: double
         """
 
         self.resolution = 0.0
         """
-        y of cell (0, 0) centre in W [m]
+        Cell size [m], > 0.
         LCM Type: double
         """
 
         self.height = []
         """
-        cell size [m], > 0
+        Terrain height z in W [m], [i][j]: row i along x, column j along y.
         LCM Type: float[nx][ny]
         """
 

@@ -10,8 +10,13 @@ import struct
 class mocap_t(object):
     """
     Motion capture (VICON) -> host, channel LD_MOCAP, 100 Hz (120 Hz configurable).
-    Poses of the tracked bodies in the world frame W (x forward, y left, z up).
-    Leg arrays in leg order FL, FR, HL, HR.
+    Poses of the tracked bodies in the world frame W (x forward, y left, z up;
+    the VICON frame is taken as W). Leg arrays in leg order FL, FR, HL, HR.
+    Quaternions are (x, y, z, w) and of unit norm where the body's age >= 0.
+    Age of a body or marker: camera frames since its data was fresh; 0 fresh,
+    > 0 stale (the pose is the last one seen), -1 never seen (the pose is
+    meaningless, may be all zeros). All float fields are finite (the receiving
+    transport drops a message holding NaN or inf).
     """
 
     __slots__ = ["utime", "seq", "frame_number", "capture_utime", "trunk_pos", "trunk_quat", "trunk_age", "upper_leg_pos", "upper_leg_quat", "upper_leg_age", "lower_leg_pos", "lower_leg_quat", "lower_leg_age", "num_markers", "marker_pos", "marker_age", "num_boards", "board_id", "board_pos", "board_quat", "board_age"]
@@ -22,98 +27,128 @@ class mocap_t(object):
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Host time when the frame arrived [us].
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        host time when the frame arrived [us]
+        Message sequence number, +1 per published message.
         LCM Type: int64_t
         """
 
         self.frame_number = 0
         """
-        message sequence number
+        VICON frame number, +1 per camera frame (gaps = dropped frames).
         LCM Type: int64_t
         """
 
         self.capture_utime = 0
         """
-        VICON frame number, +1 per camera frame (gaps = dropped frames)
+        Estimated capture time of the frame on the host clock [us].
         LCM Type: int64_t
         """
 
         self.trunk_pos = [ 0.0 for dim0 in range(3) ]
         """
-        estimated capture time of the frame on the host clock [us]
-        Age of each body: frames since its data was fresh; 0 fresh, > 0 stale
-        (the pose is the last one seen), -1 never seen (pose is meaningless).
+        p_WB: trunk origin in W [m].
         LCM Type: double[3]
         """
 
         self.trunk_quat = [ 0.0 for dim0 in range(4) ]
         """
-        p_WB [m]
+        R_WB: trunk orientation, unit quaternion (x, y, z, w).
         LCM Type: double[4]
         """
 
         self.trunk_age = 0
         """
-        R_WB as unit quaternion (x, y, z, w)
+        Age of the trunk pose [frames].
         LCM Type: int32_t
         """
 
         self.upper_leg_pos = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
-        """ LCM Type: double[4][3] """
+        """
+        Origin of each upper-leg link (at the hip_ry joint) in W [m], [leg][xyz].
+        LCM Type: double[4][3]
+        """
+
         self.upper_leg_quat = [ [ 0.0 for dim1 in range(4) ] for dim0 in range(4) ]
         """
-        origin of the upper-leg link (hip_ry joint) in W [m]
+        Orientation of each upper-leg link in W, unit quaternion [leg](x, y, z, w).
         LCM Type: double[4][4]
         """
 
         self.upper_leg_age = [ 0 for dim0 in range(4) ]
         """
-        orientation, unit quaternion (x, y, z, w)
+        Age of each upper-leg pose [frames].
         LCM Type: int32_t[4]
         """
 
         self.lower_leg_pos = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
-        """ LCM Type: double[4][3] """
+        """
+        Origin of each lower-leg link (at the knee joint) in W [m], [leg][xyz].
+        LCM Type: double[4][3]
+        """
+
         self.lower_leg_quat = [ [ 0.0 for dim1 in range(4) ] for dim0 in range(4) ]
         """
-        origin of the lower-leg link (knee joint) in W [m]
+        Orientation of each lower-leg link in W, unit quaternion [leg](x, y, z, w).
         LCM Type: double[4][4]
         """
 
         self.lower_leg_age = [ 0 for dim0 in range(4) ]
-        """ LCM Type: int32_t[4] """
+        """
+        Age of each lower-leg pose [frames].
+        LCM Type: int32_t[4]
+        """
+
         self.num_markers = 0
-        """ LCM Type: int32_t """
+        """
+        Number of markers, >= 0.
+        LCM Type: int32_t
+        """
+
         self.marker_pos = []
-        """ LCM Type: double[num_markers][3] """
+        """
+        Marker positions in W [m], [marker][xyz].
+        LCM Type: double[num_markers][3]
+        """
+
         self.marker_age = []
         """
-        marker positions in W [m]
+        Age of each marker [frames].
         LCM Type: int32_t[num_markers]
         """
 
         self.num_boards = 0
-        """ LCM Type: int32_t """
+        """
+        Number of terrain boards, >= 0.
+        LCM Type: int32_t
+        """
+
         self.board_id = []
         """
-        terrain boards
+        Terrain board identifiers.
         LCM Type: int32_t[num_boards]
         """
 
         self.board_pos = []
-        """ LCM Type: double[num_boards][3] """
+        """
+        Board origin in W [m], [board][xyz].
+        LCM Type: double[num_boards][3]
+        """
+
         self.board_quat = []
         """
-        [m], W
+        Board orientation in W, unit quaternion [board](x, y, z, w).
         LCM Type: double[num_boards][4]
         """
 
         self.board_age = []
         """
-        (x, y, z, w)
+        Age of each board pose [frames].
         LCM Type: int32_t[num_boards]
         """
 

@@ -8,7 +8,10 @@ from io import BytesIO
 import struct
 
 class operator_command_t(object):
-    """ Operator -> daemon, channel LD_OPERATOR (sent by `lddaemon ctl`). """
+    """
+    Operator -> daemon, channel LD_OPERATOR (sent by `lddaemon ctl`). Every
+    message matters (none may be superseded): the daemon handles each one.
+    """
 
     __slots__ = ["utime", "seq", "command", "name", "value"]
 
@@ -17,44 +20,53 @@ class operator_command_t(object):
     __dimensions__ = [None, None, None, None, None]
 
     START = 1
-    """ sender's sequence number; replies echo it """
+    """ Stand up if needed, then walk. """
     STOP = 2
-    """ stand up if needed, then walk """
+    """ Finish the current step, stand, then sit. """
     ESTOP = 3
-    """ finish the current step, stand, then sit """
+    """ Immediate safe stop (damped hold, then limp). """
     SET_SPEED = 4
-    """ immediate safe stop (damped hold, then limp) """
+    """ value = desired forward speed [m/s]. """
     SET_CONTROLLER = 5
-    """ value = desired forward speed [m/s] """
+    """ name = one of the twelve controllers, e.g. "LG-F/ID". """
     SET_PARAM = 6
-    """ name = one of the twelve, e.g. "LG-F/ID" """
+    """ name = parameter path, value = new value. """
     GET_PARAM = 7
-    """ name = parameter path, value = new value """
+    """ name = parameter path. """
     STAND = 8
-    """ name = parameter path """
+    """ Stand up and balance, do not walk. """
     RESET = 9
-    """ stand up and balance, do not walk """
+    """ Clear a latched fault (fall, e-stop) and return to waiting. """
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Time sent [us], sender's clock.
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        time sent [us]
+        Sender's sequence number, +1 per command; replies echo it.
         LCM Type: int64_t
         """
 
         self.command = 0
         """
-        clear a latched fault (fall, e-stop) and return to waiting
+        One of the codes above.
         LCM Type: int8_t
         """
 
         self.name = ""
-        """ LCM Type: string """
+        """
+        Controller or parameter name (empty when the command takes none).
+        LCM Type: string
+        """
+
         self.value = 0.0
         """
-        controller or parameter name (may be empty)
+        Speed [m/s] or parameter value (unit of the parameter); 0 when unused.
+        Finite (the receiving transport drops NaN or inf).
         LCM Type: double
         """
 

@@ -13,42 +13,54 @@ class param_reply_t(object):
     / SET_CONTROLLER.
     """
 
-    __slots__ = ["utime", "request_seq", "ok", "name", "value", "message"]
+    __slots__ = ["utime", "seq", "request_seq", "ok", "name", "value", "message"]
 
-    __typenames__ = ["int64_t", "int64_t", "int8_t", "string", "double", "string"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "double", "string"]
 
-    __dimensions__ = [None, None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None]
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Time of the reply [us], daemon's host monotonic clock.
+        LCM Type: int64_t
+        """
+
+        self.seq = 0
+        """
+        Reply sequence number, +1 per reply.
+        LCM Type: int64_t
+        """
+
         self.request_seq = 0
         """
-        time of the reply [us]
+        operator_command_t.seq being answered.
         LCM Type: int64_t
         """
 
         self.ok = 0
         """
-        operator_command_t.seq being answered
+        1 accepted, 0 refused.
         LCM Type: int8_t
         """
 
         self.name = ""
         """
-        1 accepted, 0 refused
+        Parameter or controller name.
         LCM Type: string
         """
 
         self.value = 0.0
         """
-        parameter or controller name
+        Value now in force (unit of the parameter); 0 if there is none (a
+        controller name, a refused unknown parameter). Finite: the receiving
+        transport drops NaN or inf.
         LCM Type: double
         """
 
         self.message = ""
         """
-        value now in force (NaN if none)
+        Why it was refused, or a human-readable confirmation.
         LCM Type: string
         """
 
@@ -60,7 +72,7 @@ class param_reply_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqb", self.utime, self.request_seq, self.ok))
+        buf.write(struct.pack(">qqqb", self.utime, self.seq, self.request_seq, self.ok))
         __name_encoded = self.name.encode('utf-8')
         buf.write(struct.pack('>I', len(__name_encoded)+1))
         buf.write(__name_encoded)
@@ -84,7 +96,7 @@ class param_reply_t(object):
     @staticmethod
     def _decode_one(buf):
         self = param_reply_t()
-        self.utime, self.request_seq, self.ok = struct.unpack(">qqb", buf.read(17))
+        self.utime, self.seq, self.request_seq, self.ok = struct.unpack(">qqqb", buf.read(25))
         __name_len = struct.unpack('>I', buf.read(4))[0]
         self.name = buf.read(__name_len)[:-1].decode('utf-8', 'replace')
         self.value = struct.unpack(">d", buf.read(8))[0]
@@ -95,7 +107,7 @@ class param_reply_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if param_reply_t in parents: return 0
-        tmphash = (0xc8a9bb9df898c905) & 0xffffffffffffffff
+        tmphash = (0x414d4f434d57c627) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

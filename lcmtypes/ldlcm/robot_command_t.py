@@ -13,9 +13,11 @@ class robot_command_t(object):
     holds it until the next one arrives (and freezes if none arrives in time).
     Arrays over joints are in LittleDog API order: index 3*leg + joint with
     legs FL=0, FR=1, HL=2, HR=3 and joints HIP_RX=0, HIP_RY=1, KNEE_RY=2.
-    Arrays over legs use the same leg order. Angles follow the URDF axes
-    (description/littledog.urdf): hip_rx about +x, hip_ry and knee_ry about +y
-    of their parent link, zero = leg straight down.
+    Arrays over legs use the same leg order. Angles, rates and torques are
+    positive about the URDF joint axes (description/littledog.urdf): hip_rx
+    about +x, hip_ry and knee_ry about +y of their parent link; angle 0 = leg
+    straight down. All float fields are finite (the receiving transport drops
+    a message holding NaN or inf).
     """
 
     __slots__ = ["utime", "seq", "state_seq", "state_utime", "reenable", "servo_type", "q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max", "leg_mode", "force_gain", "f_d"]
@@ -25,109 +27,119 @@ class robot_command_t(object):
     __dimensions__ = [None, None, None, None, None, [12], [12], [12], [12], [12], [12], [12], [12], [12], [4], [4, 3, 3], [4, 3]]
 
     LIMP = 0
+    """ Motor off, zero torque. """
     PD = 1
-    """ motor off, zero torque """
+    """ tau = k (q_d - q) + b (qd_d - qd) + ff_d + force control term. """
     TORQUE = 2
-    """ tau = k (q_d - q) + b (qd_d - qd) + ff_d + force control term """
+    """ tau = tau_d (open loop). """
     INDEPENDENT = 0
+    """ Joint servo (the only mode this project uses). """
     CARTESIAN = 1
-    """ joint servo (the only mode this project uses) """
+    """ Foot-position servo on the robot (not supported: the command is refused). """
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Host monotonic time when published [us].
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        host monotonic time when published [us]
+        Command sequence number, +1 per published command.
         LCM Type: int64_t
         """
 
         self.state_seq = 0
         """
-        command sequence number, +1 per published command
+        seq of the robot_state_t this command was computed from; -1 if none.
         LCM Type: int64_t
         """
 
         self.state_utime = 0
         """
-        seq of the robot_state_t this command was computed from; -1 if none
+        utime of that robot_state_t [us, robot clock]; -1 if none.
         LCM Type: int64_t
         """
 
         self.reenable = 0
         """
-        utime of that robot_state_t [us, robot clock]; -1 if none
         1: leave the FROZEN state (the host has noticed the freeze and is in
         control again). The robot stays FROZEN, ignoring set points, until a
-        command with reenable = 1 arrives.
+        command with reenable = 1 arrives. 0 otherwise.
         LCM Type: int8_t
         """
 
         self.servo_type = [ 0 for dim0 in range(12) ]
         """
-        tau = tau_d (open loop)
+        LIMP, PD or TORQUE per joint, API order.
         LCM Type: int8_t[12]
         """
 
         self.q_d = [ 0.0 for dim0 in range(12) ]
         """
-        LIMP, PD or TORQUE per joint
+        PD set point: desired joint angle [rad].
         LCM Type: double[12]
         """
 
         self.qd_d = [ 0.0 for dim0 in range(12) ]
         """
-        PD set point: desired joint angle [rad]
+        PD set point: desired joint velocity [rad/s].
         LCM Type: double[12]
         """
 
         self.ff_d = [ 0.0 for dim0 in range(12) ]
         """
-        PD set point: desired joint velocity [rad/s]
+        PD feedforward torque [N m], added to the PD torque.
         LCM Type: double[12]
         """
 
         self.k = [ 0.0 for dim0 in range(12) ]
         """
-        PD feedforward torque [N m], added to the PD torque
+        Proportional gain [N m/rad], >= 0 (a negative gain makes the robot refuse
+        the whole command).
         LCM Type: double[12]
         """
 
         self.b = [ 0.0 for dim0 in range(12) ]
         """
-        proportional gain [N m/rad], >= 0 (a negative gain makes the robot refuse the whole command)
+        Derivative gain [N m s/rad], >= 0 (a negative gain: whole command refused).
         LCM Type: double[12]
         """
 
         self.tau_d = [ 0.0 for dim0 in range(12) ]
         """
-        derivative gain [N m s/rad], >= 0 (idem)
+        TORQUE set point [N m].
         LCM Type: double[12]
         """
 
         self.tau_min = [ 0.0 for dim0 in range(12) ]
         """
-        TORQUE set point [N m]
         User torque limits [N m], applied after the servo law and before the
-        motor's own limit. Defaults +-1000; they reset to the defaults when a
-        joint goes LIMP. tau_min <= tau_max, else the command is refused.
+        motor's own limit. Defaults -1000 / +1000; they reset to the defaults when
+        a joint goes LIMP. tau_min <= tau_max, else the whole command is refused.
         LCM Type: double[12]
         """
 
         self.tau_max = [ 0.0 for dim0 in range(12) ]
-        """ LCM Type: double[12] """
+        """
+        Upper user torque limit [N m] (see tau_min).
+        LCM Type: double[12]
+        """
+
         self.leg_mode = [ 0 for dim0 in range(4) ]
         """
-        foot-position servo on the robot (not supported: refused)
+        INDEPENDENT or CARTESIAN per leg.
         LCM Type: int8_t[4]
         """
 
         self.force_gain = [ [ [ 0.0 for dim2 in range(3) ] for dim1 in range(3) ] for dim0 in range(4) ]
         """
-        Per-leg foot force control, active only when all three joints of the leg
-        are PD. Rows: joints HIP_RX, HIP_RY, KNEE_RY; columns: force components
+        Per-leg foot force control gain [N m/N], indices [leg][joint][component]:
+        rows joints HIP_RX, HIP_RY, KNEE_RY of the leg; columns force components
         x, y, z in the foot force sensor's frame (the leg's lower-leg link frame,
-        see robot_state_t.foot_force) [N m/N]. The servo adds, at 400 Hz,
+        see robot_state_t.foot_force). Active only when all three joints of the
+        leg are PD. The servo adds, at 400 Hz,
         tau_leg += force_gain[leg] * (foot_force_measured[leg] - f_d[leg])
         i.e. the force ERROR is MEASURED MINUS DESIRED. With force_gain =
         k_F J^T R_WL (J the foot's world-aligned Jacobian columns of the leg's
@@ -138,7 +150,12 @@ class robot_command_t(object):
         """
 
         self.f_d = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
-        """ LCM Type: double[4][3] """
+        """
+        Desired foot force [N], indices [leg][component]: force of the ground on
+        the foot, x, y, z in the foot sensor's frame (as foot_force).
+        LCM Type: double[4][3]
+        """
+
 
     def encode(self):
         buf = BytesIO()

@@ -10,8 +10,13 @@ import struct
 class robot_state_t(object):
     """
     Robot -> host, channel LD_STATE, one sample per host control cycle (100 Hz).
-    Joint arrays in LittleDog API order (3*leg + joint; FL, FR, HL, HR x
-    HIP_RX, HIP_RY, KNEE_RY), leg arrays in leg order.
+    Joint arrays in LittleDog API order: index 3*leg + joint with legs FL=0,
+    FR=1, HL=2, HR=3 and joints HIP_RX=0, HIP_RY=1, KNEE_RY=2. Leg arrays in leg
+    order. Joint angles, rates and torques are positive about the joint axis of
+    description/littledog.urdf (hip_rx about +x, hip_ry and knee_ry about +y of
+    the parent link); angle 0 = leg straight down.
+    Frames: W world (x forward, y left, z up), B trunk. All float fields are
+    finite (the receiving transport drops a message holding NaN or inf).
     """
 
     __slots__ = ["utime", "seq", "command_seq", "command_utime", "status", "joint_flags", "skipped_cycles", "late_packets", "queued_packets", "battery_voltage", "battery_current", "cpu_temperature", "imu_quat", "imu_gyro", "imu_acc", "q", "qd", "tau", "q_d", "qd_d", "ff_d", "foot_force", "proximity"]
@@ -21,159 +26,169 @@ class robot_state_t(object):
     __dimensions__ = [None, None, None, None, None, [12], None, None, None, None, None, None, [4], [3], [3], [12], [12], [12], [12], [12], [12], [4, 3], None]
 
     CALIBRATED = 1
-    """ utime of that command [us, host clock]; -1 if none """
+    """ Joint encoders calibrated. """
     FROZEN = 2
-    """ joint encoders calibrated """
+    """ The watchdog froze the robot: no fresh host command in time. """
     UNDERVOLTAGE = 4
-    """ watchdog froze the robot: no fresh host command in time """
+    """ Battery below its minimum. """
     KILLSWITCH = 8
-    """ battery below its minimum """
+    """ Operator kill switch pressed: motors off. """
     WATCHDOG = 16
-    """ operator kill switch pressed: motors off """
+    """ The watchdog timed out at least once since start. """
     COMMAND_REFUSED = 32
-    """ the watchdog timed out at least once since start """
+    """ The last command was refused (negative gain, tau_min > tau_max, CARTESIAN). """
     TORQUE_SATURATED = 1
-    """ bit set of the flags above """
+    """ Motor torque limit reached. """
     USER_LIMIT = 2
-    """ motor torque limit reached """
+    """ User torque limit (tau_min / tau_max) reached. """
     AT_MOTION_LIMIT = 4
-    """ user torque limit (tau_min/tau_max) reached """
+    """ Joint at its motion limit. """
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Robot clock time of the sample [us] (not the host clock).
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        robot clock time of the sample [us]
+        State sequence number, +1 per published sample.
         LCM Type: int64_t
         """
 
         self.command_seq = 0
         """
-        state sequence number, +1 per published sample
+        seq of the last robot_command_t applied; -1 if none yet.
         LCM Type: int64_t
         """
 
         self.command_utime = 0
         """
-        seq of the last robot_command_t applied; -1 if none yet
+        utime of that command [us, host clock]; -1 if none.
         LCM Type: int64_t
         """
 
         self.status = 0
         """
-        the last command was refused (negative gain, bad limits, CARTESIAN)
+        Bit set of the flags above.
         LCM Type: int32_t
         """
 
         self.joint_flags = [ 0 for dim0 in range(12) ]
         """
-        joint at its motion limit
+        Bit set of the three flags above per joint, API order.
         LCM Type: int8_t[12]
         """
 
         self.skipped_cycles = 0
         """
-        bit set per joint
+        Host control cycles with no command received (cumulative since start).
         LCM Type: int32_t
         """
 
         self.late_packets = 0
         """
-        host control cycles with no command received
+        Commands that arrived after a newer one had been applied (cumulative).
         LCM Type: int32_t
         """
 
         self.queued_packets = 0
         """
-        commands that arrived after a newer one had been applied
+        Commands waiting in the robot's receive queue now.
         LCM Type: int32_t
         """
 
         self.battery_voltage = 0.0
         """
-        commands waiting in the robot's receive queue
+        Battery voltage [V].
         LCM Type: double
         """
 
         self.battery_current = 0.0
         """
-        [V]
+        Battery current [A], positive when discharging.
         LCM Type: double
         """
 
         self.cpu_temperature = 0.0
         """
-        [A], positive discharging
+        CPU temperature [deg C].
         LCM Type: double
         """
 
         self.imu_quat = [ 0.0 for dim0 in range(4) ]
         """
-        [deg C]
+        Trunk orientation R_WB as a unit quaternion (x, y, z, w); the IMU frame is
+        the trunk frame B. Yaw is the IMU's own estimate and may drift.
         LCM Type: double[4]
         """
 
         self.imu_gyro = [ 0.0 for dim0 in range(3) ]
         """
-        trunk orientation R_WI as unit quaternion (x, y, z, w), IMU frame = trunk frame B
+        Angular velocity w_WB_B: about trunk x, y, z [rad/s].
         LCM Type: double[3]
         """
 
         self.imu_acc = [ 0.0 for dim0 in range(3) ]
         """
-        angular velocity w_WB_B about trunk x, y, z [rad/s]
+        Specific force in B [m/s^2]: trunk acceleration minus gravity, i.e.
+        R_WB^T (a_WB_W - g_W) with g_W = (0, 0, -9.81); (0, 0, +9.81) at rest level.
         LCM Type: double[3]
         """
 
         self.q = [ 0.0 for dim0 in range(12) ]
         """
-        specific force in B [m/s^2]: acceleration minus gravity, (0, 0, +9.81) at rest
+        Joint angle [rad], API order.
         LCM Type: double[12]
         """
 
         self.qd = [ 0.0 for dim0 in range(12) ]
         """
-        joint angle [rad]
+        Joint velocity [rad/s], API order.
         LCM Type: double[12]
         """
 
         self.tau = [ 0.0 for dim0 in range(12) ]
         """
-        joint velocity [rad/s]
+        Torque currently commanded to the motor [N m], after all limits, API order.
         LCM Type: double[12]
         """
 
         self.q_d = [ 0.0 for dim0 in range(12) ]
         """
-        torque currently commanded to the motor [N m], after all limits
+        PD angle set point in force [rad], API order.
         LCM Type: double[12]
         """
 
         self.qd_d = [ 0.0 for dim0 in range(12) ]
         """
-        PD set point in force [rad]
+        PD velocity set point in force [rad/s], API order.
         LCM Type: double[12]
         """
 
         self.ff_d = [ 0.0 for dim0 in range(12) ]
         """
-        PD velocity set point in force [rad/s]
+        Feedforward torque in force [N m], API order.
         LCM Type: double[12]
         """
 
         self.foot_force = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
         """
-        feedforward torque in force [N m]
-        Measured foot force [N]: force of the ground ON the foot, in the foot
-        sensor's frame = the leg's lower-leg link frame (axes of the knee link;
-        for a straight leg x forward, y left, z up). About (0, 0, +6.7) per foot
-        for the robot standing still on four straight legs.
+        Measured foot force [N], rows legs (FL, FR, HL, HR), columns x, y, z:
+        force of the ground ON the foot, in the foot sensor's frame = the leg's
+        lower-leg link frame (axes of the knee link; for a straight leg x forward,
+        y left, z up). About (0, 0, +6.7) per foot for the robot standing still
+        on four straight legs.
         LCM Type: double[4][3]
         """
 
         self.proximity = 0.0
-        """ LCM Type: double """
+        """
+        Proximity sensor reading [m]: distance from the trunk to the ground below.
+        LCM Type: double
+        """
+
 
     def encode(self):
         buf = BytesIO()

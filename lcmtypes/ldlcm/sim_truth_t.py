@@ -22,48 +22,58 @@ class sim_truth_t(object):
 
     def __init__(self):
         self.utime = 0
-        """ LCM Type: int64_t """
+        """
+        Simulation time [us].
+        LCM Type: int64_t
+        """
+
         self.seq = 0
         """
-        simulation time [us]
+        Message sequence number, +1 per published message.
         LCM Type: int64_t
         """
 
         self.qpos = [ 0.0 for dim0 in range(19) ]
-        """ LCM Type: double[19] """
+        """
+        MuJoCo qpos: p_WB [m] (3), quat_WB (w, x, y, z) (4), joint angles [rad]
+        (12, API order).
+        LCM Type: double[19]
+        """
+
         self.qvel = [ 0.0 for dim0 in range(18) ]
         """
-        MuJoCo qpos: p_WB (3), quat_WB (w, x, y, z), joints (API order)
+        MuJoCo qvel: v_WB_W [m/s] (3), w_WB_B [rad/s] (3), joint rates [rad/s]
+        (12, API order).
         LCM Type: double[18]
         """
 
         self.p_WF = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
         """
-        MuJoCo qvel: v_WB_W (3), w_WB_B (3), joint rates (API order)
+        p_WF: foot centres in W [m], [leg][xyz], leg order FL, FR, HL, HR.
         LCM Type: double[4][3]
         """
 
         self.contact_force_W = [ [ 0.0 for dim1 in range(3) ] for dim0 in range(4) ]
         """
-        foot centres in W [m], leg order
+        Force of the ground on each foot in W [N], [leg][xyz].
         LCM Type: double[4][3]
         """
 
         self.foot_contact = [ 0 for dim0 in range(4) ]
         """
-        ground force on each foot in W [N]
+        1 if the foot touches anything, per leg.
         LCM Type: int8_t[4]
         """
 
         self.fallen = 0
         """
-        1 if the foot touches anything
+        1 if the trunk or a knee touched the ground.
         LCM Type: int8_t
         """
 
         self.frozen = 0
         """
-        1 if the trunk or a knee touched the ground
+        1 while the robot's watchdog holds it FROZEN.
         LCM Type: int8_t
         """
 

@@ -1,0 +1,577 @@
+"""The robot protocol's rules, shared by the daemon and the simulator (no sockets).
+
+Three things, all over the generated types of ``ldlcm`` (lcmtypes/*.lcm is
+the reference for every field's unit, frame, sign and array order):
+
+* **Validators** ``validate_<type>(msg) -> None | reason`` for
+  ``Transport.subscribe(validator=...)``: plausibility of a *decoded* message
+  (the transport has already dropped truncated, foreign and non-finite
+  packets). ``VALIDATORS`` maps each type to its validator.
+* **Constructors** ``new_command()``, ``new_state()``, ``new_mocap()`` with
+  safe defaults, and :func:`command_refusal`, the robot's own rule for
+  refusing a whole command.
+* **numpy <-> message helpers** for the hot path: :class:`StateArrays` /
+  :func:`state_to_arrays` (preallocated, filled in place), :func:`fill_state`,
+  :func:`fill_command`, :class:`CommandArrays` / :func:`command_to_arrays`;
+  and :func:`heightmap_from_message` for the planner.
+  Arrays are in LittleDog API order: joints ``3 * leg + joint`` (12,), legs
+  FL, FR, HL, HR; quaternions (x, y, z, w).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from ldlcm import (
+    daemon_status_t,
+    heightmap_t,
+    mocap_t,
+    operator_command_t,
+    param_reply_t,
+    robot_command_t,
+    robot_state_t,
+)
+
+from lddaemon.planning.terrain import HeightMap
+from lddaemon.robot import GRAVITY, NUM_JOINTS, NUM_LEGS, Q_MAX, Q_MIN
+
+# --- plausibility bounds ------------------------------------------------------
+# A value outside these is not a state of this robot but a corrupt or
+# mis-scaled packet (units, byte order, a peer's bug).
+
+# |norm - 1| of a quaternion. Senders normalise in double precision; an IMU
+# or VICON quaternion passed through float32 is off by ~1e-7. 1e-3 is far
+# above rounding and far below any real error.
+QUAT_NORM_TOL = 1e-3
+# Joint angle margin beyond the mechanical limits [rad] (robot.Q_MIN/Q_MAX):
+# encoders and the simulator's soft limits overshoot the stops a little; a
+# reading half a radian past a hard stop is garbage.
+Q_LIMIT_MARGIN = 0.5
+# |qd| [rad/s]: small geared hobby motors reach ~10 rad/s; 100 is impossible.
+QD_MAX = 100.0
+# |tau| [N m] reported after all limits: the motors saturate at a few N m
+# (config/robot.yaml); 100 N m is a scaling error.
+TAU_MAX = 100.0
+# |foot force component| [N]: the robot weighs 27 N; 200 N is ~7x its weight,
+# beyond any landing impact of a 2.7 kg robot.
+FOOT_FORCE_MAX = 200.0
+# |angular rate component| [rad/s]: MEMS gyro range ~2000 deg/s = 35 rad/s.
+GYRO_MAX = 50.0
+# |specific force component| [m/s^2]: ~20 g, above a 16 g accelerometer range.
+ACC_MAX = 200.0
+# Battery voltage [V] and temperature [deg C]: plausible hardware envelopes.
+VOLTAGE_RANGE = (0.0, 60.0)
+TEMPERATURE_RANGE = (-40.0, 150.0)
+# |position| [m] of anything motion capture or the height map reports: the
+# capture volume is a few metres.
+POSITION_MAX = 100.0
+# Height map size [cells]: 10 m x 10 m at 1 cm; bounds the receiver's memory.
+HEIGHTMAP_MAX_CELLS = 1_000_000
+# Longest operator name (controller or parameter path) [characters].
+NAME_MAX = 256
+
+STATUS_BITS = (robot_state_t.CALIBRATED | robot_state_t.FROZEN | robot_state_t.UNDERVOLTAGE
+               | robot_state_t.KILLSWITCH | robot_state_t.WATCHDOG | robot_state_t.COMMAND_REFUSED)
+JOINT_FLAG_BITS = (robot_state_t.TORQUE_SATURATED | robot_state_t.USER_LIMIT
+                   | robot_state_t.AT_MOTION_LIMIT)
+SERVO_TYPES = (robot_command_t.LIMP, robot_command_t.PD, robot_command_t.TORQUE)
+LEG_MODES = (robot_command_t.INDEPENDENT, robot_command_t.CARTESIAN)
+_SERVO_SET = frozenset(SERVO_TYPES)
+_LEG_MODE_SET = frozenset(LEG_MODES)
+OPERATOR_COMMANDS = (operator_command_t.START, operator_command_t.STOP, operator_command_t.ESTOP,
+                     operator_command_t.SET_SPEED, operator_command_t.SET_CONTROLLER,
+                     operator_command_t.SET_PARAM, operator_command_t.GET_PARAM,
+                     operator_command_t.STAND, operator_command_t.RESET)
+
+# Default user torque limits [N m] (littledog.md): restored when a joint goes LIMP.
+TAU_LIMIT_DEFAULT = 1000.0
+
+_Q_LO = (Q_MIN - Q_LIMIT_MARGIN).tolist()
+_Q_HI = (Q_MAX + Q_LIMIT_MARGIN).tolist()
+
+Validator = Callable[[Any], str | None]
+
+
+# --- small checks (plain Python on tuples: faster than numpy for 3..12 values) --
+
+def _shape_error(name: str, value: Any, shape: tuple[int, ...]) -> str | None:
+    """None if ``value`` is nested sequences of ``shape``, else a reason."""
+    if len(value) != shape[0]:
+        return f"{name}: length {len(value)} != {shape[0]}"
+    if len(shape) > 1:
+        for i, row in enumerate(value):
+            err = _shape_error(f"{name}[{i}]", row, shape[1:])
+            if err:
+                return err
+    return None
+
+
+def _quat_error(name: str, quat: Any) -> str | None:
+    norm = math.sqrt(sum(x * x for x in quat))
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        return f"{name}: |quat| = {norm:.6g}, not unit"
+    return None
+
+
+def _abs_error(name: str, values: Any, bound: float) -> str | None:
+    # The transport has already rejected NaN, so max() is meaningful.
+    worst = max(map(abs, values), default=0.0)
+    if worst > bound:
+        return f"{name}: |value| {worst:.6g} > {bound:g}"
+    return None
+
+
+def _range_error(name: str, value: float, lo: float, hi: float) -> str | None:
+    if not lo <= value <= hi:
+        return f"{name} = {value:.6g} outside [{lo:g}, {hi:g}]"
+    return None
+
+
+def _first(*errors: str | None) -> str | None:
+    for e in errors:
+        if e:
+            return e
+    return None
+
+
+# --- validators ---------------------------------------------------------------
+
+def validate_robot_state(msg: robot_state_t) -> str | None:
+    """Plausibility of a robot_state_t (LD_STATE); None if it is acceptable.
+
+    Runs every tick on the hot path: a cheap test of all bounds first; only a
+    message that fails it is examined field by field for the reason.
+    """
+    qx, qy, qz, qw = msg.imu_quat
+    ff = msg.foot_force
+    ok = (msg.seq >= 0 and msg.command_seq >= -1 and not msg.status & ~STATUS_BITS
+          and abs(math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw) - 1.0) <= QUAT_NORM_TOL
+          and max(map(abs, msg.imu_gyro)) <= GYRO_MAX
+          and max(map(abs, msg.imu_acc)) <= ACC_MAX
+          and max(map(abs, msg.qd)) <= QD_MAX
+          and max(map(abs, msg.tau)) <= TAU_MAX
+          and max(map(abs, ff[0] + ff[1] + ff[2] + ff[3])) <= FOOT_FORCE_MAX
+          and VOLTAGE_RANGE[0] <= msg.battery_voltage <= VOLTAGE_RANGE[1]
+          and TEMPERATURE_RANGE[0] <= msg.cpu_temperature <= TEMPERATURE_RANGE[1]
+          and min(msg.skipped_cycles, msg.late_packets, msg.queued_packets) >= 0
+          and not any(f & ~JOINT_FLAG_BITS for f in msg.joint_flags)
+          and all(map(_between, _Q_LO, msg.q, _Q_HI)))
+    if ok:
+        return None
+    return robot_state_reason(msg) or "implausible robot_state_t"
+
+
+def _between(lo: float, x: float, hi: float) -> bool:
+    return lo <= x <= hi
+
+
+def robot_state_reason(msg: robot_state_t) -> str | None:
+    """Field-by-field form of :func:`validate_robot_state`: the first reason, or None."""
+    err = _first(
+        _range_error("seq", msg.seq, 0, math.inf),
+        _range_error("command_seq", msg.command_seq, -1, math.inf),
+        None if msg.status & ~STATUS_BITS == 0 else f"status has unknown bits 0x{msg.status:x}",
+        _quat_error("imu_quat", msg.imu_quat),
+        _abs_error("imu_gyro", msg.imu_gyro, GYRO_MAX),
+        _abs_error("imu_acc", msg.imu_acc, ACC_MAX),
+        _abs_error("qd", msg.qd, QD_MAX),
+        _abs_error("tau", msg.tau, TAU_MAX),
+        _abs_error("foot_force", [f for row in msg.foot_force for f in row], FOOT_FORCE_MAX),
+        _range_error("battery_voltage", msg.battery_voltage, *VOLTAGE_RANGE),
+        _range_error("cpu_temperature", msg.cpu_temperature, *TEMPERATURE_RANGE),
+        _range_error("skipped_cycles", msg.skipped_cycles, 0, math.inf),
+        _range_error("late_packets", msg.late_packets, 0, math.inf),
+        _range_error("queued_packets", msg.queued_packets, 0, math.inf),
+    )
+    if err:
+        return err
+    for i, flags in enumerate(msg.joint_flags):
+        if flags & ~JOINT_FLAG_BITS:
+            return f"joint_flags[{i}] has unknown bits 0x{flags & 0xff:x}"
+    for i, q in enumerate(msg.q):
+        if not _Q_LO[i] <= q <= _Q_HI[i]:
+            return f"q[{i}] = {q:.6g} beyond the joint limits [{_Q_LO[i]:g}, {_Q_HI[i]:g}]"
+    return None
+
+
+def validate_mocap(msg: mocap_t) -> str | None:
+    """Consistency of a mocap_t (LD_MOCAP): counts, ages, unit quaternions where seen."""
+    err = _first(
+        _range_error("frame_number", msg.frame_number, 0, math.inf),
+        _range_error("num_markers", msg.num_markers, 0, math.inf),
+        _range_error("num_boards", msg.num_boards, 0, math.inf),
+    )
+    if err:
+        return err
+    n, b = msg.num_markers, msg.num_boards
+    err = _first(
+        _shape_error("marker_pos", msg.marker_pos, (n, 3)),
+        _shape_error("marker_age", msg.marker_age, (n,)),
+        _shape_error("board_id", msg.board_id, (b,)),
+        _shape_error("board_pos", msg.board_pos, (b, 3)),
+        _shape_error("board_quat", msg.board_quat, (b, 4)),
+        _shape_error("board_age", msg.board_age, (b,)),
+    )
+    if err:
+        return err
+    bodies = [("trunk", msg.trunk_pos, msg.trunk_quat, msg.trunk_age)]
+    for leg in range(NUM_LEGS):
+        bodies.append((f"upper_leg[{leg}]", msg.upper_leg_pos[leg], msg.upper_leg_quat[leg],
+                       msg.upper_leg_age[leg]))
+        bodies.append((f"lower_leg[{leg}]", msg.lower_leg_pos[leg], msg.lower_leg_quat[leg],
+                       msg.lower_leg_age[leg]))
+    for i in range(b):
+        bodies.append((f"board[{i}]", msg.board_pos[i], msg.board_quat[i], msg.board_age[i]))
+    for name, pos, quat, age in bodies:
+        if age < -1:
+            return f"{name} age {age} < -1"
+        if age >= 0:
+            err = _first(_quat_error(f"{name} quat", quat),
+                         _abs_error(f"{name} pos", pos, POSITION_MAX))
+            if err:
+                return err
+    for i in range(n):
+        if msg.marker_age[i] < -1:
+            return f"marker_age[{i}] = {msg.marker_age[i]} < -1"
+        if msg.marker_age[i] >= 0:
+            err = _abs_error(f"marker_pos[{i}]", msg.marker_pos[i], POSITION_MAX)
+            if err:
+                return err
+    return None
+
+
+def validate_robot_command(msg: robot_command_t) -> str | None:
+    """Wire-level sanity of a robot_command_t (LD_COMMAND): shapes and codes.
+
+    Values the robot itself refuses (negative gains, tau_min > tau_max,
+    CARTESIAN) are *not* dropped here: the robot receives them and reports
+    COMMAND_REFUSED (see :func:`command_refusal`), and the simulator must do
+    the same. Cheap test first, as :func:`validate_robot_state`.
+    """
+    fg = msg.force_gain
+    ok = (all(len(getattr(msg, name)) == NUM_JOINTS for name in _JOINT_FIELDS)
+          and len(msg.leg_mode) == NUM_LEGS and len(fg) == NUM_LEGS
+          and all(len(r) == 3 and len(r[0]) == len(r[1]) == len(r[2]) == 3 for r in fg)
+          and len(msg.f_d) == NUM_LEGS and all(len(r) == 3 for r in msg.f_d)
+          and msg.seq >= 0 and msg.state_seq >= -1 and msg.reenable in (0, 1)
+          and _SERVO_SET.issuperset(msg.servo_type) and _LEG_MODE_SET.issuperset(msg.leg_mode))
+    if ok:
+        return None
+    return robot_command_reason(msg) or "implausible robot_command_t"
+
+
+_JOINT_FIELDS = ("servo_type", "q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max")
+
+
+def robot_command_reason(msg: robot_command_t) -> str | None:
+    """Field-by-field form of :func:`validate_robot_command`: the first reason, or None."""
+    err = _first(
+        *(_shape_error(name, getattr(msg, name), (NUM_JOINTS,)) for name in _JOINT_FIELDS),
+        _shape_error("leg_mode", msg.leg_mode, (NUM_LEGS,)),
+        _shape_error("force_gain", msg.force_gain, (NUM_LEGS, 3, 3)),
+        _shape_error("f_d", msg.f_d, (NUM_LEGS, 3)),
+        _range_error("seq", msg.seq, 0, math.inf),
+        _range_error("state_seq", msg.state_seq, -1, math.inf),
+    )
+    if err:
+        return err
+    if msg.reenable not in (0, 1):
+        return f"reenable = {msg.reenable}, not 0 or 1"
+    for i, s in enumerate(msg.servo_type):
+        if s not in SERVO_TYPES:
+            return f"servo_type[{i}] = {s} unknown"
+    for i, m in enumerate(msg.leg_mode):
+        if m not in LEG_MODES:
+            return f"leg_mode[{i}] = {m} unknown"
+    return None
+
+
+def command_refusal(msg: robot_command_t) -> str | None:
+    """Why the robot refuses this whole command (littledog.md), or None.
+
+    Negative k or b, tau_min > tau_max on any joint, or a CARTESIAN leg.
+    The refused command is not applied and the state reports
+    ``COMMAND_REFUSED``.
+    """
+    for i in range(NUM_JOINTS):
+        if msg.k[i] < 0.0 or msg.b[i] < 0.0:
+            return f"negative gain on joint {i} (k={msg.k[i]:g}, b={msg.b[i]:g})"
+        if msg.tau_min[i] > msg.tau_max[i]:
+            return f"tau_min > tau_max on joint {i}"
+    for leg, mode in enumerate(msg.leg_mode):
+        if mode == robot_command_t.CARTESIAN:
+            return f"CARTESIAN leg mode on leg {leg} is not supported"
+    return None
+
+
+def validate_operator_command(msg: operator_command_t) -> str | None:
+    """An operator_command_t (LD_OPERATOR) with a known code and a sane name."""
+    if msg.command not in OPERATOR_COMMANDS:
+        return f"unknown operator command {msg.command}"
+    if len(msg.name) > NAME_MAX:
+        return f"name longer than {NAME_MAX} characters"
+    return None
+
+
+def validate_heightmap(msg: heightmap_t) -> str | None:
+    """A heightmap_t (LD_HEIGHTMAP): consistent nx * ny grid, resolution > 0."""
+    if msg.nx < 0 or msg.ny < 0:
+        return f"negative size nx={msg.nx}, ny={msg.ny}"
+    if msg.nx * msg.ny > HEIGHTMAP_MAX_CELLS:
+        return f"{msg.nx} x {msg.ny} cells > {HEIGHTMAP_MAX_CELLS}"
+    err = _first(_shape_error("height", msg.height, (msg.nx, msg.ny)),
+                 None if msg.resolution > 0.0 else f"resolution {msg.resolution:g} <= 0",
+                 _abs_error("x0", (msg.x0,), POSITION_MAX),
+                 _abs_error("y0", (msg.y0,), POSITION_MAX))
+    if err:
+        return err
+    for i, row in enumerate(msg.height):
+        err = _abs_error(f"height[{i}]", row, POSITION_MAX)
+        if err:
+            return err
+    return None
+
+
+def validate_param_reply(msg: param_reply_t) -> str | None:
+    """A param_reply_t (LD_PARAM_REPLY): ok is 0 or 1."""
+    return None if msg.ok in (0, 1) else f"ok = {msg.ok}, not 0 or 1"
+
+
+def validate_daemon_status(msg: daemon_status_t) -> str | None:
+    """A daemon_status_t (LD_STATUS): a known mode, swing leg -1..3."""
+    if not daemon_status_t.WAITING <= msg.mode <= daemon_status_t.SAFE:
+        return f"unknown mode {msg.mode}"
+    if not -1 <= msg.swing_leg < NUM_LEGS:
+        return f"swing_leg = {msg.swing_leg}"
+    return None
+
+
+VALIDATORS: dict[type, Validator] = {
+    robot_state_t: validate_robot_state,
+    mocap_t: validate_mocap,
+    robot_command_t: validate_robot_command,
+    operator_command_t: validate_operator_command,
+    heightmap_t: validate_heightmap,
+    param_reply_t: validate_param_reply,
+    daemon_status_t: validate_daemon_status,
+}
+"""Validator of each type (sim_truth_t has none: it is never an input to the controller)."""
+
+
+# --- constructors ---------------------------------------------------------------
+
+def new_command(seq: int = 0, utime: int = 0) -> robot_command_t:
+    """A robot_command_t that does nothing: every joint LIMP.
+
+    tau_min / tau_max = -/+TAU_LIMIT_DEFAULT, legs INDEPENDENT, all set
+    points, gains, force gains and desired forces zero, ``state_seq`` and
+    ``state_utime`` -1 (computed from no state), ``reenable`` 0.
+    """
+    cmd = robot_command_t()
+    cmd.utime = utime
+    cmd.seq = seq
+    cmd.state_seq = -1
+    cmd.state_utime = -1
+    cmd.reenable = 0
+    cmd.servo_type = [robot_command_t.LIMP] * NUM_JOINTS
+    cmd.tau_min = [-TAU_LIMIT_DEFAULT] * NUM_JOINTS
+    cmd.tau_max = [TAU_LIMIT_DEFAULT] * NUM_JOINTS
+    cmd.leg_mode = [robot_command_t.INDEPENDENT] * NUM_LEGS
+    # The generated constructor already zeroes the remaining arrays; set them
+    # explicitly so the defaults are visible here.
+    for name in ("q_d", "qd_d", "ff_d", "k", "b", "tau_d"):
+        setattr(cmd, name, [0.0] * NUM_JOINTS)
+    cmd.force_gain = [[[0.0] * 3 for _ in range(3)] for _ in range(NUM_LEGS)]
+    cmd.f_d = [[0.0] * 3 for _ in range(NUM_LEGS)]
+    return cmd
+
+
+def new_state(seq: int = 0, utime: int = 0) -> robot_state_t:
+    """A robot_state_t of a calibrated robot at rest in the zero posture.
+
+    Identity ``imu_quat`` (0, 0, 0, 1), ``imu_acc`` (0, 0, +9.81), no command
+    seen yet (``command_seq`` = ``command_utime`` = -1), everything else zero.
+    """
+    st = robot_state_t()
+    st.utime = utime
+    st.seq = seq
+    st.command_seq = -1
+    st.command_utime = -1
+    st.status = robot_state_t.CALIBRATED
+    st.imu_quat = [0.0, 0.0, 0.0, 1.0]
+    st.imu_acc = [0.0, 0.0, GRAVITY]
+    return st
+
+
+def new_mocap(num_markers: int = 0, num_boards: int = 0) -> mocap_t:
+    """A mocap_t in which nothing has been seen: every age -1, identity quaternions."""
+    m = mocap_t()
+    m.trunk_quat = [0.0, 0.0, 0.0, 1.0]
+    m.trunk_age = -1
+    m.upper_leg_quat = [[0.0, 0.0, 0.0, 1.0] for _ in range(NUM_LEGS)]
+    m.lower_leg_quat = [[0.0, 0.0, 0.0, 1.0] for _ in range(NUM_LEGS)]
+    m.upper_leg_age = [-1] * NUM_LEGS
+    m.lower_leg_age = [-1] * NUM_LEGS
+    m.num_markers = num_markers
+    m.marker_pos = [[0.0] * 3 for _ in range(num_markers)]
+    m.marker_age = [-1] * num_markers
+    m.num_boards = num_boards
+    m.board_id = list(range(num_boards))
+    m.board_pos = [[0.0] * 3 for _ in range(num_boards)]
+    m.board_quat = [[0.0, 0.0, 0.0, 1.0] for _ in range(num_boards)]
+    m.board_age = [-1] * num_boards
+    return m
+
+
+# --- numpy <-> message ------------------------------------------------------------
+
+@dataclass
+class StateArrays:
+    """robot_state_t as numpy arrays, allocated once and refilled each tick.
+
+    ``q``, ``qd``, ``tau`` (12,) [rad, rad/s, N m], API order;
+    ``foot_force`` (4, 3) [N], ground on foot, lower-leg frame, leg order;
+    ``imu_quat`` (4,) R_WB (x, y, z, w); ``imu_gyro`` (3,) w_WB_B [rad/s];
+    ``imu_acc`` (3,) specific force in B [m/s^2]; ``joint_flags`` (12,) int.
+    """
+
+    q: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    qd: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    foot_force: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
+    imu_quat: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 0.0, 1.0]))
+    imu_gyro: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    imu_acc: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    joint_flags: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS, dtype=np.int8))
+    seq: int = -1
+    utime: int = -1
+    status: int = 0
+    command_seq: int = -1
+
+
+def state_to_arrays(msg: robot_state_t, out: StateArrays | None = None) -> StateArrays:
+    """Copy the sensor fields of ``msg`` into ``out`` (allocated if None) and return it."""
+    if out is None:
+        out = StateArrays()
+    out.q[:] = msg.q
+    out.qd[:] = msg.qd
+    out.tau[:] = msg.tau
+    out.foot_force[:] = msg.foot_force
+    out.imu_quat[:] = msg.imu_quat
+    out.imu_gyro[:] = msg.imu_gyro
+    out.imu_acc[:] = msg.imu_acc
+    out.joint_flags[:] = msg.joint_flags
+    out.seq = msg.seq
+    out.utime = msg.utime
+    out.status = msg.status
+    out.command_seq = msg.command_seq
+    return out
+
+
+def _as_list(name: str, value: Any, shape: tuple[int, ...]) -> list:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ValueError(f"{name}: shape {arr.shape}, expected {shape}")
+    return arr.tolist()
+
+
+_STATE_SHAPES = {
+    "q": (NUM_JOINTS,), "qd": (NUM_JOINTS,), "tau": (NUM_JOINTS,), "q_d": (NUM_JOINTS,),
+    "qd_d": (NUM_JOINTS,), "ff_d": (NUM_JOINTS,), "foot_force": (NUM_LEGS, 3),
+    "imu_quat": (4,), "imu_gyro": (3,), "imu_acc": (3,),
+}
+_COMMAND_SHAPES = {
+    "q_d": (NUM_JOINTS,), "qd_d": (NUM_JOINTS,), "ff_d": (NUM_JOINTS,), "k": (NUM_JOINTS,),
+    "b": (NUM_JOINTS,), "tau_d": (NUM_JOINTS,), "tau_min": (NUM_JOINTS,),
+    "tau_max": (NUM_JOINTS,), "force_gain": (NUM_LEGS, 3, 3), "f_d": (NUM_LEGS, 3),
+}
+
+
+def fill_state(msg: robot_state_t, **arrays: Any) -> robot_state_t:
+    """Set float array fields of ``msg`` from numpy arrays; returns ``msg``.
+
+    Keywords: ``q qd tau q_d qd_d ff_d`` (12,), ``foot_force`` (4, 3),
+    ``imu_quat`` (4,), ``imu_gyro`` (3,), ``imu_acc`` (3,). A wrong name or
+    shape raises ValueError (a bug in the caller, not a peer's fault).
+    """
+    for name, value in arrays.items():
+        shape = _STATE_SHAPES.get(name)
+        if shape is None:
+            raise ValueError(f"fill_state: no array field {name!r}")
+        setattr(msg, name, _as_list(name, value, shape))
+    return msg
+
+
+def fill_command(cmd: robot_command_t, servo_type: Any = None, **arrays: Any) -> robot_command_t:
+    """Set fields of ``cmd`` from numpy arrays; returns ``cmd``.
+
+    ``servo_type``: one code for all joints or (12,) codes. Keywords:
+    ``q_d qd_d ff_d k b tau_d tau_min tau_max`` (12,), ``force_gain``
+    (4, 3, 3) [leg][joint][force component], ``f_d`` (4, 3). A wrong name or
+    shape raises ValueError.
+    """
+    if servo_type is not None:
+        codes = np.broadcast_to(np.asarray(servo_type, dtype=np.int8), (NUM_JOINTS,))
+        cmd.servo_type = codes.tolist()
+    for name, value in arrays.items():
+        shape = _COMMAND_SHAPES.get(name)
+        if shape is None:
+            raise ValueError(f"fill_command: no array field {name!r}")
+        setattr(cmd, name, _as_list(name, value, shape))
+    return cmd
+
+
+@dataclass
+class CommandArrays:
+    """robot_command_t as numpy arrays (the simulated robot's servo input).
+
+    Shapes as in :func:`fill_command`; ``servo_type`` (12,) int8,
+    ``leg_mode`` (4,) int8.
+    """
+
+    servo_type: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS, dtype=np.int8))
+    q_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    qd_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    ff_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    k: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    b: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    tau_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
+    tau_min: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, -TAU_LIMIT_DEFAULT))
+    tau_max: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, TAU_LIMIT_DEFAULT))
+    leg_mode: np.ndarray = field(default_factory=lambda: np.zeros(NUM_LEGS, dtype=np.int8))
+    force_gain: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3, 3)))
+    f_d: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
+    seq: int = -1
+    utime: int = -1
+    reenable: int = 0
+
+
+def command_to_arrays(msg: robot_command_t, out: CommandArrays | None = None) -> CommandArrays:
+    """Copy ``msg`` into ``out`` (allocated if None) and return it."""
+    if out is None:
+        out = CommandArrays()
+    out.servo_type[:] = msg.servo_type
+    out.leg_mode[:] = msg.leg_mode
+    for name in _COMMAND_SHAPES:
+        getattr(out, name)[:] = getattr(msg, name)
+    out.seq = msg.seq
+    out.utime = msg.utime
+    out.reenable = msg.reenable
+    return out
+
+
+def heightmap_from_message(msg: heightmap_t) -> HeightMap | None:
+    """The planner's :class:`HeightMap` of a (validated) heightmap_t; None if under 2 x 2 cells.
+
+    The message holds ``height[i][j]`` with i along x (nx rows); HeightMap
+    wants ``heights[i, j]`` with i along y, shape (ny, nx): a transpose. A
+    grid too small to interpolate carries no terrain, like no map at all.
+    """
+    if msg.nx < 2 or msg.ny < 2:
+        return None
+    heights = np.asarray(msg.height, dtype=float).reshape(msg.nx, msg.ny).T
+    return HeightMap(np.array([msg.x0, msg.y0]), float(msg.resolution), heights)

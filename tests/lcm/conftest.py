@@ -1,0 +1,28 @@
+"""Fixtures for the LCM interop and binding tests.
+
+Multi-process tests send udpm multicast and must run inside tools/netns
+(``make test`` does); they fail, not skip, when run elsewhere.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+
+import pytest
+
+_ports = itertools.count(27000 + os.getpid() % 1000 * 10)
+
+
+@pytest.fixture
+def netns() -> None:
+    """Fail with a clear message unless inside the project's network namespace."""
+    if os.environ.get("LDD_NETNS") != "1":
+        pytest.fail("this test sends udpm multicast: run it inside the private network "
+                    "namespace, e.g. `tools/netns .venv/bin/python -m pytest ...` or `make test`")
+
+
+@pytest.fixture
+def udpm_url(netns) -> str:
+    """A udpm URL on a port of its own, so concurrent tests never hear each other."""
+    return f"udpm://239.255.76.67:{next(_ports)}?ttl=0"

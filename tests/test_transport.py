@@ -1,0 +1,223 @@
+"""lddaemon.transport: typed newest-wins subscriptions; malformed input is counted, never raised."""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import time
+
+import ldlcm
+import pytest
+
+from lddaemon import protocol, transport
+from lddaemon.transport import (
+    CH_COMMAND,
+    CH_OPERATOR,
+    CH_STATE,
+    DECODE_ERROR,
+    FINGERPRINT,
+    HANDLER_ERROR,
+    NON_FINITE,
+    OUT_OF_RANGE,
+    TRUNCATED,
+    Transport,
+)
+
+MEMQ = "memq://"
+
+
+@pytest.fixture
+def tr():
+    t = Transport(MEMQ)
+    yield t
+    t.close()
+
+
+def _state(seq: int) -> ldlcm.robot_state_t:
+    return protocol.new_state(seq=seq, utime=1000 * seq)
+
+
+def test_newest_message_wins_and_all_pending_are_drained(tr):
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t)
+    for seq in range(1, 51):
+        tr.publish(CH_STATE, _state(seq))
+    assert tr.drain() == 50
+    assert inbox.count == 50 and inbox.take().seq == 50
+    assert inbox.take() is None  # not fresh any more
+    assert tr.drain() == 0
+
+
+def test_inbox_stamps_the_transport_clock():
+    now = [5_000]
+    t = Transport(MEMQ, clock_ns=lambda: now[0])
+    inbox = t.subscribe(CH_STATE, ldlcm.robot_state_t)
+    assert inbox.age_ns(0) is None
+    t.publish(CH_STATE, _state(1))
+    t.drain()
+    assert inbox.recv_ns == 5_000 and inbox.age_ns(7_000) == 2_000
+
+
+def test_on_message_sees_every_message_in_order(tr):
+    got = []
+    tr.subscribe(CH_OPERATOR, ldlcm.operator_command_t,
+                 validator=protocol.validate_operator_command, on_message=got.append)
+    for seq, code in enumerate([ldlcm.operator_command_t.START, 99, ldlcm.operator_command_t.STOP]):
+        m = ldlcm.operator_command_t()
+        m.seq, m.command = seq, code
+        tr.publish(CH_OPERATOR, m)
+    tr.drain()
+    assert [m.seq for m in got] == [0, 2]
+    assert tr.rejected == {OUT_OF_RANGE: 1}
+
+
+def _malformed_packets() -> dict[str, bytes]:
+    good = _state(1).encode()
+    nan_state = _state(2)
+    nan_state.q[3] = float("nan")
+    inf_cmd_as_state = _state(3)
+    inf_cmd_as_state.foot_force[2][1] = float("inf")
+    bad_range = _state(4)
+    bad_range.imu_quat = [0.0, 0.0, 0.0, 2.0]
+    return {
+        "empty": (b"", TRUNCATED),
+        "short_fingerprint": (good[:5], TRUNCATED),
+        "truncated": (good[:-1], TRUNCATED),
+        "half": (good[: len(good) // 2], TRUNCATED),
+        "other_type": (protocol.new_command().encode(), FINGERPRINT),
+        "garbage": (b"\xde\xad\xbe\xef" * 50, FINGERPRINT),
+        "trailing_bytes": (good + b"\x00", DECODE_ERROR),
+        "nan": (nan_state.encode(), NON_FINITE),
+        "inf_2d": (inf_cmd_as_state.encode(), NON_FINITE),
+        "bad_quaternion": (bad_range.encode(), OUT_OF_RANGE),
+    }
+
+
+@pytest.mark.parametrize("case", list(_malformed_packets()))
+def test_each_malformed_packet_is_counted_by_reason_and_dropped(tr, case):
+    data, reason = _malformed_packets()[case]
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t, validator=protocol.validate_robot_state)
+    tr.publish_raw(CH_STATE, data)
+    tr.publish(CH_STATE, _state(9))  # a good one after it still gets through
+    assert tr.drain() == 2
+    assert tr.rejected == {reason: 1}
+    assert tr.rejected_by_channel == {(CH_STATE, reason): 1}
+    assert tr.rejected_total == 1
+    assert tr.last_reject[CH_STATE].startswith(reason)
+    assert inbox.count == 1 and inbox.msg.seq == 9
+
+
+def test_malformed_variable_length_messages(tr):
+    tr.subscribe("MOCAP", ldlcm.mocap_t, validator=protocol.validate_mocap)
+    tr.subscribe("MAP", ldlcm.heightmap_t, validator=protocol.validate_heightmap)
+    tr.subscribe("REPLY", ldlcm.param_reply_t)
+    m = protocol.new_mocap(num_markers=2)
+    good = m.encode()
+    # num_markers is the int32 right after the fixed-size part, which ends
+    # 8 bytes (num_markers, num_boards) before the end of an empty mocap_t.
+    off = len(protocol.new_mocap().encode()) - 8
+    assert good[off:off + 4] == struct.pack(">i", 2)
+    neg = good[:off] + struct.pack(">i", -1) + good[off + 4:]
+    huge = good[:off] + struct.pack(">i", 2**31 - 1) + good[off + 4:]
+    tr.publish_raw("MOCAP", neg)
+    tr.publish_raw("MOCAP", huge)
+    hm = ldlcm.heightmap_t()
+    hm.nx, hm.ny, hm.resolution, hm.height = 1, 2, 0.0, [[0.0, 0.0]]
+    tr.publish("MAP", hm)  # resolution 0
+    r = ldlcm.param_reply_t()
+    r.name, r.message = "gains.kp", "refused"
+    data = r.encode()
+    tr.publish_raw("REPLY", data[:-4])  # cut inside the last string
+    tr.publish_raw("REPLY", data[:-1] + b"X")  # string without its NUL terminator
+    tr.drain()
+    assert tr.rejected_by_channel == {("MOCAP", DECODE_ERROR): 1, ("MOCAP", TRUNCATED): 1,
+                                      ("MAP", OUT_OF_RANGE): 1, ("REPLY", TRUNCATED): 1,
+                                      ("REPLY", DECODE_ERROR): 1}
+
+
+def test_raising_validator_and_callback_are_counted_not_raised(tr):
+    def bad_validator(msg):
+        raise RuntimeError("bug")
+
+    def bad_callback(msg):
+        raise KeyError("bug")
+
+    a = tr.subscribe("A", ldlcm.robot_state_t, validator=bad_validator)
+    b = tr.subscribe("B", ldlcm.robot_state_t, on_message=bad_callback)
+    tr.publish("A", _state(1))
+    tr.publish("B", _state(2))
+    tr.drain()
+    assert tr.rejected == {HANDLER_ERROR: 2}
+    assert a.msg is None  # a validator that raises drops the message
+    assert b.msg.seq == 2  # the message itself was valid
+
+
+def test_drain_is_bounded(tr):
+    tr.subscribe(CH_STATE, ldlcm.robot_state_t)
+    for seq in range(10):
+        tr.publish(CH_STATE, _state(seq))
+    assert tr.drain(max_events=4) == 4
+    assert tr.drain() == 6
+
+
+def test_drain_waits_up_to_the_timeout(tr):
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t)
+    t0 = time.monotonic()
+    assert tr.drain(0.05) == 0
+    assert time.monotonic() - t0 >= 0.04
+    assert not tr.wait_for(inbox, 0.02)
+
+
+def test_unopenable_url_fails_loudly_at_start_up():
+    with pytest.raises(OSError, match="cannot open LCM at 'nosuch://'"):
+        Transport("nosuch://")
+
+
+def test_non_finite_field_names_the_field():
+    cmd = protocol.new_command()
+    assert transport.non_finite_field(cmd) is None
+    cmd.force_gain[3][2][1] = float("-inf")
+    assert transport.non_finite_field(cmd) == "force_gain"
+    cmd = protocol.new_command()
+    cmd.k = [1e308] * 12  # finite values whose sum overflows are still finite
+    assert transport.non_finite_field(cmd) is None
+    assert transport.decode(ldlcm.robot_command_t, cmd.encode())[1] is None
+
+
+# A robot-side process for the udpm test: 100 states 1 ms apart (10x the robot's
+# rate; an unpaced burst overflows the kernel's socket buffer, which also drops
+# the newest packets, before LCM ever sees them).
+BURST = """
+import sys, time
+from lddaemon import protocol
+from lddaemon.transport import Transport, CH_STATE
+tr = Transport(sys.argv[1])
+time.sleep(0.3)
+for seq in range(1, 101):
+    tr.publish(CH_STATE, protocol.new_state(seq=seq))
+    time.sleep(0.001)
+"""
+
+
+def test_udpm_two_processes_newest_wins():
+    if os.environ.get("LDD_NETNS") != "1":
+        pytest.fail("sends udpm multicast: run inside tools/netns (`make test` does)")
+    url = "udpm://239.255.76.67:7711?ttl=0"
+    tr = Transport(url)
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t, validator=protocol.validate_robot_state)
+    proc = subprocess.run([sys.executable, "-c", BURST, url], timeout=20)
+    assert proc.returncode == 0
+    time.sleep(0.1)  # all 100 wait in LCM's queue; one drain must take them all
+    tr.drain(1.0)
+    assert inbox.msg is not None and inbox.msg.seq == 100
+    assert tr.rejected_total == 0
+    assert inbox.count == 100  # nothing dropped below QUEUE_CAPACITY
+
+
+def test_command_channel_constant_matches_the_lcm_comment():
+    # The .lcm header names the channel; the constant is its single definition in code.
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "lcmtypes" / "robot_command_t.lcm").read_text()
+    assert f"channel {CH_COMMAND}" in text
