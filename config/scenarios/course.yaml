@@ -1,0 +1,10 @@
+name: course
+description: >
+  Demo course: flat perceived ground with scattered UNPERCEIVED blocks of
+  2-4 cm along the path (seeded), invisible in the heightmap.
+floor: {z: 0.0, slope_deg: 0.0, perceived: true}
+features:
+  obstacles: {type: scatter, seed: 7, count: 12, x_range: [0.3, 2.0], y_range: [-0.15, 0.15],
+              height_range: [0.02, 0.04], size_range: [0.05, 0.10], perceived: false}
+start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
+heightmap: {x_min: -0.5, x_max: 2.5, y_min: -0.5, y_max: 0.5, resolution: 0.02}

@@ -1,0 +1,150 @@
+"""The robot's wire messages: LCM structs <-> the simulator's numpy world.
+
+Only the robot's own messages (lcmtypes/robot_command_t, robot_state_t,
+mocap_t, heightmap_t) plus the simulator-only sim_truth_t. Arrays are API
+order on both sides (lddaemon.robot), so no reordering happens here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from ldlcm import heightmap_t, mocap_t, robot_command_t, robot_state_t, sim_truth_t
+
+from lddaemon.robot import NUM_LEGS
+
+from .sensors import ViconFrame
+from .servo import ServoCommand
+from .sim import SimRobot
+
+
+def command_from_msg(msg: robot_command_t) -> ServoCommand:
+    """A decoded robot_command_t as a :class:`ServoCommand` (API order)."""
+    return ServoCommand(
+        servo_type=np.asarray(msg.servo_type, np.int8),
+        q_d=np.asarray(msg.q_d, float),
+        qd_d=np.asarray(msg.qd_d, float),
+        ff_d=np.asarray(msg.ff_d, float),
+        k=np.asarray(msg.k, float),
+        b=np.asarray(msg.b, float),
+        tau_d=np.asarray(msg.tau_d, float),
+        tau_min=np.asarray(msg.tau_min, float),
+        tau_max=np.asarray(msg.tau_max, float),
+        leg_mode=np.asarray(msg.leg_mode, np.int8),
+        force_gain=np.asarray(msg.force_gain, float).reshape(NUM_LEGS, 3, 3),
+        f_d=np.asarray(msg.f_d, float).reshape(NUM_LEGS, 3),
+        reenable=bool(msg.reenable),
+        seq=int(msg.seq),
+        utime=int(msg.utime),
+    )
+
+
+def command_to_msg(
+    cmd: ServoCommand, seq: int, utime: int, state_seq: int = -1, state_utime: int = -1
+) -> robot_command_t:
+    """Inverse of :func:`command_from_msg` (used by tests and the benchmark client)."""
+    m = robot_command_t()
+    m.utime, m.seq, m.state_seq, m.state_utime = utime, seq, state_seq, state_utime
+    m.reenable = int(cmd.reenable)
+    m.servo_type = [int(x) for x in cmd.servo_type]
+    for name in ("q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max"):
+        setattr(m, name, [float(x) for x in getattr(cmd, name)])
+    m.leg_mode = [int(x) for x in cmd.leg_mode]
+    m.force_gain = np.asarray(cmd.force_gain, float).tolist()
+    m.f_d = np.asarray(cmd.f_d, float).tolist()
+    return m
+
+
+def state_msg(
+    sim: SimRobot,
+    seq: int,
+    status_extra: int,
+    skipped_cycles: int,
+    queued_packets: int,
+    cpu_temperature: float,
+) -> robot_state_t:
+    """robot_state_t of the robot now (sensor sample of the latest tick).
+
+    ``status_extra`` adds flags the runner owns (none today; KILLSWITCH would be one).
+    """
+    servo = sim.servo
+    m = robot_state_t()
+    m.utime = sim.utime
+    m.seq = seq
+    m.command_seq = servo.applied_seq
+    m.command_utime = servo.applied_utime
+    sim.battery.update(sim.t, servo.tau)
+    status = robot_state_t.CALIBRATED | status_extra
+    if servo.frozen:
+        status |= robot_state_t.FROZEN
+    if servo.watchdog_tripped:
+        status |= robot_state_t.WATCHDOG
+    if servo.refused:
+        status |= robot_state_t.COMMAND_REFUSED
+    if sim.battery.undervoltage:
+        status |= robot_state_t.UNDERVOLTAGE
+    m.status = status
+    m.joint_flags = servo.joint_flags(sim.q_meas).tolist()
+    m.skipped_cycles = skipped_cycles
+    m.late_packets = servo.late_packets
+    m.queued_packets = queued_packets
+    m.battery_voltage = sim.battery.voltage
+    m.battery_current = sim.battery.current
+    m.cpu_temperature = cpu_temperature
+    quat, gyro, acc = sim.imu_sample()
+    m.imu_quat, m.imu_gyro, m.imu_acc = quat.tolist(), gyro.tolist(), acc.tolist()
+    m.q = sim.q_meas.tolist()
+    m.qd = sim.qd_meas.tolist()
+    m.tau = servo.tau.tolist()
+    c = servo.command
+    m.q_d, m.qd_d, m.ff_d = c.q_d.tolist(), c.qd_d.tolist(), c.ff_d.tolist()
+    m.foot_force = sim.sample_foot_force().tolist()
+    m.proximity = sim.proximity()
+    return m
+
+
+def mocap_msg(frame: ViconFrame, seq: int, arrival_utime: int, capture_utime: int) -> mocap_t:
+    """mocap_t of one VICON frame (no markers, no terrain boards)."""
+    m = mocap_t()
+    m.utime, m.seq, m.frame_number, m.capture_utime = (
+        arrival_utime,
+        seq,
+        frame.frame_number,
+        capture_utime,
+    )
+    m.trunk_pos, m.trunk_quat, m.trunk_age = (
+        frame.trunk_pos.tolist(),
+        frame.trunk_quat.tolist(),
+        frame.trunk_age,
+    )
+    m.upper_leg_pos, m.upper_leg_quat = frame.upper_pos.tolist(), frame.upper_quat.tolist()
+    m.upper_leg_age = [int(a) for a in frame.upper_age]
+    m.lower_leg_pos, m.lower_leg_quat = frame.lower_pos.tolist(), frame.lower_quat.tolist()
+    m.lower_leg_age = [int(a) for a in frame.lower_age]
+    m.num_markers, m.marker_pos, m.marker_age = 0, [], []
+    m.num_boards, m.board_id, m.board_pos, m.board_quat, m.board_age = 0, [], [], [], []
+    return m
+
+
+def truth_msg(sim: SimRobot, seq: int) -> sim_truth_t:
+    m = sim_truth_t()
+    m.utime, m.seq = sim.utime, seq
+    m.qpos = sim.qpos_api().tolist()
+    m.qvel = sim.qvel_api().tolist()
+    m.p_WF = sim.foot_positions_W().tolist()
+    force_W, contact, fallen = sim.contacts()
+    m.contact_force_W = force_W.tolist()
+    m.foot_contact = [int(c) for c in contact]
+    m.fallen = int(fallen)
+    m.frozen = int(sim.servo.frozen)
+    return m
+
+
+def heightmap_msg(
+    x0: float, y0: float, resolution: float, heights: np.ndarray, seq: int, utime: int
+) -> heightmap_t:
+    m = heightmap_t()
+    m.utime, m.seq = utime, seq
+    m.nx, m.ny = heights.shape
+    m.x0, m.y0, m.resolution = x0, y0, resolution
+    m.height = heights.astype(np.float32).tolist()
+    return m

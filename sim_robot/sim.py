@@ -1,0 +1,336 @@
+"""SimRobot: the simulated LittleDog, one servo tick at a time.
+
+:class:`SimRobot` is the one adapter that reads MuJoCo arrays (``qpos``,
+``qvel``, ``qacc``, ``xpos``, ``xquat``/``xmat``, ``cfrc_ext``, contacts);
+everything else (servo, sensors, link, protocol) sees numpy arrays in API
+order with the frames named below.
+
+Frames: W world, B trunk (= IMU frame), L lower-leg link of a leg (= foot
+force sensor frame; the foot body has the same axes), U upper-leg link.
+
+Timing of one tick (robot time t -> t + 2.5 ms): the servo computes the
+torque from the sensor sample taken at t; the torque is held (zero-order
+hold) over ``substeps`` physics steps; then the sensors sample the new state
+at t + 2.5 ms. Foot forces come from the contact solution of the last
+physics step (at most one physics step, 0.625 ms, old).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from lddaemon.robot import (
+    API_JOINT_NAMES,
+    FOOT_NAMES,
+    FOOT_RADIUS,
+    FORE,
+    NUM_JOINTS,
+    NUM_LEGS,
+    Q_MAX,
+    Q_MIN,
+    SIDE,
+    JointOrdering,
+    RobotConfig,
+    quat_wxyz_to_xyzw,
+)
+
+from .scenarios import Scenario
+from .sensors import Battery, FootForceSensors, Imu, JointEncoders, Vicon
+from .servo import Servo, ServoCommand
+from .sim_config import SimConfig
+from .world import (
+    GROUP_PERCEIVED,
+    GROUP_UNPERCEIVED,
+    ROOT_JOINT,
+    TRUNK_BODY,
+    TRUNK_GEOM,
+    build_world,
+    foot_geom_name,
+    lower_leg_name,
+    shank_geom_name,
+    upper_leg_name,
+)
+
+# A shank contact this close to the knee joint [m] counts as "the knee touched
+# the ground" (fallen); contacts lower on the shank happen when stepping on an
+# edge and are not a fall.
+KNEE_CONTACT_RADIUS = 0.03
+# Clearance [m] between the feet and the terrain when the robot is placed.
+PLACE_CLEARANCE = 0.0005
+RAY_TOP = 5.0  # [m] height rays start from
+
+
+def nominal_posture(hip_rx: float, hip_ry: float, knee_ry: float) -> np.ndarray:
+    """API-order joint angles (12,) from the FL leg's angles, mirrored:
+    hind legs negate hip_ry and knee_ry, right legs negate hip_rx."""
+    q = np.empty(NUM_JOINTS)
+    for leg in range(NUM_LEGS):
+        q[3 * leg : 3 * leg + 3] = (SIDE[leg] * hip_rx, FORE[leg] * hip_ry, FORE[leg] * knee_ry)
+    return q
+
+
+class SimRobot:
+    """The robot's physics, on-board servo and sensors (no transport, no clock).
+
+    ``t`` [s] is the robot clock: ``tick * servo_period`` exactly (integer
+    ticks, so lockstep runs are bit-reproducible).
+    """
+
+    def __init__(self, cfg: SimConfig, robot_cfg: RobotConfig, scenario: Scenario, seed: int = 0):
+        self.cfg, self.robot_cfg, self.scenario, self.seed = cfg, robot_cfg, scenario, seed
+        self.spec = build_world(scenario, robot_cfg, cfg.physics, cfg.timestep)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        names = [m.joint(j).name for j in range(m.njnt) if m.joint(j).name != ROOT_JOINT]
+        self.ordering = JointOrdering.from_engine_names(names)
+        self.qpos_adr = np.array([m.jnt_qposadr[m.joint(n).id] for n in API_JOINT_NAMES])
+        self.dof_adr = np.array([m.jnt_dofadr[m.joint(n).id] for n in API_JOINT_NAMES])
+        self.act_id = np.array([m.actuator(n).id for n in API_JOINT_NAMES])
+        self.trunk_id = m.body(TRUNK_BODY).id
+        self.foot_body = np.array([m.body(n).id for n in FOOT_NAMES])
+        self.lower_body = np.array([m.body(lower_leg_name(leg)).id for leg in range(NUM_LEGS)])
+        self.upper_body = np.array([m.body(upper_leg_name(leg)).id for leg in range(NUM_LEGS)])
+        self.foot_geom = np.array([m.geom(foot_geom_name(leg)).id for leg in range(NUM_LEGS)])
+        self.shank_geom = np.array([m.geom(shank_geom_name(leg)).id for leg in range(NUM_LEGS)])
+        self.trunk_geom = m.geom(TRUNK_GEOM).id
+        self.tracked_body = np.concatenate([[self.trunk_id], self.upper_body, self.lower_body])
+        self.substeps = cfg.physics.substeps
+        self.g_W = np.array(m.opt.gravity)
+        self.servo = Servo(
+            robot_cfg.per_joint("torque_limit"),
+            Q_MIN,
+            Q_MAX,
+            cfg.watchdog_timeout,
+            cfg.frozen.k,
+            cfg.frozen.b,
+            cfg.motion_limit_margin,
+        )
+        # measured sensor sample of the current time (buffers reused every tick)
+        self.q_meas = np.zeros(NUM_JOINTS)
+        self.qd_meas = np.zeros(NUM_JOINTS)
+        self.foot_force_meas = np.zeros((NUM_LEGS, 3))
+        self._f_L = np.zeros((NUM_LEGS, 3))
+        self._ray_geom = np.zeros(1, np.int32)
+        self.reset()
+
+    # --- set-up ---------------------------------------------------------------
+    def _seed_sensors(self) -> None:
+        streams = np.random.SeedSequence(self.seed).spawn(5)
+        rng = [np.random.default_rng(s) for s in streams]
+        s = self.cfg.sensors
+        self.encoders = JointEncoders(s.joints, rng[0])
+        self.foot_sensors = FootForceSensors(s.foot_force, rng[1])
+        self.imu = Imu(s.imu, rng[2])
+        self.vicon = Vicon(self.cfg.vicon, rng[3])
+        self.battery = Battery(self.cfg.battery)
+
+    def terrain_height(self, x: float, y: float, perceived_only: bool = False) -> float:
+        """Terrain height z [m] in W below (x, y) by a vertical ray (nan if none)."""
+        groups = np.zeros(6, np.uint8)
+        groups[GROUP_PERCEIVED] = 1
+        groups[GROUP_UNPERCEIVED] = 0 if perceived_only else 1
+        dist = mujoco.mj_ray(
+            self.model,
+            self.data,
+            np.array([x, y, RAY_TOP]),
+            np.array([0.0, 0.0, -1.0]),
+            groups,
+            1,
+            -1,
+            self._ray_geom,
+        )
+        return RAY_TOP - dist if dist >= 0 else float("nan")
+
+    def reset(self, q_api: np.ndarray | None = None) -> None:
+        """Place the robot at the scenario start, feet just touching the terrain.
+
+        ``q_api`` (12,) joint angles (default: the nominal standing posture of
+        config/sim.yaml). The trunk is yawed by ``start.yaw_deg`` and pitched
+        parallel to a sloped floor. Servo back to INITIAL (LIMP), clock to 0.
+        """
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        ini = self.cfg.initial
+        q = (
+            nominal_posture(ini.hip_rx, ini.hip_ry, ini.knee_ry)
+            if q_api is None
+            else np.asarray(q_api)
+        )
+        st = self.scenario.start
+        slope = np.radians(self.scenario.floor.slope_deg)
+        qyaw = np.array(
+            [np.cos(np.radians(st.yaw_deg) / 2), 0, 0, np.sin(np.radians(st.yaw_deg) / 2)]
+        )
+        qpitch = np.array([np.cos(-slope / 2), 0, np.sin(-slope / 2), 0])
+        quat = np.zeros(4)
+        mujoco.mju_mulQuat(quat, qyaw, qpitch)
+        d.qpos[0:3] = (st.x, st.y, RAY_TOP - 1.0)
+        d.qpos[3:7] = quat
+        d.qpos[self.qpos_adr] = q
+        mujoco.mj_kinematics(m, d)
+        gaps = []
+        for leg in range(NUM_LEGS):
+            p = d.xpos[self.foot_body[leg]]
+            ground = self.terrain_height(p[0], p[1])
+            gaps.append(p[2] - ground - FOOT_RADIUS / np.cos(slope))
+        d.qpos[2] -= min(gaps) - PLACE_CLEARANCE
+        mujoco.mj_forward(m, d)
+        self.tick = 0
+        self.servo.reset()
+        self._seed_sensors()
+        self._sample_sensors()
+        self.sample_foot_force()
+
+    # --- the loop -------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.tick * self.cfg.servo_period
+
+    @property
+    def utime(self) -> int:
+        return round(self.tick * self.cfg.servo_period * 1e6)
+
+    def receive(self, cmd: ServoCommand) -> bool:
+        """A command reaches the robot now (after the link); True if in force."""
+        return self.servo.receive(cmd, self.t)
+
+    def step_tick(self) -> None:
+        """One 400 Hz servo tick: servo law on the current sample, hold, sample."""
+        if self.servo.needs_foot_force:
+            self.sample_foot_force()
+        tau = self.servo.update(self.t, self.q_meas, self.qd_meas, self.foot_force_meas)
+        self.data.ctrl[self.act_id] = tau
+        mujoco.mj_step(self.model, self.data, nstep=self.substeps)
+        self.tick += 1
+        self._sample_sensors()
+
+    def step(self, ticks: int) -> None:
+        for _ in range(ticks):
+            self.step_tick()
+
+    def _sample_sensors(self) -> None:
+        """Joint encoders every tick (the servo always needs them)."""
+        d = self.data
+        self.encoders.measure(
+            d.qpos[self.qpos_adr], d.qvel[self.dof_adr], self.q_meas, self.qd_meas
+        )
+
+    def sample_foot_force(self) -> np.ndarray:
+        """Measure the foot forces now into ``foot_force_meas`` (4, 3) [N], frame L.
+
+        Done every tick while force control is on, else only when a state is
+        reported (the value is then used by nobody else): saves 400 Hz work.
+        """
+        self.foot_sensors.measure(self.foot_force_L(), self.foot_force_meas)
+        return self.foot_force_meas
+
+    # --- true quantities (named frames) --------------------------------------
+    def foot_force_L(self) -> np.ndarray:
+        """(4, 3) true force of the terrain on each foot in its lower-leg frame L [N]."""
+        d = self.data
+        mujoco.mj_rnePostConstraint(self.model, d)
+        f_W = d.cfrc_ext[self.foot_body, 3:6]  # (4, 3), world axes
+        R_WL = d.xmat[self.foot_body].reshape(NUM_LEGS, 3, 3)  # foot axes = lower-leg axes
+        np.einsum("lji,lj->li", R_WL, f_W, out=self._f_L)  # R_WL^T f_W
+        return self._f_L
+
+    def q_true(self) -> np.ndarray:
+        return self.data.qpos[self.qpos_adr].copy()
+
+    def qd_true(self) -> np.ndarray:
+        return self.data.qvel[self.dof_adr].copy()
+
+    def p_WB(self) -> np.ndarray:
+        return self.data.qpos[0:3].copy()
+
+    def quat_WB_xyzw(self) -> np.ndarray:
+        return quat_wxyz_to_xyzw(self.data.qpos[3:7])
+
+    def imu_sample(self):
+        """Measured (quat_WB (x, y, z, w), w_WB_B [rad/s], specific force in B [m/s^2])."""
+        d = self.data
+        R_WB = d.xmat[self.trunk_id].reshape(3, 3)
+        return self.imu.measure(self.quat_WB_xyzw(), R_WB, d.qvel[3:6], d.qacc[0:3], self.g_W)
+
+    def body_poses(self):
+        """True poses in W of trunk, upper legs (hip_ry origin), lower legs (knee):
+        (p_WB (3), quat_WB (4), p_WU (4, 3), quat_WU (4, 4), p_WL (4, 3), quat_WL (4, 4));
+        quaternions (x, y, z, w)."""
+        d = self.data
+        return (
+            d.xpos[self.trunk_id].copy(),
+            d.xquat[self.trunk_id][[1, 2, 3, 0]].copy(),
+            d.xpos[self.upper_body].copy(),
+            d.xquat[self.upper_body][:, [1, 2, 3, 0]].copy(),
+            d.xpos[self.lower_body].copy(),
+            d.xquat[self.lower_body][:, [1, 2, 3, 0]].copy(),
+        )
+
+    def capture_vicon(self) -> None:
+        """Capture a VICON frame now if one is due (call every tick)."""
+        if self.vicon.capture_due(self.t):
+            d = self.data
+            self.vicon.capture(
+                self.t,
+                d.xpos[self.tracked_body].copy(),
+                d.xquat[self.tracked_body][:, [1, 2, 3, 0]],
+            )
+
+    def proximity(self) -> float:
+        """Trunk origin height above the terrain below it [m] (all terrain: a real sensor)."""
+        p = self.data.qpos[0:3]
+        h = self.terrain_height(p[0], p[1])
+        return float(p[2] - h) if np.isfinite(h) else RAY_TOP
+
+    def contacts(self):
+        """Ground contact truth: (contact_force_W (4, 3) [N], foot_contact (4,) bool, fallen bool).
+
+        fallen: the trunk box or a shank near its knee (KNEE_CONTACT_RADIUS)
+        touches the terrain.
+        """
+        d = self.data
+        mujoco.mj_rnePostConstraint(self.model, d)
+        force_W = d.cfrc_ext[self.foot_body, 3:6].copy()
+        n = d.ncon
+        geoms = d.contact.geom[:n] if n else np.zeros((0, 2), int)
+        foot_contact = np.array([np.any(geoms == g) for g in self.foot_geom])
+        fallen = bool(np.any(geoms == self.trunk_geom))
+        for leg in range(NUM_LEGS):
+            hit = np.any(geoms == self.shank_geom[leg], axis=1)
+            if hit.any():
+                knee = d.xpos[self.lower_body[leg]]
+                dist = np.linalg.norm(d.contact.pos[:n][hit] - knee, axis=1)
+                fallen |= bool(np.any(dist < KNEE_CONTACT_RADIUS))
+        return force_W, foot_contact, fallen
+
+    def foot_positions_W(self) -> np.ndarray:
+        """(4, 3) foot centres p_WF in W [m]."""
+        return self.data.xpos[self.foot_body].copy()
+
+    def qpos_api(self) -> np.ndarray:
+        """MuJoCo qpos with the joints in API order (sim_truth_t.qpos)."""
+        d = self.data
+        return np.concatenate([d.qpos[0:7], d.qpos[self.qpos_adr]])
+
+    def qvel_api(self) -> np.ndarray:
+        d = self.data
+        return np.concatenate([d.qvel[0:6], d.qvel[self.dof_adr]])
+
+    def heightmap(self):
+        """Perceived terrain on the scenario grid: (x0, y0, resolution, heights (nx, ny)).
+
+        Vertical rays hit perceived terrain only; cells with none read the floor height.
+        """
+        hm = self.scenario.heightmap
+        nx = int(np.floor((hm.x_max - hm.x_min) / hm.resolution + 1e-9)) + 1
+        ny = int(np.floor((hm.y_max - hm.y_min) / hm.resolution + 1e-9)) + 1
+        h = np.empty((nx, ny))
+        for i in range(nx):
+            for j in range(ny):
+                z = self.terrain_height(
+                    hm.x_min + i * hm.resolution, hm.y_min + j * hm.resolution, perceived_only=True
+                )
+                h[i, j] = z if np.isfinite(z) else self.scenario.floor.z
+        return hm.x_min, hm.y_min, hm.resolution, h

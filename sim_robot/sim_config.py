@@ -1,0 +1,215 @@
+"""Typed configuration of the simulated robot (``config/sim.yaml``).
+
+Loaded strictly by :func:`lddaemon.config.load` (``config.load(SimConfig, "sim")``):
+an unknown or missing key is an error naming the file and key. Times are in
+seconds, angles in radians, forces in N, torques in N m unless a suffix says
+otherwise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+
+def _check(cond: bool, name: str, value: object, what: str) -> None:
+    if not cond:
+        raise ValueError(f"{name} = {value!r}: {what}")
+
+
+def _nonneg(obj: object, *names: str) -> None:
+    for name in names:
+        v = getattr(obj, name)
+        _check(v >= 0.0, name, v, "must be >= 0")
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """MuJoCo options. ``timestep = 1 / (servo_rate_hz * substeps)``."""
+
+    substeps: int  # physics steps per servo tick (torque held over them)
+    cone: Literal["elliptic", "pyramidal"]
+    impratio: float  # friction-to-normal impedance ratio (elliptic cones)
+    friction: tuple[float, float, float]  # sliding, torsional [m], rolling [m]
+    foot_condim: int  # 3 (sliding only) or 6 (+ torsional and rolling)
+    solref: tuple[float, float]  # contact time constant [s], damping ratio
+    solimp: tuple[float, float, float]  # dmin, dmax, width [m]
+    iterations: int
+    ls_iterations: int
+    tolerance: float
+
+    def __post_init__(self):
+        _check(self.substeps >= 1, "substeps", self.substeps, "must be >= 1")
+        _check(
+            self.foot_condim in (1, 3, 4, 6),
+            "foot_condim",
+            self.foot_condim,
+            "must be 1, 3, 4 or 6",
+        )
+        _check(self.impratio >= 1.0, "impratio", self.impratio, "must be >= 1")
+        _check(all(f >= 0 for f in self.friction), "friction", self.friction, "must be >= 0")
+        _check(self.solref[0] > 0 and self.solref[1] > 0, "solref", self.solref, "must be > 0")
+        _check(
+            0 < self.solimp[0] <= self.solimp[1] < 1,
+            "solimp",
+            self.solimp,
+            "need 0 < dmin <= dmax < 1",
+        )
+
+
+@dataclass(frozen=True)
+class LinkDirection:
+    """One direction of the wireless link."""
+
+    latency: float  # fixed one-way delay [s]
+    jitter: float  # extra delay, uniform in [0, jitter] [s] (may reorder packets)
+    loss: float  # probability a packet is lost, 0..1
+
+    def __post_init__(self):
+        _nonneg(self, "latency", "jitter")
+        _check(0.0 <= self.loss < 1.0, "loss", self.loss, "must be in [0, 1)")
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    to_robot: LinkDirection  # robot_command_t, host -> robot
+    to_host: LinkDirection  # robot_state_t, robot -> host
+
+
+@dataclass(frozen=True)
+class FrozenConfig:
+    """Watchdog hold: PD to the angles at the moment of freezing."""
+
+    k: float  # [N m/rad]
+    b: float  # [N m s/rad]
+
+    def __post_init__(self):
+        _nonneg(self, "k", "b")
+
+
+@dataclass(frozen=True)
+class JointSensorConfig:
+    resolution: float  # encoder quantum [rad]
+    q_noise: float  # std of angle noise [rad], before quantisation
+    qd_noise: float  # std of velocity noise [rad/s]
+
+    def __post_init__(self):
+        _nonneg(self, "resolution", "q_noise", "qd_noise")
+
+
+@dataclass(frozen=True)
+class ImuConfig:
+    quat_noise: float  # std of orientation error per axis [rad]
+    gyro_noise: float  # [rad/s] std
+    gyro_bias: float  # std of the constant per-axis bias drawn at start [rad/s]
+    acc_noise: float  # [m/s^2] std
+    acc_bias: float  # [m/s^2] std of the constant bias
+
+    def __post_init__(self):
+        _nonneg(self, "quat_noise", "gyro_noise", "gyro_bias", "acc_noise", "acc_bias")
+
+
+@dataclass(frozen=True)
+class FootForceConfig:
+    noise: float  # [N] std per component
+    bias: float  # [N] std of the constant per-component bias
+
+    def __post_init__(self):
+        _nonneg(self, "noise", "bias")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    joints: JointSensorConfig
+    imu: ImuConfig
+    foot_force: FootForceConfig
+
+
+@dataclass(frozen=True)
+class ViconConfig:
+    rate_hz: float  # camera frame rate (100, or 120)
+    latency: float  # capture -> arrival at the host [s]
+    pos_noise: float  # [m] std per axis
+    rot_noise: float  # [rad] std per axis
+    dropout: float  # probability a body is not seen in a frame (its age grows)
+
+    def __post_init__(self):
+        _check(self.rate_hz > 0, "rate_hz", self.rate_hz, "must be > 0")
+        _nonneg(self, "latency", "pos_noise", "rot_noise")
+        _check(0.0 <= self.dropout < 1.0, "dropout", self.dropout, "must be in [0, 1)")
+
+
+@dataclass(frozen=True)
+class BatteryConfig:
+    """Open-circuit voltage falls linearly; the load current sags it further."""
+
+    v_full: float  # [V] at start
+    v_min: float  # [V] UNDERVOLTAGE below this
+    drain_rate: float  # [V/s] fall of the open-circuit voltage
+    r_internal: float  # [ohm]
+    idle_current: float  # [A] electronics
+    current_per_nm2: float  # [A/(N m)^2] copper-loss model of the motor current
+
+    def __post_init__(self):
+        _nonneg(self, "drain_rate", "r_internal", "idle_current", "current_per_nm2")
+        _check(self.v_full > self.v_min > 0, "v_min", self.v_min, "need v_full > v_min > 0")
+
+
+@dataclass(frozen=True)
+class InitialConfig:
+    """Nominal standing posture, front left leg; the other legs are mirrored.
+
+    Hind legs use ``-hip_ry``/``-knee_ry`` (knees point towards each other),
+    right legs ``-hip_rx``.
+    """
+
+    hip_rx: float
+    hip_ry: float
+    knee_ry: float
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    servo_rate_hz: float  # on-board servo rate (400 Hz)
+    host_period: float  # host control period (0.01 s); one state per period
+    watchdog_timeout: float  # [s] no fresh command for this long -> FROZEN
+    motion_limit_margin: float  # [rad] AT_MOTION_LIMIT within this of a joint limit
+    lockstep_resend: float  # [s wall] lockstep: resend the state if no command came
+    truth_rate_hz: float  # SIM_TRUTH rate
+    heightmap_period: float  # [s] heightmap republish period (perceived terrain only)
+    cpu_temperature: float  # [deg C] reported constant
+    lcm_url: str
+    physics: PhysicsConfig
+    link: LinkConfig
+    frozen: FrozenConfig
+    sensors: SensorConfig
+    vicon: ViconConfig
+    battery: BatteryConfig
+    initial: InitialConfig
+
+    def __post_init__(self):
+        _check(self.servo_rate_hz > 0, "servo_rate_hz", self.servo_rate_hz, "must be > 0")
+        ticks = self.host_period * self.servo_rate_hz
+        _check(
+            abs(ticks - round(ticks)) < 1e-9 and round(ticks) >= 1,
+            "host_period",
+            self.host_period,
+            "must be a whole number of servo periods",
+        )
+        _check(self.watchdog_timeout > 0, "watchdog_timeout", self.watchdog_timeout, "must be > 0")
+        _check(self.lockstep_resend > 0, "lockstep_resend", self.lockstep_resend, "must be > 0")
+        _check(self.truth_rate_hz > 0, "truth_rate_hz", self.truth_rate_hz, "must be > 0")
+        _check(self.heightmap_period > 0, "heightmap_period", self.heightmap_period, "must be > 0")
+        _nonneg(self, "motion_limit_margin")
+
+    @property
+    def servo_period(self) -> float:
+        return 1.0 / self.servo_rate_hz
+
+    @property
+    def timestep(self) -> float:
+        return self.servo_period / self.physics.substeps
+
+    @property
+    def ticks_per_host_period(self) -> int:
+        return round(self.host_period * self.servo_rate_hz)
