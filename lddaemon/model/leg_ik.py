@@ -273,13 +273,27 @@ def leg_ik(leg: int, p_BF_B: np.ndarray) -> np.ndarray:
         leg, p_BF_B, f"needs {joint} outside its limits [{_QMIN[leg][j]}, {_QMAX[leg][j]}] rad")
 
 
-def _checked_jacobian(leg: int, q_leg: np.ndarray) -> np.ndarray:
-    J = leg_jacobian(leg, q_leg)
-    norms = np.sqrt((J * J).sum(axis=0))
-    measure = abs(float(np.linalg.det(J))) / max(float(norms.prod()), 1e-300)
+def _solve_checked(leg: int, q_leg: np.ndarray, rhs) -> np.ndarray:
+    """Solve ``J(q_leg) x = rhs`` by Cramer's rule (3x3, cheaper than LAPACK here).
+
+    Raises :class:`SingularLegError` when the normalised determinant
+    ``|det J| / prod |J_i|`` is below :data:`SINGULARITY_TOLERANCE`.
+    """
+    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = leg_jacobian(leg, q_leg).tolist()
+    # Columns a, b, c of J; rows of J^-1 are (b x c, c x a, a x b) / det.
+    bc = (b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0)
+    ca = (c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0)
+    ab = (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
+    det = a0 * bc[0] + a1 * bc[1] + a2 * bc[2]
+    norms = math.sqrt((a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
+                      * (c0 * c0 + c1 * c1 + c2 * c2))
+    measure = abs(det) / max(norms, 1e-300)
     if measure < SINGULARITY_TOLERANCE:
         raise SingularLegError(leg, q_leg, measure)
-    return J
+    r0, r1, r2 = float(rhs[0]), float(rhs[1]), float(rhs[2])
+    return np.array([bc[0] * r0 + bc[1] * r1 + bc[2] * r2,
+                     ca[0] * r0 + ca[1] * r1 + ca[2] * r2,
+                     ab[0] * r0 + ab[1] * r1 + ab[2] * r2]) / det
 
 
 def leg_ik_velocity(leg: int, q_leg: np.ndarray, v_BF_B: np.ndarray) -> np.ndarray:
@@ -289,7 +303,7 @@ def leg_ik_velocity(leg: int, q_leg: np.ndarray, v_BF_B: np.ndarray) -> np.ndarr
     (:data:`SINGULARITY_TOLERANCE`) raises :class:`SingularLegError` rather than
     returning amplified or damped (silently wrong) rates: the caller decides.
     """
-    return np.linalg.solve(_checked_jacobian(leg, q_leg), np.asarray(v_BF_B, dtype=float))
+    return _solve_checked(leg, q_leg, v_BF_B)
 
 
 def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
@@ -301,4 +315,4 @@ def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
     :func:`leg_ik_velocity`.
     """
     rhs = np.asarray(a_BF_B, dtype=float) - leg_jacobian_dot_qd(leg, q_leg, qd_leg)
-    return np.linalg.solve(_checked_jacobian(leg, q_leg), rhs)
+    return _solve_checked(leg, q_leg, rhs)

@@ -1,0 +1,24 @@
+# Crawl planner parameters: PlannerConfig (lddaemon/planning/params.py).
+# Paper section IV.B; choices and their reasons in docs/planning.md.
+# The paper gives no numbers for LittleDog; these are ours.
+v_x: 0.06            # [m/s] mean desired forward speed (paper v-bar_x)
+m_s: 0.012           # [m] static stability margin (paper m_s)
+g: 0.08              # [s] margin/sway gain (paper g): m = m_s - g|v_x| is 0 at 0.15 m/s
+step_length: 0.08    # [m] foot advance per crawl cycle
+stance_length: 0.20  # [m] front-hind foot distance of the nominal rectangle (hips at +-0.101)
+stance_width: 0.15   # [m] left-right foot distance (hip_ry joints at +-0.0596)
+trunk_height: 0.15   # [m] trunk origin above the mean foot-centre height (knees bent)
+swing_min_duration: 0.15      # [s] shortest swing of one leg
+four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
+start_stop_min_duration: 0.2  # [s] shortest start / stop segment
+swing_clearance: 0.015        # [m] foot sphere above the terrain hull while moving horizontally
+swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowering)
+terrain_profile_samples: 33   # samples of the terrain profile under a swing
+foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
+foothold_search_step: 0.005   # [m] candidate grid spacing
+foot_patch_radius: 0.015      # [m] patch for roughness and edge measures
+w_slope: 1.0         # cost per unit slope [1/(m/m)]
+w_roughness: 200.0   # cost per metre of roughness (1 mm -> 0.2)
+w_edge: 100.0        # cost per metre of height change in the patch (1 cm -> 1)
+w_distance: 20.0     # cost per metre from the nominal foothold (1 cm -> 0.2)
+max_foothold_cost: 3.0  # candidates costing more are rejected

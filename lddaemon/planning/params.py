@@ -1,0 +1,94 @@
+"""Planner parameters (loaded from ``config/planner.yaml`` by :func:`lddaemon.config.load`)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Crawl, COG planner (paper IV.B) and swing parameters. SI units.
+
+    No defaults: every value comes from ``config/planner.yaml`` (one source).
+
+    Paper parameters: ``v_x`` [m/s] mean desired forward speed (v-bar_x);
+    ``m_s`` [m] static stability margin; ``g`` [s] gain of the velocity
+    dependent margin ``m = m_s - g |v_x|`` and of the sway boundary condition
+    ``|v_y| = |v_x| (1 - g |v_x| / m_s)``.
+
+    Step sequence: ``step_length`` [m] forward advance of each foot per crawl
+    cycle; nominal foot rectangle relative to the trunk origin, ``stance_length``
+    [m] (front-hind foot distance) and ``stance_width`` [m] (left-right);
+    ``trunk_height`` [m] trunk origin above the mean foot-centre height.
+
+    Timing: ``swing_min_duration`` [s] shortest swing of one leg;
+    ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
+    ``start_stop_min_duration`` [s] shortest start (rest -> first SI) and stop
+    (last SO -> rest) segment.
+
+    Swing: ``swing_clearance`` [m] vertical clearance of the foot sphere over
+    the convex hull of the terrain profile while the foot moves horizontally;
+    ``swing_lift_fraction`` (0..0.5) fraction of the swing spent lifting (and
+    as much lowering); ``terrain_profile_samples`` samples of the profile.
+
+    Foothold search (only with a height map): ``foothold_search_radius`` [m],
+    ``foothold_search_step`` [m] candidate grid spacing, ``foot_patch_radius``
+    [m] patch for roughness and edges; cost weights ``w_slope`` [1/(m/m)],
+    ``w_roughness`` [1/m], ``w_edge`` [1/m], ``w_distance`` [1/m];
+    ``max_foothold_cost`` candidates above it are rejected.
+    """
+
+    v_x: float
+    m_s: float
+    g: float
+    step_length: float
+    stance_length: float
+    stance_width: float
+    trunk_height: float
+    swing_min_duration: float
+    four_leg_min_duration: float
+    start_stop_min_duration: float
+    swing_clearance: float
+    swing_lift_fraction: float
+    terrain_profile_samples: int
+    foothold_search_radius: float
+    foothold_search_step: float
+    foot_patch_radius: float
+    w_slope: float
+    w_roughness: float
+    w_edge: float
+    w_distance: float
+    max_foothold_cost: float
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not math.isfinite(value):
+                raise ValueError(f"{f.name} must be finite, got {value}")
+        positive = ("v_x", "step_length", "stance_length", "stance_width", "trunk_height",
+                    "swing_min_duration", "four_leg_min_duration", "start_stop_min_duration",
+                    "foothold_search_step", "foot_patch_radius")
+        for name in positive:
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        for name in ("m_s", "g", "swing_clearance", "foothold_search_radius", "w_slope",
+                     "w_roughness", "w_edge", "w_distance", "max_foothold_cost"):
+            if getattr(self, name) < 0.0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.m_s == 0.0 and self.g != 0.0:
+            raise ValueError("m_s must be > 0 when g != 0 (sway boundary condition divides by m_s)")
+        if not 0.0 < self.swing_lift_fraction < 0.5:
+            raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
+        if self.terrain_profile_samples < 2:
+            raise ValueError(f"terrain_profile_samples must be >= 2, got {self.terrain_profile_samples}")
+
+    def margin(self, v_x: float) -> float:
+        """Velocity dependent stability margin ``m = max(0, m_s - g |v_x|)`` [m] (step 3)."""
+        return max(0.0, self.m_s - self.g * abs(v_x))
+
+    def sway_speed(self, v_x: float) -> float:
+        """Sway boundary speed ``|v_y| = max(0, |v_x| (1 - g |v_x| / m_s))`` [m/s] (step 4)."""
+        if self.m_s == 0.0:
+            return abs(v_x)
+        return max(0.0, abs(v_x) * (1.0 - self.g * abs(v_x) / self.m_s))

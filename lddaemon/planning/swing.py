@@ -1,0 +1,132 @@
+"""Swing foot trajectories over the convex hull of the terrain (paper IV.B, last paragraph).
+
+A swing from lift-off ``p0`` to touch-down ``p1`` (foot centres, W) of duration
+``T`` in normalised time ``s = (t - t0) / T``:
+
+* horizontal: ``xy = p0 + (p1 - p0) u(s)``, ``u = S((s - beta/2) / (1 - beta))``,
+* vertical: up ``z = z0 + (Z - z0) S(s / beta)`` for s <= 1/2, down
+  ``z = z1 + (Z - z1) S((1 - s) / beta)`` for s > 1/2,
+
+with ``S`` the quintic smoothstep (:func:`~lddaemon.planning.splines.smoothstep5`)
+and ``beta = swing_lift_fraction``. Every piece joins with zero velocity and
+acceleration, so the trajectory is C2, and the foot is at rest (zero velocity
+*and* acceleration, like the stance feet) at lift-off and touch-down.
+
+Clearance: the terrain profile under the straight line p0 -> p1 (sampled from
+the height map, or the straight ground line on flat ground) is replaced by its
+upper convex hull ``H(u)``. The top height ``Z`` is the smallest value with
+``z(s) >= H(u(s)) + FOOT_RADIUS + swing_clearance`` for every s at which the
+foot moves horizontally (``0 < u < 1``), checked on a dense grid of s. On flat
+ground this gives a lift of ``2 * swing_clearance`` (the foot starts moving
+forward when half lifted).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lddaemon import robot
+from lddaemon.planning.params import PlannerConfig
+from lddaemon.planning.splines import smoothstep5
+from lddaemon.planning.terrain import HeightMap
+
+# Samples of s on which the clearance is imposed (denser than the hull's kinks).
+CLEARANCE_SAMPLES = 401
+
+
+def upper_hull(u: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices of the upper convex hull of points (u_k, z_k), u increasing (monotone chain)."""
+    hull: list[int] = []
+    for k in range(len(u)):
+        while len(hull) >= 2:
+            i, j = hull[-2], hull[-1]
+            # Drop j if it lies on or below the chord i -> k.
+            if (u[j] - u[i]) * (z[k] - z[i]) - (z[j] - z[i]) * (u[k] - u[i]) >= 0.0:
+                hull.pop()
+            else:
+                break
+        hull.append(k)
+    return u[hull], z[hull]
+
+
+def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap | None):
+    """(u (n',), ground z (n',)) under the line p0 -> p1; the ends are the feet's ground points.
+
+    With a height map the profile is sampled at least every half cell, so that
+    the hull of the samples bounds the bilinear surface (up to its curvature
+    inside a cell).
+    """
+    if heightmap is not None:
+        length = float(np.linalg.norm(p1[:2] - p0[:2]))
+        n = max(n, int(np.ceil(2.0 * length / heightmap.resolution)) + 1)
+    u = np.linspace(0.0, 1.0, n)
+    ground0, ground1 = p0[2] - robot.FOOT_RADIUS, p1[2] - robot.FOOT_RADIUS
+    if heightmap is None:
+        z = ground0 + (ground1 - ground0) * u
+    else:
+        xy = p0[:2] + (p1[:2] - p0[:2]) * u[:, None]
+        z = np.asarray(heightmap.height_at(xy), dtype=float)
+        z[0], z[-1] = max(z[0], ground0), max(z[-1], ground1)
+    return u, z
+
+
+class SwingTrajectory:
+    """Foot centre trajectory of one swing (see the module docstring).
+
+    ``p0``, ``p1`` (3,) [m] lift-off and touch-down foot centres in W; ``t0``
+    [s] lift-off time, ``T`` [s] duration.
+    """
+
+    def __init__(self, p0, p1, t0: float, T: float, cfg: PlannerConfig,
+                 heightmap: HeightMap | None = None):
+        self.p0 = np.asarray(p0, dtype=float).copy()
+        self.p1 = np.asarray(p1, dtype=float).copy()
+        self.t0, self.T = float(t0), float(T)
+        self.beta = cfg.swing_lift_fraction
+        self.clearance = cfg.swing_clearance
+        u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
+        self.hull_u, self.hull_z = upper_hull(u, z)
+        self.Z = self._top_height()
+
+    def hull(self, u) -> np.ndarray:
+        """Convex hull height [m] of the ground at profile parameter ``u`` in [0, 1]."""
+        return np.interp(u, self.hull_u, self.hull_z)
+
+    def _u(self, s: float) -> tuple[float, float, float]:
+        """u and its derivatives with respect to s."""
+        k = 1.0 / (1.0 - self.beta)
+        S, dS, ddS = smoothstep5((s - 0.5 * self.beta) * k)
+        return S, dS * k, ddS * k * k
+
+    def _rho(self, s: float) -> tuple[float, float, float]:
+        """Lift fraction rho(s) in [0, 1] (1 at the top) and its derivatives with respect to s."""
+        k = 1.0 / self.beta
+        if s <= 0.5:
+            S, dS, ddS = smoothstep5(s * k)
+            return S, dS * k, ddS * k * k
+        S, dS, ddS = smoothstep5((1.0 - s) * k)
+        return S, -dS * k, ddS * k * k
+
+    def _top_height(self) -> float:
+        need = self.clearance + robot.FOOT_RADIUS
+        # The foot moves horizontally for s in (beta/2, 1 - beta/2); include the ends.
+        s = np.linspace(0.5 * self.beta, 1.0 - 0.5 * self.beta, CLEARANCE_SAMPLES)
+        u = smoothstep5((s - 0.5 * self.beta) / (1.0 - self.beta))[0]
+        rho = smoothstep5(np.minimum(s, 1.0 - s) / self.beta)[0]
+        z_end = np.where(s <= 0.5, self.p0[2], self.p1[2])
+        Z = z_end + (self.hull(u) + need - z_end) / rho
+        return float(max(max(self.p0[2], self.p1[2]) + self.clearance, Z.max()))
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Foot centre position, velocity, acceleration (3,) each in W at time ``t`` [s]."""
+        s = min(max((t - self.t0) / self.T, 0.0), 1.0)
+        u, du, ddu = self._u(s)
+        rho, drho, ddrho = self._rho(s)
+        z_end = self.p0[2] if s <= 0.5 else self.p1[2]
+        dz = self.Z - z_end
+        d = self.p1 - self.p0
+        iT = 1.0 / self.T
+        p = np.array([self.p0[0] + d[0] * u, self.p0[1] + d[1] * u, z_end + dz * rho])
+        v = np.array([d[0] * du, d[1] * du, dz * drho]) * iT
+        a = np.array([d[0] * ddu, d[1] * ddu, dz * ddrho]) * (iT * iT)
+        return p, v, a

@@ -1,0 +1,112 @@
+"""Whole-body references: exact IK, still stance feet, constraint-consistent vdot."""
+
+from __future__ import annotations
+
+
+import numpy as np
+import pytest
+
+from lddaemon import robot
+from lddaemon.model.leg_ik import leg_fk, leg_jacobian
+from lddaemon.model.rigid_body import RigidBodyModel
+from lddaemon.planning import generalized_reference, plan_walk
+
+from .conftest import standing
+
+FK_TOL = 1e-6  # [m] issue: FK(q_d) reproduces the planned feet
+# Stance feet, world frame, via FK of the joint references: still to rounding.
+STANCE_VEL_TOL = 1e-9  # [m/s]
+# J_c vdot + Jdot_c v = 0 with Pinocchio (independent of leg_ik): rounding only.
+CONSTRAINT_TOL = 1e-6  # [m/s^2]
+# Lumped leg mass model vs Pinocchio's COM: legs are 14 % of the mass and their
+# COM lies within ~1 cm of the lumped point, so a few mm at most.
+COM_TOL = 0.004  # [m]
+# Finite differences of q_d, qd_d (h = 1e-6 s) against qd_d, qdd_d.
+FD_H = 1e-6
+FD_TOL_QD = 1e-4  # [rad/s]
+FD_TOL_QDD = 1e-2  # [rad/s^2]
+DISTANCE = 0.24
+
+
+@pytest.fixture(scope="module")
+def plan(cfg):
+    return plan_walk(*standing(cfg), DISTANCE, cfg)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return RigidBodyModel()
+
+
+def test_fk_of_joint_references_reproduces_feet_and_stance_is_still(plan):
+    for t in np.arange(0.0, plan.duration, 0.013):
+        ref = plan.sample(t)
+        for leg in range(robot.NUM_LEGS):
+            sl = robot.leg_slice(leg)
+            p = leg_fk(leg, ref.q_d[sl])
+            np.testing.assert_allclose(ref.p_WB + ref.R_WB @ p, ref.p_WF[leg], atol=FK_TOL)
+            v_W = ref.v_WB_W + ref.R_WB @ (leg_jacobian(leg, ref.q_d[sl]) @ ref.qd_d[sl])
+            if ref.stance[leg]:
+                np.testing.assert_allclose(v_W, 0.0, atol=STANCE_VEL_TOL)
+                np.testing.assert_allclose(ref.v_WF[leg], 0.0, atol=0.0)
+            else:
+                np.testing.assert_allclose(v_W, ref.v_WF[leg], atol=STANCE_VEL_TOL)
+
+
+def test_stance_feet_do_not_move_between_touch_down_and_lift_off(plan):
+    last = {}
+    for t in np.arange(0.0, plan.duration, 0.01):
+        ref = plan.sample(t)
+        for leg in range(robot.NUM_LEGS):
+            if ref.stance[leg]:
+                if leg in last:
+                    np.testing.assert_array_equal(ref.p_WF[leg], last[leg])
+                last[leg] = ref.p_WF[leg].copy()
+            else:
+                last.pop(leg, None)
+
+
+def test_generalized_reference_satisfies_the_contact_constraints(plan, model):
+    worst_c, worst_com = 0.0, 0.0
+    for t in np.arange(0.0, plan.duration, 0.037):
+        ref = plan.sample(t)
+        q, v, vdot = generalized_reference(ref, model.ordering)
+        model.update(q, v)
+        np.testing.assert_allclose(model.p_WF, ref.p_WF, atol=FK_TOL)
+        J_c, Jdot_v_c = model.stance_jacobian(ref.stance)
+        worst_c = max(worst_c, np.abs(J_c @ vdot + Jdot_v_c).max())
+        np.testing.assert_allclose(J_c @ v, 0.0, atol=STANCE_VEL_TOL)
+        worst_com = max(worst_com, np.linalg.norm(model.p_WCoM[:2] - ref.p_WCoG[:2]))
+    print(f"max |J_c vdot + Jdot v| = {worst_c:.2e} m/s^2; max COM xy error {worst_com * 1e3:.2f} mm")
+    assert worst_c <= CONSTRAINT_TOL
+    assert worst_com <= COM_TOL
+
+
+def test_joint_references_are_differentiable(plan):
+    for t in np.linspace(0.05, plan.duration - 0.05, 40):
+        a, b, c = plan.sample(t - FD_H), plan.sample(t + FD_H), plan.sample(t)
+        np.testing.assert_allclose((b.q_d - a.q_d) / (2 * FD_H), c.qd_d, atol=FD_TOL_QD)
+        np.testing.assert_allclose((b.qd_d - a.qd_d) / (2 * FD_H), c.qdd_d, atol=FD_TOL_QDD)
+
+
+def test_joint_references_continuous_at_phase_switches(plan):
+    """Position, velocity and acceleration continuous at every touch-down / lift-off."""
+    eps = 1e-8
+    jumps = np.zeros(3)
+    for ph in plan.cog.phases[1:]:
+        a, b = plan.sample(ph.t0 - eps), plan.sample(ph.t0 + eps)
+        jumps = np.maximum(jumps, [np.abs(b.q_d - a.q_d).max(), np.abs(b.qd_d - a.qd_d).max(),
+                                   np.abs(b.qdd_d - a.qdd_d).max()])
+    print("joint jumps at phase switches (q, qd, qdd):", jumps)
+    assert np.all(jumps <= [1e-6, 1e-5, 1e-2])
+
+
+def test_starts_and_ends_at_rest(plan):
+    for t in (0.0, plan.duration):
+        ref = plan.sample(t)
+        assert ref.stance.all() and ref.phase == "four_leg" and ref.swing_leg == -1
+        np.testing.assert_allclose(ref.v_WB_W, 0.0, atol=1e-12)
+        np.testing.assert_allclose(ref.qd_d, 0.0, atol=1e-9)
+    assert plan.duration > 0 and DISTANCE / plan.duration > 0.05
+
+

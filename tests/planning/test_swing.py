@@ -1,0 +1,79 @@
+"""Swing trajectories: clearance over the terrain's convex hull, rest at touch-down, C2."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lddaemon import robot
+from lddaemon.planning.swing import SwingTrajectory, upper_hull
+from lddaemon.planning.terrain import HeightMap
+
+# Clearance is imposed on a 401-point grid of s; between grid points the foot
+# may dip below by (grid spacing)^2 * curvature, well under 0.1 mm.
+CLEARANCE_TOL = 1e-4
+# Finite-difference checks of velocity and acceleration (central, h = 1e-6 s).
+FD_H = 1e-6
+FD_TOL_V = 1e-5  # [m/s]
+FD_TOL_A = 1e-3  # [m/s^2]
+
+
+def box_terrain(height=0.04, x0=0.05, x1=0.07):
+    hm = HeightMap.flat(0.0, center=(0.0, 0.0), size=0.6, resolution=0.005)
+    h = hm.heights.copy()
+    xs = hm.origin[0] + np.arange(h.shape[1]) * hm.resolution
+    h[:, (xs >= x0) & (xs <= x1)] = height
+    return HeightMap(hm.origin, hm.resolution, h)
+
+
+def check_clearance(sw: SwingTrajectory, hm: HeightMap | None, clearance: float):
+    worst = np.inf
+    for t in np.linspace(sw.t0, sw.t0 + sw.T, 2001):
+        p, _, _ = sw(t)
+        u = np.dot(p[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2]) / np.dot(sw.p1[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2])
+        if 1e-9 < u < 1 - 1e-9:
+            worst = min(worst, p[2] - robot.FOOT_RADIUS - float(sw.hull(u)) - clearance)
+    return worst
+
+
+def test_clears_a_box_by_the_clearance(cfg):
+    hm = box_terrain()
+    p0 = np.array([0.0, 0.0, robot.FOOT_RADIUS])
+    p1 = np.array([0.12, 0.0, robot.FOOT_RADIUS])
+    sw = SwingTrajectory(p0, p1, 1.0, 0.2, cfg, hm)
+    assert check_clearance(sw, hm, cfg.swing_clearance) >= -CLEARANCE_TOL
+    # The hull is above the raw terrain everywhere along the path.
+    xs = np.linspace(0.0, 0.12, 200)
+    assert np.all(sw.hull(xs / 0.12) >= hm.height_at(np.stack([xs, 0 * xs], 1)) - 1e-12)
+
+
+def test_flat_ground_clearance_and_rest_at_ends(cfg):
+    p0 = np.array([0.0, 0.1, robot.FOOT_RADIUS])
+    p1 = np.array([0.08, 0.11, robot.FOOT_RADIUS + 0.01])
+    sw = SwingTrajectory(p0, p1, 0.0, 0.18, cfg)
+    assert check_clearance(sw, None, cfg.swing_clearance) >= -CLEARANCE_TOL
+    for t, p in ((0.0, p0), (0.18, p1)):
+        pos, vel, acc = sw(t)
+        np.testing.assert_allclose(pos, p, atol=1e-15)
+        np.testing.assert_allclose(vel, 0.0, atol=1e-15)
+        np.testing.assert_allclose(acc, 0.0, atol=1e-12)
+
+
+def test_velocity_and_acceleration_are_the_derivatives(cfg):
+    sw = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.02, 0.03, 0.05))
+    for t in np.linspace(0.001, 0.199, 57):
+        p_m, v_m, _ = sw(t - FD_H)
+        p_p, v_p, _ = sw(t + FD_H)
+        _, v, a = sw(t)
+        np.testing.assert_allclose((p_p - p_m) / (2 * FD_H), v, atol=FD_TOL_V)
+        np.testing.assert_allclose((v_p - v_m) / (2 * FD_H), a, atol=FD_TOL_A)
+
+
+def test_upper_hull_against_brute_force():
+    rng = np.random.default_rng(3)
+    u = np.linspace(0, 1, 25)
+    z = rng.uniform(0, 0.05, 25)
+    hu, hz = upper_hull(u, z)
+    # Every point lies on or below the hull; every hull vertex is a data point.
+    assert np.all(np.interp(u, hu, hz) >= z - 1e-15)
+    slopes = np.diff(hz) / np.diff(hu)
+    assert np.all(np.diff(slopes) < 0)  # strictly concave
