@@ -15,8 +15,11 @@ from lddaemon.robot import CONFIG_DIR, RobotConfig
 SCHEMAS = {
     "robot.yaml": "lddaemon.robot:RobotConfig",
     "controller.yaml": "lddaemon.control.controllers:ControllerConfig",
+    "planner.yaml": "lddaemon.planning.params:PlannerConfig",
+    "daemon.yaml": "lddaemon.daemon.app:DaemonConfig",
+    "sim.yaml": "sim_robot.sim_config:SimConfig",
 }
-SCENARIO_SCHEMA = None  # set when sim_robot's scenarios land
+SCENARIO_SCHEMA = "sim_robot.scenarios:Scenario"
 
 
 def _schema(spec: str):

@@ -1,0 +1,40 @@
+# lddaemon: DaemonConfig (lddaemon/daemon/app.py).
+lcm_url: "udpm://239.255.76.67:7667?ttl=0"   # ttl=0: multicast never leaves the host
+period_s: 0.01                 # host control period [s]: 100 Hz, LittleDog's host rate
+controller: "LG-F/ID"          # one of the twelve: {HG,MG,LG}-{PD,F,F/ID,ID}
+# Stand-up and sit-down run with this controller, whatever the walking one is:
+# with LG gains and no feedforward the robot could not lift its own weight.
+standup_controller: "HG-ID"
+
+safety:
+  state_timeout_ms: 30.0       # robot state older than this -> SAFE (3 ticks)
+  mocap_timeout_ms: 100.0      # trunk pose older than this while standing/walking -> SAFE
+  fall_tilt_deg: 35.0          # |roll| or |pitch| beyond this -> FALL (latched)
+  hold_kp: 4.0                 # [N m/rad] damped posture hold of SAFE and of the exit command
+  hold_kd: 0.05                # [N m s/rad]
+  limp_after_s: 3.0            # SAFE after a fall / e-stop -> LIMP after this long
+
+behaviour:
+  auto_stand: true             # stand up as soon as the robot and its pose are seen
+  auto_walk: false             # walk the course without waiting for `lddaemon ctl start`
+  sit_after_walk: false        # sit down and go limp at the end of the course
+  balance_s: 1.0               # [s] balancing before an automatic walk
+  walk_distance_m: 2.0         # length of the course [m]
+  speed_mps: 0.08              # desired mean forward speed (planner v_x) [m/s]
+  standup_s: 2.0               # [s] duration of the stand-up move
+  sit_s: 1.5                   # [s] duration of the sit-down move
+  sit_height_m: 0.08           # trunk origin above the feet when sitting [m]
+
+estimator:
+  mocap_period: 0.01           # [s] nominal VICON frame period (100 Hz)
+  velocity_time_constant: 0.03 # [s] low-pass of the VICON velocity / IMU fusion
+  gyro_time_constant: 0.005    # [s] low-pass of the gyro
+  joint_rate_time_constant: 0.0  # [s] 0: joint rates used as measured
+  orientation_gain: 0.2        # fraction of the IMU-VICON attitude error corrected per frame
+  contact_force: 1.5           # [N] normal foot force above which a foot is in contact
+
+realtime:
+  enabled: false               # true: apply the options below at start-up (needs privileges)
+  sched_fifo_priority: 10
+  cpu_affinity: []
+  lock_memory: true

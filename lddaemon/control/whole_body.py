@@ -1,0 +1,99 @@
+"""One control tick of the paper's controller, from a reference to the robot's servo inputs.
+
+Given the model evaluated at the *measured* state (``RigidBodyModel.update``)
+and a whole-body reference (desired joint angles/rates, the desired
+generalized acceleration ``qdd_d`` and the stance set):
+
+1. inverse dynamics torque ``tau_ID`` (eq. 4) and predicted contact forces
+   ``lambda`` (eq. 7) for the stance feet;
+2. the control law of eq. 6 and the force term of eq. 9 mapped onto what the
+   robot executes at 400 Hz (:class:`~lddaemon.control.controllers.ServoMapper`);
+3. limits: ``q_d`` inside the joint range, ``ff_d`` inside the motor torque
+   limit, and the user torque limits of the command set to the motor limit so
+   the robot's servo clips the PD + force terms there too.
+
+Pure numpy, no I/O; buffers allocated once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from lddaemon import robot
+from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoCommand, ServoMapper
+from lddaemon.control.inverse_dynamics import (
+    FloatingBaseInverseDynamics,
+    InverseDynamicsResult,
+    scatter_stance_forces,
+)
+from lddaemon.model.rigid_body import RigidBodyModel
+from lddaemon.robot import RobotConfig
+
+
+@dataclass
+class WholeBodyReference:
+    """Desired motion for one tick.
+
+    ``q_d`` (12,) [rad], ``qd_d`` (12,) [rad/s]: joint set points, API order;
+    ``vdot_d`` (18,): desired generalized acceleration in Pinocchio's
+    convention (base linear/angular in B, then joints) [m/s^2, rad/s^2];
+    ``stance`` (4,) bool: feet assumed fixed on the ground (constraints of eq. 2).
+    """
+
+    q_d: np.ndarray
+    qd_d: np.ndarray
+    vdot_d: np.ndarray
+    stance: np.ndarray
+
+    @classmethod
+    def zeros(cls) -> WholeBodyReference:
+        return cls(np.zeros(robot.NUM_JOINTS), np.zeros(robot.NUM_JOINTS), np.zeros(robot.NV),
+                   np.ones(robot.NUM_LEGS, dtype=bool))
+
+    def joint_accelerations(self) -> np.ndarray:
+        """View of the joint part of ``vdot_d`` (12,)."""
+        return self.vdot_d[robot.NV_BASE:]
+
+
+class WholeBodyController:
+    """Eqs. 4, 6, 7 and 9 for one tick; see the module docstring."""
+
+    def __init__(self, model: RigidBodyModel, robot_config: RobotConfig, config: ControllerConfig):
+        self.model = model
+        self.fbid = FloatingBaseInverseDynamics()
+        self.set_config(config)
+        self.tau_limit = robot_config.per_joint("torque_limit")
+        self.lam_W = np.zeros((robot.NUM_LEGS, 3))
+        self.result: InverseDynamicsResult | None = None
+        # Joint range kept slightly inside the hard limits so the servo never
+        # drives a joint into its end stop.
+        margin = 0.02
+        self.q_lo = robot.Q_MIN + margin
+        self.q_hi = robot.Q_MAX - margin
+
+    def set_config(self, config: ControllerConfig) -> None:
+        self.config = config
+        self.mapper = ServoMapper(config)
+
+    @property
+    def force_gain(self) -> float:
+        return self.config.force_gain
+
+    def set_force_gain(self, k_F: float) -> None:
+        if not 0.0 <= k_F <= 5.0:
+            raise ValueError("force_gain must be in [0, 5]")
+        self.set_config(replace(self.config, force_gain=k_F))
+
+    def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoCommand:
+        """Servo inputs for ``ref`` under controller ``spec`` (model already updated)."""
+        m = self.model
+        Jc, _ = m.stance_jacobian(ref.stance)
+        res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
+        self.result = res
+        scatter_stance_forces(res.lam, ref.stance, self.lam_W)
+        out = self.mapper.map(spec, ref.q_d, ref.qd_d, res.tau, self.lam_W, ref.stance, m.J_WF, m.R_WL)
+        np.clip(out.q_d, self.q_lo, self.q_hi, out=out.q_d)
+        np.clip(out.ff_d, -self.tau_limit, self.tau_limit, out=out.ff_d)
+        return out

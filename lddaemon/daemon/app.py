@@ -1,0 +1,602 @@
+"""The lddaemon process: wires estimation, planning and control to LCM and a clock.
+
+One :class:`Daemon` tick (10 ms)::
+
+    take newest LD_STATE / LD_MOCAP / LD_HEIGHTMAP (the pacer drained LCM while waiting)
+    -> estimate (VICON + IMU + joints)  -> health checks -> Supervisor picks the mode
+    -> reference for the mode (stand-up, plan sample, hold, sit)
+    -> WholeBodyController (ID eq. 4, lambda eq. 7, mapping of eqs. 6 and 9)
+    -> publish LD_COMMAND and LD_STATUS
+
+No physics lives here. An exception inside a tick becomes the CONTROL_ERROR
+fault (safe command published, logged once), never an exit. Signal handlers
+only set flags; the loop acts on them (SIGTERM/SIGINT: publish the safe
+command, STOPPING=1, exit; SIGHUP: reload gains and planner parameters at the
+next tick boundary).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import signal
+import threading
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+import ldlcm
+from lddaemon import config as configlib
+from lddaemon import protocol, robot, transport
+from lddaemon.control.controllers import ControllerConfig, ControllerSpec
+from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
+from lddaemon.daemon import rate
+from lddaemon.daemon.realtime import RealtimeConfig, setup_realtime
+from lddaemon.daemon.sdnotify import Notifier
+from lddaemon.daemon.supervisor import Fault, Mode, Requests, Supervisor, fault_names
+from lddaemon.estimation.estimator import EstimatorConfig, TrunkEstimator
+from lddaemon.model.rigid_body import RigidBodyModel
+from lddaemon.planning.params import PlannerConfig
+from lddaemon.planning.posture import JointTrajectory, sitting_joint_angles, standing_joint_angles
+from lddaemon.planning.references import WalkPlan, generalized_reference, plan_walk
+from lddaemon.planning.terrain import HeightMap
+from lddaemon.robot import NUM_JOINTS, RobotConfig
+
+log = logging.getLogger("lddaemon")
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Safety limits (config/daemon.yaml ``safety``).
+
+    state_timeout_ms: robot state older than this -> SAFE (issue default 30 ms);
+    mocap_timeout_ms: trunk pose older than this while standing or walking ->
+    SAFE; fall_tilt_deg: |roll| or |pitch| beyond this -> FALL (latched);
+    hold_kp [N m/rad] / hold_kd [N m s/rad]: the damped posture hold of SAFE
+    and of the command sent at exit; limp_after_s: time in SAFE after a fall
+    or e-stop before the joints go limp.
+    """
+
+    state_timeout_ms: float
+    mocap_timeout_ms: float
+    fall_tilt_deg: float
+    hold_kp: float
+    hold_kd: float
+    limp_after_s: float
+
+    def __post_init__(self):
+        for name in ("state_timeout_ms", "mocap_timeout_ms", "fall_tilt_deg", "limp_after_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        if self.hold_kp < 0 or self.hold_kd < 0:
+            raise ValueError("hold gains must be >= 0")
+
+
+@dataclass(frozen=True)
+class BehaviourConfig:
+    """What the daemon does by itself (config/daemon.yaml ``behaviour``).
+
+    auto_stand: stand up as soon as the robot is seen; auto_walk: walk the
+    course after balance_s [s] of balancing; walk_distance_m: length of the
+    course; speed_mps: desired forward speed (the planner's v_x);
+    standup_s / sit_s: duration of the stand-up / sit-down motions [s];
+    sit_height_m: trunk origin above the feet when sitting [m];
+    sit_after_walk: sit and go limp at the end of the course.
+    """
+
+    auto_stand: bool
+    auto_walk: bool
+    sit_after_walk: bool
+    balance_s: float
+    walk_distance_m: float
+    speed_mps: float
+    standup_s: float
+    sit_s: float
+    sit_height_m: float
+
+    def __post_init__(self):
+        if not (self.standup_s > 0 and self.sit_s > 0 and self.balance_s >= 0):
+            raise ValueError("standup_s and sit_s must be > 0, balance_s >= 0")
+        if not self.walk_distance_m >= 0:
+            raise ValueError("walk_distance_m must be >= 0")
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    """config/daemon.yaml. ``period_s`` is the host control period (0.01: 100 Hz)."""
+
+    lcm_url: str
+    period_s: float
+    controller: str
+    standup_controller: str
+    safety: SafetyConfig
+    behaviour: BehaviourConfig
+    estimator: EstimatorConfig
+    realtime: RealtimeConfig
+
+    def __post_init__(self):
+        if not 0.001 <= self.period_s <= 0.1:
+            raise ValueError(f"period_s must be in [0.001, 0.1], got {self.period_s}")
+        ControllerSpec.parse(self.controller)
+        ControllerSpec.parse(self.standup_controller)
+
+
+@dataclass(frozen=True)
+class Configs:
+    """Everything the daemon loads at start-up (and partly reloads on SIGHUP)."""
+
+    daemon: DaemonConfig
+    robot: RobotConfig
+    controller: ControllerConfig
+    planner: PlannerConfig
+
+
+def load_configs(daemon_file: str = "daemon", overrides: dict | None = None) -> Configs:
+    """Load config/daemon.yaml, robot.yaml, controller.yaml, planner.yaml (strict)."""
+    return Configs(
+        daemon=configlib.load(DaemonConfig, daemon_file, overrides),
+        robot=configlib.load(RobotConfig, "robot"),
+        controller=configlib.load(ControllerConfig, "controller"),
+        planner=configlib.load(PlannerConfig, "planner"),
+    )
+
+
+def heightmap_from_message(m: ldlcm.heightmap_t) -> HeightMap:
+    """The planner's HeightMap (heights indexed [y, x]) of a heightmap_t (indexed [x][y])."""
+    return HeightMap(np.array([m.x0, m.y0]), m.resolution, np.asarray(m.height, dtype=float).T)
+
+
+class Daemon:
+    """One control tick at a time; see the module docstring.
+
+    ``lockstep``: ticks are paced by robot states (the simulator waits for our
+    command); all control timing then runs on the robot clock, so a run is
+    reproducible.
+    """
+
+    def __init__(self, cfgs: Configs, tp: transport.Transport, lockstep: bool = False,
+                 notifier: Notifier | None = None):
+        self.cfgs = cfgs
+        d = cfgs.daemon
+        self.tp = tp
+        self.lockstep = lockstep
+        self.notifier = notifier or Notifier()
+        self.period = d.period_s
+        self.state_in = tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, protocol.validate_robot_state)
+        self.mocap_in = tp.subscribe(transport.CH_MOCAP, ldlcm.mocap_t, protocol.validate_mocap)
+        self.heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t, protocol.validate_heightmap)
+        self.requests = Requests()
+        tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
+                     on_message=self._on_operator)
+        self.model = RigidBodyModel(cfgs.robot)
+        self.estimator = TrunkEstimator(d.estimator)
+        self.wbc = WholeBodyController(self.model, cfgs.robot, cfgs.controller)
+        self.spec = ControllerSpec.parse(d.controller)
+        self.standup_spec = ControllerSpec.parse(d.standup_controller)
+        self.speed = d.behaviour.speed_mps
+        self.walk_distance = d.behaviour.walk_distance_m
+        self.supervisor = Supervisor(auto_stand=d.behaviour.auto_stand, auto_walk=d.behaviour.auto_walk,
+                                     sit_after_walk=d.behaviour.sit_after_walk,
+                                     balance_s=d.behaviour.balance_s,
+                                     limp_after_s=d.safety.limp_after_s)
+        self.command = protocol.new_command()
+        self.status = ldlcm.daemon_status_t()
+        self.status.controller = self.spec.name
+        self.tick_count = 0
+        self.command_seq = 0
+        self.reply_seq = 0
+        self.heightmap: HeightMap | None = None
+        self.plan: WalkPlan | None = None
+        self.plan_ref = None  # planning Reference of the current tick
+        self.plan_t = 0.0
+        self.walk_start_x = math.nan
+        self.distance = 0.0
+        self.joint_traj: JointTrajectory | None = None
+        self.hold_q = np.zeros(NUM_JOINTS)
+        self.last_state: ldlcm.robot_state_t | None = None
+        self.last_mocap_frame = -1
+        self.mocap_recv_ns = 0
+        self.mocap_sender_latency = 0.0
+        self.rejected_seen = 0
+        self.watchdog_freezes = 0
+        self.was_frozen = False
+        self.reenable = False
+        self.ready_sent = False
+        self.healthy = False
+        self.cycles = 0
+        self.q_pin = np.zeros(robot.NQ)
+        self.v_pin = np.zeros(robot.NV)
+        self._ref = WholeBodyReference.zeros()
+        self._zeros = np.zeros(NUM_JOINTS)
+        self._tilt_limit = math.radians(d.safety.fall_tilt_deg)
+        self.stand_q = standing_joint_angles(cfgs.planner)
+        self.sit_q = sitting_joint_angles(cfgs.planner, d.behaviour.sit_height_m)
+
+    # --- operator -----------------------------------------------------------------
+
+    def _reply(self, request: ldlcm.operator_command_t, ok: bool, value: float, message: str) -> None:
+        reply = ldlcm.param_reply_t()
+        self.reply_seq += 1
+        reply.utime = time.monotonic_ns() // 1000
+        reply.seq = self.reply_seq
+        reply.request_seq = request.seq
+        reply.ok = 1 if ok else 0
+        reply.name = request.name
+        reply.value = value
+        reply.message = message
+        self.tp.publish(transport.CH_PARAM_REPLY, reply)
+
+    def parameters(self) -> dict[str, tuple]:
+        """Runtime parameters by name: (getter, setter, unit)."""
+
+        def set_speed(v: float) -> None:
+            if not 0.0 <= v <= 0.3:
+                raise ValueError("speed must be in [0, 0.3] m/s")
+            self.speed = v
+
+        def set_distance(v: float) -> None:
+            if not 0.0 <= v <= 50.0:
+                raise ValueError("walk_distance must be in [0, 50] m")
+            self.walk_distance = v
+
+        def set_force_gain(v: float) -> None:
+            self.wbc.set_force_gain(v)
+
+        return {
+            "speed": (lambda: self.speed, set_speed, "m/s"),
+            "walk_distance": (lambda: self.walk_distance, set_distance, "m"),
+            "force_gain": (lambda: self.wbc.force_gain, set_force_gain, "1"),
+        }
+
+    def _on_operator(self, m: ldlcm.operator_command_t) -> None:
+        C = ldlcm.operator_command_t
+        if m.command == C.START:
+            self.requests.start = True
+        elif m.command == C.STOP:
+            self.requests.stop = True
+        elif m.command == C.ESTOP:
+            self.requests.estop = True
+        elif m.command == C.STAND:
+            self.requests.stand = True
+        elif m.command == C.RESET:
+            self.requests.reset = True
+        elif m.command == C.SET_SPEED:
+            self._set_param(m, "speed", m.value)
+            return
+        elif m.command == C.SET_CONTROLLER:
+            try:
+                self.spec = ControllerSpec.parse(m.name)
+            except ValueError as e:
+                self._reply(m, False, 0.0, str(e))
+                return
+            self.status.controller = self.spec.name
+            log.info("controller switched to %s", self.spec.name)
+            self._reply(m, True, 0.0, f"controller {self.spec.name}")
+            return
+        elif m.command in (C.SET_PARAM, C.GET_PARAM):
+            if m.command == C.SET_PARAM:
+                self._set_param(m, m.name, m.value)
+            else:
+                params = self.parameters()
+                if m.name not in params:
+                    self._reply(m, False, 0.0, f"unknown parameter; known: {sorted(params)}")
+                else:
+                    self._reply(m, True, params[m.name][0](), params[m.name][2])
+            return
+        self._reply(m, True, 0.0, f"command {m.command} accepted")
+
+    def _set_param(self, m: ldlcm.operator_command_t, name: str, value: float) -> None:
+        params = self.parameters()
+        if name not in params:
+            self._reply(m, False, 0.0, f"unknown parameter {name!r}; known: {sorted(params)}")
+            return
+        try:
+            params[name][1](value)
+        except ValueError as e:
+            self._reply(m, False, params[name][0](), str(e))
+            return
+        log.info("parameter %s = %g", name, value)
+        self._reply(m, True, params[name][0](), params[name][2])
+
+    def reload(self, cfgs: Configs) -> None:
+        """SIGHUP: new gains and planner parameters; takes effect at the next plan."""
+        self.cfgs = replace(self.cfgs, controller=cfgs.controller, planner=cfgs.planner)
+        self.wbc.set_config(cfgs.controller)
+        log.info("reloaded controller and planner parameters")
+
+    # --- one tick -------------------------------------------------------------------
+
+    def tick(self, now_ns: int) -> None:
+        """Run one control tick at host time ``now_ns`` (monotonic) and publish."""
+        self.tick_count += 1
+        observed = Fault(0)
+        d = self.cfgs.daemon
+        state = self.state_in.take()
+        if state is not None:
+            self.last_state = state
+        mocap = self.mocap_in.take()
+        if mocap is not None and mocap.frame_number != self.last_mocap_frame:
+            self.last_mocap_frame = mocap.frame_number
+            self.mocap_recv_ns = self.mocap_in.recv_ns
+            self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
+            self.estimator.update_mocap(mocap.frame_number, np.asarray(mocap.trunk_pos),
+                                        np.asarray(mocap.trunk_quat), mocap.trunk_age)
+        hm = self.heightmap_in.take()
+        if hm is not None:
+            self.heightmap = heightmap_from_message(hm)
+
+        if self.tp.rejected_total != self.rejected_seen:
+            self.rejected_seen = self.tp.rejected_total
+            observed |= Fault.BAD_INPUT
+        state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_in.recv_ns) / 1e6
+        if self.lockstep and state is not None:
+            state_age_ms = 0.0
+        if state_age_ms > d.safety.state_timeout_ms:
+            observed |= Fault.STALE_STATE
+        est = None
+        if self.last_state is not None:
+            s = self.last_state
+            mocap_latency = (now_ns - self.mocap_recv_ns) * 1e-9 + self.mocap_sender_latency
+            if self.lockstep:
+                mocap_latency = self.mocap_sender_latency
+            if state is not None:
+                est = self.estimator.update_robot(s.utime * 1e-6, s.q, s.qd, s.imu_gyro, s.imu_acc,
+                                                  np.asarray(s.foot_force), mocap_latency, self.model.R_WL)
+            else:
+                est = self.estimator.estimate
+            frozen = bool(s.status & ldlcm.robot_state_t.FROZEN)
+            if frozen:
+                observed |= Fault.ROBOT_FROZEN
+                if not self.was_frozen:
+                    self.watchdog_freezes += 1
+            self.was_frozen = frozen
+            if self.estimator.has_pose and est.mocap_age * 1e3 > d.safety.mocap_timeout_ms \
+                    and self.supervisor.mode in (Mode.STANDING_UP, Mode.BALANCING, Mode.WALKING, Mode.STOPPING):
+                observed |= Fault.STALE_MOCAP
+            if self.estimator.has_pose:
+                roll, pitch = est.roll_pitch()
+                if max(abs(roll), abs(pitch)) > self._tilt_limit:
+                    observed |= Fault.FALL
+        robot_seen = self.last_state is not None and not (observed & Fault.STALE_STATE) \
+            and self.estimator.has_pose
+
+        try:
+            self._control(est, observed, robot_seen)
+        except Exception:  # noqa: BLE001 - a tick never kills the loop: safe command, fault
+            if not self.supervisor.faults.active & Fault.CONTROL_ERROR:
+                log.exception("control step failed; holding posture")
+            self.supervisor.faults.update(self.supervisor.faults.active | Fault.CONTROL_ERROR)
+            self.supervisor.mode = Mode.SAFE
+            self.fill_safe_command()
+        self.requests.clear()
+        self._log_fault_edges()
+        self.healthy = not (self.supervisor.faults.active & (Fault.STALE_STATE | Fault.CONTROL_ERROR))
+        self._publish_command(now_ns)
+        if not self.ready_sent and state is not None:
+            self.ready_sent = True
+            self.notifier.ready("first robot state received")
+            log.info("robot state received: ready")
+
+    def _control(self, est, observed: Fault, robot_seen: bool) -> None:
+        sv = self.supervisor
+        was = sv.mode
+        standup_done = self.joint_traj is not None and was == Mode.STANDING_UP and self.joint_traj.done
+        sit_done = self.joint_traj is not None and was == Mode.SITTING and self.joint_traj.done
+        walk_done = self.plan is not None and was in (Mode.WALKING, Mode.STOPPING) \
+            and self.plan_t >= self.plan.duration
+        stop_point = self.plan is not None and was == Mode.STOPPING and self.is_four_leg(self.plan_t)
+        mode = sv.step(self.period, observed, self.requests, robot_seen=robot_seen,
+                       standup_done=standup_done, walk_done=walk_done,
+                       stop_point_reached=stop_point, sit_done=sit_done)
+        if mode != was:
+            log.info("mode %s -> %s", was.name, mode.name)
+        if est is None or mode in (Mode.WAITING, Mode.LIMP):
+            self.fill_limp_command()
+            return
+        if mode == Mode.SAFE:
+            if sv.entered:
+                self.hold_q[:] = est.q
+            self.fill_hold_command(self.hold_q)
+            return
+        self.q_pin[:], self.v_pin[:] = robot.pinocchio_state(est.p_WB, est.quat_WB, est.v_WB_W, est.w_WB_B,
+                                                             est.q, est.qd, self.model.ordering)
+        self.model.update(self.q_pin, self.v_pin)
+        spec = self.spec
+        ref = self._ref
+        if mode in (Mode.STANDING_UP, Mode.SITTING):
+            if sv.entered:
+                b = self.cfgs.daemon.behaviour
+                self.joint_traj = (JointTrajectory(est.q, self.stand_q, b.standup_s) if mode == Mode.STANDING_UP
+                                   else JointTrajectory(self.command_q_d(), self.sit_q, b.sit_s))
+            self.joint_traj.sample(self.joint_traj.t + self.period, ref.q_d, ref.qd_d,
+                                   ref.joint_accelerations())
+            ref.vdot_d[:robot.NV_BASE] = 0.0  # quasi-static: the ID carries the weight on four feet
+            ref.stance[:] = True
+            spec = self.standup_spec
+            self.plan_ref = None
+        else:
+            if mode == Mode.BALANCING and (sv.entered or self.plan is None):
+                self._new_plan(est)
+            elif mode == Mode.WALKING:
+                if sv.entered:
+                    if self.plan is None or self.plan_t > 0.0:
+                        self._new_plan(est)
+                    self.walk_start_x = est.p_WB[0]
+                self.plan_t = min(self.plan_t + self.period, self.plan.duration)
+            elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
+                self.plan_t = min(self.plan_t + self.period, self.plan.duration)
+            r = self.plan.sample(self.plan_t)
+            _, _, vdot = generalized_reference(r, self.model.ordering)
+            ref.q_d[:] = r.q_d
+            ref.qd_d[:] = r.qd_d
+            ref.vdot_d[:] = vdot
+            ref.stance[:] = r.stance
+            self.plan_ref = r
+            if mode in (Mode.WALKING, Mode.STOPPING) and not math.isnan(self.walk_start_x):
+                self.distance = est.p_WB[0] - self.walk_start_x
+        out = self.wbc.compute(ref, spec)
+        protocol.fill_command(self.command, servo_type=ldlcm.robot_command_t.PD, q_d=out.q_d,
+                              qd_d=out.qd_d, k=out.k, b=out.b, ff_d=out.ff_d, force_gain=out.force_gain,
+                              f_d=out.f_d, tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
+
+    def is_four_leg(self, t: float) -> bool:
+        return self.plan.phase_at(t).swing_leg < 0
+
+    def _new_plan(self, est) -> None:
+        self.plan = plan_walk(self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
+                              self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
+        self.plan_t = 0.0
+
+    def command_q_d(self) -> np.ndarray:
+        return np.asarray(self.command.q_d, dtype=float)
+
+    # --- commands ------------------------------------------------------------------------
+
+    def fill_limp_command(self) -> None:
+        self._fill_uniform(ldlcm.robot_command_t.LIMP, self.hold_q, 0.0, 0.0)
+
+    def fill_hold_command(self, q_hold: np.ndarray) -> None:
+        """Damped PD hold of ``q_hold`` (no feedforward, no force control)."""
+        s = self.cfgs.daemon.safety
+        self._fill_uniform(ldlcm.robot_command_t.PD, q_hold, s.hold_kp, s.hold_kd)
+
+    def _fill_uniform(self, servo_type: int, q_d: np.ndarray, kp: float, kd: float) -> None:
+        z = self._zeros
+        protocol.fill_command(self.command, servo_type=servo_type, q_d=q_d, qd_d=z, ff_d=z,
+                              k=np.full(NUM_JOINTS, kp), b=np.full(NUM_JOINTS, kd), tau_d=z,
+                              force_gain=np.zeros((robot.NUM_LEGS, 3, 3)), f_d=np.zeros((robot.NUM_LEGS, 3)),
+                              tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
+
+    def fill_safe_command(self) -> None:
+        """Damped hold of the last measured posture (or limp before any state)."""
+        if self.last_state is None:
+            self.fill_limp_command()
+        else:
+            self.hold_q[:] = self.last_state.q
+            self.fill_hold_command(self.hold_q)
+
+    def _publish_command(self, now_ns: int) -> None:
+        c = self.command
+        self.command_seq += 1
+        c.utime = now_ns // 1000
+        c.seq = self.command_seq
+        c.state_seq = -1 if self.last_state is None else self.last_state.seq
+        c.state_utime = -1 if self.last_state is None else self.last_state.utime
+        # Re-enable a frozen robot only while our own inputs are healthy.
+        c.reenable = 1 if (self.was_frozen and self.healthy) else 0
+        self.tp.publish(transport.CH_COMMAND, c)
+
+    def publish_status(self, now_ns: int, pacer, timing) -> None:
+        st = self.status
+        sv = self.supervisor
+        st.utime = now_ns // 1000
+        st.seq = self.tick_count
+        st.tick = self.tick_count
+        st.mode = int(sv.mode)
+        st.mode_name = sv.mode.name
+        st.faults = int(sv.faults.active)
+        st.fault_names = fault_names(sv.faults.active)
+        st.period_ms = 0.0 if math.isnan(timing.period_ms) else timing.period_ms
+        st.lateness_ms = timing.lateness_ms
+        st.compute_ms = pacer.last_compute_ms
+        st.compute_p99_ms = pacer.compute.p99() if len(pacer.compute) else 0.0
+        st.deadline_misses = pacer.deadline_misses
+        st.skipped_ticks = pacer.skipped_ticks
+        st.rejected_messages = self.tp.rejected_total
+        st.watchdog_freezes = self.watchdog_freezes
+        st.state_age_ms = 0.0 if self.last_state is None else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6)
+        if self.plan_ref is not None:
+            ph = self.plan.phase_at(self.plan_t)
+            st.phase, st.swing_leg = ph.name, ph.swing_leg
+            st.step_progress = min(1.0, max(0.0, (self.plan_t - ph.t0) / max(ph.t1 - ph.t0, 1e-9)))
+        else:
+            st.phase, st.swing_leg, st.step_progress = sv.mode.name.lower(), -1, 0.0
+        st.speed = self.speed
+        st.distance = self.distance
+        self.tp.publish(transport.CH_STATUS, st)
+
+    def _log_fault_edges(self) -> None:
+        f = self.supervisor.faults
+        if f.started:
+            log.warning("fault started: %s", fault_names(f.started))
+        if f.cleared:
+            log.info("fault cleared: %s", fault_names(f.cleared))
+
+
+class _Signals:
+    """Signal handlers only set flags; the loop acts on them."""
+
+    def __init__(self):
+        self.stop = threading.Event()
+        self.reload = threading.Event()
+
+    def install(self) -> None:
+        if threading.current_thread() is not threading.main_thread():
+            return
+        signal.signal(signal.SIGTERM, lambda *_: self.stop.set())
+        signal.signal(signal.SIGINT, lambda *_: self.stop.set())
+        signal.signal(signal.SIGHUP, lambda *_: self.reload.set())
+
+
+def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool = False,
+        duration_s: float | None = None, stop_event: threading.Event | None = None,
+        reload_event: threading.Event | None = None, notifier: Notifier | None = None,
+        daemon_file: str = "daemon", overrides: dict | None = None) -> int:
+    """Run the daemon until SIGTERM/SIGINT, ``stop_event`` or ``duration_s`` (loop time).
+
+    Returns the process exit code (0 on a clean stop).
+    """
+    cfgs = cfgs or load_configs(daemon_file, overrides)
+    d = cfgs.daemon
+    for message in setup_realtime(d.realtime):
+        log.warning("%s", message)
+    tp = transport.Transport(url or d.lcm_url)
+    notifier = notifier or Notifier()
+    daemon = Daemon(cfgs, tp, lockstep=lockstep, notifier=notifier)
+    signals = _Signals()
+    signals.install()
+    stop = stop_event or signals.stop
+    reload_flag = reload_event or signals.reload
+    period_ns = int(round(d.period_s * rate.NS_PER_S))
+    pacer = (rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=max(0.1, 10 * d.period_s))
+             if lockstep else rate.RateKeeper(period_ns))
+    log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
+             "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.spec.name,
+             "auto-walk" if d.behaviour.auto_walk else "waiting for START")
+    rate.gc_freeze_after_startup()
+    loop_t = 0.0
+    try:
+        while not (stop.is_set() or signals.stop.is_set()):
+            timing = pacer.wait(tp.drain)
+            now_ns = time.monotonic_ns()
+            if reload_flag.is_set():
+                reload_flag.clear()
+                notifier.reloading()
+                try:
+                    daemon.reload(load_configs(daemon_file, overrides))
+                except configlib.ConfigError as e:
+                    log.error("reload refused: %s", e)
+                notifier.ready("reloaded")
+            daemon.tick(now_ns)
+            if timing.tick > 0 and pacer.last_compute_ms > 1e3 * d.period_s:
+                daemon.supervisor.faults.update(daemon.supervisor.faults.active | Fault.DEADLINE)
+            daemon.publish_status(now_ns, pacer, timing)
+            if daemon.healthy:
+                notifier.watchdog()
+            if daemon.tick_count % 100 == 0:
+                notifier.status(f"{daemon.supervisor.mode.name} {daemon.spec.name} "
+                                f"faults={fault_names(daemon.supervisor.faults.active) or '-'} "
+                                f"compute_p99={pacer.compute.p99():.2f}ms")
+            pacer.tick_done()
+            rate.collect_in_slack(pacer.remaining_ns())
+            loop_t += d.period_s
+            if duration_s is not None and loop_t >= duration_s:
+                break
+    finally:
+        notifier.stopping("stopping: publishing the safe command")
+        daemon.fill_safe_command()
+        daemon._publish_command(time.monotonic_ns())
+        log.info("stopped after %d ticks; safe command published", daemon.tick_count)
+        tp.close()
+    return 0

@@ -1,0 +1,256 @@
+"""lddaemon ctl: send operator commands to a running lddaemon over LCM.
+
+  lddaemon ctl start | stop | estop | stand | reset
+  lddaemon ctl speed 0.1            desired forward speed [m/s]
+  lddaemon ctl controller LG-F/ID   switch controller (waits for the reply)
+  lddaemon ctl set NAME VALUE       set a parameter (waits for the reply)
+  lddaemon ctl get NAME             read a parameter (waits for the reply)
+  lddaemon ctl status               print the latest daemon status once
+  lddaemon ctl watch                print the status at ~2 Hz until Ctrl-C
+
+Commands go out as operator_command_t on LD_OPERATOR with a sequence number;
+set/get/controller wait for the param_reply_t on LD_PARAM_REPLY echoing it.
+The other commands have no reply: they are confirmed by seeing the daemon's
+status (LD_STATUS, 100 Hz) after sending. Exit code: 0 ok, 1 refused by the
+daemon, 2 no answer within --timeout (no daemon running?).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from typing import TextIO
+
+import ldlcm
+
+from lddaemon import protocol
+from lddaemon import transport as tp
+
+EXIT_OK = 0
+EXIT_REFUSED = 1
+EXIT_TIMEOUT = 2
+
+Cmd = ldlcm.operator_command_t
+COMMANDS = {
+    "start": Cmd.START,
+    "stop": Cmd.STOP,
+    "estop": Cmd.ESTOP,
+    "stand": Cmd.STAND,
+    "reset": Cmd.RESET,
+    "speed": Cmd.SET_SPEED,
+    "controller": Cmd.SET_CONTROLLER,
+    "set": Cmd.SET_PARAM,
+    "get": Cmd.GET_PARAM,
+}
+COMMAND_NAMES = {v: k for k, v in COMMANDS.items()}
+REPLY_COMMANDS = {Cmd.SET_CONTROLLER, Cmd.SET_PARAM, Cmd.GET_PARAM}
+MODE_NAMES = {
+    getattr(ldlcm.daemon_status_t, n): n
+    for n in ("WAITING", "STANDING_UP", "BALANCING", "WALKING", "STOPPING", "SITTING", "LIMP",
+              "SAFE")
+}
+WATCH_PERIOD_S = 0.5  # ~2 Hz
+
+
+class CtlClient:
+    """Operator side of the protocol over an open :class:`~lddaemon.transport.Transport`.
+
+    ``seq0``: first sequence number; the default is the wall-clock time in
+    microseconds, so numbers increase across invocations and two clients
+    practically never collide (replies to other clients are ignored).
+    """
+
+    def __init__(self, transport: tp.Transport, seq0: int | None = None) -> None:
+        self.transport = transport
+        self.seq = time.time_ns() // 1000 if seq0 is None else seq0
+        self._pending: set[int] = set()
+        self.replies: dict[int, ldlcm.param_reply_t] = {}
+        transport.subscribe(tp.CH_PARAM_REPLY, ldlcm.param_reply_t,
+                            validator=protocol.validate_param_reply, on_message=self._on_reply)
+        self.status = transport.subscribe(tp.CH_STATUS, ldlcm.daemon_status_t,
+                                          validator=protocol.validate_daemon_status)
+
+    def _on_reply(self, msg: ldlcm.param_reply_t) -> None:
+        if msg.request_seq in self._pending:
+            self._pending.discard(msg.request_seq)
+            self.replies[msg.request_seq] = msg
+
+    def send(self, command: int, name: str = "", value: float = 0.0) -> int:
+        """Publish one operator_command_t; returns its seq."""
+        self.seq += 1
+        msg = Cmd()
+        msg.utime = time.time_ns() // 1000
+        msg.seq = self.seq
+        msg.command = command
+        msg.name = name
+        msg.value = float(value)
+        if command in REPLY_COMMANDS:
+            self._pending.add(msg.seq)  # before publishing: memq:// delivers on the next drain
+        self.transport.publish(tp.CH_OPERATOR, msg)
+        return msg.seq
+
+    def wait_reply(self, seq: int, timeout_s: float) -> ldlcm.param_reply_t | None:
+        deadline = time.monotonic() + timeout_s
+        while seq not in self.replies:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                self._pending.discard(seq)
+                return None
+            self.transport.drain(remaining)
+        return self.replies.pop(seq)
+
+    def request(self, command: int, name: str = "", value: float = 0.0,
+                timeout_s: float = 1.0) -> ldlcm.param_reply_t | None:
+        """Send and wait for the param_reply_t echoing the seq; None on timeout."""
+        return self.wait_reply(self.send(command, name, value), timeout_s)
+
+    def wait_status(self, timeout_s: float) -> ldlcm.daemon_status_t | None:
+        """The next daemon_status_t received within ``timeout_s``, else None."""
+        if self.transport.wait_for(self.status, timeout_s):
+            return self.status.take()
+        return None
+
+
+def format_reply(reply: ldlcm.param_reply_t, command: int) -> str:
+    """``ok: gains.kp = 12 (message)``, ``refused: nope (no such parameter)``.
+
+    The value is shown only for an accepted SET_PARAM / GET_PARAM (it is 0
+    when there is none, e.g. for a controller switch or a refusal).
+    """
+    verdict = "ok" if reply.ok else "refused"
+    text = f"{verdict}: {reply.name}"
+    if reply.ok and command in (Cmd.SET_PARAM, Cmd.GET_PARAM):
+        text += f" = {reply.value:g}"
+    return f"{text} ({reply.message})" if reply.message else text
+
+
+def format_status(s: ldlcm.daemon_status_t) -> str:
+    """Multi-line, lcm-spy-like view of one daemon_status_t."""
+    mode = s.mode_name or MODE_NAMES.get(s.mode, "?")
+    faults = f"0x{s.faults:04x} {s.fault_names}" if s.faults else "none"
+    leg = f" leg {s.swing_leg}" if s.swing_leg >= 0 else ""
+    return "\n".join([
+        f"{tp.CH_STATUS}  tick {s.tick}  seq {s.seq}  utime {s.utime}",
+        f"  mode        {mode} ({s.mode})",
+        f"  controller  {s.controller or '-'}",
+        f"  faults      {faults}",
+        f"  timing      period {s.period_ms:.2f} ms  lateness {s.lateness_ms:.2f} ms  "
+        f"compute {s.compute_ms:.2f} ms (p99 {s.compute_p99_ms:.2f})  "
+        f"misses {s.deadline_misses}  skipped {s.skipped_ticks}",
+        f"  inputs      state age {s.state_age_ms:.1f} ms  rejected {s.rejected_messages}  "
+        f"robot freezes {s.watchdog_freezes}",
+        f"  planner     phase {s.phase or '-'}{leg} {s.step_progress:.2f}  "
+        f"speed {s.speed:.3f} m/s  distance {s.distance:.3f} m",
+    ])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lddaemon ctl", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--url", default=tp.DEFAULT_URL, help="LCM URL (default: %(default)s)")
+    p.add_argument("--timeout", type=float, default=1.0,
+                   help="seconds to wait for the daemon's answer (default: %(default)s)")
+    sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
+    for name, help_ in [("start", "stand up if needed, then walk"),
+                        ("stop", "finish the step, stand, then sit"),
+                        ("estop", "immediate safe stop (latched)"),
+                        ("stand", "stand up and balance, do not walk"),
+                        ("reset", "clear a latched fault, return to waiting")]:
+        sub.add_parser(name, help=help_)
+    sub.add_parser("speed", help="desired forward speed").add_argument(
+        "value", type=float, help="[m/s]")
+    sub.add_parser("controller", help="switch controller").add_argument("name")
+    sp = sub.add_parser("set", help="set a parameter")
+    sp.add_argument("name")
+    sp.add_argument("value", type=float)
+    sub.add_parser("get", help="read a parameter").add_argument("name")
+    sub.add_parser("status", help="print the latest status once")
+    wp = sub.add_parser("watch", help="print the status at ~2 Hz until Ctrl-C")
+    wp.add_argument("--count", type=int, default=0, help="stop after N prints (0: never)")
+    return p
+
+
+def run(args: argparse.Namespace, transport: tp.Transport, out: TextIO | None = None,
+        err: TextIO | None = None) -> int:
+    """Execute parsed ``args`` over ``transport``; returns the exit code."""
+    out = sys.stdout if out is None else out
+    err = sys.stderr if err is None else err
+    client = CtlClient(transport)
+    no_daemon = (f"no answer from lddaemon within {args.timeout:g} s on {transport.url} "
+                 "(is it running, on the same LCM URL / network namespace?)")
+
+    if args.cmd == "status":
+        status = client.wait_status(args.timeout)
+        if status is None:
+            print(no_daemon, file=err)
+            return EXIT_TIMEOUT
+        print(format_status(status), file=out)
+        return EXIT_OK
+
+    if args.cmd == "watch":
+        return _watch(client, args, out)
+
+    command = COMMANDS[args.cmd]
+    name = getattr(args, "name", "")
+    value = getattr(args, "value", 0.0)
+    if command in REPLY_COMMANDS:
+        reply = client.request(command, name, value, args.timeout)
+        if reply is None:
+            print(no_daemon, file=err)
+            return EXIT_TIMEOUT
+        print(format_reply(reply, command), file=out if reply.ok else err)
+        return EXIT_OK if reply.ok else EXIT_REFUSED
+
+    # No reply in the protocol: send first (an e-stop must never wait on
+    # anything), then confirm that a daemon is there by its status stream.
+    seq = client.send(command, name, value)
+    status = client.wait_status(args.timeout)
+    what = args.cmd + (f" {value:g} m/s" if command == Cmd.SET_SPEED else "")
+    if status is None:
+        print(f"sent {what} (seq {seq}), but {no_daemon}", file=err)
+        return EXIT_TIMEOUT
+    mode = status.mode_name or MODE_NAMES.get(status.mode, "?")
+    print(f"sent {what} (seq {seq}); daemon at tick {status.tick}, mode {mode}", file=out)
+    return EXIT_OK
+
+
+def _watch(client: CtlClient, args: argparse.Namespace, out: TextIO) -> int:
+    printed = 0
+    last_seen = time.monotonic()
+    try:
+        while args.count <= 0 or printed < args.count:
+            next_print = time.monotonic() + WATCH_PERIOD_S
+            while (remaining := next_print - time.monotonic()) > 0:
+                client.transport.drain(remaining)
+            status = client.status.take()
+            if status is not None:
+                last_seen = time.monotonic()
+                print(format_status(status) + "\n", file=out, flush=True)
+            else:
+                print(f"(no status on {tp.CH_STATUS} for {time.monotonic() - last_seen:.1f} s)",
+                      file=out, flush=True)
+            printed += 1
+    except KeyboardInterrupt:
+        pass
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``lddaemon ctl`` entry point; ``argv`` are the arguments after ``ctl``."""
+    args = build_parser().parse_args(argv)
+    try:
+        transport = tp.Transport(args.url)
+    except OSError as e:
+        print(f"lddaemon ctl: {e}", file=sys.stderr)
+        return EXIT_TIMEOUT
+    try:
+        return run(args, transport)
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        transport.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""lddaemon: the LittleDog 100 Hz control daemon.
+
+    lddaemon [--config FILE] [--url URL] [--controller NAME] [--lockstep] [--set KEY=VALUE ...]
+    lddaemon ctl {start,stop,estop,stand,reset,speed,controller,set,get,status,watch} ...
+
+Under systemd (Type=notify) it reports READY=1 after the first valid robot
+state and pings the watchdog while healthy. SIGTERM/SIGINT: publish a safe
+command and exit; SIGHUP: reload gains and planner parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+import yaml
+
+from lddaemon import config as configlib
+from lddaemon.daemon import app
+from lddaemon.daemon.logsetup import setup_logging
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """``KEY=VALUE`` pairs (VALUE parsed as YAML) into a dotted-key dict."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lddaemon", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", default="daemon", help="daemon config file in config/ or a path")
+    p.add_argument("--url", default=None, help="LCM URL (default: lcm_url of the config)")
+    p.add_argument("--controller", default=None, help='controller, e.g. "LG-F/ID"')
+    p.add_argument("--lockstep", action="store_true", help="pace ticks by the robot's states")
+    p.add_argument("--duration", type=float, default=None, help="stop after this many seconds of ticks")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a daemon config key, e.g. behaviour.auto_walk=true")
+    p.add_argument("--log-level", default="INFO")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "ctl":
+        from lddaemon.daemon import ctl
+
+        return ctl.main(argv[1:])
+    args = build_parser().parse_args(argv)
+    setup_logging(args.log_level)
+    overrides = parse_overrides(args.set)
+    if args.controller:
+        overrides["controller"] = args.controller
+    try:
+        cfgs = app.load_configs(args.config, overrides)
+    except configlib.ConfigError as e:
+        logging.getLogger("lddaemon").error("bad configuration: %s", e)
+        return 2
+    return app.run(cfgs, url=args.url, lockstep=args.lockstep, duration_s=args.duration,
+                   daemon_file=args.config, overrides=overrides)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
