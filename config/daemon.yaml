@@ -13,6 +13,7 @@ safety:
   hold_kp: 4.0                 # [N m/rad] damped posture hold of SAFE and of the exit command
   hold_kd: 0.05                # [N m s/rad]
   limp_after_s: 3.0            # SAFE after a fall / e-stop -> LIMP after this long
+  resume_within_s: 0.5         # stale state recovered within this -> carry on (stalls of 40-120 ms)
 
 behaviour:
   auto_stand: true             # stand up as soon as the robot and its pose are seen

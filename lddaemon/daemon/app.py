@@ -55,7 +55,8 @@ class SafetyConfig:
     SAFE; fall_tilt_deg: |roll| or |pitch| beyond this -> FALL (latched);
     hold_kp [N m/rad] / hold_kd [N m s/rad]: the damped posture hold of SAFE
     and of the command sent at exit; limp_after_s: time in SAFE after a fall
-    or e-stop before the joints go limp.
+    or e-stop before the joints go limp; resume_within_s: a stale state that
+    recovers within this time returns to the interrupted mode (stall tolerance).
     """
 
     state_timeout_ms: float
@@ -64,9 +65,11 @@ class SafetyConfig:
     hold_kp: float
     hold_kd: float
     limp_after_s: float
+    resume_within_s: float
 
     def __post_init__(self):
-        for name in ("state_timeout_ms", "mocap_timeout_ms", "fall_tilt_deg", "limp_after_s"):
+        for name in ("state_timeout_ms", "mocap_timeout_ms", "fall_tilt_deg", "limp_after_s",
+                     "resume_within_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if self.hold_kp < 0 or self.hold_kd < 0:
@@ -179,7 +182,8 @@ class Daemon:
         self.supervisor = Supervisor(auto_stand=d.behaviour.auto_stand, auto_walk=d.behaviour.auto_walk,
                                      sit_after_walk=d.behaviour.sit_after_walk,
                                      balance_s=d.behaviour.balance_s,
-                                     limp_after_s=d.safety.limp_after_s)
+                                     limp_after_s=d.safety.limp_after_s,
+                                     resume_s=d.safety.resume_within_s)
         self.command = protocol.new_command()
         self.status = ldlcm.daemon_status_t()
         self.status.controller = self.spec.name
@@ -204,7 +208,10 @@ class Daemon:
         self.reenable = False
         self.ready_sent = False
         self.healthy = False
-        self.cycles = 0
+        self.steps = 0
+        self.foothold_error = -1.0
+        self._swing_leg = -1
+        self._swing_target = np.zeros(3)
         self.q_pin = np.zeros(robot.NQ)
         self.v_pin = np.zeros(robot.NV)
         self._ref = WholeBodyReference.zeros()
@@ -307,10 +314,13 @@ class Daemon:
 
     # --- one tick -------------------------------------------------------------------
 
-    def tick(self, now_ns: int) -> None:
-        """Run one control tick at host time ``now_ns`` (monotonic) and publish."""
+    def tick(self, now_ns: int, overran: bool = False) -> None:
+        """Run one control tick at host time ``now_ns`` (monotonic) and publish.
+
+        ``overran``: the previous tick ran past its deadline (DEADLINE fault).
+        """
         self.tick_count += 1
-        observed = Fault(0)
+        observed = Fault.DEADLINE if overran else Fault(0)
         d = self.cfgs.daemon
         state = self.state_in.take()
         if state is not None:
@@ -416,12 +426,16 @@ class Daemon:
             spec = self.standup_spec
             self.plan_ref = None
         else:
-            if mode == Mode.BALANCING and (sv.entered or self.plan is None):
-                self._new_plan(est)
-            elif mode == Mode.WALKING:
+            # A fresh plan from the current stance after standing up, and for every new
+            # walk; after a walk, balancing holds the plan's final posture.
+            if (mode == Mode.BALANCING and (was == Mode.STANDING_UP or self.plan is None)) or \
+                    (mode == Mode.WALKING and sv.entered and self.plan_t > 0.0):
+                if not self._new_plan(est):
+                    sv.force(Mode.STANDING_UP)
+                    self.fill_hold_command(est.q)
+                    return
+            if mode == Mode.WALKING:
                 if sv.entered:
-                    if self.plan is None or self.plan_t > 0.0:
-                        self._new_plan(est)
                     self.walk_start_x = est.p_WB[0]
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
             elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
@@ -433,6 +447,7 @@ class Daemon:
             ref.vdot_d[:] = vdot
             ref.stance[:] = r.stance
             self.plan_ref = r
+            self._track_touchdown(r)
             if mode in (Mode.WALKING, Mode.STOPPING) and not math.isnan(self.walk_start_x):
                 self.distance = est.p_WB[0] - self.walk_start_x
         out = self.wbc.compute(ref, spec)
@@ -440,13 +455,30 @@ class Daemon:
                               qd_d=out.qd_d, k=out.k, b=out.b, ff_d=out.ff_d, force_gain=out.force_gain,
                               f_d=out.f_d, tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
 
+    def _track_touchdown(self, r) -> None:
+        """Count touch-downs and measure the foothold error from the estimate (Table I)."""
+        prev = self._swing_leg
+        if prev >= 0 and r.swing_leg != prev:
+            self.steps += 1
+            self.foothold_error = float(np.linalg.norm(self.model.p_WF[prev] - self._swing_target))
+        self._swing_leg = r.swing_leg
+        if r.swing_leg >= 0:
+            self._swing_target[:] = r.p_WF_touchdown
+
     def is_four_leg(self, t: float) -> bool:
         return self.plan.phase_at(t).swing_leg < 0
 
-    def _new_plan(self, est) -> None:
-        self.plan = plan_walk(self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
-                              self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
+    def _new_plan(self, est) -> bool:
+        """Plan the course from the current stance; False (logged) if it is infeasible."""
+        try:
+            self.plan = plan_walk(self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
+                                  self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
+        except ValueError as e:  # UnreachableError, NoFootholdError
+            log.warning("cannot plan a walk from this stance (%s): standing up again", e)
+            self.plan = None
+            return False
         self.plan_t = 0.0
+        return True
 
     def command_q_d(self) -> np.ndarray:
         return np.asarray(self.command.q_d, dtype=float)
@@ -505,7 +537,7 @@ class Daemon:
         st.skipped_ticks = pacer.skipped_ticks
         st.rejected_messages = self.tp.rejected_total
         st.watchdog_freezes = self.watchdog_freezes
-        st.state_age_ms = 0.0 if self.last_state is None else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6)
+        st.state_age_ms = -1.0 if self.last_state is None else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6)
         if self.plan_ref is not None:
             ph = self.plan.phase_at(self.plan_t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg
@@ -514,6 +546,9 @@ class Daemon:
             st.phase, st.swing_leg, st.step_progress = sv.mode.name.lower(), -1, 0.0
         st.speed = self.speed
         st.distance = self.distance
+        st.touchdown_target = self._swing_target if self._swing_leg >= 0 else self._zeros[:3]
+        st.steps = self.steps
+        st.foothold_error = self.foothold_error
         self.tp.publish(transport.CH_STATUS, st)
 
     def _log_fault_edges(self) -> None:
@@ -578,9 +613,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
                 except configlib.ConfigError as e:
                     log.error("reload refused: %s", e)
                 notifier.ready("reloaded")
-            daemon.tick(now_ns)
-            if timing.tick > 0 and pacer.last_compute_ms > 1e3 * d.period_s:
-                daemon.supervisor.faults.update(daemon.supervisor.faults.active | Fault.DEADLINE)
+            daemon.tick(now_ns, overran=pacer.last_overran)
             daemon.publish_status(now_ns, pacer, timing)
             if daemon.healthy:
                 notifier.watchdog()

@@ -92,7 +92,10 @@ class Supervisor:
     the course after ``balance_s`` of balancing without an operator START;
     ``sit_after_walk``: sit (then go limp) when the course is done, else keep
     balancing; ``limp_after_s``: time in SAFE before the joints go limp
-    (a fall or e-stop ends limp; a stale state keeps the damped hold).
+    (a fall or e-stop ends limp; a stale state keeps the damped hold);
+    ``resume_s``: a stale state that recovers within this time (a process or
+    link stall) returns to the interrupted mode, whose plan was paused; a
+    longer outage stands the robot up again from wherever it is.
     """
 
     auto_stand: bool
@@ -100,7 +103,9 @@ class Supervisor:
     sit_after_walk: bool
     balance_s: float
     limp_after_s: float
+    resume_s: float = 0.5
     mode: Mode = Mode.WAITING
+    resume_mode: Mode | None = None  # mode interrupted by a stale state
     mode_time: float = 0.0
     faults: Faults = field(default_factory=Faults)
     entered: bool = True  # True on the first tick of a mode
@@ -110,6 +115,10 @@ class Supervisor:
             self.mode = mode
             self.mode_time = 0.0
             self.entered = True
+
+    def force(self, mode: Mode) -> None:
+        """Switch mode outside the rules (the shell found the current mode infeasible)."""
+        self._go(mode)
 
     def step(self, dt: float, observed: Fault, req: Requests, *, robot_seen: bool,
              standup_done: bool, walk_done: bool, stop_point_reached: bool, sit_done: bool) -> Mode:
@@ -124,15 +133,26 @@ class Supervisor:
         active = self.faults.active
 
         if active & SAFE_FAULTS:
+            only_stale = not (active & SAFE_FAULTS & ~Fault.STALE_STATE)
             if self.mode != Mode.SAFE and self.mode != Mode.LIMP and self.mode != Mode.WAITING:
+                self.resume_mode = self.mode if only_stale else None
                 self._go(Mode.SAFE)
-            elif self.mode == Mode.WAITING and active & (Fault.ESTOP | Fault.FALL):
+            elif not only_stale:
+                self.resume_mode = None
+            if self.mode == Mode.WAITING and active & (Fault.ESTOP | Fault.FALL):
                 self._go(Mode.LIMP)
             elif self.mode == Mode.SAFE and self.mode_time >= self.limp_after_s and active & LATCHED:
                 self._go(Mode.LIMP)
         elif self.mode == Mode.SAFE:
-            # Healthy again (stale state recovered, or a fault reset): stand up from wherever it is.
-            self._go(Mode.STANDING_UP)
+            if self.resume_mode is not None and self.mode_time <= self.resume_s:
+                # A short stall: carry on where we were (the robot held its posture).
+                resume, self.resume_mode = self.resume_mode, None
+                self._go(resume)
+                self.entered = False  # not a fresh start of that mode: keep its plan
+            else:
+                # Healthy after a long outage or a reset fault: stand up from wherever it is.
+                self.resume_mode = None
+                self._go(Mode.STANDING_UP)
         elif self.mode == Mode.WAITING:
             if robot_seen and (self.auto_stand or req.stand or req.start):
                 self._go(Mode.STANDING_UP)

@@ -46,14 +46,13 @@ def test_stop_while_walking_waits_for_the_stop_point():
     assert step(sv, stop_point_reached=True) == Mode.BALANCING
 
 
-def test_stale_state_goes_safe_and_recovers_by_standing_up():
+def test_stale_state_goes_safe_and_is_not_latched():
     sv = make(auto_walk=False)
     step(sv)
     step(sv, standup_done=True)
     assert step(sv, Fault.STALE_STATE) == Mode.SAFE
     assert sv.faults.started == Fault.STALE_STATE
-    # A stale state is not latched: fresh again -> stand up from wherever the robot is.
-    assert step(sv) == Mode.STANDING_UP
+    assert step(sv) == Mode.BALANCING
     assert sv.faults.cleared == Fault.STALE_STATE
 
 
@@ -86,3 +85,24 @@ def test_fault_edges_are_reported_once():
     assert not f.started and not f.cleared
     f.update(Fault(0))
     assert f.cleared == Fault.BAD_INPUT and not f.started
+
+
+def test_short_stall_resumes_the_interrupted_mode():
+    sv = make(auto_walk=False, resume_s=0.5)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(start=True))
+    assert step(sv, Fault.STALE_STATE) == Mode.SAFE
+    for _ in range(10):  # 100 ms stall
+        step(sv, Fault.STALE_STATE)
+    assert step(sv) == Mode.WALKING and not sv.entered, "the walk carries on, plan kept"
+
+
+def test_long_outage_stands_up_again():
+    sv = make(auto_walk=False, resume_s=0.5)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(start=True))
+    for _ in range(100):  # 1 s
+        step(sv, Fault.STALE_STATE)
+    assert step(sv) == Mode.STANDING_UP

@@ -1,0 +1,131 @@
+"""Measuring a walk from outside the controller: simulator truth + daemon status.
+
+Used by the demo, the end-to-end tests and the Table I runs. It reads
+``SIM_TRUTH``, which only the simulator publishes: this module is evaluation
+tooling and is never imported by the daemon (tests/test_architecture.py).
+
+Metrics (all from truth unless named):
+
+* ``distance_m``: trunk x travelled from the first WALKING status to the end;
+* ``mean_speed_mps``: that distance over the walking time (simulated clock);
+* ``falls``: times the simulator reported the trunk or a knee on the ground,
+  or the daemon latched FALL;
+* ``foothold_error_mm``: mean distance at touch-down between the swing foot
+  (truth, 30 ms after the planned touch-down so the foot has settled) and its
+  planned foothold (``daemon_status_t.touchdown_target``), as in Table I;
+* ``cycles``: completed crawl cycles (four touch-downs each);
+* timing and fault counters from the last daemon status.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import ldlcm
+from lddaemon import robot, transport
+
+WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
+SETTLE_S = 0.03  # [s] after the planned touch-down before the foot position is read
+
+
+@dataclass
+class _Touchdown:
+    leg: int
+    target: np.ndarray
+    t: float  # truth time of the planned touch-down [s]
+
+
+@dataclass
+class WalkMonitor:
+    """Subscribes to SIM_TRUTH and LD_STATUS and accumulates walk metrics."""
+
+    tp: transport.Transport
+    truth: ldlcm.sim_truth_t | None = None
+    status: ldlcm.daemon_status_t | None = None
+    walk_t0: float | None = None
+    walk_x0: float = 0.0
+    walk_t1: float | None = None
+    walk_x1: float = 0.0
+    walked: bool = False  # walking started and then ended
+    falls: int = 0
+    errors_m: list[float] = field(default_factory=list)
+    error_vectors: list = field(default_factory=list)
+    _pending: list[_Touchdown] = field(default_factory=list)
+    _fallen: bool = False
+    _truth_fallen: bool = False
+    _fall_latched: bool = False
+    _swing_leg: int = -1
+    _target: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _first_x: float | None = None
+
+    def __post_init__(self):
+        self.tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, on_message=self._on_truth)
+        self.tp.subscribe(transport.CH_STATUS, ldlcm.daemon_status_t, on_message=self._on_status)
+
+    def _count_fall(self) -> None:
+        """A fall is a rising edge of (simulator sees a fall) or (daemon latched FALL)."""
+        fallen = self._truth_fallen or self._fall_latched
+        if fallen and not self._fallen:
+            self.falls += 1
+        self._fallen = fallen
+
+    @property
+    def t(self) -> float:
+        return 0.0 if self.truth is None else self.truth.utime * 1e-6
+
+    def _on_truth(self, m: ldlcm.sim_truth_t) -> None:
+        self.truth = m
+        if self._first_x is None:
+            self._first_x = m.qpos[0]
+        self._truth_fallen = bool(m.fallen)
+        self._count_fall()
+        t = m.utime * 1e-6
+        while self._pending and t >= self._pending[0].t + SETTLE_S:
+            td = self._pending.pop(0)
+            self.errors_m.append(float(np.linalg.norm(np.asarray(m.p_WF[td.leg]) - td.target)))
+            self.error_vectors.append(np.asarray(m.p_WF[td.leg]) - td.target)
+        if self.walk_t0 is not None and self.walk_t1 is None:
+            self.walk_x1 = m.qpos[0]
+
+    def _on_status(self, s: ldlcm.daemon_status_t) -> None:
+        self.status = s
+        walking = s.mode in WALKING_MODES
+        if walking and self.walk_t0 is None and self.truth is not None:
+            self.walk_t0, self.walk_x0 = self.t, self.truth.qpos[0]
+        if not walking and self.walk_t0 is not None and self.walk_t1 is None:
+            self.walk_t1 = self.t
+            self.walked = True
+        self._fall_latched = bool(s.faults & ldlcm.daemon_status_t.FALL)
+        self._count_fall()
+        if self._swing_leg >= 0 and s.swing_leg != self._swing_leg:
+            self._pending.append(_Touchdown(self._swing_leg, self._target.copy(), self.t))
+        self._swing_leg = s.swing_leg
+        if s.swing_leg >= 0:
+            self._target[:] = s.touchdown_target
+
+    def summary(self, controller: str) -> dict:
+        """The walk's metrics as a JSON-ready dict."""
+        t1 = self.walk_t1 if self.walk_t1 is not None else self.t
+        walk_time = 0.0 if self.walk_t0 is None else max(t1 - self.walk_t0, 0.0)
+        distance = 0.0 if self.walk_t0 is None else self.walk_x1 - self.walk_x0
+        s = self.status
+        return {
+            "controller": controller,
+            "distance_m": round(float(distance), 4),
+            "mean_speed_mps": round(float(distance / walk_time), 4) if walk_time > 0 else 0.0,
+            "walk_time_s": round(float(walk_time), 3),
+            "falls": int(self.falls),
+            "cycles": int(s.steps // robot.NUM_LEGS) if s else 0,
+            "steps": int(s.steps) if s else 0,
+            "foothold_error_mm": round(1e3 * float(np.mean(self.errors_m)), 2) if self.errors_m else None,
+            "foothold_error_estimated_mm": (round(1e3 * s.foothold_error, 2)
+                                            if s and s.foothold_error >= 0 else None),
+            "deadline_misses": int(s.deadline_misses) if s else 0,
+            "cycle_compute_p99_ms": round(float(s.compute_p99_ms), 3) if s else None,
+            "watchdog_freezes": int(s.watchdog_freezes) if s else 0,
+            "rejected_messages": int(s.rejected_messages) if s else 0,
+            "final_mode": s.mode_name if s else "none",
+            "final_faults": s.fault_names if s else "",
+        }
