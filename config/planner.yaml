@@ -1,7 +1,7 @@
 # Crawl planner parameters: PlannerConfig (lddaemon/planning/params.py).
 # Paper section IV.B; choices and their reasons in docs/planning.md.
 # The paper gives no numbers for LittleDog; these are ours.
-v_x: 0.06            # [m/s] mean desired forward speed (paper v-bar_x)
+v_x: 0.08            # [m/s] mean desired forward speed (paper v-bar_x)
 m_s: 0.012           # [m] static stability margin (paper m_s)
 g: 0.08              # [s] margin/sway gain (paper g): m = m_s - g|v_x| is 0 at 0.15 m/s
 step_length: 0.08    # [m] foot advance per crawl cycle
@@ -11,7 +11,7 @@ trunk_height: 0.15   # [m] trunk origin above the mean foot-centre height (knees
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment
-swing_clearance: 0.015        # [m] foot sphere above the terrain hull while moving horizontally
+swing_clearance: 0.025        # [m] foot sphere above the terrain hull while moving horizontally
 swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowering)
 terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold

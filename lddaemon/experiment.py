@@ -129,3 +129,47 @@ class WalkMonitor:
             "final_mode": s.mode_name if s else "none",
             "final_faults": s.fault_names if s else "",
         }
+
+
+def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float = 2.0,
+                      speed_mps: float = 0.08, url: str = transport.DEFAULT_URL, seed: int = 0,
+                      scenario_overrides: dict | None = None, max_sim_s: float | None = None,
+                      stop_when_fallen: bool = True) -> dict:
+    """Stand up and walk ``distance_m`` with ``controller`` on ``scenario``, in lockstep.
+
+    Runs the real entry points (``sim_robot.main.run`` and
+    ``lddaemon.daemon.app.run``) in two threads talking LCM at ``url`` and
+    returns :meth:`WalkMonitor.summary`. Reproducible for a seed.
+    """
+    import threading
+
+    from lddaemon.daemon import app
+    from sim_robot import main as sim_main
+
+    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
+                                       "behaviour.walk_distance_m": distance_m,
+                                       "behaviour.speed_mps": speed_mps})
+    # Stand-up + balance, the walk at the desired speed, and the plan's start/stop.
+    max_sim_s = max_sim_s or 6.0 + 1.5 * distance_m / speed_mps
+    stop = threading.Event()
+    tp = transport.Transport(url)
+    monitor = WalkMonitor(tp)
+    sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(
+        scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
+        stop_event=stop, scenario_overrides=scenario_overrides))
+    daemon = threading.Thread(target=app.run, name="lddaemon", kwargs=dict(
+        cfgs=cfgs, url=url, lockstep=True, stop_event=stop))
+    sim.start()
+    daemon.start()
+    try:
+        while sim.is_alive() and not monitor.walked:
+            tp.drain(0.05)
+            if stop_when_fallen and monitor.falls:
+                break
+    finally:
+        stop.set()
+        sim.join(10)
+        daemon.join(10)
+        tp.drain(0.0)
+        tp.close()
+    return monitor.summary(controller)

@@ -329,6 +329,11 @@ class Transport:
         self.last_reject[channel] = f"{reason}: {detail}"
 
     @property
+    def channels(self) -> list[str]:
+        """Channels subscribed so far, in subscription order."""
+        return [sub.inbox.channel for sub in self._subs]
+
+    @property
     def rejected_total(self) -> int:
         """Messages dropped so far, all reasons."""
         return sum(self.rejected.values())

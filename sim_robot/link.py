@@ -36,11 +36,14 @@ class LinkQueue:
         self._count += 1
         return True
 
-    def due(self, t: float) -> list[Any]:
+    def due(self, t: float) -> list[Any] | tuple:
         """Items delivered at or before ``t``, in delivery order."""
+        heap = self._heap
+        if not heap or heap[0][0] > t + 1e-9:
+            return ()  # the common case, without building a list
         out = []
-        while self._heap and self._heap[0][0] <= t + 1e-9:
-            out.append(heapq.heappop(self._heap)[2])
+        while heap and heap[0][0] <= t + 1e-9:
+            out.append(heapq.heappop(heap)[2])
         return out
 
     def next_delivery(self) -> float | None:

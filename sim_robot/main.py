@@ -13,15 +13,17 @@ for a seed, as fast as the host answers). See docs/sim_robot.md.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import signal
 import threading
 import time
-from typing import Literal
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import yaml
-from ldlcm import robot_command_t
+from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
 
 from lddaemon import config as configlib
 from lddaemon.robot import RobotConfig
@@ -40,6 +42,9 @@ from .scenarios import Scenario, load_scenario, scenario_names
 from .sim import SimRobot
 from .sim_config import LinkDirection, SimConfig
 
+if TYPE_CHECKING:
+    from lddaemon.daemon.app import Configs
+
 log = logging.getLogger("sim_robot")
 
 Clock = Literal["realtime", "lockstep"]
@@ -50,7 +55,12 @@ STALL_LOG_S = 0.1
 
 
 class SimRunner:
-    """Process shell around :class:`SimRobot`: transport, link, clocks, schedules."""
+    """Process shell around :class:`SimRobot`: transport, link, clocks, schedules.
+
+    ``transport`` is used, not owned: the caller closes it (it may be shared,
+    e.g. with the daemon over memq:// in :func:`lockstep_pair`). Messages are
+    reused and encoded as soon as they are filled.
+    """
 
     def __init__(
         self,
@@ -58,7 +68,7 @@ class SimRunner:
         robot_cfg: RobotConfig,
         scenario: Scenario,
         clock: Clock,
-        url: str,
+        transport: Transport,
         seed: int,
     ):
         self.cfg, self.clock = cfg, clock
@@ -76,7 +86,7 @@ class SimRunner:
         else:
             self.down = LinkQueue(cfg.link.to_robot, rngs[0])
             self.up = LinkQueue(cfg.link.to_host, rngs[1])
-        self.transport = Transport(url)
+        self.transport = transport
         self.cmd_inbox = self.transport.subscribe(
             CH_COMMAND, robot_command_t, on_message=self._on_command
         )
@@ -84,14 +94,21 @@ class SimRunner:
         self.truth_every = max(1, round(cfg.servo_rate_hz / cfg.truth_rate_hz))
         self.heightmap_every = max(1, round(cfg.heightmap_period * cfg.servo_rate_hz))
         self.publish_heightmap = scenario.perceived_anything
-        self._heightmap = self.sim.heightmap() if self.publish_heightmap else None
+        self._heightmap_msg = None
+        if self.publish_heightmap:  # static terrain: one message, only its header changes
+            x0, y0, res, h = self.sim.heightmap()
+            self._heightmap_msg = heightmap_msg(x0, y0, res, h, 0, 0)
         self.state_seq = self.mocap_seq = self.truth_seq = self.heightmap_seq = 0
         self.skipped_cycles = 0
         self._commands_this_period = 0
         self._any_command = False
         self._new_command = False
+        self._truth_due = False  # lockstep: truth of the period's last tick, sent after the state
         self.overruns = 0
         self._error_logged = False
+        self._state = robot_state_t()  # reused messages
+        self._mocap = mocap_t()
+        self._truth = sim_truth_t()
 
     # --- inputs -------------------------------------------------------------------
     def _on_command(self, msg: robot_command_t) -> None:
@@ -99,8 +116,12 @@ class SimRunner:
         self._new_command = True
 
     # --- per tick -----------------------------------------------------------------
-    def tick(self) -> None:
-        """Deliver due commands, one servo tick, VICON, truth, heightmap; states (real time)."""
+    def tick(self, defer_truth: bool = False) -> None:
+        """Deliver due commands, one servo tick, VICON, truth, heightmap; states (real time).
+
+        ``defer_truth``: keep this tick's SIM_TRUTH for :meth:`publish_state`
+        (lockstep: the host's answer does not wait for the truth message).
+        """
         sim = self.sim
         for cmd in self.down.due(sim.t):
             sim.receive(cmd)
@@ -116,28 +137,38 @@ class SimRunner:
         for frame in sim.vicon.arrived(sim.t):
             self.transport.publish(
                 CH_MOCAP,
-                mocap_msg(frame, self.mocap_seq, sim.utime, round(frame.capture_time * 1e6)),
+                mocap_msg(
+                    frame, self.mocap_seq, sim.utime, round(frame.capture_time * 1e6), self._mocap
+                ),
             )
             self.mocap_seq += 1
-        if sim.tick % self.truth_every == 0:
-            self.transport.publish(CH_SIM_TRUTH, truth_msg(sim, self.truth_seq))
-            self.truth_seq += 1
-        if self.publish_heightmap and sim.tick % self.heightmap_every == 0:
+        k = sim.tick
+        if k % self.truth_every == 0:
+            if defer_truth:
+                self._truth_due = True
+            else:
+                self.publish_truth()
+        if self.publish_heightmap and k % self.heightmap_every == 0:
             self.send_heightmap()
         if self.clock == "realtime":
-            if sim.tick % self.ticks_per_period == 0:
-                self.up.send(self.make_state(), sim.t)
-            for msg in self.up.due(sim.t):
-                self.transport.publish(CH_STATE, msg)
+            if k % self.ticks_per_period == 0:
+                self.up.send(self.make_state().encode(), sim.t)
+            for data in self.up.due(sim.t):
+                self.transport.publish_raw(CH_STATE, data)
+
+    def publish_truth(self) -> None:
+        self._truth_due = False
+        self.transport.publish(CH_SIM_TRUTH, truth_msg(self.sim, self.truth_seq, self._truth))
+        self.truth_seq += 1
 
     def send_heightmap(self) -> None:
-        x0, y0, res, h = self._heightmap
-        self.transport.publish(
-            CH_HEIGHTMAP, heightmap_msg(x0, y0, res, h, self.heightmap_seq, self.sim.utime)
-        )
+        m = self._heightmap_msg
+        m.seq, m.utime = self.heightmap_seq, self.sim.utime
+        self.transport.publish(CH_HEIGHTMAP, m)
         self.heightmap_seq += 1
 
-    def make_state(self):
+    def make_state(self) -> robot_state_t:
+        """The state now, in the runner's reused message: encode it before the next call."""
         if self._any_command and self._commands_this_period == 0:
             self.skipped_cycles += 1
         self._commands_this_period = 0
@@ -148,22 +179,49 @@ class SimRunner:
             self.skipped_cycles,
             len(self.down),
             self.cfg.cpu_temperature,
+            self._state,
         )
         self.state_seq += 1
         return msg
 
-    # --- clocks -------------------------------------------------------------------
-    def run_lockstep(self, duration_s: float | None, stop: threading.Event) -> None:
+    # --- lockstep, one host period at a time ------------------------------------------
+    def start_lockstep(self) -> None:
+        """Before the first period: the perceived terrain."""
         if self.publish_heightmap:
             self.send_heightmap()
+
+    def publish_state(self) -> bytes | None:
+        """Lockstep: the state at t onto the (zero-latency) up link and LD_STATE, then the
+        deferred truth. Returns the encoded state, None if the link lost it (then
+        the host never answers: :meth:`advance_period` holds the previous command)."""
+        data = self.make_state().encode()
+        sent = self.up.send(data, self.sim.t)
+        if sent:
+            self.up.due(self.sim.t)
+            self._new_command = False
+            self.transport.publish_raw(CH_STATE, data)
+        if self._truth_due:
+            self.publish_truth()
+        return data if sent else None
+
+    def flush(self) -> None:
+        """Lockstep, at the end: publish the truth still deferred by :meth:`advance_period`."""
+        if self._truth_due:
+            self.publish_truth()
+
+    def advance_period(self) -> None:
+        """Lockstep: one host period of servo ticks (commands delivered by the link)."""
+        n = self.ticks_per_period
+        for i in range(n):
+            self.tick(defer_truth=i == n - 1)
+
+    # --- clocks -------------------------------------------------------------------
+    def run_lockstep(self, duration_s: float | None, stop: threading.Event) -> None:
+        self.start_lockstep()
         resend_s = self.cfg.lockstep_resend
         while not stop.is_set() and (duration_s is None or self.sim.t < duration_s - 1e-9):
-            state = self.make_state()
-            if self.up.send(state, self.sim.t):  # not lost on the way up: wait for the answer
-                self.up.due(self.sim.t)
-                data = state.encode()
-                self._new_command = False
-                self.transport.publish_raw(CH_STATE, data)
+            data = self.publish_state()
+            if data is not None:  # not lost on the way up: wait for the answer
                 last_send = time.monotonic()
                 while not self._new_command and not stop.is_set():
                     self.transport.drain(0.05)
@@ -172,8 +230,8 @@ class SimRunner:
                         last_send = time.monotonic()
                 if stop.is_set():
                     break
-            for _ in range(self.ticks_per_period):
-                self.tick()
+            self.advance_period()
+        self.flush()
 
     def run_realtime(self, duration_s: float | None, stop: threading.Event) -> None:
         if self.publish_heightmap:
@@ -202,8 +260,14 @@ class SimRunner:
                         stalled = True
             self.tick()
 
-    def close(self) -> None:
-        self.transport.close()
+
+def _load(config, robot_config, scenario, scenario_overrides):
+    cfg = config or configlib.load(SimConfig, "sim")
+    robot_cfg = robot_config or configlib.load(RobotConfig, "robot")
+    scen = (
+        scenario if isinstance(scenario, Scenario) else load_scenario(scenario, scenario_overrides)
+    )
+    return cfg, robot_cfg, scen
 
 
 def run(
@@ -222,28 +286,84 @@ def run(
     ``config`` defaults to config/sim.yaml, ``robot_config`` to config/robot.yaml,
     ``url`` to ``config.lcm_url``. Returns 0.
     """
-    cfg = config or configlib.load(SimConfig, "sim")
-    robot_cfg = robot_config or configlib.load(RobotConfig, "robot")
-    scen = (
-        scenario if isinstance(scenario, Scenario) else load_scenario(scenario, scenario_overrides)
-    )
+    cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
     stop = stop_event or threading.Event()
-    runner = SimRunner(cfg, robot_cfg, scen, clock, url or cfg.lcm_url, seed)
-    log.info(
-        "sim_robot: scenario %s, clock %s, timestep %.3f ms, url %s",
-        scen.name,
-        clock,
-        cfg.timestep * 1e3,
-        url or cfg.lcm_url,
-    )
+    transport = Transport(url or cfg.lcm_url)
     try:
+        runner = SimRunner(cfg, robot_cfg, scen, clock, transport, seed)
+        log.info(
+            "sim_robot: scenario %s, clock %s, timestep %.3f ms, url %s",
+            scen.name,
+            clock,
+            cfg.timestep * 1e3,
+            transport.url,
+        )
         if clock == "lockstep":
             runner.run_lockstep(duration_s, stop)
         else:
             runner.run_realtime(duration_s, stop)
     finally:
-        runner.close()
+        transport.close()
     return 0
+
+
+def lockstep_pair(
+    tp: Transport,
+    cfgs: Configs,
+    scenario: str | Scenario = "course",
+    duration_s: float | None = None,
+    seed: int = 0,
+    config: SimConfig | None = None,
+    robot_config: RobotConfig | None = None,
+    scenario_overrides: dict | None = None,
+) -> Iterator[float]:
+    """The simulated robot and the daemon in lockstep in ONE thread on ONE transport.
+
+    For memq:// (delivery only within one LCM instance) when two processes
+    cannot talk: ``tp`` is shared by the simulator, the daemon
+    (``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``, ``cfgs`` an
+    ``app.Configs``) and whatever else the caller subscribed on it (recorder,
+    monitor). Per host period: the sim publishes its state (and the period's
+    truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration of its
+    loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and
+    status); the sim advances one host period. A state lost on the simulated
+    up link gets no daemon tick (the sim holds the previous command), as with
+    two processes. Yields the sim time [s] after each period, so the caller
+    can poll its own subscribers (their messages are already drained); stops
+    after ``duration_s`` of simulated time (None: when the caller stops
+    iterating). The sim's ``config`` / ``robot_config`` default to
+    config/sim.yaml / config/robot.yaml.
+    """
+    from lddaemon.daemon import app, rate  # the daemon stack is heavy: only when asked
+
+    cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
+    runner = SimRunner(cfg, robot_cfg, scen, "lockstep", tp, seed)
+    daemon = app.Daemon(cfgs, tp, lockstep=True)
+    period_ns = round(cfgs.daemon.period_s * rate.NS_PER_S)
+    # Never waits: the state is already in the inbox when it is asked.
+    pacer = rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=0.0)
+    log.info(
+        "sim_robot + lddaemon in one process over %s (lockstep): scenario %s, controller %s",
+        tp.url,
+        scen.name,
+        daemon.spec.name,
+    )
+    runner.start_lockstep()
+    sim = runner.sim
+    while duration_s is None or sim.t < duration_s - 1e-9:
+        runner.publish_state()
+        tp.drain(0.0)
+        if daemon.state_in.fresh:
+            daemon.step(pacer, _no_wait)
+            tp.drain(0.0)
+        runner.advance_period()
+        yield sim.t
+    runner.flush()
+    tp.drain(0.0)
+
+
+def _no_wait(_timeout_s: float) -> None:
+    return None
 
 
 def _parse_set(items: list[str]) -> dict:
@@ -303,6 +423,10 @@ def main(argv: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, _on_signal)
     signal.signal(signal.SIGTERM, _on_signal)
+    # A process of its own: move the start-up objects (mujoco, numpy, lcm, configs)
+    # out of the collector's reach, so the loop's collections stay small.
+    gc.collect()
+    gc.freeze()
     return run(
         config=cfg,
         scenario=args.scenario,

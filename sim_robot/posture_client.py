@@ -29,6 +29,9 @@ class PostureClient:
         self.transport = Transport(url)
         self.inbox = self.transport.subscribe(CH_STATE, robot_state_t)
         self.cmd = pd_hold(q_hold, k, b)
+        # The command message is built once and only its header changes per
+        # state (``cmd`` is fixed after construction; ``reenable`` may change).
+        self._msg = command_to_msg(self.cmd, 0, 0)
         self.record = record
         self.states: list[bytes] = []
         self.last: robot_state_t | None = None
@@ -46,10 +49,11 @@ class PostureClient:
             self.states.append(st.encode())
         if self.answer:
             self.cmd.reenable = self.reenable
+            m = self._msg
             # utime: the state's own clock, so the command bytes are deterministic
-            self.transport.publish(
-                CH_COMMAND, command_to_msg(self.cmd, self.seq, st.utime, st.seq, st.utime)
-            )
+            m.utime, m.seq, m.state_seq, m.state_utime = st.utime, self.seq, st.seq, st.utime
+            m.reenable = int(self.reenable)
+            self.transport.publish(CH_COMMAND, m)
             self.seq += 1
         return st
 

@@ -18,20 +18,27 @@ from .sim import SimRobot
 
 
 def command_from_msg(msg: robot_command_t) -> ServoCommand:
-    """A decoded robot_command_t as a :class:`ServoCommand` (API order)."""
+    """A decoded robot_command_t as a :class:`ServoCommand` (API order).
+
+    The eight (12,) float fields become rows of one (8, 12) array (one numpy
+    conversion instead of eight); the command owns it.
+    """
+    rows = np.array(
+        [msg.q_d, msg.qd_d, msg.ff_d, msg.k, msg.b, msg.tau_d, msg.tau_min, msg.tau_max], float
+    )
     return ServoCommand(
-        servo_type=np.asarray(msg.servo_type, np.int8),
-        q_d=np.asarray(msg.q_d, float),
-        qd_d=np.asarray(msg.qd_d, float),
-        ff_d=np.asarray(msg.ff_d, float),
-        k=np.asarray(msg.k, float),
-        b=np.asarray(msg.b, float),
-        tau_d=np.asarray(msg.tau_d, float),
-        tau_min=np.asarray(msg.tau_min, float),
-        tau_max=np.asarray(msg.tau_max, float),
-        leg_mode=np.asarray(msg.leg_mode, np.int8),
-        force_gain=np.asarray(msg.force_gain, float).reshape(NUM_LEGS, 3, 3),
-        f_d=np.asarray(msg.f_d, float).reshape(NUM_LEGS, 3),
+        servo_type=np.array(msg.servo_type, np.int8),
+        q_d=rows[0],
+        qd_d=rows[1],
+        ff_d=rows[2],
+        k=rows[3],
+        b=rows[4],
+        tau_d=rows[5],
+        tau_min=rows[6],
+        tau_max=rows[7],
+        leg_mode=np.array(msg.leg_mode, np.int8),
+        force_gain=np.array(msg.force_gain, float).reshape(NUM_LEGS, 3, 3),
+        f_d=np.array(msg.f_d, float).reshape(NUM_LEGS, 3),
         reenable=bool(msg.reenable),
         seq=int(msg.seq),
         utime=int(msg.utime),
@@ -61,13 +68,15 @@ def state_msg(
     skipped_cycles: int,
     queued_packets: int,
     cpu_temperature: float,
+    out: robot_state_t | None = None,
 ) -> robot_state_t:
     """robot_state_t of the robot now (sensor sample of the latest tick).
 
     ``status_extra`` adds flags the runner owns (none today; KILLSWITCH would be one).
+    ``out``: a message to fill (reused by the runner: it encodes at once), else a new one.
     """
     servo = sim.servo
-    m = robot_state_t()
+    m = robot_state_t() if out is None else out
     m.utime = sim.utime
     m.seq = seq
     m.command_seq = servo.applied_seq
@@ -83,15 +92,14 @@ def state_msg(
     if sim.battery.undervoltage:
         status |= robot_state_t.UNDERVOLTAGE
     m.status = status
-    m.joint_flags = servo.joint_flags(sim.q_meas).tolist()
+    m.joint_flags = servo.joint_flags(sim.q_meas)
     m.skipped_cycles = skipped_cycles
     m.late_packets = servo.late_packets
     m.queued_packets = queued_packets
     m.battery_voltage = sim.battery.voltage
     m.battery_current = sim.battery.current
     m.cpu_temperature = cpu_temperature
-    quat, gyro, acc = sim.imu_sample()
-    m.imu_quat, m.imu_gyro, m.imu_acc = quat.tolist(), gyro.tolist(), acc.tolist()
+    m.imu_quat, m.imu_gyro, m.imu_acc = sim.imu_sample()
     m.q = sim.q_meas.tolist()
     m.qd = sim.qd_meas.tolist()
     m.tau = servo.tau.tolist()
@@ -102,9 +110,15 @@ def state_msg(
     return m
 
 
-def mocap_msg(frame: ViconFrame, seq: int, arrival_utime: int, capture_utime: int) -> mocap_t:
-    """mocap_t of one VICON frame (no markers, no terrain boards)."""
-    m = mocap_t()
+def mocap_msg(
+    frame: ViconFrame,
+    seq: int,
+    arrival_utime: int,
+    capture_utime: int,
+    out: mocap_t | None = None,
+) -> mocap_t:
+    """mocap_t of one VICON frame (no markers, no terrain boards); ``out``: a message to fill."""
+    m = mocap_t() if out is None else out
     m.utime, m.seq, m.frame_number, m.capture_utime = (
         arrival_utime,
         seq,
@@ -117,23 +131,22 @@ def mocap_msg(frame: ViconFrame, seq: int, arrival_utime: int, capture_utime: in
         frame.trunk_age,
     )
     m.upper_leg_pos, m.upper_leg_quat = frame.upper_pos.tolist(), frame.upper_quat.tolist()
-    m.upper_leg_age = [int(a) for a in frame.upper_age]
+    m.upper_leg_age = frame.upper_age.tolist()
     m.lower_leg_pos, m.lower_leg_quat = frame.lower_pos.tolist(), frame.lower_quat.tolist()
-    m.lower_leg_age = [int(a) for a in frame.lower_age]
+    m.lower_leg_age = frame.lower_age.tolist()
     m.num_markers, m.marker_pos, m.marker_age = 0, [], []
     m.num_boards, m.board_id, m.board_pos, m.board_quat, m.board_age = 0, [], [], [], []
     return m
 
 
-def truth_msg(sim: SimRobot, seq: int) -> sim_truth_t:
-    m = sim_truth_t()
+def truth_msg(sim: SimRobot, seq: int, out: sim_truth_t | None = None) -> sim_truth_t:
+    """sim_truth_t of the robot now; ``out``: a message to fill."""
+    m = sim_truth_t() if out is None else out
     m.utime, m.seq = sim.utime, seq
     m.qpos = sim.qpos_api().tolist()
     m.qvel = sim.qvel_api().tolist()
-    m.p_WF = sim.foot_positions_W().tolist()
-    force_W, contact, fallen = sim.contacts()
-    m.contact_force_W = force_W.tolist()
-    m.foot_contact = [int(c) for c in contact]
+    m.p_WF = sim.data.xpos[sim.foot_body].tolist()
+    m.contact_force_W, m.foot_contact, fallen = sim.contact_truth()
     m.fallen = int(fallen)
     m.frozen = int(sim.servo.frozen)
     return m

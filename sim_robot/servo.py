@@ -31,6 +31,9 @@ LIMP, PD, TORQUE = 0, 1, 2  # robot_command_t servo types
 INDEPENDENT, CARTESIAN = 0, 1  # robot_command_t leg modes
 TORQUE_SATURATED, USER_LIMIT, AT_MOTION_LIMIT = 1, 2, 4  # robot_state_t joint flags
 DEFAULT_TAU_LIMIT = 1000.0  # [N m] protocol default user limit
+_DEFAULT_TAU_MIN = np.full(NUM_JOINTS, -DEFAULT_TAU_LIMIT)
+_DEFAULT_TAU_MAX = np.full(NUM_JOINTS, DEFAULT_TAU_LIMIT)
+_ALL_PD = np.full(NUM_JOINTS, PD, np.int8)
 
 
 @dataclass
@@ -44,8 +47,8 @@ class ServoCommand:
     k: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
     b: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
     tau_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    tau_min: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, -DEFAULT_TAU_LIMIT))
-    tau_max: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, DEFAULT_TAU_LIMIT))
+    tau_min: np.ndarray = field(default_factory=lambda: _DEFAULT_TAU_MIN.copy())
+    tau_max: np.ndarray = field(default_factory=lambda: _DEFAULT_TAU_MAX.copy())
     leg_mode: np.ndarray = field(default_factory=lambda: np.zeros(NUM_LEGS, np.int8))
     force_gain: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3, 3)))
     f_d: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
@@ -56,55 +59,113 @@ class ServoCommand:
 
 def pd_hold(q_hold: np.ndarray, k: float, b: float) -> ServoCommand:
     """PD on every joint to ``q_hold`` with zero velocity and feedforward."""
+    gains = np.empty((2, NUM_JOINTS))
+    gains[0], gains[1] = k, b
     return ServoCommand(
-        servo_type=np.full(NUM_JOINTS, PD, np.int8),
-        q_d=np.array(q_hold, float),
-        k=np.full(NUM_JOINTS, float(k)),
-        b=np.full(NUM_JOINTS, float(b)),
+        servo_type=_ALL_PD.copy(), q_d=np.array(q_hold, float), k=gains[0], b=gains[1]
     )
 
 
 def check_command(cmd: ServoCommand) -> str | None:
     """Why the robot refuses ``cmd`` (None: accepted). Checks of the real robot:
     a negative gain, tau_min > tau_max, a CARTESIAN leg, an unknown servo type."""
-    if np.any(cmd.k < 0) or np.any(cmd.b < 0):
+    # plain-float tests on the lists: numpy's per-call overhead dominates on 12-vectors
+    k, b = np.asarray(cmd.k).tolist(), np.asarray(cmd.b).tolist()
+    if any(v < 0 for v in k) or any(v < 0 for v in b):
         return "negative gain"
-    if np.any(cmd.tau_min > cmd.tau_max):
+    lo, hi = np.asarray(cmd.tau_min).tolist(), np.asarray(cmd.tau_max).tolist()
+    if any(a > b for a, b in zip(lo, hi, strict=True)):
         return "tau_min > tau_max"
-    if np.any(cmd.leg_mode != INDEPENDENT):
+    if any(m != INDEPENDENT for m in np.asarray(cmd.leg_mode).tolist()):
         return "CARTESIAN leg mode not supported"
-    if np.any((cmd.servo_type < LIMP) | (cmd.servo_type > TORQUE)):
+    if any(t < LIMP or t > TORQUE for t in np.asarray(cmd.servo_type).tolist()):
         return "unknown servo type"
     return None
 
 
-class CompiledCommand:
-    """A :class:`ServoCommand` prepared once for the 400 Hz servo law.
+# The measured sample the servo law reads, one vector so that the law is one
+# matrix product: x = [q (12) | qd (12) | foot force (4 x 3, leg-major) | 1].
+X_Q, X_QD, X_F, X_ONE = slice(0, 12), slice(12, 24), slice(24, 36), 36
+SAMPLE_SIZE = 37
 
-    Masks and effective limits are computed when the command arrives (100 Hz)
-    so that each servo tick is a handful of in-place numpy operations.
+
+_DIAG = np.arange(NUM_JOINTS)
+# flat indices into A (12, SAMPLE_SIZE) of the q and qd diagonals
+_KB_FLAT = np.concatenate(
+    [_DIAG * SAMPLE_SIZE + X_Q.start + _DIAG, _DIAG * SAMPLE_SIZE + X_QD.start + _DIAG]
+)
+# A[_FG_ROWS, _FG_COLS] = force_gain (leg, joint, axis) flattened: leg blocks on the diagonal
+_FG_LEG, _FG_J, _FG_AX = np.indices((NUM_LEGS, 3, 3)).reshape(3, -1)
+_FG_ROWS = 3 * _FG_LEG + _FG_J
+_FG_COLS = X_F.start + 3 * _FG_LEG + _FG_AX
+
+
+def new_sample() -> np.ndarray:
+    """A zeroed sample vector x (SAMPLE_SIZE,) with its constant 1."""
+    x = np.zeros(SAMPLE_SIZE)
+    x[X_ONE] = 1.0
+    return x
+
+
+class CompiledCommand:
+    """A :class:`ServoCommand` prepared once (100 Hz) for the 400 Hz servo law.
+
+    For one command the law before the limits is affine in the sample x
+    (:data:`SAMPLE_SIZE`): ``pre = A @ x`` with, per PD joint i,
+    ``A[i, q_i] = -k_i``, ``A[i, qd_i] = -b_i``, the leg's force-gain row on
+    its foot force, and the constant ``k q_d + b qd_d + ff_d - force_gain f_d``;
+    a TORQUE joint's row is the constant tau_d, a LIMP joint's row is zero.
+    The two clips (user limits, then the motor limit) are one clip to
+    ``[clip(tau_min, -L, L), clip(tau_max, -L, L)]`` (identical result for
+    tau_min <= tau_max). So a servo tick is one matrix-vector product and two
+    in-place ufuncs. Compared with evaluating the law term by term the
+    torque differs only by rounding (k q_d - k q vs k (q_d - q), ~1e-15 N m).
     """
 
-    def __init__(self, cmd: ServoCommand):
+    def __init__(self, cmd: ServoCommand, torque_limit: np.ndarray):
         self.cmd = cmd
         st = np.asarray(cmd.servo_type)
-        self.pd = (st == PD).astype(float)
-        self.limp = st == LIMP
-        self.open_loop = np.where(st == TORQUE, cmd.tau_d, 0.0)  # TORQUE joints' set point
-        self.q_d, self.qd_d, self.ff_d = (
-            np.asarray(a, float) for a in (cmd.q_d, cmd.qd_d, cmd.ff_d)
-        )
-        self.k, self.b = np.asarray(cmd.k, float), np.asarray(cmd.b, float)
+        pd = st == PD
+        all_pd = bool(pd.all())  # the usual command: no masks needed
+        kb = np.concatenate((cmd.k, cmd.b))  # PD joints' gains, 0 elsewhere
+        if not all_pd:
+            kb *= np.concatenate((pd, pd))
+        k, b = kb[:NUM_JOINTS], kb[NUM_JOINTS:]
+        const = k * cmd.q_d
+        const += b * cmd.qd_d
+        if all_pd:
+            const += cmd.ff_d
+            limp = None
+        else:
+            const += np.where(pd, cmd.ff_d, 0.0)
+            const += np.where(st == TORQUE, cmd.tau_d, 0.0)
+            limp = st == LIMP
+        A = np.zeros((NUM_JOINTS, SAMPLE_SIZE))
+        A.reshape(-1)[_KB_FLAT] = np.negative(kb, out=kb)  # -k on q, -b on qd
+        gains = np.asarray(cmd.force_gain, float)  # (leg, joint, axis)
+        self.uses_force = False  # False: the foot-force columns are zero
+        if gains.any():
+            leg_all_pd = pd.reshape(NUM_LEGS, 3).all(axis=1)
+            gains = gains * leg_all_pd[:, None, None]
+            self.uses_force = bool(gains.any())
+            const -= np.einsum("lij,lj->li", gains, cmd.f_d).reshape(NUM_JOINTS)
+            A[_FG_ROWS, _FG_COLS] = gains.reshape(-1)
+        A[:, X_ONE] = const
+        self.A = A
         # a LIMP joint ignores (and resets) its user limits: its zero torque is never clipped
-        self.tau_min = np.where(self.limp, -DEFAULT_TAU_LIMIT, cmd.tau_min)
-        self.tau_max = np.where(self.limp, DEFAULT_TAU_LIMIT, cmd.tau_max)
-        leg_all_pd = (st == PD).reshape(NUM_LEGS, 3).all(axis=1)
-        gains = np.asarray(cmd.force_gain, float) * leg_all_pd[:, None, None]
-        self.force_gain = gains if gains.any() else None  # None: no force control
-        self.f_d = np.asarray(cmd.f_d, float)
-        self._e = np.zeros(NUM_JOINTS)
-        self.pre = np.zeros(NUM_JOINTS)  # torque before limits of the last tick
-        self.lim = np.zeros(NUM_JOINTS)  # after the user limits
+        if limp is None:
+            self.tau_min = np.array(cmd.tau_min, float)
+            self.tau_max = np.array(cmd.tau_max, float)
+        else:
+            self.tau_min = np.where(limp, -DEFAULT_TAU_LIMIT, cmd.tau_min)
+            self.tau_max = np.where(limp, DEFAULT_TAU_LIMIT, cmd.tau_max)
+        limit = np.asarray(torque_limit, float)
+        self.torque_limit = limit
+        neg = -limit
+        self.lo = np.minimum(np.maximum(self.tau_min, neg), limit)  # clip, without its overhead
+        self.hi = np.minimum(np.maximum(self.tau_max, neg), limit)
+        self.pre = np.zeros(NUM_JOINTS)  # torque before the limits of the last tick
+        self._tau_min_list, self._tau_max_list = self.tau_min.tolist(), self.tau_max.tolist()
 
 
 def servo_law(
@@ -123,44 +184,50 @@ def servo_law(
     limit [N m]. ``flags_out`` (12,) int8 gets TORQUE_SATURATED / USER_LIMIT
     (AT_MOTION_LIMIT depends on the angle only: :func:`motion_limit_flags`).
     """
-    c = cmd if isinstance(cmd, CompiledCommand) else CompiledCommand(cmd)
-    servo_torque(c, q, qd, foot_force, torque_limit, tau_out)
+    if isinstance(cmd, CompiledCommand) and np.array_equal(cmd.torque_limit, torque_limit):
+        c = cmd
+    else:
+        c = CompiledCommand(cmd.cmd if isinstance(cmd, CompiledCommand) else cmd, torque_limit)
+    x = new_sample()
+    x[X_Q], x[X_QD], x[X_F] = q, qd, np.asarray(foot_force).reshape(-1)
+    servo_torque(c, x, tau_out)
     flags_out[:] = torque_flags(c, tau_out)
 
 
-def servo_torque(
-    c: CompiledCommand,
-    q: np.ndarray,
-    qd: np.ndarray,
-    foot_force: np.ndarray,
-    torque_limit: np.ndarray,
-    tau_out: np.ndarray,
-) -> None:
-    """The 400 Hz fast path of :func:`servo_law`: torque only, no allocation
-    without force control. ``c.pre`` keeps the torque before any limit and
-    ``c.lim`` after the user limits, for :func:`torque_flags`."""
-    e, pre, lim = c._e, c.pre, c.lim
-    np.subtract(c.q_d, q, out=e)
-    np.multiply(c.k, e, out=pre)
-    np.subtract(c.qd_d, qd, out=e)
-    e *= c.b
-    pre += e
-    pre += c.ff_d
-    if c.force_gain is not None:
-        pre += np.einsum("lij,lj->li", c.force_gain, foot_force - c.f_d).reshape(NUM_JOINTS)
-    pre *= c.pd
-    pre += c.open_loop
-    np.maximum(pre, c.tau_min, out=lim)
-    np.minimum(lim, c.tau_max, out=lim)
-    np.maximum(lim, -torque_limit, out=tau_out)
-    np.minimum(tau_out, torque_limit, out=tau_out)
+def servo_torque(c: CompiledCommand, x: np.ndarray, tau_out: np.ndarray) -> None:
+    """The 400 Hz fast path of :func:`servo_law` on the sample ``x`` (SAMPLE_SIZE,):
+    torque only, no allocation. ``c.pre`` keeps the torque before the limits,
+    for :func:`torque_flags`."""
+    np.dot(c.A, x, out=c.pre)
+    np.maximum(c.pre, c.lo, out=tau_out)
+    np.minimum(tau_out, c.hi, out=tau_out)
 
 
 def torque_flags(c: CompiledCommand, tau: np.ndarray) -> np.ndarray:
     """(12,) int8 USER_LIMIT / TORQUE_SATURATED of the last :func:`servo_torque` call."""
-    return (
-        np.where(c.lim != c.pre, USER_LIMIT, 0) | np.where(tau != c.lim, TORQUE_SATURATED, 0)
-    ).astype(np.int8)
+    return np.array(_flag_list(c, tau.tolist()), np.int8)
+
+
+def _flag_list(c: CompiledCommand, tau: list, q=None, q_lo=None, q_hi=None) -> list[int]:
+    """Joint flags as 12 ints: USER_LIMIT where the user clip changed the torque,
+    TORQUE_SATURATED where the motor clip changed the user-clipped torque (the
+    law's two stages), and AT_MOTION_LIMIT where q (if given) is at/beyond
+    q_lo / q_hi. A plain loop: ~4x cheaper than a dozen numpy calls on 12-vectors."""
+    out = []
+    rows = zip(c.pre.tolist(), tau, c._tau_min_list, c._tau_max_list, strict=True)
+    for i, (p, t, a, b) in enumerate(rows):
+        if p < a:
+            f, lim = USER_LIMIT, a
+        elif p > b:
+            f, lim = USER_LIMIT, b
+        else:
+            f, lim = 0, p
+        if t != lim:
+            f |= TORQUE_SATURATED
+        if q is not None and (q[i] <= q_lo[i] or q[i] >= q_hi[i]):
+            f |= AT_MOTION_LIMIT
+        out.append(f)
+    return out
 
 
 def motion_limit_flags(
@@ -196,12 +263,20 @@ class Servo:
         frozen_k: float,
         frozen_b: float,
         motion_limit_margin: float,
+        tau_out: np.ndarray | None = None,
     ):
+        """``tau_out``: the (12,) buffer the torque is written to (``self.tau``), e.g. the
+        simulator's actuator controls, so that no copy is needed; default a new array."""
         self.torque_limit = np.asarray(torque_limit, float)
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.watchdog_timeout = watchdog_timeout
         self.frozen_k, self.frozen_b = frozen_k, frozen_b
         self.motion_limit_margin = motion_limit_margin
+        self._q_lo = (self.q_min + motion_limit_margin).tolist()  # AT_MOTION_LIMIT thresholds
+        self._q_hi = (self.q_max - motion_limit_margin).tolist()
+        self._timeout = watchdog_timeout + 1e-9
+        self._x = new_sample()  # scratch sample for update()
+        self.tau = np.zeros(NUM_JOINTS) if tau_out is None else tau_out
         self.reset()
 
     def reset(self) -> None:
@@ -216,11 +291,11 @@ class Servo:
         self.late_packets = 0
         self.freezes = 0
         self.frozen_at = np.nan
-        self.tau = np.zeros(NUM_JOINTS)
+        self.tau[:] = 0.0
 
     def _set(self, cmd: ServoCommand) -> None:
         self.command = cmd
-        self.compiled = CompiledCommand(cmd)
+        self.compiled = CompiledCommand(cmd, self.torque_limit)
 
     @property
     def frozen(self) -> bool:
@@ -246,7 +321,7 @@ class Servo:
 
     def check_watchdog(self, t: float, q: np.ndarray) -> None:
         """Freeze if RUNNING and no command was accepted for more than the timeout."""
-        if self.mode == self.RUNNING and t - self.last_command_time > self.watchdog_timeout + 1e-9:
+        if self.mode == self.RUNNING and t - self.last_command_time > self._timeout:
             self.mode = self.FROZEN
             self.watchdog_tripped = True
             self.freezes += 1
@@ -259,17 +334,23 @@ class Servo:
         Returns the (12,) motor torque (also in ``self.tau``); :meth:`joint_flags`
         gives the flags of this tick.
         """
-        self.check_watchdog(t, q)
-        servo_torque(self.compiled, q, qd, foot_force, self.torque_limit, self.tau)
+        x = self._x
+        x[X_Q], x[X_QD], x[X_F] = q, qd, np.asarray(foot_force).reshape(-1)
+        return self.update_sample(t, x)
+
+    def update_sample(self, t: float, x: np.ndarray) -> np.ndarray:
+        """:meth:`update` on a sample vector ``x`` (SAMPLE_SIZE,) = [q | qd | f | 1]
+        (see :func:`new_sample`): the simulator's allocation-free fast path."""
+        if self.mode == self.RUNNING and t - self.last_command_time > self._timeout:
+            self.check_watchdog(t, x[X_Q])
+        servo_torque(self.compiled, x, self.tau)
         return self.tau
 
     @property
     def needs_foot_force(self) -> bool:
         """True if the command in force uses the foot force sensors (force control)."""
-        return self.compiled.force_gain is not None
+        return self.compiled.uses_force
 
-    def joint_flags(self, q: np.ndarray) -> np.ndarray:
-        """(12,) int8 joint flags of the last tick plus AT_MOTION_LIMIT at angles ``q``."""
-        return torque_flags(self.compiled, self.tau) | motion_limit_flags(
-            q, self.q_min, self.q_max, self.motion_limit_margin
-        )
+    def joint_flags(self, q: np.ndarray) -> list[int]:
+        """Joint flags (12 ints, API order) of the last tick, AT_MOTION_LIMIT at angles ``q``."""
+        return _flag_list(self.compiled, self.tau.tolist(), q.tolist(), self._q_lo, self._q_hi)

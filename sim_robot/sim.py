@@ -12,7 +12,14 @@ Timing of one tick (robot time t -> t + 2.5 ms): the servo computes the
 torque from the sensor sample taken at t; the torque is held (zero-order
 hold) over ``substeps`` physics steps; then the sensors sample the new state
 at t + 2.5 ms. Foot forces come from the contact solution of the last
-physics step (at most one physics step, 0.625 ms, old).
+physics step (at most one physics step, 0.833 ms, old).
+
+Speed (the per-tick Python work is a large part of a tick, ~14 us of physics
+per step): views onto the MuJoCo arrays the loop reads and writes are made
+once; the measured sample lives in one vector ``[q | qd | f | 1]`` that the
+servo law multiplies by one matrix (servo.CompiledCommand); ``cfrc_ext``
+(mj_rnePostConstraint) is computed at most once per tick and only when
+foot forces or contact truth are asked for.
 """
 
 from __future__ import annotations
@@ -37,7 +44,7 @@ from lddaemon.robot import (
 
 from .scenarios import Scenario
 from .sensors import Battery, FootForceSensors, Imu, JointEncoders, Vicon
-from .servo import Servo, ServoCommand
+from .servo import X_F, X_Q, X_QD, Servo, ServoCommand, new_sample
 from .sim_config import SimConfig
 from .world import (
     GROUP_PERCEIVED,
@@ -59,6 +66,21 @@ KNEE_CONTACT_RADIUS = 0.03
 # Clearance [m] between the feet and the terrain when the robot is placed.
 PLACE_CLEARANCE = 0.0005
 RAY_TOP = 5.0  # [m] height rays start from
+
+
+def _index_slice(idx: np.ndarray) -> slice | None:
+    """A slice selecting the same rows as ``idx`` (evenly spaced, increasing), else None."""
+    i0, n = int(idx[0]), len(idx)
+    step = int(idx[1] - idx[0]) if n > 1 else 1
+    if step > 0 and np.array_equal(idx, i0 + step * np.arange(n)):
+        return slice(i0, i0 + step * (n - 1) + 1, step)
+    return None
+
+
+def _contiguous_view(a: np.ndarray, idx: np.ndarray) -> np.ndarray | None:
+    """``a[idx]`` as a view if ``idx`` is a run of consecutive indices, else None."""
+    sl = _index_slice(idx)
+    return a[sl] if sl is not None and sl.step == 1 else None
 
 
 def nominal_posture(hip_rx: float, hip_ry: float, knee_ry: float) -> np.ndarray:
@@ -96,8 +118,19 @@ class SimRobot:
         self.shank_geom = np.array([m.geom(shank_geom_name(leg)).id for leg in range(NUM_LEGS)])
         self.trunk_geom = m.geom(TRUNK_GEOM).id
         self.tracked_body = np.concatenate([[self.trunk_id], self.upper_body, self.lower_body])
+        # flat indices into xquat (nbody, 4) (w, x, y, z) giving the tracked bodies' (x, y, z, w)
+        self._tracked_xyzw = (self.tracked_body[:, None] * 4 + [1, 2, 3, 0]).ravel()
+        self._foot_leg = {int(g): leg for leg, g in enumerate(self.foot_geom)}
+        self._shank_leg = {int(g): leg for leg, g in enumerate(self.shank_geom)}
+        self._qpos_api_idx = np.concatenate([np.arange(7), self.qpos_adr])
+        self._qvel_api_idx = np.concatenate([np.arange(6), self.dof_adr])
         self.substeps = cfg.physics.substeps
+        self._servo_period = cfg.servo_period
         self.g_W = np.array(m.opt.gravity)
+        self._g_W = self.g_W.tolist()
+        # the servo writes its torque straight into MuJoCo's controls when they are in
+        # API order (a view; MuJoCo's buffers never move), else step_tick copies it
+        self._ctrl = _contiguous_view(self.data.ctrl, self.act_id)
         self.servo = Servo(
             robot_cfg.per_joint("torque_limit"),
             Q_MIN,
@@ -106,13 +139,38 @@ class SimRobot:
             cfg.frozen.k,
             cfg.frozen.b,
             cfg.motion_limit_margin,
+            tau_out=self._ctrl,
         )
-        # measured sensor sample of the current time (buffers reused every tick)
-        self.q_meas = np.zeros(NUM_JOINTS)
-        self.qd_meas = np.zeros(NUM_JOINTS)
-        self.foot_force_meas = np.zeros((NUM_LEGS, 3))
+        # measured sensor sample of the current time: views into the servo's
+        # sample vector x = [q | qd | f | 1] (reused every tick)
+        self._x = new_sample()
+        self.q_meas = self._x[X_Q]
+        self.qd_meas = self._x[X_QD]
+        self.foot_force_meas = self._x[X_F].reshape(NUM_LEGS, 3)
         self._f_L = np.zeros((NUM_LEGS, 3))
         self._ray_geom = np.zeros(1, np.int32)
+        self._ray_pnt = np.zeros(3)
+        self._ray_down = np.array([0.0, 0.0, -1.0])
+        self._ray_groups = {}
+        for perceived_only in (False, True):
+            groups = np.zeros(6, np.uint8)
+            groups[GROUP_PERCEIVED] = 1
+            groups[GROUP_UNPERCEIVED] = 0 if perceived_only else 1
+            self._ray_groups[perceived_only] = groups
+        # views onto MuJoCo's arrays (its buffers never move): API-order joints
+        # when the engine's order is contiguous, else index arrays
+        d = self.data
+        self._qpos_j = _contiguous_view(d.qpos, self.qpos_adr)
+        self._qvel_j = _contiguous_view(d.qvel, self.dof_adr)
+        self._R_WB = d.xmat[self.trunk_id]  # (9,) row-major R_WB
+        # foot force: f_W (4, 3) and R_WL (4, 3, 3), views when the foot bodies' ids are
+        # evenly spaced (they are: one leg's bodies after another's)
+        feet = _index_slice(self.foot_body)
+        self._foot_f_W = None if feet is None else d.cfrc_ext[feet, 3:6]
+        self._foot_R_WL = None if feet is None else d.xmat[feet].reshape(NUM_LEGS, 3, 3)
+        self._w_WB_B = d.qvel[3:6]  # free joint: angular velocity in B
+        self._a_WB_W = d.qacc[0:3]  # free joint: linear acceleration in W
+        self._rne_tick = -1  # tick at which cfrc_ext was last computed
         self.reset()
 
     # --- set-up ---------------------------------------------------------------
@@ -128,15 +186,14 @@ class SimRobot:
 
     def terrain_height(self, x: float, y: float, perceived_only: bool = False) -> float:
         """Terrain height z [m] in W below (x, y) by a vertical ray (nan if none)."""
-        groups = np.zeros(6, np.uint8)
-        groups[GROUP_PERCEIVED] = 1
-        groups[GROUP_UNPERCEIVED] = 0 if perceived_only else 1
+        pnt = self._ray_pnt
+        pnt[0], pnt[1], pnt[2] = x, y, RAY_TOP
         dist = mujoco.mj_ray(
             self.model,
             self.data,
-            np.array([x, y, RAY_TOP]),
-            np.array([0.0, 0.0, -1.0]),
-            groups,
+            pnt,
+            self._ray_down,
+            self._ray_groups[perceived_only],
             1,
             -1,
             self._ray_geom,
@@ -177,6 +234,7 @@ class SimRobot:
             gaps.append(p[2] - ground - FOOT_RADIUS / np.cos(slope))
         d.qpos[2] -= min(gaps) - PLACE_CLEARANCE
         mujoco.mj_forward(m, d)
+        self._rne_tick = -1
         self.tick = 0
         self.servo.reset()
         self._seed_sensors()
@@ -198,10 +256,12 @@ class SimRobot:
 
     def step_tick(self) -> None:
         """One 400 Hz servo tick: servo law on the current sample, hold, sample."""
-        if self.servo.needs_foot_force:
+        servo = self.servo
+        if servo.compiled.uses_force:
             self.sample_foot_force()
-        tau = self.servo.update(self.t, self.q_meas, self.qd_meas, self.foot_force_meas)
-        self.data.ctrl[self.act_id] = tau
+        tau = servo.update_sample(self.tick * self._servo_period, self._x)
+        if self._ctrl is None:
+            self.data.ctrl[self.act_id] = tau
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._sample_sensors()
@@ -214,7 +274,10 @@ class SimRobot:
         """Joint encoders every tick (the servo always needs them)."""
         d = self.data
         self.encoders.measure(
-            d.qpos[self.qpos_adr], d.qvel[self.dof_adr], self.q_meas, self.qd_meas
+            d.qpos[self.qpos_adr] if self._qpos_j is None else self._qpos_j,
+            d.qvel[self.dof_adr] if self._qvel_j is None else self._qvel_j,
+            self.q_meas,
+            self.qd_meas,
         )
 
     def sample_foot_force(self) -> np.ndarray:
@@ -227,13 +290,22 @@ class SimRobot:
         return self.foot_force_meas
 
     # --- true quantities (named frames) --------------------------------------
+    def _post_constraint(self) -> None:
+        """``cfrc_ext`` of the current state (mj_rnePostConstraint), once per tick."""
+        if self._rne_tick != self.tick:
+            mujoco.mj_rnePostConstraint(self.model, self.data)
+            self._rne_tick = self.tick
+
     def foot_force_L(self) -> np.ndarray:
         """(4, 3) true force of the terrain on each foot in its lower-leg frame L [N]."""
         d = self.data
-        mujoco.mj_rnePostConstraint(self.model, d)
-        f_W = d.cfrc_ext[self.foot_body, 3:6]  # (4, 3), world axes
-        R_WL = d.xmat[self.foot_body].reshape(NUM_LEGS, 3, 3)  # foot axes = lower-leg axes
-        np.einsum("lji,lj->li", R_WL, f_W, out=self._f_L)  # R_WL^T f_W
+        self._post_constraint()
+        if self._foot_f_W is not None:
+            f_W, R_WL = self._foot_f_W, self._foot_R_WL
+        else:
+            f_W = d.cfrc_ext[self.foot_body, 3:6]  # (4, 3), world axes
+            R_WL = d.xmat[self.foot_body].reshape(NUM_LEGS, 3, 3)  # foot axes = lower-leg axes
+        np.matmul(f_W[:, None, :], R_WL, out=self._f_L[:, None, :])  # (R_WL^T f_W)^T per leg
         return self._f_L
 
     def q_true(self) -> np.ndarray:
@@ -249,10 +321,10 @@ class SimRobot:
         return quat_wxyz_to_xyzw(self.data.qpos[3:7])
 
     def imu_sample(self):
-        """Measured (quat_WB (x, y, z, w), w_WB_B [rad/s], specific force in B [m/s^2])."""
-        d = self.data
-        R_WB = d.xmat[self.trunk_id].reshape(3, 3)
-        return self.imu.measure(self.quat_WB_xyzw(), R_WB, d.qvel[3:6], d.qacc[0:3], self.g_W)
+        """Measured (quat_WB (x, y, z, w), w_WB_B [rad/s], specific force in B [m/s^2]),
+        lists of floats."""
+        w, x, y, z = self.data.qpos[3:7].tolist()
+        return self.imu.measure((x, y, z, w), self._R_WB, self._w_WB_B, self._a_WB_W, self._g_W)
 
     def body_poses(self):
         """True poses in W of trunk, upper legs (hip_ry origin), lower legs (knee):
@@ -270,12 +342,13 @@ class SimRobot:
 
     def capture_vicon(self) -> None:
         """Capture a VICON frame now if one is due (call every tick)."""
-        if self.vicon.capture_due(self.t):
+        t = self.tick * self._servo_period
+        if self.vicon.capture_due(t):
             d = self.data
             self.vicon.capture(
-                self.t,
-                d.xpos[self.tracked_body].copy(),
-                d.xquat[self.tracked_body][:, [1, 2, 3, 0]],
+                t,
+                d.xpos[self.tracked_body],  # fancy index: a copy
+                d.xquat.take(self._tracked_xyzw).reshape(-1, 4),
             )
 
     def proximity(self) -> float:
@@ -290,19 +363,32 @@ class SimRobot:
         fallen: the trunk box or a shank near its knee (KNEE_CONTACT_RADIUS)
         touches the terrain.
         """
+        force_W, foot_contact, fallen = self.contact_truth()
+        return np.array(force_W), np.array(foot_contact, bool), fallen
+
+    def contact_truth(self):
+        """:meth:`contacts` as plain lists (for sim_truth_t): (force_W (4 x 3), foot_contact
+        (4 ints 0/1), fallen). A loop over the few contacts, not array searches."""
         d = self.data
-        mujoco.mj_rnePostConstraint(self.model, d)
-        force_W = d.cfrc_ext[self.foot_body, 3:6].copy()
+        self._post_constraint()
+        force_W = d.cfrc_ext[self.foot_body, 3:6].tolist()
+        foot_contact = [0] * NUM_LEGS
+        fallen = False
         n = d.ncon
-        geoms = d.contact.geom[:n] if n else np.zeros((0, 2), int)
-        foot_contact = np.array([np.any(geoms == g) for g in self.foot_geom])
-        fallen = bool(np.any(geoms == self.trunk_geom))
-        for leg in range(NUM_LEGS):
-            hit = np.any(geoms == self.shank_geom[leg], axis=1)
-            if hit.any():
-                knee = d.xpos[self.lower_body[leg]]
-                dist = np.linalg.norm(d.contact.pos[:n][hit] - knee, axis=1)
-                fallen |= bool(np.any(dist < KNEE_CONTACT_RADIUS))
+        if n:
+            contact = d.contact
+            foot_leg, shank_leg, trunk = self._foot_leg, self._shank_leg, self.trunk_geom
+            for i, pair in enumerate(contact.geom[:n].tolist()):
+                for g in pair:
+                    leg = foot_leg.get(g)
+                    if leg is not None:
+                        foot_contact[leg] = 1
+                    elif g == trunk:
+                        fallen = True
+                    elif not fallen and g in shank_leg:
+                        knee = d.xpos[self.lower_body[shank_leg[g]]]
+                        dist = float(np.linalg.norm(contact.pos[i] - knee))
+                        fallen = dist < KNEE_CONTACT_RADIUS
         return force_W, foot_contact, fallen
 
     def foot_positions_W(self) -> np.ndarray:
@@ -311,12 +397,10 @@ class SimRobot:
 
     def qpos_api(self) -> np.ndarray:
         """MuJoCo qpos with the joints in API order (sim_truth_t.qpos)."""
-        d = self.data
-        return np.concatenate([d.qpos[0:7], d.qpos[self.qpos_adr]])
+        return self.data.qpos.take(self._qpos_api_idx)
 
     def qvel_api(self) -> np.ndarray:
-        d = self.data
-        return np.concatenate([d.qvel[0:6], d.qvel[self.dof_adr]])
+        return self.data.qvel.take(self._qvel_api_idx)
 
     def heightmap(self):
         """Perceived terrain on the scenario grid: (x0, y0, resolution, heights (nx, ny)).

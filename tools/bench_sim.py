@@ -3,7 +3,8 @@
 ``run() -> {"sim_lockstep": {"realtime_factor_lcm": .., "realtime_factor_inprocess": ..}}``
 
 * inprocess: SimRobot in this process, a posture-holding PD command each host
-  period, the robot_state_t built every period (no LCM).
+  period, the robot_state_t built and encoded every period (one reused
+  message, as sim_robot.main.SimRunner does; no LCM).
 * lcm: ``python -m sim_robot --clock lockstep`` in a subprocess, this process
   answering every state with a posture-holding command over udpm (run inside
   tools/netns). Timed from the first to the last state, so start-up is excluded.
@@ -28,6 +29,8 @@ HOLD_K, HOLD_B = 20.0, 0.1  # posture-holding PD gains [N m/rad], [N m s/rad]
 
 
 def realtime_factor_inprocess(sim_seconds: float = SIM_SECONDS) -> float:
+    from ldlcm import robot_state_t
+
     from lddaemon import config
     from lddaemon.robot import RobotConfig
     from sim_robot.protocol import state_msg
@@ -40,6 +43,7 @@ def realtime_factor_inprocess(sim_seconds: float = SIM_SECONDS) -> float:
     sim = SimRobot(cfg, config.load(RobotConfig, "robot"), load_scenario("flat"), seed=0)
     q0 = nominal_posture(cfg.initial.hip_rx, cfg.initial.hip_ry, cfg.initial.knee_ry)
     periods = round(sim_seconds / cfg.host_period)
+    msg = robot_state_t()
     t0 = time.perf_counter()
     for i in range(periods):
         cmd = pd_hold(q0, HOLD_K, HOLD_B)
@@ -48,7 +52,7 @@ def realtime_factor_inprocess(sim_seconds: float = SIM_SECONDS) -> float:
         for _ in range(cfg.ticks_per_host_period):
             sim.step_tick()
             sim.capture_vicon()
-        state_msg(sim, i, 0, 0, 0, cfg.cpu_temperature).encode()
+        state_msg(sim, i, 0, 0, 0, cfg.cpu_temperature, msg).encode()
     return sim_seconds / (time.perf_counter() - t0)
 
 

@@ -45,6 +45,9 @@ from lddaemon.robot import NUM_JOINTS, RobotConfig
 
 log = logging.getLogger("lddaemon")
 
+# Lockstep: wall time without a robot state after which it counts as stale [s].
+LOCKSTEP_STALE_S = 2.0
+
 
 @dataclass(frozen=True)
 class SafetyConfig:
@@ -203,6 +206,7 @@ class Daemon:
         self.mocap_recv_ns = 0
         self.mocap_sender_latency = 0.0
         self.rejected_seen = 0
+        self._control_failed = False
         self.watchdog_freezes = 0
         self.was_frozen = False
         self.reenable = False
@@ -312,6 +316,18 @@ class Daemon:
         self.wbc.set_config(cfgs.controller)
         log.info("reloaded controller and planner parameters")
 
+    def take_repeated_state(self) -> bool:
+        """Lockstep: True (and consumed) if the fresh state is one already controlled.
+
+        The simulator resends its state when our command seems lost; ticking on
+        it again would advance control time twice for one simulated period.
+        """
+        m = self.state_in.msg
+        if self.state_in.fresh and self.last_state is not None and m.seq == self.last_state.seq:
+            self.state_in.take()
+            return True
+        return False
+
     # --- one tick -------------------------------------------------------------------
 
     def tick(self, now_ns: int, overran: bool = False) -> None:
@@ -341,7 +357,7 @@ class Daemon:
             observed |= Fault.BAD_INPUT
         state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_in.recv_ns) / 1e6
         if self.lockstep and state is not None:
-            state_age_ms = 0.0
+            state_age_ms = 0.0  # the simulator waits for us: a fresh state is never late
         if state_age_ms > d.safety.state_timeout_ms:
             observed |= Fault.STALE_STATE
         est = None
@@ -371,13 +387,18 @@ class Daemon:
         robot_seen = self.last_state is not None and not (observed & Fault.STALE_STATE) \
             and self.estimator.has_pose
 
+        if self._control_failed:
+            observed |= Fault.CONTROL_ERROR  # raised in the previous tick (see below)
         try:
             self._control(est, observed, robot_seen)
+            self._control_failed = False
         except Exception:  # noqa: BLE001 - a tick never kills the loop: safe command, fault
-            if not self.supervisor.faults.active & Fault.CONTROL_ERROR:
+            if not self._control_failed:
                 log.exception("control step failed; holding posture")
-            self.supervisor.faults.update(self.supervisor.faults.active | Fault.CONTROL_ERROR)
-            self.supervisor.mode = Mode.SAFE
+            # The fault enters the fault set at the next tick, through the supervisor like
+            # every other fault (so its edges are logged); this tick already holds.
+            self._control_failed = True
+            self.supervisor.force(Mode.SAFE)
             self.fill_safe_command()
         self.requests.clear()
         self._log_fault_edges()
@@ -440,6 +461,7 @@ class Daemon:
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
             elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
+            self._track_touchdown(self.plan.phase_at(self.plan_t).swing_leg)
             r = self.plan.sample(self.plan_t)
             _, _, vdot = generalized_reference(r, self.model.ordering)
             ref.q_d[:] = r.q_d
@@ -447,7 +469,8 @@ class Daemon:
             ref.vdot_d[:] = vdot
             ref.stance[:] = r.stance
             self.plan_ref = r
-            self._track_touchdown(r)
+            if r.swing_leg >= 0:
+                self._swing_target[:] = r.p_WF_touchdown
             if mode in (Mode.WALKING, Mode.STOPPING) and not math.isnan(self.walk_start_x):
                 self.distance = est.p_WB[0] - self.walk_start_x
         out = self.wbc.compute(ref, spec)
@@ -455,15 +478,17 @@ class Daemon:
                               qd_d=out.qd_d, k=out.k, b=out.b, ff_d=out.ff_d, force_gain=out.force_gain,
                               f_d=out.f_d, tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
 
-    def _track_touchdown(self, r) -> None:
-        """Count touch-downs and measure the foothold error from the estimate (Table I)."""
+    def _track_touchdown(self, swing_leg: int) -> None:
+        """At a planned touch-down: count it and measure the foothold error (Table I).
+
+        ``swing_leg``: the plan's swing leg this tick (-1 for none). The error is
+        the estimated foot position (VICON + kinematics) against the planned one.
+        """
         prev = self._swing_leg
-        if prev >= 0 and r.swing_leg != prev:
+        if prev >= 0 and swing_leg != prev:
             self.steps += 1
             self.foothold_error = float(np.linalg.norm(self.model.p_WF[prev] - self._swing_target))
-        self._swing_leg = r.swing_leg
-        if r.swing_leg >= 0:
-            self._swing_target[:] = r.p_WF_touchdown
+        self._swing_leg = swing_leg
 
     def is_four_leg(self, t: float) -> bool:
         return self.plan.phase_at(t).swing_leg < 0
@@ -478,6 +503,7 @@ class Daemon:
             self.plan = None
             return False
         self.plan_t = 0.0
+        self._swing_leg = -1
         return True
 
     def command_q_d(self) -> np.ndarray:
@@ -558,6 +584,19 @@ class Daemon:
         if f.cleared:
             log.info("fault cleared: %s", fault_names(f.cleared))
 
+    def step(self, pacer: rate.Pacer, wait_fn: rate.WaitFn) -> None:
+        """One loop iteration without the process shell (signals, reload, sd_notify, GC):
+        ``pacer.wait(wait_fn)``, :meth:`tick`, :meth:`publish_status`, ``pacer.tick_done()``.
+
+        For callers that own the loop and the transport, e.g.
+        ``sim_robot.main.lockstep_pair`` (simulator and daemon in one thread over memq://).
+        """
+        timing = pacer.wait(wait_fn)
+        now_ns = time.monotonic_ns()
+        self.tick(now_ns, overran=pacer.last_overran)
+        self.publish_status(now_ns, pacer, timing)
+        pacer.tick_done()
+
 
 class _Signals:
     """Signal handlers only set flags; the loop acts on them."""
@@ -605,6 +644,18 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
         while not (stop.is_set() or signals.stop.is_set()):
             timing = pacer.wait(tp.drain)
             now_ns = time.monotonic_ns()
+            if timing.timed_out:
+                # Lockstep: the simulator steps only on our command. Until it has been
+                # silent for LOCKSTEP_STALE_S of wall time, resend the last command (it
+                # may have been lost) instead of running a tick: control time must not
+                # advance without a state, or runs would depend on the machine's load.
+                silent_s = (now_ns - daemon.state_in.recv_ns) / rate.NS_PER_S
+                if daemon.last_state is not None and silent_s < LOCKSTEP_STALE_S:
+                    tp.publish(transport.CH_COMMAND, daemon.command)
+                    continue
+            elif lockstep and daemon.take_repeated_state():
+                tp.publish(transport.CH_COMMAND, daemon.command)  # the simulator re-asked
+                continue
             if reload_flag.is_set():
                 reload_flag.clear()
                 notifier.reloading()

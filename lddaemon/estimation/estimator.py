@@ -22,6 +22,7 @@ foot forces) and the newest motion-capture frame. No simulator truth.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -62,35 +63,47 @@ def _lowpass_alpha(dt: float, tau: float) -> float:
     return 1.0 if tau <= 0.0 else dt / (tau + dt)
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of quaternions (x, y, z, w)."""
+def quat_multiply(a, b) -> tuple[float, float, float, float]:
+    """Hamilton product of quaternions (x, y, z, w); any 4-sequences in, floats out."""
     ax, ay, az, aw = a
     bx, by, bz, bw = b
-    return np.array([
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ])
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
 
 
-def quat_conjugate(q: np.ndarray) -> np.ndarray:
-    return np.array([-q[0], -q[1], -q[2], q[3]])
+def quat_conjugate(q) -> tuple[float, float, float, float]:
+    return (-q[0], -q[1], -q[2], q[3])
 
 
-def quat_slerp_towards(q_from: np.ndarray, q_to: np.ndarray, fraction: float) -> np.ndarray:
-    """Rotate ``q_from`` a ``fraction`` of the way to ``q_to`` (both x, y, z, w)."""
-    err = quat_multiply(q_to, quat_conjugate(q_from))
-    if err[3] < 0.0:
-        err = -err
-    angle = 2.0 * np.arctan2(np.linalg.norm(err[:3]), err[3])
+def _norm3(x: float, y: float, z: float) -> float:
+    """Euclidean norm, squares summed in order (as numpy's norm of a 3-vector)."""
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def _norm4(x: float, y: float, z: float, w: float) -> float:
+    return math.sqrt(x * x + y * y + z * z + w * w)
+
+
+def quat_slerp_towards(q_from, q_to, fraction: float) -> tuple[float, float, float, float]:
+    """Rotate ``q_from`` a ``fraction`` of the way to ``q_to`` (both x, y, z, w; floats out).
+
+    Scalar float math: this runs once per VICON frame in the control tick, where
+    numpy's per-call overhead on 4-vectors would cost more than the arithmetic.
+    """
+    ex, ey, ez, ew = quat_multiply(q_to, quat_conjugate(q_from))
+    if ew < 0.0:
+        ex, ey, ez, ew = -ex, -ey, -ez, -ew
+    n = _norm3(ex, ey, ez)
+    angle = 2.0 * math.atan2(n, ew)
     if angle < 1e-12:
-        return q_to.copy()
-    axis = err[:3] / np.linalg.norm(err[:3])
+        return (float(q_to[0]), float(q_to[1]), float(q_to[2]), float(q_to[3]))
     half = 0.5 * fraction * angle
-    step = np.concatenate([axis * np.sin(half), [np.cos(half)]])
-    out = quat_multiply(step, q_from)
-    return out / np.linalg.norm(out)
+    s = math.sin(half)
+    out = quat_multiply((ex / n * s, ey / n * s, ez / n * s, math.cos(half)), q_from)
+    n_out = _norm4(*out)
+    return (out[0] / n_out, out[1] / n_out, out[2] / n_out, out[3] / n_out)
 
 
 @dataclass
@@ -102,6 +115,9 @@ class TrunkEstimate:
     order; contact (4,) bool in leg order; foot_force_W (4, 3) [N] ground force
     on each foot in W; mocap_age [s] from the capture of the pose in use to
     ``t`` (inf before the first).
+
+    The estimator owns one instance and overwrites its arrays in place every
+    update (nothing allocated per tick): copy what you keep.
     """
 
     t: float
@@ -121,67 +137,76 @@ class TrunkEstimate:
 
     def roll_pitch(self) -> tuple[float, float]:
         """Trunk roll and pitch [rad] (ZYX Euler angles)."""
-        R = self.R_WB
-        return float(np.arctan2(R[2, 1], R[2, 2])), float(-np.arcsin(np.clip(R[2, 0], -1.0, 1.0)))
+        _, _, (r20, r21, r22) = self.R_WB.tolist()
+        return math.atan2(r21, r22), -math.asin(min(1.0, max(-1.0, r20)))
 
 
 class TrunkEstimator:
-    """Fuses VICON, IMU and joint data into a :class:`TrunkEstimate`."""
+    """Fuses VICON, IMU and joint data into a :class:`TrunkEstimate`.
+
+    The per-tick updates use scalar float math on 3- and 4-vectors (numpy's
+    per-call overhead there costs more than the arithmetic) and write the
+    estimate's preallocated arrays in place.
+    """
 
     def __init__(self, config: EstimatorConfig):
         self.config = config
+        self._qd_step = np.zeros(NUM_JOINTS)  # scratch of the joint-rate low-pass
         self.reset()
 
     def reset(self) -> None:
         self._t: float | None = None
         self._has_pose = False
         self._last_frame: int | None = None
-        self._last_frame_pos = np.zeros(3)
-        self._p_mocap = np.zeros(3)
-        self._v_mocap = np.zeros(3)
+        self._p_mocap = (0.0, 0.0, 0.0)  # VICON trunk position of the newest fresh frame [m, W]
+        self._v_mocap = (0.0, 0.0, 0.0)  # low-passed VICON trunk velocity [m/s, W]
         self.estimate = TrunkEstimate(
             t=0.0, p_WB=np.zeros(3), quat_WB=np.array([0.0, 0.0, 0.0, 1.0]), v_WB_W=np.zeros(3),
             w_WB_B=np.zeros(3), q=np.zeros(NUM_JOINTS), qd=np.zeros(NUM_JOINTS),
             contact=np.zeros(NUM_LEGS, dtype=bool), foot_force_W=np.zeros((NUM_LEGS, 3)),
             mocap_age=np.inf)
-        self._imu_to_vicon = np.array([0.0, 0.0, 0.0, 1.0])  # yaw/drift correction of the IMU attitude
 
     @property
     def has_pose(self) -> bool:
         return self._has_pose
 
-    def update_mocap(self, frame_number: int, p_WB: np.ndarray, quat_WB: np.ndarray,
-                     age: int) -> None:
+    def update_mocap(self, frame_number: int, p_WB, quat_WB, age: int) -> None:
         """Feed a motion-capture frame (call only for new frame numbers).
 
+        ``p_WB`` (3,) [m] and ``quat_WB`` (4,) (x, y, z, w), any sequences.
         ``age`` is the trunk's age in frames (0 fresh); stale or never-seen
         poses are ignored.
         """
         if age != 0:
             return
         cfg = self.config
+        px, py, pz = float(p_WB[0]), float(p_WB[1]), float(p_WB[2])
         if self._last_frame is not None and frame_number > self._last_frame:
             dt = (frame_number - self._last_frame) * cfg.mocap_period
-            v_meas = (p_WB - self._last_frame_pos) / dt
             alpha = _lowpass_alpha(dt, cfg.velocity_time_constant)
-            self._v_mocap += alpha * (v_meas - self._v_mocap)
+            (lx, ly, lz), (vx, vy, vz) = self._p_mocap, self._v_mocap
+            self._v_mocap = (vx + alpha * ((px - lx) / dt - vx), vy + alpha * ((py - ly) / dt - vy),
+                             vz + alpha * ((pz - lz) / dt - vz))
         self._last_frame = frame_number
-        self._last_frame_pos = np.array(p_WB, dtype=float)
-        self._p_mocap = self._last_frame_pos
-        quat = np.asarray(quat_WB, dtype=float) / np.linalg.norm(quat_WB)
+        self._p_mocap = (px, py, pz)
+        qx, qy, qz, qw = (float(c) for c in quat_WB)
+        n = _norm4(qx, qy, qz, qw)
+        quat = (qx / n, qy / n, qz / n, qw / n)
+        est = self.estimate
         if not self._has_pose:
-            self.estimate.quat_WB = quat
-            self.estimate.v_WB_W = self._v_mocap.copy()
+            est.quat_WB[:] = quat
+            est.v_WB_W[:] = self._v_mocap
         else:
             # Correct the attitude a fraction of the way towards VICON.
-            self.estimate.quat_WB = quat_slerp_towards(self.estimate.quat_WB, quat, cfg.orientation_gain)
+            est.quat_WB[:] = quat_slerp_towards(est.quat_WB.tolist(), quat, cfg.orientation_gain)
         self._has_pose = True
 
-    def update_robot(self, t: float, q: np.ndarray, qd: np.ndarray, gyro_B: np.ndarray,
-                     acc_B: np.ndarray, foot_force_L: np.ndarray, mocap_latency: float,
+    def update_robot(self, t: float, q, qd, gyro_B, acc_B, foot_force_L, mocap_latency: float,
                      R_WL: np.ndarray | None = None) -> TrunkEstimate:
         """Feed a robot state sample at robot time ``t`` [s] and return the estimate.
 
+        ``q``, ``qd`` (12,) [rad, rad/s], ``gyro_B`` (3,) [rad/s], ``acc_B`` (3,)
+        [m/s^2] specific force: arrays or sequences (a decoded message's tuples).
         ``mocap_latency`` [s]: age of the newest pose, from its capture to this
         sample (the caller combines the host receive time and the latency the
         motion capture reports, so no clock has to be shared).
@@ -194,30 +219,45 @@ class TrunkEstimator:
         dt = 0.0 if self._t is None else max(0.0, t - self._t)
         self._t = t
         est.t = t
-        est.q = np.array(q, dtype=float)
+        est.q[:] = q
         a_q = _lowpass_alpha(dt, cfg.joint_rate_time_constant) if dt > 0 else 1.0
-        est.qd = est.qd + a_q * (np.asarray(qd, dtype=float) - est.qd)
+        step = self._qd_step
+        np.subtract(qd, est.qd, out=step)
+        step *= a_q
+        est.qd += step
         a_w = _lowpass_alpha(dt, cfg.gyro_time_constant) if dt > 0 else 1.0
-        est.w_WB_B = est.w_WB_B + a_w * (np.asarray(gyro_B, dtype=float) - est.w_WB_B)
+        wx, wy, wz = est.w_WB_B.tolist()
+        wx, wy, wz = (wx + a_w * (float(gyro_B[0]) - wx), wy + a_w * (float(gyro_B[1]) - wy),
+                      wz + a_w * (float(gyro_B[2]) - wz))
+        est.w_WB_B[:] = (wx, wy, wz)
         if dt > 0:
             # Attitude: integrate the body rate between VICON corrections.
-            w = est.w_WB_B * dt
-            angle = np.linalg.norm(w)
+            ax, ay, az = wx * dt, wy * dt, wz * dt
+            angle = _norm3(ax, ay, az)
             if angle > 1e-12:
-                dq = np.concatenate([w / angle * np.sin(0.5 * angle), [np.cos(0.5 * angle)]])
-                est.quat_WB = quat_multiply(est.quat_WB, dq)
-                est.quat_WB /= np.linalg.norm(est.quat_WB)
+                s = math.sin(0.5 * angle)
+                quat = quat_multiply(est.quat_WB.tolist(),
+                                     (ax / angle * s, ay / angle * s, az / angle * s,
+                                      math.cos(0.5 * angle)))
+                n = _norm4(*quat)
+                est.quat_WB[:] = (quat[0] / n, quat[1] / n, quat[2] / n, quat[3] / n)
             # Velocity: IMU acceleration (specific force + gravity) in W, pulled to VICON.
-            a_W = rotation_from_quat_xyzw(est.quat_WB) @ np.asarray(acc_B, dtype=float)
-            a_W[2] -= GRAVITY
-            v_pred = est.v_WB_W + a_W * dt
+            (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = est.R_WB.tolist()
+            fx, fy, fz = float(acc_B[0]), float(acc_B[1]), float(acc_B[2])
+            (vx, vy, vz), (mx, my, mz) = est.v_WB_W.tolist(), self._v_mocap
+            px = vx + (r00 * fx + r01 * fy + r02 * fz) * dt
+            py = vy + (r10 * fx + r11 * fy + r12 * fz) * dt
+            pz = vz + ((r20 * fx + r21 * fy + r22 * fz) - GRAVITY) * dt
             alpha = _lowpass_alpha(dt, cfg.velocity_time_constant)
-            est.v_WB_W = v_pred + alpha * (self._v_mocap - v_pred)
+            est.v_WB_W[:] = (px + alpha * (mx - px), py + alpha * (my - py), pz + alpha * (mz - pz))
         if self._has_pose:
             latency = max(0.0, mocap_latency)
-            est.p_WB = self._p_mocap + est.v_WB_W * latency
+            (vx, vy, vz), (mx, my, mz) = est.v_WB_W.tolist(), self._p_mocap
+            est.p_WB[:] = (mx + vx * latency, my + vy * latency, mz + vz * latency)
             est.mocap_age = latency
-        forces = np.asarray(foot_force_L, dtype=float)
-        est.foot_force_W = forces if R_WL is None else np.einsum("lij,lj->li", R_WL, forces)
-        est.contact = est.foot_force_W[:, 2] > cfg.contact_force
+        if R_WL is None:
+            est.foot_force_W[:] = foot_force_L
+        else:
+            np.einsum("lij,lj->li", R_WL, foot_force_L, out=est.foot_force_W)
+        np.greater(est.foot_force_W[:, 2], cfg.contact_force, out=est.contact)
         return est

@@ -32,8 +32,9 @@ Hip pitch is unique modulo 2 pi; the representative within the joint limits is
 returned. Results outside ``robot.Q_MIN``/``robot.Q_MAX`` raise
 :class:`UnreachableError`.
 
-Cost: these functions run 4x per 10 ms control tick; they use scalar ``math``
-and build at most a few small arrays (a few microseconds each).
+Cost: :func:`leg_ik_motion` runs 4x per 10 ms control tick, on scalar
+``math`` and Python floats only (~10 us per leg); the array functions wrap the
+same scalar code.
 """
 
 from __future__ import annotations
@@ -158,41 +159,47 @@ def _plane(leg: int, q_ry: float, q_kn: float) -> tuple[float, float, float, flo
     return x, z, fx, fz
 
 
+# The public functions take and return numpy arrays; the per-tick work
+# (:func:`leg_ik_motion`) runs on the scalar cores below, which take and return
+# Python floats: numpy's per-call overhead on 3-vectors costs more than the math.
+
+def _floats3(v) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 def leg_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
     """Foot centre position ``p_BF_B`` (3,) [m] in the trunk frame B.
 
     ``q_leg`` (3,) [rad]: (HIP_RX, HIP_RY, KNEE_RY) of API leg ``leg``.
     """
     hx, hy, hz, d, _, _ = _CONST[leg]
-    q_rx, q_ry, q_kn = float(q_leg[0]), float(q_leg[1]), float(q_leg[2])
+    q_rx, q_ry, q_kn = _floats3(q_leg)
     x, z, _, _ = _plane(leg, q_ry, q_kn)
     c, s = math.cos(q_rx), math.sin(q_rx)
     return np.array([hx + x, hy + c * d - s * z, hz + s * d + c * z])
 
 
-def leg_jacobian(leg: int, q_leg: np.ndarray) -> np.ndarray:
-    """Jacobian ``d p_BF_B / d q_leg`` (3, 3) [m/rad], rows x, y, z of B, columns API joints."""
+def _jacobian(leg: int, q_rx: float, q_ry: float, q_kn: float) -> tuple[tuple[float, float, float], ...]:
+    """Rows of :func:`leg_jacobian` as float triples."""
     _, _, _, d, _, _ = _CONST[leg]
-    q_rx, q_ry, q_kn = float(q_leg[0]), float(q_leg[1]), float(q_leg[2])
     x, z, fx, fz = _plane(leg, q_ry, q_kn)
     c, s = math.cos(q_rx), math.sin(q_rx)
     # Columns in the hip_rx frame, then rotated by Rx(q_rx):
     #   roll:  e_x x r = (0, -z, d);  pitch: e_y x (x, 0, z) = (z, 0, -x);  knee: (fz, 0, -fx).
-    return np.array([
-        [0.0, z, fz],
-        [-c * z - s * d, s * x, s * fx],
-        [-s * z + c * d, -c * x, -c * fx],
-    ])
+    return ((0.0, z, fz),
+            (-c * z - s * d, s * x, s * fx),
+            (-s * z + c * d, -c * x, -c * fx))
 
 
-def leg_jacobian_dot_qd(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray) -> np.ndarray:
-    """``Jdot(q) @ qd`` (3,) [m/s^2]: foot acceleration in B at zero joint acceleration.
+def leg_jacobian(leg: int, q_leg: np.ndarray) -> np.ndarray:
+    """Jacobian ``d p_BF_B / d q_leg`` (3, 3) [m/rad], rows x, y, z of B, columns API joints."""
+    return np.array(_jacobian(leg, *_floats3(q_leg)))
 
-    ``q_leg`` [rad], ``qd_leg`` [rad/s], (3,) each, API joint order.
-    """
+
+def _jacobian_dot_qd(leg: int, q_rx: float, q_ry: float, q_kn: float,
+                     w_rx: float, w_ry: float, w_kn: float) -> tuple[float, float, float]:
+    """:func:`leg_jacobian_dot_qd` on floats."""
     _, _, _, d, _, _ = _CONST[leg]
-    q_rx, q_ry, q_kn = float(q_leg[0]), float(q_leg[1]), float(q_leg[2])
-    w_rx, w_ry, w_kn = float(qd_leg[0]), float(qd_leg[1]), float(qd_leg[2])
     x, z, fx, fz = _plane(leg, q_ry, q_kn)
     w_s = w_ry + w_kn
     # Leg-plane velocity and acceleration (zero qdd); d fx/ds = fz, d fz/ds = -fx.
@@ -206,7 +213,15 @@ def leg_jacobian_dot_qd(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray) -> np.n
     ay = -w_rx * w_rx * d - 2.0 * w_rx * zd
     az = -w_rx * w_rx * z + zdd
     c, s = math.cos(q_rx), math.sin(q_rx)
-    return np.array([xdd, c * ay - s * az, s * ay + c * az])
+    return xdd, c * ay - s * az, s * ay + c * az
+
+
+def leg_jacobian_dot_qd(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray) -> np.ndarray:
+    """``Jdot(q) @ qd`` (3,) [m/s^2]: foot acceleration in B at zero joint acceleration.
+
+    ``q_leg`` [rad], ``qd_leg`` [rad/s], (3,) each, API joint order.
+    """
+    return np.array(_jacobian_dot_qd(leg, *_floats3(q_leg), *_floats3(qd_leg)))
 
 
 def _within(leg: int, joint: int, q: float) -> bool:
@@ -221,13 +236,8 @@ def _wrap_into_limits(leg: int, joint: int, q: float) -> float | None:
     return None
 
 
-def leg_ik(leg: int, p_BF_B: np.ndarray) -> np.ndarray:
-    """Joint angles ``q_leg`` (3,) [rad], API order, placing the foot centre at ``p_BF_B`` [m] (B).
-
-    Closed form on the knee branch of ``robot.KNEE_BEND_SIGN`` (see the module
-    docstring). Raises :class:`UnreachableError` when the target is too far
-    from or too close to the hip, or needs a joint beyond its limits.
-    """
+def _ik(leg: int, p_BF_B) -> tuple[float, float, float]:
+    """:func:`leg_ik` on floats (``p_BF_B`` any 3-sequence)."""
     hx, hy, hz, d, wx, wz = _CONST[leg]
     px, py, pz = float(p_BF_B[0]) - hx, float(p_BF_B[1]) - hy, float(p_BF_B[2]) - hz
 
@@ -266,20 +276,35 @@ def leg_ik(leg: int, p_BF_B: np.ndarray) -> np.ndarray:
         q_ry = _wrap_into_limits(leg, robot.HIP_RY, math.remainder(
             math.atan2(px, z) - k_angle, 2.0 * math.pi))
         if q_ry is not None:
-            return np.array([q_rx, q_ry, q_kn])
+            return q_rx, q_ry, q_kn
     joint = "hip_ry" if roll_ok else "hip_rx"
     j = robot.HIP_RY if roll_ok else robot.HIP_RX
     raise UnreachableError(
         leg, p_BF_B, f"needs {joint} outside its limits [{_QMIN[leg][j]}, {_QMAX[leg][j]}] rad")
 
 
-def _solve_checked(leg: int, q_leg: np.ndarray, rhs) -> np.ndarray:
-    """Solve ``J(q_leg) x = rhs`` by Cramer's rule (3x3, cheaper than LAPACK here).
+def leg_ik(leg: int, p_BF_B: np.ndarray) -> np.ndarray:
+    """Joint angles ``q_leg`` (3,) [rad], API order, placing the foot centre at ``p_BF_B`` [m] (B).
 
-    Raises :class:`SingularLegError` when the normalised determinant
-    ``|det J| / prod |J_i|`` is below :data:`SINGULARITY_TOLERANCE`.
+    Closed form on the knee branch of ``robot.KNEE_BEND_SIGN`` (see the module
+    docstring). Raises :class:`UnreachableError` when the target is too far
+    from or too close to the hip, or needs a joint beyond its limits.
     """
-    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = leg_jacobian(leg, q_leg).tolist()
+    return np.array(_ik(leg, p_BF_B))
+
+
+_Inverse = tuple[tuple[float, float, float], tuple[float, float, float],
+                 tuple[float, float, float], float]
+
+
+def _inverse(leg: int, q_leg: tuple[float, float, float]) -> _Inverse:
+    """Rows ``(b x c, c x a, a x b)`` of ``det J(q_leg) J^-1`` and ``det`` (Cramer's rule, 3x3).
+
+    Cheaper than LAPACK here. Raises :class:`SingularLegError` when the
+    normalised determinant ``|det J| / prod |J_i|`` is below
+    :data:`SINGULARITY_TOLERANCE`.
+    """
+    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = _jacobian(leg, *q_leg)
     # Columns a, b, c of J; rows of J^-1 are (b x c, c x a, a x b) / det.
     bc = (b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0)
     ca = (c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0)
@@ -289,11 +314,16 @@ def _solve_checked(leg: int, q_leg: np.ndarray, rhs) -> np.ndarray:
                       * (c0 * c0 + c1 * c1 + c2 * c2))
     measure = abs(det) / max(norms, 1e-300)
     if measure < SINGULARITY_TOLERANCE:
-        raise SingularLegError(leg, q_leg, measure)
-    r0, r1, r2 = float(rhs[0]), float(rhs[1]), float(rhs[2])
-    return np.array([bc[0] * r0 + bc[1] * r1 + bc[2] * r2,
-                     ca[0] * r0 + ca[1] * r1 + ca[2] * r2,
-                     ab[0] * r0 + ab[1] * r1 + ab[2] * r2]) / det
+        raise SingularLegError(leg, np.array(q_leg), measure)
+    return bc, ca, ab, det
+
+
+def _solve(inverse: _Inverse, r0: float, r1: float, r2: float) -> tuple[float, float, float]:
+    """``J^-1 (r0, r1, r2)`` from :func:`_inverse`."""
+    bc, ca, ab, det = inverse
+    return ((bc[0] * r0 + bc[1] * r1 + bc[2] * r2) / det,
+            (ca[0] * r0 + ca[1] * r1 + ca[2] * r2) / det,
+            (ab[0] * r0 + ab[1] * r1 + ab[2] * r2) / det)
 
 
 def leg_ik_velocity(leg: int, q_leg: np.ndarray, v_BF_B: np.ndarray) -> np.ndarray:
@@ -303,7 +333,7 @@ def leg_ik_velocity(leg: int, q_leg: np.ndarray, v_BF_B: np.ndarray) -> np.ndarr
     (:data:`SINGULARITY_TOLERANCE`) raises :class:`SingularLegError` rather than
     returning amplified or damped (silently wrong) rates: the caller decides.
     """
-    return _solve_checked(leg, q_leg, v_BF_B)
+    return np.array(_solve(_inverse(leg, _floats3(q_leg)), *_floats3(v_BF_B)))
 
 
 def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
@@ -314,5 +344,23 @@ def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
     ``J qdd = a - Jdot qd``; raises :class:`SingularLegError` like
     :func:`leg_ik_velocity`.
     """
-    rhs = np.asarray(a_BF_B, dtype=float) - leg_jacobian_dot_qd(leg, q_leg, qd_leg)
-    return _solve_checked(leg, q_leg, rhs)
+    q = _floats3(q_leg)
+    jx, jy, jz = _jacobian_dot_qd(leg, *q, *_floats3(qd_leg))
+    ax, ay, az = _floats3(a_BF_B)
+    return np.array(_solve(_inverse(leg, q), ax - jx, ay - jy, az - jz))
+
+
+def leg_ik_motion(leg: int, p_BF_B, v_BF_B, a_BF_B) -> tuple[tuple[float, float, float], ...]:
+    """:func:`leg_ik`, :func:`leg_ik_velocity` and :func:`leg_ik_acceleration` in one pass.
+
+    Foot position [m], velocity [m/s] and acceleration [m/s^2] in B (any
+    3-sequences) -> ``(q_leg, qd_leg, qdd_leg)`` [rad, rad/s, rad/s^2], float
+    triples in API joint order, bit-identical to the three functions; the
+    Jacobian is built and inverted once. Raises like them.
+    """
+    q = _ik(leg, p_BF_B)
+    inverse = _inverse(leg, q)
+    qd = _solve(inverse, *_floats3(v_BF_B))
+    jx, jy, jz = _jacobian_dot_qd(leg, *q, *qd)
+    ax, ay, az = _floats3(a_BF_B)
+    return q, qd, _solve(inverse, ax - jx, ay - jy, az - jz)

@@ -83,7 +83,8 @@ class RigidBodyModel:
         self.J_CoM = np.zeros((3, nv))
         self.R_WL = np.zeros((robot.NUM_LEGS, 3, 3))
         self.R_WB = np.eye(3)
-        self._lower = np.tril_indices(nv, -1)
+        self._lower = np.tri(nv, k=-1, dtype=bool)  # strictly lower triangle of M
+        self._leg_frames = tuple(zip(self.foot_frame_ids, self.lower_leg_frame_ids))
         self.update(self.q, self.v)
 
     def _frame_id(self, name: str) -> int:
@@ -109,19 +110,20 @@ class RigidBodyModel:
         pin.computeAllTerms(model, data, self.q, self.v)
         pin.updateFramePlacements(model, data)
         # Pinocchio's contract fills only the upper triangle of M; mirror it.
-        self.M[:] = data.M
-        self.M[self._lower] = self.M.T[self._lower]
+        np.copyto(self.M, data.M)
+        np.copyto(self.M, self.M.T, where=self._lower)
         self.h[:] = data.nle
         self.p_WCoM[:] = data.com[0]
         self.J_CoM[:] = data.Jcom
         self.R_WB[:] = data.oMi[self.trunk_joint_id].rotation
-        for i, fid in enumerate(self.foot_frame_ids):
-            self.p_WF[i] = data.oMf[fid].translation
+        oMf = data.oMf  # one binding lookup instead of eight
+        for i, (fid, lid) in enumerate(self._leg_frames):
+            self.p_WF[i] = oMf[fid].translation
             self.J_WF[i] = pin.getFrameJacobian(model, data, fid, _LWA)[:3]
             # data.a holds the joint accelerations of the computeAllTerms pass at
             # vdot = 0; the classical (not spatial) acceleration is d/dt v_WF.
             self.Jdot_v_WF[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
-            self.R_WL[i] = data.oMf[self.lower_leg_frame_ids[i]].rotation
+            self.R_WL[i] = oMf[lid].rotation
         np.matmul(self.J_WF, self.v, out=self.v_WF)
 
     def stance_jacobian(self, stance_mask: np.ndarray,

@@ -37,16 +37,13 @@ the leg IK on demand (one call per 10 ms tick).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from lddaemon import robot
-from lddaemon.model.leg_ik import (
-    leg_ik,
-    leg_ik_acceleration,
-    leg_ik_velocity,
-)
+from lddaemon.model.leg_ik import leg_ik_motion
 from lddaemon.planning.cog import FOUR_LEG, CogPlan, plan_cog
 from lddaemon.planning.footholds import StepSequence, crawl_sequence
 from lddaemon.planning.params import PlannerConfig
@@ -70,7 +67,10 @@ _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRAC
 
 
 def trunk_from_com(c, feet_sum):
-    """Trunk xy (2,) from COM xy ``c`` and the sum of the four foot xy (same for derivatives)."""
+    """Trunk xy (2,) from COM xy ``c`` and the sum of the four foot xy (same for derivatives).
+
+    Elementwise: arrays or one coordinate as floats alike.
+    """
     return (robot.TOTAL_MASS * c - LEG_MASS * LEG_COM_FRACTION * feet_sum) * _TRUNK_GAIN
 
 
@@ -145,47 +145,83 @@ class WalkPlan:
             stance[leg] = False
             touchdown = self.steps.stances[ph.step + 1][leg].copy()
         c, cd, cdd = self.cog.spline(t)
-        p_B = np.array([*trunk_from_com(c[:2], feet[:, :2].sum(axis=0)), c[2]])
-        v_B = np.array([*trunk_from_com(cd[:2], v_f[:, :2].sum(axis=0)), cd[2]])
-        a_B = np.array([*trunk_from_com(cdd[:2], a_f[:, :2].sum(axis=0)), cdd[2]])
-        q = np.empty(robot.NUM_JOINTS)
-        qd = np.empty(robot.NUM_JOINTS)
-        qdd = np.empty(robot.NUM_JOINTS)
+        # Scalar float math from here on: a dozen 3-vector numpy ops per leg would
+        # cost more than the arithmetic (this runs every tick).
+        feet_l, v_l, a_l = feet.tolist(), v_f.tolist(), a_f.tolist()
+        p_B, v_B, a_B = _trunk(c, feet_l), _trunk(cd, v_l), _trunk(cdd, a_l)
+        q, qd, qdd = [], [], []
         for leg in range(robot.NUM_LEGS):
-            sl = robot.leg_slice(leg)
-            q[sl] = ql = leg_ik(leg, feet[leg] - p_B)
-            qd[sl] = qdl = leg_ik_velocity(leg, ql, v_f[leg] - v_B)
-            qdd[sl] = leg_ik_acceleration(leg, ql, qdl, a_f[leg] - a_B)
+            ql, qdl, qddl = leg_ik_motion(leg, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
+                                          _minus(a_l[leg], a_B))
+            q += ql
+            qd += qdl
+            qdd += qddl
         zero = np.zeros(3)
-        return Reference(t, p_B, np.eye(3), v_B, zero, a_B, zero.copy(), np.array([c[0], c[1], c[2]]),
-                         feet, v_f, a_f, stance, ph.name, ph.swing_leg, touchdown, q, qd, qdd)
+        return Reference(t, np.array(p_B), np.eye(3), np.array(v_B), zero, np.array(a_B), zero.copy(),
+                         np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance, ph.name, ph.swing_leg,
+                         touchdown, np.array(q), np.array(qd), np.array(qdd))
 
 
-def generalized_reference(ref: Reference, ordering: robot.JointOrdering):
+def _trunk(c: np.ndarray, feet: list) -> tuple[float, float, float]:
+    """Trunk (3,) from the COG spline value ``c`` (3,) and the feet (4 x 3 floats): xy from
+    :func:`trunk_from_com`, z from the spline (positions and their derivatives alike)."""
+    cx, cy, cz = c.tolist()
+    (sx, sy, _), *others = feet
+    for fx, fy, _ in others:  # summed in leg order, as numpy's sum over axis 0
+        sx += fx
+        sy += fy
+    return trunk_from_com(cx, sx), trunk_from_com(cy, sy), cz
+
+
+def _minus(a, b) -> tuple[float, float, float]:
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+def generalized_reference(ref: Reference, ordering: robot.JointOrdering,
+                          out: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None):
     """Pinocchio ``(q (19,), v (18,), vdot (18,))`` of a reference.
 
     ``v = [R^T v_WB_W, w_WB_B, qd]`` and ``vdot`` its time derivative:
     ``d/dt (R^T v_WB_W) = R^T a_WB_W - w_WB_B x (R^T v_WB_W)``. Joints in the
     engine order of ``ordering`` (e.g. ``RigidBodyModel().ordering``).
+    ``out``: arrays of these shapes to fill (and return) instead of allocating.
     """
-    R = ref.R_WB
-    w_B = R.T @ ref.w_WB_W
-    v_lin = R.T @ ref.v_WB_W
-    a_lin = R.T @ ref.a_WB_W - np.cross(w_B, v_lin)
-    dw_B = R.T @ ref.dw_WB_W  # d/dt (R^T w_W) = R^T dw_W - w_B x w_B, and w_B x w_B = 0
-    quat = _quat_xyzw(R)
-    q = np.concatenate([ref.p_WB, quat, ordering.to_engine(ref.q_d)])
-    v = np.concatenate([v_lin, w_B, ordering.to_engine(ref.qd_d)])
-    vdot = np.concatenate([a_lin, dw_B, ordering.to_engine(ref.qdd_d)])
+    q, v, vdot = out if out is not None else (np.empty(robot.NQ), np.empty(robot.NV),
+                                              np.empty(robot.NV))
+    R = ref.R_WB.tolist()
+    w_B = _transpose_times(R, ref.w_WB_W)
+    v_lin = _transpose_times(R, ref.v_WB_W)
+    a_lin = _transpose_times(R, ref.a_WB_W)
+    (wx, wy, wz), (vx, vy, vz) = w_B, v_lin
+    a_lin = (a_lin[0] - (wy * vz - wz * vy), a_lin[1] - (wz * vx - wx * vz),  # - w_B x v_lin
+             a_lin[2] - (wx * vy - wy * vx))
+    dw_B = _transpose_times(R, ref.dw_WB_W)  # d/dt (R^T w_W) = R^T dw_W - w_B x w_B, and w_B x w_B = 0
+    nb, jb = robot.NV_BASE, robot.NQ_BASE
+    q[:3] = ref.p_WB
+    q[3:jb] = _quat_xyzw(R)
+    v[:3], v[3:nb] = v_lin, w_B
+    vdot[:3], vdot[3:nb] = a_lin, dw_B
+    np.take(ref.q_d, ordering.api_from_engine, out=q[jb:])  # ordering.to_engine without a copy
+    np.take(ref.qd_d, ordering.api_from_engine, out=v[nb:])
+    np.take(ref.qdd_d, ordering.api_from_engine, out=vdot[nb:])
     return q, v, vdot
 
 
-def _quat_xyzw(R: np.ndarray) -> np.ndarray:
-    w = 0.5 * np.sqrt(max(0.0, 1.0 + R[0, 0] + R[1, 1] + R[2, 2]))
+def _transpose_times(R: list, x: np.ndarray) -> tuple[float, float, float]:
+    """``R^T x`` for ``R`` given as rows (nested lists) and ``x`` (3,), in floats."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    x0, x1, x2 = x.tolist()
+    return (r00 * x0 + r10 * x1 + r20 * x2, r01 * x0 + r11 * x1 + r21 * x2,
+            r02 * x0 + r12 * x1 + r22 * x2)
+
+
+def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of ``R`` given as rows (nested lists)."""
+    w = 0.5 * math.sqrt(max(0.0, 1.0 + R[0][0] + R[1][1] + R[2][2]))
     if w < 1e-6:
         raise ValueError("rotation near 180 deg not supported")
-    return np.array([(R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w),
-                     (R[1, 0] - R[0, 1]) / (4 * w), w])
+    return ((R[2][1] - R[1][2]) / (4 * w), (R[0][2] - R[2][0]) / (4 * w),
+            (R[1][0] - R[0][1]) / (4 * w), w)
 
 
 def plan_walk(p_WF: np.ndarray, p_WB: np.ndarray, distance: float, config: PlannerConfig,

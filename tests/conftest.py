@@ -1,0 +1,30 @@
+"""Fixtures shared by the whole suite.
+
+Multi-process and multi-thread LCM tests send udpm multicast and must run
+inside the project's private network namespace (tools/netns; `make test` does
+that): they fail, never skip, elsewhere.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+
+import pytest
+
+# Distinct ports per test (and per concurrent pytest process), so tests never hear each other.
+_ports = itertools.count(20000 + os.getpid() % 1000 * 10)
+
+
+@pytest.fixture
+def netns() -> None:
+    """Fail with a clear message unless inside the project's network namespace."""
+    if os.environ.get("LDD_NETNS") != "1":
+        pytest.fail("this test sends udpm multicast: run it inside the private network "
+                    "namespace, e.g. `tools/netns .venv/bin/python -m pytest ...` or `make test`")
+
+
+@pytest.fixture
+def udpm_url(netns) -> str:
+    """A udpm URL on a port of its own."""
+    return f"udpm://239.255.76.67:{next(_ports)}?ttl=0"

@@ -1,0 +1,44 @@
+"""End-to-end: LittleDog walks in sim_robot under lddaemon, over LCM, in lockstep.
+
+Both real entry points run (``sim_robot.main.run`` and
+``lddaemon.daemon.app.run``) in threads talking udpm inside the private network
+namespace; lockstep makes each run deterministic for its seed and faster than
+real time. Metrics come from the simulator's truth channel
+(:class:`lddaemon.experiment.WalkMonitor`). The numbers are printed so that
+`pytest -s` shows what the README reports.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from lddaemon.experiment import run_lockstep_walk
+
+# The issue's bars (README "Measured"). The planned course is a little longer
+# than the bar because the trunk ends the plan centred on its final stance.
+FLAT_BAR_M = 2.0
+FLAT_COURSE_M = 2.15
+MIN_SPEED_MPS = 0.04
+
+
+def walk(url: str, controller: str, scenario: str, distance: float, **kw) -> dict:
+    summary = run_lockstep_walk(controller, scenario, distance, url=url, **kw)
+    print(json.dumps(summary))
+    return summary
+
+
+@pytest.mark.slow
+def test_lg_f_id_walks_2m_on_flat_ground(udpm_url):
+    s = walk(udpm_url, "LG-F/ID", "flat", FLAT_COURSE_M)
+    assert s["falls"] == 0
+    assert s["distance_m"] >= FLAT_BAR_M
+    assert s["mean_speed_mps"] >= MIN_SPEED_MPS
+
+
+@pytest.mark.slow
+def test_hg_pd_walks_2m_on_flat_ground(udpm_url):
+    s = walk(udpm_url, "HG-PD", "flat", FLAT_COURSE_M)
+    assert s["falls"] == 0
+    assert s["distance_m"] >= FLAT_BAR_M

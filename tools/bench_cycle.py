@@ -1,0 +1,209 @@
+"""Benchmark of the daemon's control cycle while walking: compute time, wake-up lateness, RSS.
+
+``run() -> {"cycle": {...}, "cycle_realtime": {...}}`` (issue 7):
+
+* ``cycle`` - lockstep: ``python -m sim_robot --clock lockstep`` (scenario flat)
+  in a subprocess, :func:`lddaemon.daemon.app.run` (lockstep) in a thread of this
+  process with auto-walk over a course long enough for ``WARMUP_TICKS +
+  WALK_TICKS`` walking ticks. Per WALKING tick: compute time (wake-up to
+  ``tick_done``, the pacer's own measurement) and lateness (state receive to
+  wake-up). ``rss_growth_mib``: resident size after the last measured tick
+  minus after the warm-up.
+* ``cycle_realtime`` - the same in real time (sim ``--clock realtime``, the
+  daemon on its RateKeeper) for ``REALTIME_WALK_S`` of walking; lateness is
+  wake-up minus deadline. Reported, not gated: this machine's scheduler alone
+  stalls a Python loop by several ms at p99.
+
+The simulator runs in its own process, as on the real robot, so neither its
+MuJoCo steps (GIL) nor its memory enter the daemon's numbers. The daemon is
+instrumented without changing it: :class:`lddaemon.daemon.app.Daemon` and the
+pacer class are subclassed for the run only, to see the mode of each tick and
+record the pacer's numbers in ``tick_done``.
+
+Targets, checked in ``targets``: compute p99 < 20 % of the period
+(``COMPUTE_P99_TARGET_MS``, 0.5 ms on the dev machine) and RSS growth <= 1 MiB
+over 10,000 walking ticks.
+
+    tools/netns .venv/bin/python tools/bench_cycle.py [--no-realtime]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+WARMUP_TICKS = 200  # walking ticks before the RSS baseline and the statistics
+WALK_TICKS = 10_000  # walking ticks measured (lockstep)
+REALTIME_WALK_S = 10.0  # [s] walking measured in real time
+# A course long enough for WARMUP_TICKS + WALK_TICKS: the crawl averages
+# ~0.06 m/s at the default v_x of 0.08 m/s (2 m take 33.7 s), so 7 m last ~118 s.
+WALK_DISTANCE_M = 7.0
+REALTIME_DISTANCE_M = 2.0
+COMPUTE_P99_TARGET_MS = 0.5  # issue 7: 20 % of the 10 ms period, on this machine
+RSS_GROWTH_TARGET_MIB = 1.0
+TIMEOUT_S = 600.0  # wall-clock limit of one run
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+class _Recorder:
+    """Compute and lateness [ms] of WALKING ticks, RSS after warm-up and at the end.
+
+    ``ticks`` samples after ``warmup`` walking ticks, preallocated; sets ``stop``
+    when full.
+    """
+
+    def __init__(self, warmup: int, ticks: int, stop: threading.Event):
+        self.warmup, self.ticks, self.stop = warmup, ticks, stop
+        self.compute = np.zeros(ticks)
+        self.lateness = np.zeros(ticks)
+        self.daemon = None
+        self.walking = 0  # walking ticks seen
+        self.rss0 = self.rss1 = 0
+        self.t0 = self.t1 = 0.0
+
+    def tick_done(self, pacer) -> None:
+        from lddaemon.daemon.supervisor import Mode
+
+        if self.daemon is None or self.daemon.supervisor.mode != Mode.WALKING or self.stop.is_set():
+            return
+        k = self.walking - self.warmup
+        self.walking += 1
+        if k < 0:
+            return
+        if k == 0:
+            self.rss0, self.t0 = _rss_bytes(), time.monotonic()
+        self.compute[k] = pacer.last_compute_ms
+        self.lateness[k] = pacer.timing.lateness_ms
+        if k == self.ticks - 1:
+            self.rss1, self.t1 = _rss_bytes(), time.monotonic()
+            self.stop.set()
+
+    @property
+    def measured(self) -> int:
+        return max(0, min(self.walking - self.warmup, self.ticks))
+
+
+@contextmanager
+def _instrumented(recorder: _Recorder):
+    """Subclass Daemon and both pacers in app's namespace for one run (restored after)."""
+    from lddaemon.daemon import app, rate
+
+    saved = app.Daemon, rate.LockstepPacer, rate.RateKeeper
+
+    class Daemon(saved[0]):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            recorder.daemon = self
+
+    def recording(base):
+        class Recording(base):
+            def tick_done(self, now_ns=None):
+                was_in_tick = self._in_tick
+                ms = super().tick_done(now_ns)
+                if was_in_tick:
+                    recorder.tick_done(self)
+                return ms
+        return Recording
+
+    app.Daemon = Daemon
+    rate.LockstepPacer, rate.RateKeeper = recording(saved[1]), recording(saved[2])
+    try:
+        yield
+    finally:
+        app.Daemon, rate.LockstepPacer, rate.RateKeeper = saved
+
+
+def _run(clock: str, distance: float, warmup: int, ticks: int) -> dict:
+    """One sim subprocess + daemon run; the statistics of ``ticks`` walking ticks."""
+    from lddaemon import transport
+    from lddaemon.daemon import app
+
+    url = transport.DEFAULT_URL  # bench runs inside tools/netns
+    stop = threading.Event()
+    recorder = _Recorder(warmup, ticks, stop)
+    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True,
+                                       "behaviour.walk_distance_m": distance})
+    with tempfile.TemporaryFile() as sim_log, _instrumented(recorder):
+        sim = subprocess.Popen([sys.executable, "-m", "sim_robot", "--clock", clock, "--scenario",
+                                "flat", "--url", url], cwd=ROOT, stdout=sim_log, stderr=sim_log)
+        t_start = time.monotonic()
+        result: dict = {}
+        daemon = threading.Thread(target=lambda: result.update(rc=app.run(
+            cfgs, url=url, lockstep=clock == "lockstep", stop_event=stop)))
+        try:
+            daemon.start()
+            while daemon.is_alive() and not stop.is_set() and sim.poll() is None:
+                if time.monotonic() - t_start > TIMEOUT_S:
+                    break
+                time.sleep(0.2)
+        finally:
+            stop.set()
+            daemon.join(10)
+            sim.terminate()  # SIGTERM: the sim's handler sets its stop flag
+            sim.wait(10)
+        wall_s = time.monotonic() - t_start
+        if recorder.measured < ticks:
+            sim_log.seek(0)
+            tail = sim_log.read().decode(errors="replace")[-2000:]
+            raise RuntimeError(f"{clock}: only {recorder.measured} of {ticks} walking ticks measured "
+                               f"(mode {recorder.daemon.supervisor.mode.name if recorder.daemon else '-'}, "
+                               f"{wall_s:.0f} s); sim log tail:\n{tail}")
+    c, lat = recorder.compute, recorder.lateness
+    r3 = lambda x: round(float(x), 3)  # noqa: E731
+    return {
+        "mode": clock,
+        "ticks": ticks,
+        "warmup_ticks": warmup,
+        "compute_p50_ms": r3(np.percentile(c, 50)),
+        "compute_p99_ms": r3(np.percentile(c, 99)),
+        "compute_max_ms": r3(c.max()),
+        "compute_mean_ms": r3(c.mean()),
+        "lateness_p50_ms": r3(np.percentile(lat, 50)),
+        "lateness_p99_ms": r3(np.percentile(lat, 99)),
+        "lateness_max_ms": r3(lat.max()),
+        "rss_growth_mib": r3((recorder.rss1 - recorder.rss0) / 2**20),
+        "rss_mib": round(recorder.rss1 / 2**20, 1),
+        "measured_wall_s": round(recorder.t1 - recorder.t0, 1),
+        "wall_s": round(wall_s, 1),
+    }
+
+
+def run(realtime: bool = True) -> dict:
+    cycle = _run("lockstep", WALK_DISTANCE_M, WARMUP_TICKS, WALK_TICKS)
+    cycle["targets"] = {
+        "compute_p99_ms": COMPUTE_P99_TARGET_MS,
+        "compute_p99_ok": cycle["compute_p99_ms"] < COMPUTE_P99_TARGET_MS,
+        "rss_growth_mib": RSS_GROWTH_TARGET_MIB,
+        "rss_growth_ok": cycle["rss_growth_mib"] <= RSS_GROWTH_TARGET_MIB,
+    }
+    out = {"cycle": cycle}
+    if realtime:
+        out["cycle_realtime"] = _run("realtime", REALTIME_DISTANCE_M, WARMUP_TICKS,
+                                     round(REALTIME_WALK_S * 100))
+    return out
+
+
+if __name__ == "__main__":
+    result = run(realtime="--no-realtime" not in sys.argv[1:])
+    out = ROOT / "out" / "bench.json"
+    out.parent.mkdir(exist_ok=True)
+    merged = json.loads(out.read_text()) if out.exists() else {}
+    merged.update(result)
+    out.write_text(json.dumps(merged, indent=2, sort_keys=True) + "\n")
+    print(json.dumps(result, indent=2, sort_keys=True))
