@@ -515,8 +515,11 @@ def fill_command(cmd: robot_command_t, servo_type: Any = None, **arrays: Any) ->
     shape raises ValueError.
     """
     if servo_type is not None:
-        codes = np.broadcast_to(np.asarray(servo_type, dtype=np.int8), (NUM_JOINTS,))
-        cmd.servo_type = codes.tolist()
+        if np.ndim(servo_type) == 0:  # the common case, without broadcast_to's cost
+            cmd.servo_type = [int(np.int8(servo_type))] * NUM_JOINTS
+        else:
+            codes = np.broadcast_to(np.asarray(servo_type, dtype=np.int8), (NUM_JOINTS,))
+            cmd.servo_type = codes.tolist()
     for name, value in arrays.items():
         shape = _COMMAND_SHAPES.get(name)
         if shape is None:

@@ -47,9 +47,9 @@ sys.path.insert(0, str(ROOT))
 WARMUP_TICKS = 200  # walking ticks before the RSS baseline and the statistics
 WALK_TICKS = 10_000  # walking ticks measured (lockstep)
 REALTIME_WALK_S = 10.0  # [s] walking measured in real time
-# A course long enough for WARMUP_TICKS + WALK_TICKS: the crawl averages
-# ~0.06 m/s at the default v_x of 0.08 m/s (2 m take 33.7 s), so 7 m last ~118 s.
-WALK_DISTANCE_M = 7.0
+# A course long enough for WARMUP_TICKS + WALK_TICKS at the default v_x of
+# 0.08 m/s: 7 m gave 8,800 walking ticks, so 9 m last ~110 s (~11,000 ticks).
+WALK_DISTANCE_M = 9.0
 REALTIME_DISTANCE_M = 2.0
 COMPUTE_P99_TARGET_MS = 0.5  # issue 7: 20 % of the 10 ms period, on this machine
 RSS_GROWTH_TARGET_MIB = 1.0
@@ -80,7 +80,11 @@ class _Recorder:
     def tick_done(self, pacer) -> None:
         from lddaemon.daemon.supervisor import Mode
 
-        if self.daemon is None or self.daemon.supervisor.mode != Mode.WALKING or self.stop.is_set():
+        if self.daemon is None or self.stop.is_set():
+            return
+        if self.daemon.supervisor.mode != Mode.WALKING:
+            if self.walking:  # the walk ended (or failed) before enough ticks: give up now
+                self.stop.set()
             return
         k = self.walking - self.warmup
         self.walking += 1
@@ -129,8 +133,13 @@ def _instrumented(recorder: _Recorder):
         app.Daemon, rate.LockstepPacer, rate.RateKeeper = saved
 
 
-def _run(clock: str, distance: float, warmup: int, ticks: int) -> dict:
-    """One sim subprocess + daemon run; the statistics of ``ticks`` walking ticks."""
+def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool = False) -> dict:
+    """One sim subprocess + daemon run; the statistics of ``ticks`` walking ticks.
+
+    ``partial_ok``: when the walk ends early (real time on a loaded machine: a
+    stalled simulator makes the daemon go SAFE), report the ticks measured
+    (``ticks`` < requested, ``complete`` False) instead of raising.
+    """
     from lddaemon import transport
     from lddaemon.daemon import app
 
@@ -158,17 +167,23 @@ def _run(clock: str, distance: float, warmup: int, ticks: int) -> dict:
             sim.terminate()  # SIGTERM: the sim's handler sets its stop flag
             sim.wait(10)
         wall_s = time.monotonic() - t_start
-        if recorder.measured < ticks:
+        n = recorder.measured
+        if n < ticks:
             sim_log.seek(0)
             tail = sim_log.read().decode(errors="replace")[-2000:]
-            raise RuntimeError(f"{clock}: only {recorder.measured} of {ticks} walking ticks measured "
-                               f"(mode {recorder.daemon.supervisor.mode.name if recorder.daemon else '-'}, "
-                               f"{wall_s:.0f} s); sim log tail:\n{tail}")
-    c, lat = recorder.compute, recorder.lateness
+            message = (f"{clock}: only {n} of {ticks} walking ticks measured (mode "
+                       f"{recorder.daemon.supervisor.mode.name if recorder.daemon else '-'}, "
+                       f"{wall_s:.0f} s); sim log tail:\n{tail}")
+            if not partial_ok or n < 100:
+                raise RuntimeError(message)
+            print(f"[bench_cycle] {message}", file=sys.stderr)
+            recorder.rss1, recorder.t1 = _rss_bytes(), time.monotonic()
+    c, lat = recorder.compute[:n], recorder.lateness[:n]
     r3 = lambda x: round(float(x), 3)  # noqa: E731
     return {
         "mode": clock,
-        "ticks": ticks,
+        "ticks": n,
+        "complete": n == ticks,
         "warmup_ticks": warmup,
         "compute_p50_ms": r3(np.percentile(c, 50)),
         "compute_p99_ms": r3(np.percentile(c, 99)),
@@ -195,7 +210,7 @@ def run(realtime: bool = True) -> dict:
     out = {"cycle": cycle}
     if realtime:
         out["cycle_realtime"] = _run("realtime", REALTIME_DISTANCE_M, WARMUP_TICKS,
-                                     round(REALTIME_WALK_S * 100))
+                                     round(REALTIME_WALK_S * 100), partial_ok=True)
     return out
 
 

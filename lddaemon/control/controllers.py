@@ -205,6 +205,7 @@ class ServoMapper:
         self._cols = tuple(slice(robot.NV_BASE + robot.leg_slice(leg).start,
                                  robot.NV_BASE + robot.leg_slice(leg).stop)
                            for leg in range(robot.NUM_LEGS))
+        self._J_F = np.zeros((robot.NUM_LEGS, 3, robot.JOINTS_PER_LEG))  # J_F of each leg
         self.out = ServoCommand()
 
     def gains(self, spec: ControllerSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -236,15 +237,20 @@ class ServoMapper:
             out.ff_d[:] = tau_id
         else:
             out.ff_d.fill(0.0)
-        out.force_gain.fill(0.0)
-        out.f_d.fill(0.0)
         if spec.force_control:
-            k_F = self.config.force_gain
+            # All legs in two stacked products (cheaper than 4 x 2 small ones), then
+            # the swing legs' rows zeroed.
+            J_F = self._J_F
+            for leg in range(robot.NUM_LEGS):
+                J_F[leg] = J_WF[leg][:, self._cols[leg]]
+            np.matmul(J_F.transpose(0, 2, 1), R_WL, out=out.force_gain)
+            out.force_gain *= self.config.force_gain                          # k_F J^T R_WL
+            np.matmul(R_WL.transpose(0, 2, 1), lam_W[:, :, None], out=out.f_d[:, :, None])  # R_WL^T lambda_W
             for leg in range(robot.NUM_LEGS):
                 if not stance[leg]:
-                    continue
-                G = out.force_gain[leg]
-                np.matmul(J_WF[leg][:, self._cols[leg]].T, R_WL[leg], out=G)
-                G *= k_F                                        # k_F J^T R_WL
-                np.dot(R_WL[leg].T, lam_W[leg], out=out.f_d[leg])  # R_WL^T lambda_W
+                    out.force_gain[leg] = 0.0
+                    out.f_d[leg] = 0.0
+        else:
+            out.force_gain.fill(0.0)
+            out.f_d.fill(0.0)
         return out

@@ -65,6 +65,10 @@ class WholeBodyController:
         self.fbid = FloatingBaseInverseDynamics()
         self.set_config(config)
         self.tau_limit = robot_config.per_joint("torque_limit")
+        self._tau_lo = -self.tau_limit
+        # stance_jacobian's (J_c, Jdot_v_c) for k = 0..4 stance legs, allocated once.
+        self._stance_buffers = tuple((np.zeros((3 * k, robot.NV)), np.zeros(3 * k))
+                                     for k in range(robot.NUM_LEGS + 1))
         self.lam_W = np.zeros((robot.NUM_LEGS, 3))
         self.result: InverseDynamicsResult | None = None
         # Joint range kept slightly inside the hard limits so the servo never
@@ -89,11 +93,12 @@ class WholeBodyController:
     def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoCommand:
         """Servo inputs for ``ref`` under controller ``spec`` (model already updated)."""
         m = self.model
-        Jc, _ = m.stance_jacobian(ref.stance)
+        Jc, _ = m.stance_jacobian(ref.stance, out=self._stance_buffers[int(np.count_nonzero(ref.stance))])
         res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
         self.result = res
         scatter_stance_forces(res.lam, ref.stance, self.lam_W)
         out = self.mapper.map(spec, ref.q_d, ref.qd_d, res.tau, self.lam_W, ref.stance, m.J_WF, m.R_WL)
-        np.clip(out.q_d, self.q_lo, self.q_hi, out=out.q_d)
-        np.clip(out.ff_d, -self.tau_limit, self.tau_limit, out=out.ff_d)
+        # Clip as maximum then minimum (what np.clip computes, without its wrapper's cost).
+        np.minimum(np.maximum(out.q_d, self.q_lo, out=out.q_d), self.q_hi, out=out.q_d)
+        np.minimum(np.maximum(out.ff_d, self._tau_lo, out=out.ff_d), self.tau_limit, out=out.ff_d)
         return out

@@ -220,6 +220,8 @@ class Daemon:
         self.v_pin = np.zeros(robot.NV)
         self._ref = WholeBodyReference.zeros()
         self._zeros = np.zeros(NUM_JOINTS)
+        self._ref_qv = (np.zeros(robot.NQ), np.zeros(robot.NV))  # generalized_reference's q, v
+        self._status_faults: Fault | None = None  # faults whose names the status holds
         self._tilt_limit = math.radians(d.safety.fall_tilt_deg)
         self.stand_q = standing_joint_angles(cfgs.planner)
         self.sit_q = sitting_joint_angles(cfgs.planner, d.behaviour.sit_height_m)
@@ -346,8 +348,8 @@ class Daemon:
             self.last_mocap_frame = mocap.frame_number
             self.mocap_recv_ns = self.mocap_in.recv_ns
             self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
-            self.estimator.update_mocap(mocap.frame_number, np.asarray(mocap.trunk_pos),
-                                        np.asarray(mocap.trunk_quat), mocap.trunk_age)
+            self.estimator.update_mocap(mocap.frame_number, mocap.trunk_pos, mocap.trunk_quat,
+                                        mocap.trunk_age)
         hm = self.heightmap_in.take()
         if hm is not None:
             self.heightmap = heightmap_from_message(hm)
@@ -462,11 +464,12 @@ class Daemon:
             elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
             self._track_touchdown(self.plan.phase_at(self.plan_t).swing_leg)
+            if mode in (Mode.WALKING, Mode.STOPPING):  # a swing foot on unperceived terrain stops there
+                self.plan.touch_down_early(self.plan_t, est.contact, self.model.p_WF)
             r = self.plan.sample(self.plan_t)
-            _, _, vdot = generalized_reference(r, self.model.ordering)
+            generalized_reference(r, self.model.ordering, out=(*self._ref_qv, ref.vdot_d))
             ref.q_d[:] = r.q_d
             ref.qd_d[:] = r.qd_d
-            ref.vdot_d[:] = vdot
             ref.stance[:] = r.stance
             self.plan_ref = r
             if r.swing_leg >= 0:
@@ -554,7 +557,9 @@ class Daemon:
         st.mode = int(sv.mode)
         st.mode_name = sv.mode.name
         st.faults = int(sv.faults.active)
-        st.fault_names = fault_names(sv.faults.active)
+        if sv.faults.active != self._status_faults:  # names only when they change (cost)
+            self._status_faults = sv.faults.active
+            st.fault_names = fault_names(sv.faults.active)
         st.period_ms = 0.0 if math.isnan(timing.period_ms) else timing.period_ms
         st.lateness_ms = timing.lateness_ms
         st.compute_ms = pacer.last_compute_ms

@@ -78,7 +78,8 @@ def quat_conjugate(q) -> tuple[float, float, float, float]:
 
 
 def _norm3(x: float, y: float, z: float) -> float:
-    """Euclidean norm, squares summed in order (as numpy's norm of a 3-vector)."""
+    """Euclidean norm, squares summed in order (numpy's norm sums through BLAS, so the
+    two may differ in the last bit)."""
     return math.sqrt(x * x + y * y + z * z)
 
 

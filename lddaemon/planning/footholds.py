@@ -26,7 +26,8 @@ within ``foothold_search_radius`` get the cost::
 ``foot_patch_radius``). Candidates with ``J > max_foothold_cost`` are
 rejected, and so are the unreachable ones: the leg must reach the foothold by
 IK with the nominal trunk pose at both ends of the foot's stance (half a step
-before and after its touch-down). The cheapest candidate wins.
+before and after its touch-down), the trunk ``trunk_height`` above the mean
+foot height of the stance with the candidate (as the COG plan puts it). The cheapest candidate wins.
 """
 
 from __future__ import annotations
@@ -109,11 +110,14 @@ def reachable(leg: int, p_WF: np.ndarray, p_WB_list) -> bool:
 
 
 def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy, z_trunk_above: float,
-                    cfg: PlannerConfig) -> np.ndarray:
+                    cfg: PlannerConfig, z_other_feet=None) -> np.ndarray:
     """Best foot centre (3,) [m] in W near ``xy_nominal`` (see the module docstring).
 
     ``trunk_xy``: trunk positions (k, 2) [m] from which the foothold must be
-    reachable, the trunk ``z_trunk_above`` [m] above the foot centre.
+    reachable, the trunk ``z_trunk_above`` [m] above the foot centre, or, with
+    ``z_other_feet`` (the other three foot-centre heights [m]), above the mean
+    foot height with the candidate, as the COG plan puts the trunk (a foot in
+    a valley then needs a longer leg).
     """
     R, h = cfg.foothold_search_radius, cfg.foothold_search_step
     n = int(math.floor(R / h))
@@ -127,7 +131,8 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy, z
             continue
         z = hm.height_at(xy) + robot.FOOT_RADIUS
         p = np.array([xy[0], xy[1], z])
-        if not reachable(leg, p, [(t[0], t[1], z + z_trunk_above) for t in trunk_xy]):
+        z_feet = z if z_other_feet is None else (float(np.sum(z_other_feet)) + z) / robot.NUM_LEGS
+        if not reachable(leg, p, [(t[0], t[1], z_feet + z_trunk_above) for t in trunk_xy]):
             reason = "acceptable candidates are out of reach"
             continue
         best, best_cost = p, cost
@@ -171,7 +176,8 @@ def crawl_sequence(p_WF0: np.ndarray, p_WB0: np.ndarray, distance: float, cfg: P
                 p = np.array([xy[0], xy[1], z_flat])
             else:
                 trunk = [p_WB0[:2] + np.array([a + da, 0.0]) for da in (-0.5 * L_eff, 0.5 * L_eff)]
-                p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg)
+                others = np.delete(stances[-1][:, 2], leg)
+                p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg, others)
             stance = stances[-1].copy()
             stance[leg] = p
             legs.append(leg)

@@ -30,7 +30,11 @@ class PlannerConfig:
     Swing: ``swing_clearance`` [m] vertical clearance of the foot sphere over
     the convex hull of the terrain profile while the foot moves horizontally;
     ``swing_lift_fraction`` (0..0.5) fraction of the swing spent lifting (and
-    as much lowering); ``terrain_profile_samples`` samples of the profile.
+    as much lowering); ``swing_move_delay`` (0.5..1) fraction of the lift
+    phase before the foot starts moving horizontally (1: straight up, across,
+    straight down); ``swing_step_height`` [m] least height of the swing top
+    above the higher end, the margin for unperceived obstacles;
+    ``terrain_profile_samples`` samples of the profile.
 
     Foothold search (only with a height map): ``foothold_search_radius`` [m],
     ``foothold_search_step`` [m] candidate grid spacing, ``foot_patch_radius``
@@ -51,6 +55,8 @@ class PlannerConfig:
     start_stop_min_duration: float
     swing_clearance: float
     swing_lift_fraction: float
+    swing_move_delay: float
+    swing_step_height: float
     terrain_profile_samples: int
     foothold_search_radius: float
     foothold_search_step: float
@@ -72,7 +78,7 @@ class PlannerConfig:
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("m_s", "g", "swing_clearance", "foothold_search_radius", "w_slope",
+        for name in ("m_s", "g", "swing_clearance", "swing_step_height", "foothold_search_radius", "w_slope",
                      "w_roughness", "w_edge", "w_distance", "max_foothold_cost"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -80,6 +86,8 @@ class PlannerConfig:
             raise ValueError("m_s must be > 0 when g != 0 (sway boundary condition divides by m_s)")
         if not 0.0 < self.swing_lift_fraction < 0.5:
             raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
+        if not 0.5 <= self.swing_move_delay <= 1.0:
+            raise ValueError(f"swing_move_delay must be in [0.5, 1], got {self.swing_move_delay}")
         if self.terrain_profile_samples < 2:
             raise ValueError(f"terrain_profile_samples must be >= 2, got {self.terrain_profile_samples}")
 

@@ -37,6 +37,7 @@ the leg IK on demand (one call per 10 ms tick).
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 
@@ -63,6 +64,11 @@ def _leg_com_fraction() -> float:
 LEG_MASS = robot.HIP_MASS + robot.UPPER_LEG_MASS + robot.LOWER_LEG_MASS
 LEG_COM_FRACTION = _leg_com_fraction()
 _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRACTION)
+
+# A swing foot in contact this much [m] above its planned foothold has touched down
+# early (WalkPlan.touch_down_early); below it, a contact is the planned touch-down
+# within the foot-height estimate's error (a few mm: VICON + kinematics).
+EARLY_TOUCHDOWN_MIN = 0.005
 
 
 
@@ -121,13 +127,14 @@ class WalkPlan:
     """
 
     def __init__(self, steps: StepSequence, cog: CogPlan, swings: list[SwingTrajectory],
-                 config: PlannerConfig):
+                 config: PlannerConfig, heightmap: HeightMap | None = None):
         self.steps, self.cog, self.swings, self.config = steps, cog, swings, config
+        self.heightmap = heightmap
         self.duration = cog.duration
-        self._starts = np.array([ph.t0 for ph in cog.phases])
+        self._starts = [float(ph.t0) for ph in cog.phases]  # sorted phase start times [s]
 
     def phase_at(self, t: float):
-        k = int(np.searchsorted(self._starts, t, side="right")) - 1
+        k = bisect.bisect_right(self._starts, t) - 1  # as np.searchsorted(side="right"), cheaper
         return self.cog.phases[min(max(k, 0), len(self.cog.phases) - 1)]
 
     def sample(self, t: float) -> Reference:
@@ -160,6 +167,38 @@ class WalkPlan:
         return Reference(t, np.array(p_B), np.eye(3), np.array(v_B), zero, np.array(a_B), zero.copy(),
                          np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance, ph.name, ph.swing_leg,
                          touchdown, np.array(q), np.array(qd), np.array(qdd))
+
+    def touch_down_early(self, t: float, contact, p_WF) -> bool:
+        """Adapt the plan to a swing foot that met the ground early (unperceived terrain).
+
+        ``t`` [s] plan time, ``contact`` (4,) bool measured foot contacts,
+        ``p_WF`` (4, 3) [m] estimated foot centres in W (API order). If the
+        plan's swing foot is lowering, in contact, and more than
+        ``EARLY_TOUCHDOWN_MIN`` above its planned foothold, it stops there: the
+        swing is floored at that height, and the foot's stance (until its next
+        lift-off, which then starts from there) is moved up to it, so that the
+        stance leg is not commanded to push the trunk away from the obstacle.
+        Only heights change; the COG plan stays. Returns True if the plan changed.
+        """
+        ph = self.phase_at(t)
+        leg = ph.swing_leg
+        if leg < 0 or not contact[leg]:
+            return False
+        sw = self.swings[ph.step]
+        z = float(p_WF[leg][2])
+        if not sw.lowering(t) or z <= max(sw.z_touch, sw.p1[2] + EARLY_TOUCHDOWN_MIN):
+            return False
+        sw.touch_down(z)
+        legs, stances = self.steps.legs, self.steps.stances.copy()
+        later = [k for k in range(ph.step + 1, len(legs)) if legs[k] == leg]
+        last_row = later[0] if later else len(stances) - 1  # the stance before its next lift-off
+        stances[ph.step + 1:last_row + 1, leg, 2] = z
+        self.steps = StepSequence(legs, stances, self.steps.advances)
+        if later:
+            k, old = later[0], self.swings[later[0]]
+            self.swings[k] = SwingTrajectory(stances[k][leg], stances[k + 1][leg], old.t0, old.T,
+                                             self.config, self.heightmap)
+        return True
 
 
 def _trunk(c: np.ndarray, feet: list) -> tuple[float, float, float]:
@@ -249,7 +288,7 @@ def plan_walk(p_WF: np.ndarray, p_WB: np.ndarray, distance: float, config: Plann
             swings.append(SwingTrajectory(steps.stances[ph.step][ph.swing_leg],
                                           steps.stances[ph.step + 1][ph.swing_leg],
                                           ph.t0, ph.t1 - ph.t0, config, heightmap))
-    return WalkPlan(steps, cog, swings, config)
+    return WalkPlan(steps, cog, swings, config, heightmap)
 
 
 def standing_stance(config: PlannerConfig, p_WB=(0.0, 0.0, 0.0)) -> np.ndarray:

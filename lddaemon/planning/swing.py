@@ -3,12 +3,16 @@
 A swing from lift-off ``p0`` to touch-down ``p1`` (foot centres, W) of duration
 ``T`` in normalised time ``s = (t - t0) / T``:
 
-* horizontal: ``xy = p0 + (p1 - p0) u(s)``, ``u = S((s - beta/2) / (1 - beta))``,
+* horizontal: ``xy = p0 + (p1 - p0) u(s)``, ``u = S((s - a) / (1 - 2 a))``,
+  ``a = beta * swing_move_delay``,
 * vertical: up ``z = z0 + (Z - z0) S(s / beta)`` for s <= 1/2, down
   ``z = z1 + (Z - z1) S((1 - s) / beta)`` for s > 1/2,
 
 with ``S`` the quintic smoothstep (:func:`~lddaemon.planning.splines.smoothstep5`)
-and ``beta = swing_lift_fraction``. Every piece joins with zero velocity and
+and ``beta = swing_lift_fraction``. With ``swing_move_delay`` = 1 the foot
+lifts straight up, moves at the top height and comes straight down, so it
+does not run into the face of an unperceived step near either end; 0.5
+starts the horizontal motion when the foot is half lifted. Every piece joins with zero velocity and
 acceleration, so the trajectory is C2, and the foot is at rest (zero velocity
 *and* acceleration, like the stance feet) at lift-off and touch-down.
 
@@ -16,9 +20,14 @@ Clearance: the terrain profile under the straight line p0 -> p1 (sampled from
 the height map, or the straight ground line on flat ground) is replaced by its
 upper convex hull ``H(u)``. The top height ``Z`` is the smallest value with
 ``z(s) >= H(u(s)) + FOOT_RADIUS + swing_clearance`` for every s at which the
-foot moves horizontally (``0 < u < 1``), checked on a dense grid of s. On flat
-ground this gives a lift of ``2 * swing_clearance`` (the foot starts moving
-forward when half lifted).
+foot moves horizontally (``0 < u < 1``), checked on a dense grid of s, and
+at least ``swing_step_height`` above the higher end (the margin for
+unperceived obstacles, which no height map shows).
+
+Early touch-down: :meth:`SwingTrajectory.touch_down` (the foot met the ground
+while lowering, e.g. on an unperceived obstacle) floors the vertical motion
+at the contact height from then on: the foot stays where it touched instead
+of being pushed down through the obstacle.
 """
 
 from __future__ import annotations
@@ -83,7 +92,10 @@ class SwingTrajectory:
         self.p1 = np.asarray(p1, dtype=float).copy()
         self.t0, self.T = float(t0), float(T)
         self.beta = cfg.swing_lift_fraction
+        self.a = cfg.swing_lift_fraction * cfg.swing_move_delay  # horizontal motion on [a, 1 - a]
         self.clearance = cfg.swing_clearance
+        self.step_height = cfg.swing_step_height
+        self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
         self.hull_u, self.hull_z = upper_hull(u, z)
         self.Z = self._top_height()
@@ -94,8 +106,8 @@ class SwingTrajectory:
 
     def _u(self, s: float) -> tuple[float, float, float]:
         """u and its derivatives with respect to s."""
-        k = 1.0 / (1.0 - self.beta)
-        S, dS, ddS = smoothstep5((s - 0.5 * self.beta) * k)
+        k = 1.0 / (1.0 - 2.0 * self.a)
+        S, dS, ddS = smoothstep5((s - self.a) * k)
         return S, dS * k, ddS * k * k
 
     def _rho(self, s: float) -> tuple[float, float, float]:
@@ -109,13 +121,22 @@ class SwingTrajectory:
 
     def _top_height(self) -> float:
         need = self.clearance + robot.FOOT_RADIUS
-        # The foot moves horizontally for s in (beta/2, 1 - beta/2); include the ends.
-        s = np.linspace(0.5 * self.beta, 1.0 - 0.5 * self.beta, CLEARANCE_SAMPLES)
-        u = smoothstep5((s - 0.5 * self.beta) / (1.0 - self.beta))[0]
+        # The foot moves horizontally for s in (a, 1 - a); include the ends.
+        s = np.linspace(self.a, 1.0 - self.a, CLEARANCE_SAMPLES)
+        u = smoothstep5((s - self.a) / (1.0 - 2.0 * self.a))[0]
         rho = smoothstep5(np.minimum(s, 1.0 - s) / self.beta)[0]
         z_end = np.where(s <= 0.5, self.p0[2], self.p1[2])
         Z = z_end + (self.hull(u) + need - z_end) / rho
-        return float(max(max(self.p0[2], self.p1[2]) + self.clearance, Z.max()))
+        lowest = max(self.p0[2], self.p1[2]) + max(self.clearance, self.step_height)
+        return float(max(lowest, Z.max()))
+
+    def lowering(self, t: float) -> bool:
+        """True while the foot is coming down (second half of the swing) at ``t`` [s]."""
+        return (t - self.t0) / self.T > 0.5
+
+    def touch_down(self, z: float) -> None:
+        """Early touch-down at foot-centre height ``z`` [m]: no lower for the rest of the swing."""
+        self.z_touch = max(self.z_touch, float(z))
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Foot centre position, velocity, acceleration (3,) each in W at time ``t`` [s]."""
@@ -126,7 +147,10 @@ class SwingTrajectory:
         dz = self.Z - z_end
         d = self.p1 - self.p0
         iT = 1.0 / self.T
-        p = np.array([self.p0[0] + d[0] * u, self.p0[1] + d[1] * u, z_end + dz * rho])
-        v = np.array([d[0] * du, d[1] * du, dz * drho]) * iT
-        a = np.array([d[0] * ddu, d[1] * ddu, dz * ddrho]) * (iT * iT)
+        z, vz, az = z_end + dz * rho, dz * drho * iT, dz * ddrho * iT * iT
+        if s > 0.5 and z < self.z_touch:  # after an early touch-down: stay on the contact
+            z, vz, az = self.z_touch, 0.0, 0.0
+        p = np.array([self.p0[0] + d[0] * u, self.p0[1] + d[1] * u, z])
+        v = np.array([d[0] * du * iT, d[1] * du * iT, vz])
+        a = np.array([d[0] * ddu * iT * iT, d[1] * ddu * iT * iT, az])
         return p, v, a
