@@ -597,10 +597,13 @@ class Daemon:
         ``sim_robot.main.lockstep_pair`` (simulator and daemon in one thread over memq://).
         """
         timing = pacer.wait(wait_fn)
-        now_ns = time.monotonic_ns()
+        self.tick_and_report(time.monotonic_ns(), pacer, timing)
+        pacer.tick_done()
+
+    def tick_and_report(self, now_ns: int, pacer: rate.Pacer, timing: rate.TickTiming) -> None:
+        """:meth:`tick` (command published) then :meth:`publish_status` with the pacer's timing."""
         self.tick(now_ns, overran=pacer.last_overran)
         self.publish_status(now_ns, pacer, timing)
-        pacer.tick_done()
 
 
 class _Signals:
@@ -669,8 +672,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
                 except configlib.ConfigError as e:
                     log.error("reload refused: %s", e)
                 notifier.ready("reloaded")
-            daemon.tick(now_ns, overran=pacer.last_overran)
-            daemon.publish_status(now_ns, pacer, timing)
+            daemon.tick_and_report(now_ns, pacer, timing)
             if daemon.healthy:
                 notifier.watchdog()
             if daemon.tick_count % 100 == 0:

@@ -1,12 +1,10 @@
-import itertools
+"""Fixtures of the sim_robot tests (LCM URLs: tests/conftest.py)."""
 
 import pytest
 
 from lddaemon import config
 from lddaemon.robot import RobotConfig
 from sim_robot.sim_config import SimConfig
-
-_ports = itertools.count(7801)
 
 
 @pytest.fixture
@@ -17,9 +15,3 @@ def sim_cfg() -> SimConfig:
 @pytest.fixture
 def robot_cfg() -> RobotConfig:
     return config.load(RobotConfig, "robot")
-
-
-@pytest.fixture
-def lcm_url() -> str:
-    """A udpm URL on a port of its own, so tests never hear each other."""
-    return f"udpm://239.255.76.67:{next(_ports)}?ttl=0"

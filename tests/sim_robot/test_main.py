@@ -44,17 +44,17 @@ def lockstep_log(url, sim_cfg, seed):
     return c.states
 
 
-def test_lockstep_bit_identical(lcm_url, sim_cfg):
-    a = lockstep_log(lcm_url, sim_cfg, seed=3)
-    b = lockstep_log(lcm_url, sim_cfg, seed=3)
+def test_lockstep_bit_identical(udpm_url, sim_cfg):
+    a = lockstep_log(udpm_url, sim_cfg, seed=3)
+    b = lockstep_log(udpm_url, sim_cfg, seed=3)
     assert len(a) == round(1.0 / sim_cfg.host_period) and a == b
-    c = lockstep_log(lcm_url, sim_cfg, seed=4)
+    c = lockstep_log(udpm_url, sim_cfg, seed=4)
     assert c != a  # the seed matters (sensor noise)
 
 
-def test_realtime_pacing(lcm_url, sim_cfg):
-    c = client(lcm_url, sim_cfg)
-    th, stop = start(lcm_url, scenario="flat", clock="realtime", duration_s=PACING_S + 1.0)
+def test_realtime_pacing(udpm_url, sim_cfg):
+    c = client(udpm_url, sim_cfg)
+    th, stop = start(udpm_url, scenario="flat", clock="realtime", duration_s=PACING_S + 1.0)
     try:
         first = None
         while True:
@@ -74,10 +74,10 @@ def test_realtime_pacing(lcm_url, sim_cfg):
         c.close()
 
 
-def test_watchdog_over_lcm(lcm_url, sim_cfg):
+def test_watchdog_over_lcm(udpm_url, sim_cfg):
     """Real time: commands stop -> FROZEN; a reenable command recovers."""
-    c = client(lcm_url, sim_cfg)
-    th, stop = start(lcm_url, scenario="flat", clock="realtime", duration_s=5.0)
+    c = client(udpm_url, sim_cfg)
+    th, stop = start(udpm_url, scenario="flat", clock="realtime", duration_s=5.0)
     try:
         for _ in range(50):
             c.step(1.0)
