@@ -7,14 +7,14 @@ g: 0.08              # [s] margin/sway gain (paper g): m = m_s - g|v_x| is 0 at 
 step_length: 0.08    # [m] foot advance per crawl cycle
 stance_length: 0.20  # [m] front-hind foot distance of the nominal rectangle (hips at +-0.101)
 stance_width: 0.15   # [m] left-right foot distance (hip_ry joints at +-0.0596)
-trunk_height: 0.14   # [m] trunk origin above the mean foot-centre height (knees bent)
+trunk_height: 0.14   # [m] trunk origin above the mean foot-centre height (knees bent; 0.15 left no reach into rock valleys)
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment
 swing_clearance: 0.025        # [m] foot sphere above the terrain hull while moving horizontally
 swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowering)
-swing_move_delay: 1.0         # lift fully before moving forward (0.5: start when half lifted)
-swing_step_height: 0.05       # [m] swing top at least this above the higher end (unperceived steps)
+swing_move_delay: 0.5         # 0.5: start moving when half lifted (1.0: lift fully first; slower, worse on the course)
+swing_step_height: 0.0        # [m] least swing top above the higher end, for unperceived steps (0: off)
 terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
 foothold_search_step: 0.005   # [m] candidate grid spacing

@@ -20,8 +20,10 @@ from __future__ import annotations
 import logging
 import math
 import signal
+import sys
 import threading
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -47,6 +49,7 @@ log = logging.getLogger("lddaemon")
 
 # Lockstep: wall time without a robot state after which it counts as stale [s].
 LOCKSTEP_STALE_S = 2.0
+PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
 
 
 @dataclass(frozen=True)
@@ -195,6 +198,8 @@ class Daemon:
         self.reply_seq = 0
         self.heightmap: HeightMap | None = None
         self.plan: WalkPlan | None = None
+        self._planner_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+        self._planning: Future | None = None  # a plan being made in the worker thread
         self.plan_ref = None  # planning Reference of the current tick
         self.plan_t = 0.0
         self.walk_start_x = math.nan
@@ -450,15 +455,25 @@ class Daemon:
             self.plan_ref = None
         else:
             # A fresh plan from the current stance after standing up, and for every new
-            # walk; after a walk, balancing holds the plan's final posture.
-            if (mode == Mode.BALANCING and (was == Mode.STANDING_UP or self.plan is None)) or \
+            # walk; after a walk, balancing holds the plan's final posture. Planning runs
+            # in a worker thread (a long course on a height map takes longer than a tick);
+            # until it is done the robot holds its posture.
+            if (mode == Mode.BALANCING and (was == Mode.STANDING_UP or
+                                            (self.plan is None and self._planning is None))) or \
                     (mode == Mode.WALKING and sv.entered and self.plan_t > 0.0):
-                if not self._new_plan(est):
-                    sv.force(Mode.STANDING_UP)
-                    self.fill_hold_command(est.q)
-                    return
+                self._request_plan(est)
+            # Lockstep waits for the plan: its ticks must not depend on the machine's speed.
+            if self._planning is not None and (self.lockstep or self._planning.done()) \
+                    and not self._take_plan():
+                sv.force(Mode.STANDING_UP)
+                self.fill_hold_command(est.q)
+                return
+            if self.plan is None:
+                self._hold_reference(ref)
+                self._finish_command(ref, spec)
+                return
             if mode == Mode.WALKING:
-                if sv.entered:
+                if self.plan_t == 0.0:
                     self.walk_start_x = est.p_WB[0]
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
             elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
@@ -476,6 +491,10 @@ class Daemon:
                 self._swing_target[:] = r.p_WF_touchdown
             if mode in (Mode.WALKING, Mode.STOPPING) and not math.isnan(self.walk_start_x):
                 self.distance = est.p_WB[0] - self.walk_start_x
+        self._finish_command(ref, spec)
+
+    def _finish_command(self, ref: WholeBodyReference, spec: ControllerSpec) -> None:
+        """Eqs. 4, 6, 7, 9 for ``ref`` under ``spec``, written into the command."""
         out = self.wbc.compute(ref, spec)
         protocol.fill_command(self.command, servo_type=ldlcm.robot_command_t.PD, q_d=out.q_d,
                               qd_d=out.qd_d, k=out.k, b=out.b, ff_d=out.ff_d, force_gain=out.force_gain,
@@ -496,18 +515,35 @@ class Daemon:
     def is_four_leg(self, t: float) -> bool:
         return self.plan.phase_at(t).swing_leg < 0
 
-    def _new_plan(self, est) -> bool:
-        """Plan the course from the current stance; False (logged) if it is infeasible."""
+    def _request_plan(self, est) -> None:
+        """Start planning the course from the current stance in the worker thread."""
+        self.plan = None
+        self._planning = self._planner_pool.submit(
+            plan_walk, self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
+            self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
+
+    def _take_plan(self) -> bool:
+        """Collect the finished plan; False (logged) if the walk is infeasible from this stance."""
+        job, self._planning = self._planning, None
         try:
-            self.plan = plan_walk(self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
-                                  self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
+            self.plan = job.result()
         except ValueError as e:  # UnreachableError, NoFootholdError
             log.warning("cannot plan a walk from this stance (%s): standing up again", e)
-            self.plan = None
             return False
         self.plan_t = 0.0
         self._swing_leg = -1
         return True
+
+    def close(self) -> None:
+        """Stop the planner thread (a plan being made is abandoned)."""
+        self._planner_pool.shutdown(wait=False, cancel_futures=True)
+
+    def _hold_reference(self, ref: WholeBodyReference) -> None:
+        """Hold the joint angles last commanded, at rest on four feet (while planning)."""
+        ref.q_d[:] = self.command.q_d
+        ref.qd_d[:] = 0.0
+        ref.vdot_d[:] = 0.0
+        ref.stance[:] = True
 
     def command_q_d(self) -> np.ndarray:
         return np.asarray(self.command.q_d, dtype=float)
@@ -646,6 +682,9 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.spec.name,
              "auto-walk" if d.behaviour.auto_walk else "waiting for START")
+    # The planner thread holds the GIL while it plans; a short switch interval lets
+    # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
+    sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)
     rate.gc_freeze_after_startup()
     loop_t = 0.0
     try:
@@ -688,6 +727,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
         notifier.stopping("stopping: publishing the safe command")
         daemon.fill_safe_command()
         daemon._publish_command(time.monotonic_ns())
+        daemon.close()
         log.info("stopped after %d ticks; safe command published", daemon.tick_count)
         tp.close()
     return 0

@@ -84,7 +84,7 @@ class RigidBodyModel:
         self.R_WL = np.zeros((robot.NUM_LEGS, 3, 3))
         self.R_WB = np.eye(3)
         self._lower = np.tri(nv, k=-1, dtype=bool)  # strictly lower triangle of M
-        self._leg_frames = tuple(zip(self.foot_frame_ids, self.lower_leg_frame_ids))
+        self._leg_frames = tuple(zip(self.foot_frame_ids, self.lower_leg_frame_ids, strict=True))
         self.update(self.q, self.v)
 
     def _frame_id(self, name: str) -> int:

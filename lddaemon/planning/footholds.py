@@ -92,11 +92,11 @@ def nominal_feet_B(cfg: PlannerConfig) -> np.ndarray:
                      np.full(robot.NUM_LEGS, -cfg.trunk_height)], axis=1)
 
 
-def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray, cfg: PlannerConfig) -> float:
-    """The documented foothold cost J (dimensionless) of ground point ``xy`` (2,) [m]."""
+def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
+    """The documented foothold cost J (N,) (dimensionless) of ground points ``xy`` (N, 2) [m]."""
     r = cfg.foot_patch_radius
     return (cfg.w_slope * hm.slope_at(xy) + cfg.w_roughness * hm.roughness_at(xy, r)
-            + cfg.w_edge * hm.edge_at(xy, r) + cfg.w_distance * float(np.linalg.norm(xy - xy_nominal)))
+            + cfg.w_edge * hm.edge_at(xy, r) + cfg.w_distance * np.linalg.norm(xy - xy_nominal, axis=1))
 
 
 def reachable(leg: int, p_WF: np.ndarray, p_WB_list) -> bool:
@@ -123,22 +123,21 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy, z
     n = int(math.floor(R / h))
     offsets = np.array([(i * h, j * h) for i in range(-n, n + 1) for j in range(-n, n + 1)
                         if (i * h) ** 2 + (j * h) ** 2 <= R * R + 1e-12])
-    best, best_cost, reason = None, math.inf, "every candidate costs more than max_foothold_cost"
-    for off in offsets:
-        xy = xy_nominal + off
-        cost = foothold_cost(hm, xy, xy_nominal, cfg)
-        if cost > cfg.max_foothold_cost or cost >= best_cost:
-            continue
-        z = hm.height_at(xy) + robot.FOOT_RADIUS
-        p = np.array([xy[0], xy[1], z])
-        z_feet = z if z_other_feet is None else (float(np.sum(z_other_feet)) + z) / robot.NUM_LEGS
-        if not reachable(leg, p, [(t[0], t[1], z_feet + z_trunk_above) for t in trunk_xy]):
-            reason = "acceptable candidates are out of reach"
-            continue
-        best, best_cost = p, cost
-    if best is None:
-        raise NoFootholdError(leg, np.array([*xy_nominal, 0.0]), reason)
-    return best
+    xy = xy_nominal + offsets
+    cost = foothold_cost(hm, xy, xy_nominal, cfg)
+    z = hm.height_at(xy) + robot.FOOT_RADIUS
+    reason = "every candidate costs more than max_foothold_cost"
+    # Cheapest first (a stable sort keeps the grid order among equal costs); the
+    # first reachable one is the best.
+    for k in np.argsort(cost, kind="stable"):
+        if cost[k] > cfg.max_foothold_cost:
+            break
+        p = np.array([xy[k, 0], xy[k, 1], z[k]])
+        z_feet = z[k] if z_other_feet is None else (float(np.sum(z_other_feet)) + z[k]) / robot.NUM_LEGS
+        if reachable(leg, p, [(t[0], t[1], z_feet + z_trunk_above) for t in trunk_xy]):
+            return p
+        reason = "acceptable candidates are out of reach"
+    raise NoFootholdError(leg, np.array([*xy_nominal, 0.0]), reason)
 
 
 def crawl_sequence(p_WF0: np.ndarray, p_WB0: np.ndarray, distance: float, cfg: PlannerConfig,

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+PATCH_SAMPLES = 5  # samples per side of the foot patch
+
 
 @dataclass(frozen=True)
 class HeightMap:
@@ -55,33 +57,39 @@ class HeightMap:
              + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
         return float(z) if np.ndim(z) == 0 else z
 
-    def slope_at(self, xy) -> float:
-        """Ground slope |grad z| [m/m] at ``xy`` (2,), central differences over one cell."""
-        d = self.resolution
-        x, y = float(xy[0]), float(xy[1])
-        gx = (self.height_at((x + d, y)) - self.height_at((x - d, y))) / (2 * d)
-        gy = (self.height_at((x, y + d)) - self.height_at((x, y - d))) / (2 * d)
-        return float(np.hypot(gx, gy))
+    def slope_at(self, xy) -> np.ndarray:
+        """Ground slope |grad z| [m/m] at points ``xy`` (N, 2), central differences over one cell."""
+        xy = np.asarray(xy, dtype=float)
+        dx = np.array([self.resolution, 0.0])
+        dy = np.array([0.0, self.resolution])
+        gx = (self.height_at(xy + dx) - self.height_at(xy - dx)) / (2 * self.resolution)
+        gy = (self.height_at(xy + dy) - self.height_at(xy - dy)) / (2 * self.resolution)
+        return np.hypot(gx, gy)
 
-    def patch(self, xy, radius: float, n: int = 5) -> np.ndarray:
-        """Heights (n*n,) [m] sampled on a square of half-size ``radius`` [m] around ``xy``."""
+    @staticmethod
+    def _patch_offsets(radius: float, n: int = PATCH_SAMPLES) -> np.ndarray:
+        """(n*n, 2) offsets [m] of a square patch of half-size ``radius``."""
         s = np.linspace(-radius, radius, n)
-        X, Y = np.meshgrid(float(xy[0]) + s, float(xy[1]) + s)
-        return self.height_at(np.stack([X.ravel(), Y.ravel()], axis=1))
-
-    def roughness_at(self, xy, radius: float) -> float:
-        """Roughness [m]: std of heights about their best plane in the foot patch (radius [m])."""
-        s = np.linspace(-radius, radius, 5)
         X, Y = np.meshgrid(s, s)
-        z = self.patch(xy, radius, 5)
-        A = np.stack([np.ones(z.size), X.ravel(), Y.ravel()], axis=1)
-        coef, *_ = np.linalg.lstsq(A, z, rcond=None)
-        return float(np.std(z - A @ coef))
+        return np.stack([X.ravel(), Y.ravel()], axis=1)
 
-    def edge_at(self, xy, radius: float) -> float:
-        """Edge measure [m]: largest height drop or rise from the centre within ``radius`` [m].
+    def patch(self, xy, radius: float) -> np.ndarray:
+        """Heights (N, n*n) [m] on a square of half-size ``radius`` [m] around each of ``xy`` (N, 2)."""
+        xy = np.asarray(xy, dtype=float)
+        return self.height_at(xy[:, None, :] + self._patch_offsets(radius)[None])
+
+    def roughness_at(self, xy, radius: float) -> np.ndarray:
+        """Roughness (N,) [m]: std of the patch heights about their best plane (radius [m])."""
+        off = self._patch_offsets(radius)
+        A = np.column_stack([np.ones(len(off)), off])
+        z = self.patch(xy, radius)  # (N, n*n)
+        residual = z - z @ np.linalg.pinv(A).T @ A.T  # least-squares plane per patch
+        return residual.std(axis=1)
+
+    def edge_at(self, xy, radius: float) -> np.ndarray:
+        """Edge measure (N,) [m]: largest height drop or rise from the centre within ``radius`` [m].
 
         Large near a step, a gap or a peak: a foot placed there may slip off.
         """
-        z0 = self.height_at(xy)
-        return float(np.max(np.abs(self.patch(xy, radius, 5) - z0)))
+        z0 = self.height_at(np.asarray(xy, dtype=float))
+        return np.max(np.abs(self.patch(xy, radius) - z0[:, None]), axis=1)
