@@ -40,7 +40,7 @@ def parse_args(argv):
     p.add_argument("--controller", default="LG-F/ID", help='one of the twelve, e.g. "HG-PD"')
     p.add_argument("--scenario", default="course", help="sim_robot scenario (config/scenarios)")
     p.add_argument("--walk-time", type=float, default=20.0, help="seconds of walking")
-    p.add_argument("--speed", type=float, default=0.08, help="desired forward speed [m/s]")
+    p.add_argument("--speed", type=float, default=0.06, help="desired forward speed [m/s]")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "demo")
     p.add_argument("--min-distance", type=float, default=0.6, help="success threshold [m]")
     p.add_argument("--memq", action="store_true", help="one process over memq:// (lockstep)")

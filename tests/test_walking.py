@@ -42,3 +42,11 @@ def test_hg_pd_walks_2m_on_flat_ground(udpm_url):
     s = walk(udpm_url, "HG-PD", "flat", FLAT_COURSE_M)
     assert s["falls"] == 0
     assert s["distance_m"] >= FLAT_BAR_M
+
+
+@pytest.mark.slow
+def test_lg_f_id_crosses_an_unperceived_3cm_box(udpm_url):
+    # The board's near edge is at x = 0.30 m; walking on to 1.0 m means all four legs crossed it.
+    s = walk(udpm_url, "LG-F/ID", "box_3cm", 1.1)
+    assert s["falls"] == 0
+    assert s["distance_m"] >= 1.0

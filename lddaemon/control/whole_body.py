@@ -57,6 +57,9 @@ class WholeBodyReference:
         return self.vdot_d[robot.NV_BASE:]
 
 
+FRICTION_SMOOTHING_RAD_S = 0.05  # [rad/s] joint rate over which the friction term turns on
+
+
 class WholeBodyController:
     """Eqs. 4, 6, 7 and 9 for one tick; see the module docstring."""
 
@@ -65,6 +68,11 @@ class WholeBodyController:
         self.fbid = FloatingBaseInverseDynamics()
         self.set_config(config)
         self.tau_limit = robot_config.per_joint("torque_limit")
+        # The drive's own losses (config/robot.yaml estimates, the same numbers the
+        # simulator uses): part of the inverse dynamics model, compensated in tau_ID.
+        self.joint_damping = robot_config.per_joint("damping")
+        self.joint_friction = robot_config.per_joint("friction")
+        self._drive = np.zeros(robot.NUM_JOINTS)
         self._tau_lo = -self.tau_limit
         # stance_jacobian's (J_c, Jdot_v_c) for k = 0..4 stance legs, allocated once.
         self._stance_buffers = tuple((np.zeros((3 * k, robot.NV)), np.zeros(3 * k))
@@ -97,7 +105,13 @@ class WholeBodyController:
         res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
         self.result = res
         scatter_stance_forces(res.lam, ref.stance, self.lam_W)
-        out = self.mapper.map(spec, ref.q_d, ref.qd_d, res.tau, self.lam_W, ref.stance, m.J_WF, m.R_WL)
+        # tau_ID of eq. 4 plus the drive losses at the desired joint rates: viscous
+        # damping and Coulomb friction, smoothed over FRICTION_SMOOTHING_RAD_S.
+        d = self._drive
+        np.multiply(self.joint_damping, ref.qd_d, out=d)
+        d += self.joint_friction * np.tanh(ref.qd_d / FRICTION_SMOOTHING_RAD_S)
+        d += res.tau
+        out = self.mapper.map(spec, ref.q_d, ref.qd_d, d, self.lam_W, ref.stance, m.J_WF, m.R_WL)
         # Clip as maximum then minimum (what np.clip computes, without its wrapper's cost).
         np.minimum(np.maximum(out.q_d, self.q_lo, out=out.q_d), self.q_hi, out=out.q_d)
         np.minimum(np.maximum(out.ff_d, self._tau_lo, out=out.ff_d), self.tau_limit, out=out.ff_d)

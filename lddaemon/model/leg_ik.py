@@ -350,6 +350,35 @@ def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
     return np.array(_solve(_inverse(leg, q), ax - jx, ay - jy, az - jz))
 
 
+ZERO3 = (0.0, 0.0, 0.0)
+# Shrink factors tried, in order, on an unreachable target (leg_ik_motion_clamped).
+WORKSPACE_SHRINK = (0.998, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9)
+
+
+def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
+    """:func:`leg_ik_motion`, pulling an unreachable target back into the workspace.
+
+    Returns ``(q_leg, qd_leg, qdd_leg, clamped)``. A target out of reach (or at
+    a singular posture) is moved towards the hip_rx joint along the line
+    joining them, by the first factor of :data:`WORKSPACE_SHRINK` that works,
+    and then held (zero rate and acceleration): the leg stretches as far as
+    it can in that direction instead of the controller failing. Raises the
+    last error if no factor works.
+    """
+    try:
+        return (*leg_ik_motion(leg, p_BF_B, v_BF_B, a_BF_B), False)
+    except (UnreachableError, SingularLegError) as e:
+        error = e
+    hip = robot.P_B_HIPRX[leg]
+    d = [float(p_BF_B[i]) - hip[i] for i in range(3)]
+    for k in WORKSPACE_SHRINK:
+        try:
+            return (*leg_ik_motion(leg, [hip[i] + k * d[i] for i in range(3)], ZERO3, ZERO3), True)
+        except (UnreachableError, SingularLegError) as e:
+            error = e
+    raise error
+
+
 def leg_ik_motion(leg: int, p_BF_B, v_BF_B, a_BF_B) -> tuple[tuple[float, float, float], ...]:
     """:func:`leg_ik`, :func:`leg_ik_velocity` and :func:`leg_ik_acceleration` in one pass.
 

@@ -44,7 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from lddaemon import robot
-from lddaemon.model.leg_ik import leg_ik_motion
+from lddaemon.model.leg_ik import leg_ik_motion_clamped
 from lddaemon.planning.cog import FOUR_LEG, CogPlan, plan_cog
 from lddaemon.planning.footholds import StepSequence, crawl_sequence
 from lddaemon.planning.params import PlannerConfig
@@ -158,8 +158,10 @@ class WalkPlan:
         p_B, v_B, a_B = _trunk(c, feet_l), _trunk(cd, v_l), _trunk(cdd, a_l)
         q, qd, qdd = [], [], []
         for leg in range(robot.NUM_LEGS):
-            ql, qdl, qddl = leg_ik_motion(leg, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
-                                          _minus(a_l[leg], a_B))
+            # A foothold out of reach (terrain lower than planned) stretches the leg
+            # towards it instead of failing the tick.
+            ql, qdl, qddl, _ = leg_ik_motion_clamped(leg, _minus(feet_l[leg], p_B),
+                                                     _minus(v_l[leg], v_B), _minus(a_l[leg], a_B))
             q += ql
             qd += qdl
             qdd += qddl

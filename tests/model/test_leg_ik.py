@@ -224,3 +224,21 @@ def test_singular_leg_is_refused(leg):
     assert info.value.leg == leg
     with pytest.raises(SingularLegError):
         leg_ik_acceleration(leg, q_straight, np.zeros(3), np.zeros(3))
+
+
+def test_clamped_motion_stretches_towards_an_unreachable_target():
+    from lddaemon.model.leg_ik import leg_fk, leg_ik_motion_clamped
+
+    for leg in range(robot.NUM_LEGS):
+        hip = robot.P_B_HIPRX[leg]
+        far = hip + np.array([0.0, 0.0, -0.19])  # just beyond the leg (reach 0.177 m from hip_ry)
+        q, qd, qdd, clamped = leg_ik_motion_clamped(leg, far, (0.1, 0, 0), (1.0, 0, 0))
+        assert clamped and qd == (0.0, 0.0, 0.0) and qdd == (0.0, 0.0, 0.0)
+        p = leg_fk(leg, np.array(q))
+        direction = (far - hip) / np.linalg.norm(far - hip)
+        # The foot ends on the hip-target line (tolerance: IK round-off), nearly at full reach.
+        assert np.linalg.norm(np.cross(p - hip, direction)) < 1e-9
+        assert np.linalg.norm(p - hip) > 0.9 * 0.17
+        # A reachable target is untouched.
+        q0, _, _, clamped0 = leg_ik_motion_clamped(leg, p, (0, 0, 0), (0, 0, 0))
+        assert not clamped0 and np.allclose(q0, q, atol=1e-9)
