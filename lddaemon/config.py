@@ -110,11 +110,13 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
             return tuple(_convert(args[0], v, source, f"{key}[{i}]") for i, v in enumerate(value))
         if len(args) != len(value):
             raise ConfigError(f"{_where(source, key)}: expected {len(args)} items, got {len(value)}")
-        return tuple(_convert(a, v, source, f"{key}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
+        return tuple(_convert(a, v, source, f"{key}[{i}]")
+                     for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"{_where(source, key)}: expected a mapping, got {value!r}")
-        return {str(k): _convert(args[1], v, source, f"{key}.{k}" if key else str(k)) for k, v in value.items()}
+        return {str(k): _convert(args[1], v, source, f"{key}.{k}" if key else str(k))
+                for k, v in value.items()}
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ConfigError(f"{_where(source, key)}: expected a number, got {value!r}")
@@ -146,7 +148,7 @@ def _convert_dataclass(cls: Any, value: Any, source: str, key: str) -> Any:
         sub = f"{key}.{unknown[0]}" if key else unknown[0]
         raise ConfigError(f"{_where(source, sub)}: unknown key (known: {sorted(fields)})")
     kwargs = {}
-    for name, field in fields.items():
+    for name in fields:
         sub = f"{key}.{name}" if key else name
         if name not in value:
             # Defaults exist for programmatic use (tests); a file must state every key.

@@ -21,10 +21,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import ldlcm
 import numpy as np
 import rerun as rr
 
-import ldlcm
 from lddaemon import robot, transport
 
 TRUNK_HALF_SIZES = (0.15, 0.09, 0.04)  # [m], drawing only (littledog.md: 0.30 x 0.18 body)

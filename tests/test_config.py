@@ -48,7 +48,8 @@ def test_unknown_key_names_file_and_key(tmp_path: Path):
 
 
 def test_missing_key_names_file_and_key(tmp_path: Path):
-    text = (CONFIG_DIR / "robot.yaml").read_text().replace("  damping: 0.01         # [N m s/rad] viscous, estimate\n", "")
+    text = (CONFIG_DIR / "robot.yaml").read_text().replace(
+        "  damping: 0.01         # [N m s/rad] viscous, estimate\n", "")
     bad = tmp_path / "robot.yaml"
     bad.write_text(text)
     with pytest.raises(config.ConfigError, match=r"key 'hip_rx.damping': missing key"):

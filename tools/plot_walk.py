@@ -51,7 +51,8 @@ def draw(ax, cog, seq, label=None, color="k", details=True):
         for sgn in (-1, 1):
             aa, bb = a + sgn * cog.margin * n, b + sgn * cog.margin * n
             ax.plot([aa[0], bb[0]], [aa[1], bb[1]], ":", color="tab:red" if sgn < 0 else "tab:green", lw=0.8,
-                    label=("margin behind (SO side)" if sgn < 0 else "margin ahead (SI side)") if i == 0 else None)
+                    label=(("margin behind (SO side)" if sgn < 0 else "margin ahead (SI side)")
+                           if i == 0 else None))
     ax.plot(cog.dco[:, 0], cog.dco[:, 1], "*", color="gold", mec="k", ms=11, label="DCO")
     ax.plot(cog.si[:, 0], cog.si[:, 1], "^", color="tab:green", mec="k", ms=7, label="SI")
     ax.plot(cog.so[:, 0], cog.so[:, 1], "v", color="tab:red", mec="k", ms=7, label="SO")
@@ -76,7 +77,8 @@ def figure(cfg, out: Path, speed: float, distance: float, step_length=None, titl
     ax.set_ylabel("y [m]")
     mean_speed = distance / cog.duration
     ax.set_title(title or f"v_x = {speed:.3f} m/s, step {step_length or cfg.step_length:.3f} m: margin m = "
-                 f"{cog.margin * 1e3:.1f} mm, |v_y| = {cog.v_y * 1e3:.1f} mm/s, mean speed {mean_speed:.3f} m/s")
+                 f"{cog.margin * 1e3:.1f} mm, |v_y| = {cog.v_y * 1e3:.1f} mm/s, "
+                 f"mean speed {mean_speed:.3f} m/s")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(out, dpi=110)
@@ -86,7 +88,8 @@ def figure(cfg, out: Path, speed: float, distance: float, step_length=None, titl
 
 def speeds_figure(cfg, out: Path, speeds, distance):
     fig, ax = plt.subplots(figsize=(11, 4.0))
-    for i, (v, col) in enumerate(zip(speeds, ["tab:purple", "tab:blue", "tab:cyan", "tab:olive"], strict=False)):
+    for i, (v, col) in enumerate(zip(speeds, ["tab:purple", "tab:blue", "tab:cyan", "tab:olive"],
+                                     strict=False)):
         cog, seq = plan(cfg, v, distance)
         draw(ax, cog, seq, label=f"v_x = {v:.2f} m/s", color=col, details=(i == 0))
     ax.set_aspect("equal")
@@ -101,7 +104,8 @@ def speeds_figure(cfg, out: Path, speeds, distance):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--speed", type=float, default=None, help="desired mean speed v_x [m/s]")
     parser.add_argument("--distance", type=float, default=0.32, help="walk distance [m]")
     parser.add_argument("--step-length", type=float, default=None, help="step length [m]")
@@ -116,7 +120,8 @@ def main(argv=None) -> int:
             figure(cfg, DOCS / f"fig3_v{round(v * 100):03d}.png", v, args.distance)
         speeds_figure(cfg, DOCS / "fig3_speeds.png", (0.03, 0.06, 0.09, 0.12), args.distance)
         figure(cfg, DOCS / "fig3_short_steps.png", 0.03, 0.10, step_length=0.02,
-               title="Fig. 3d: short steps (2 cm): the COG halts and moves back - the figure-eight pattern", zoom=True)
+               title="Fig. 3d: short steps (2 cm): the COG halts and moves back - the figure-eight pattern",
+               zoom=True)
         return 0
     speed = cfg.v_x if args.speed is None else args.speed
     out = args.out or DOCS / f"fig3_v{round(speed * 100):03d}.png"

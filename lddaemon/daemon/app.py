@@ -26,9 +26,9 @@ import time
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
+import ldlcm
 import numpy as np
 
-import ldlcm
 from lddaemon import config as configlib
 from lddaemon import protocol, robot, transport
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
@@ -174,7 +174,8 @@ class Daemon:
         self.period = d.period_s
         self.state_in = tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, protocol.validate_robot_state)
         self.mocap_in = tp.subscribe(transport.CH_MOCAP, ldlcm.mocap_t, protocol.validate_mocap)
-        self.heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t, protocol.validate_heightmap)
+        self.heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t,
+                                         protocol.validate_heightmap)
         self.requests = Requests()
         tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
                      on_message=self._on_operator)
@@ -385,7 +386,8 @@ class Daemon:
                     self.watchdog_freezes += 1
             self.was_frozen = frozen
             if self.estimator.has_pose and est.mocap_age * 1e3 > d.safety.mocap_timeout_ms \
-                    and self.supervisor.mode in (Mode.STANDING_UP, Mode.BALANCING, Mode.WALKING, Mode.STOPPING):
+                    and self.supervisor.mode in (Mode.STANDING_UP, Mode.BALANCING, Mode.WALKING,
+                                                 Mode.STOPPING):
                 observed |= Fault.STALE_MOCAP
             if self.estimator.has_pose:
                 roll, pitch = est.roll_pitch()
@@ -445,7 +447,8 @@ class Daemon:
         if mode in (Mode.STANDING_UP, Mode.SITTING):
             if sv.entered:
                 b = self.cfgs.daemon.behaviour
-                self.joint_traj = (JointTrajectory(est.q, self.stand_q, b.standup_s) if mode == Mode.STANDING_UP
+                self.joint_traj = (JointTrajectory(est.q, self.stand_q, b.standup_s)
+                                   if mode == Mode.STANDING_UP
                                    else JointTrajectory(self.command_q_d(), self.sit_q, b.sit_s))
             self.joint_traj.sample(self.joint_traj.t + self.period, ref.q_d, ref.qd_d,
                                    ref.joint_accelerations())
@@ -604,7 +607,8 @@ class Daemon:
         st.skipped_ticks = pacer.skipped_ticks
         st.rejected_messages = self.tp.rejected_total
         st.watchdog_freezes = self.watchdog_freezes
-        st.state_age_ms = -1.0 if self.last_state is None else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6)
+        st.state_age_ms = (-1.0 if self.last_state is None
+                           else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6))
         if self.plan_ref is not None:
             ph = self.plan.phase_at(self.plan_t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg

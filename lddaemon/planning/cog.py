@@ -241,7 +241,8 @@ def plan_cog(seq: StepSequence, c0_xy: np.ndarray, z0_trunk: float, c_final_xy: 
         knot(ts, so, vel[n + 1], z_of[2 * n + 2])
         if n < P - 1:
             knot((si_all[n + 1, 0] - so[0]) / v, si_all[n + 1], vel[n + 1], z_of[2 * n + 2])
-    knot(_rest_segment_duration(cf_xy[0] - so_all[P, 0], v, cfg.start_stop_min_duration), cf_xy, (0.0, 0.0), z_of[-1])
+    knot(_rest_segment_duration(cf_xy[0] - so_all[P, 0], v, cfg.start_stop_min_duration),
+         cf_xy, (0.0, 0.0), z_of[-1])
     spline = PiecewiseQuintic(T_, Pk, Vk, np.zeros((len(T_), 3)))
 
     # Step 7: split each three-leg segment at t_s / 2, checked against both triangles.
@@ -300,7 +301,8 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     bad_h = np.flatnonzero(~ok_h)
     t_h = ts[bad_h[0] - 1] if len(bad_h) and bad_h[0] > 0 else (ts[-1] if not len(bad_h) else ts[0])
     bad_f = np.flatnonzero(~ok_f)
-    t_f = ts[bad_f[-1] + 1] if len(bad_f) and bad_f[-1] < len(ts) - 1 else (ts[0] if not len(bad_f) else ts[-1])
+    t_f = (ts[bad_f[-1] + 1] if len(bad_f) and bad_f[-1] < len(ts) - 1
+           else (ts[0] if not len(bad_f) else ts[-1]))
     if t_f <= t_h:
         t = min(max(t_mid, t_f), t_h)
         return t, t

@@ -33,7 +33,8 @@ class HeightMap:
         object.__setattr__(self, "origin", np.asarray(self.origin, dtype=float).reshape(2))
 
     @classmethod
-    def flat(cls, z: float = 0.0, center=(0.0, 0.0), size: float = 4.0, resolution: float = 0.01) -> HeightMap:
+    def flat(cls, z: float = 0.0, center=(0.0, 0.0), size: float = 4.0,
+             resolution: float = 0.01) -> HeightMap:
         n = int(round(size / resolution)) + 1
         origin = np.asarray(center, dtype=float) - 0.5 * size
         return cls(origin, resolution, np.full((n, n), float(z)))

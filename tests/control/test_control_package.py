@@ -6,6 +6,7 @@ import importlib.util
 
 from lddaemon import robot
 
+
 def test_bench_runs_and_reports_the_expected_keys():
     path = robot.REPO_ROOT / "tools" / "bench_inverse_dynamics.py"
     spec = importlib.util.spec_from_file_location("bench_inverse_dynamics", path)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from lddaemon.daemon.supervisor import Fault, Faults, Mode, Requests, Supervisor
 
 DT = 0.01
+NO_FAULT = Fault(0)
 
 
 def make(**kw) -> Supervisor:
@@ -13,7 +14,7 @@ def make(**kw) -> Supervisor:
     return Supervisor(**args)
 
 
-def step(sv: Supervisor, observed=Fault(0), req: Requests | None = None, **progress) -> Mode:
+def step(sv: Supervisor, observed=NO_FAULT, req: Requests | None = None, **progress) -> Mode:
     flags = dict(robot_seen=True, standup_done=False, walk_done=False, stop_point_reached=False,
                  sit_done=False)
     flags.update(progress)

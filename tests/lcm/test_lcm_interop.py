@@ -28,6 +28,7 @@ from .lcm_helpers import TOOLS, WHEEL, as_plain, gen_lcmtypes
 HERE = Path(__file__).resolve().parent
 START_TIMEOUT_S = 10.0  # a helper process must be ready (subscribed) within this
 N_EXCHANGE = 20  # state/command pairs in the logged exchange
+EXCHANGE_PERIOD_S = 0.005  # [s] between round trips
 
 # A second process for the logged exchange: answers each state with a command.
 ECHO = """
@@ -90,6 +91,9 @@ def test_lcm_logger_records_a_two_process_exchange(udpm_url, tmp_path):
             cmd = inbox.take()
             assert cmd.state_seq == seq
             sent.append((st, cmd))
+            # Paced like the robot (a few ms apart): lcm-logger's subscription queue is
+            # bounded, and an unpaced burst can overflow it while the logger is descheduled.
+            time.sleep(EXCHANGE_PERIOD_S)
         assert echo.wait(timeout=5) == 0
         time.sleep(0.3)  # let the logger flush
     finally:

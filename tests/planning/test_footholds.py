@@ -45,5 +45,6 @@ def test_walk_on_a_height_map_reaches_the_goal(cfg):
     p_WF, p_WB = standing(cfg)
     seq = crawl_sequence(p_WF, p_WB, 0.24, cfg, heightmap=hm)
     final = seq.stances[-1]
-    assert np.all(np.linalg.norm(final[:, :2] - (p_WF[:, :2] + [0.24, 0]), axis=1) <= cfg.foothold_search_radius)
+    assert np.all(np.linalg.norm(final[:, :2] - (p_WF[:, :2] + [0.24, 0]), axis=1)
+                  <= cfg.foothold_search_radius)
     np.testing.assert_allclose(final[:, 2], hm.height_at(final[:, :2]) + robot.FOOT_RADIUS, atol=1e-12)

@@ -29,7 +29,8 @@ def check_clearance(sw: SwingTrajectory, hm: HeightMap | None, clearance: float)
     worst = np.inf
     for t in np.linspace(sw.t0, sw.t0 + sw.T, 2001):
         p, _, _ = sw(t)
-        u = np.dot(p[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2]) / np.dot(sw.p1[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2])
+        u = (np.dot(p[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2])
+             / np.dot(sw.p1[:2] - sw.p0[:2], sw.p1[:2] - sw.p0[:2]))
         if 1e-9 < u < 1 - 1e-9:
             worst = min(worst, p[2] - robot.FOOT_RADIUS - float(sw.hull(u)) - clearance)
     return worst
