@@ -63,6 +63,17 @@ def apply_overrides(tree: dict, overrides: dict[str, Any] | None, source: str) -
     return tree
 
 
+def parse_overrides(items: list[str]) -> dict[str, Any]:
+    """Command-line ``KEY=VALUE`` items (VALUE parsed as YAML) as a dotted-key dict."""
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set expects KEY=VALUE, got {item!r}")
+        out[key] = yaml.safe_load(value)
+    return out
+
+
 def load(cls: type[T], name: str | Path, overrides: dict[str, Any] | None = None) -> T:
     """Load ``config/<name>.yaml`` (or a path) into dataclass ``cls``, strictly."""
     path = config_path(str(name))

@@ -63,6 +63,11 @@ def leg_slice(leg: int) -> slice:
     return slice(JOINTS_PER_LEG * leg, JOINTS_PER_LEG * (leg + 1))
 
 
+def per_joint_type(by_type) -> np.ndarray:
+    """Values given per joint type (HIP_RX, HIP_RY, KNEE_RY) for the 12 joints, API order."""
+    return np.tile(np.asarray(by_type, dtype=float), NUM_LEGS)
+
+
 def joint_name(leg: int, joint: int) -> str:
     """Name of an API joint in the URDF, e.g. ``fl_hip_rx``."""
     return f"{LEGS[leg].lower()}_{JOINTS[joint].lower()}"
@@ -243,6 +248,4 @@ class RobotConfig:
 
     def per_joint(self, attribute: str) -> np.ndarray:
         """``attribute`` of MotorParams for the 12 joints, API order."""
-        by_type = (self.hip_rx, self.hip_ry, self.knee_ry)
-        return np.array([getattr(by_type[j], attribute)
-                         for _leg in range(NUM_LEGS) for j in range(JOINTS_PER_LEG)])
+        return per_joint_type([getattr(p, attribute) for p in (self.hip_rx, self.hip_ry, self.knee_ry)])

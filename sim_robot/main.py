@@ -22,10 +22,10 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
-import yaml
 from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
 
 from lddaemon import config as configlib
+from lddaemon.logsetup import setup_logging
 from lddaemon.robot import RobotConfig
 from lddaemon.transport import (
     CH_COMMAND,
@@ -366,16 +366,6 @@ def _no_wait(_timeout_s: float) -> None:
     return None
 
 
-def _parse_set(items: list[str]) -> dict:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--set needs KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
-    return out
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="sim-robot", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -411,9 +401,9 @@ def main(argv: list[str] | None = None) -> int:
         help="override a scenario key, e.g. features.obstacle.height=0.05",
     )
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    cfg = configlib.load(SimConfig, args.config, _parse_set(args.set))
-    scen_over = _parse_set(args.scenario_set)
+    setup_logging(logging.INFO)
+    cfg = configlib.load(SimConfig, args.config, configlib.parse_overrides(args.set))
+    scen_over = configlib.parse_overrides(args.scenario_set)
     if args.obstacle_height is not None:
         scen_over["features.obstacle.height"] = args.obstacle_height
     stop = threading.Event()

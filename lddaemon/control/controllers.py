@@ -137,9 +137,7 @@ class HighGains:
 
     def per_joint(self, attribute: str) -> np.ndarray:
         """``attribute`` ("kp" or "kd") for the 12 joints, API order."""
-        by_type = (self.hip_rx, self.hip_ry, self.knee_ry)
-        return np.array([getattr(by_type[j], attribute)
-                         for _leg in range(robot.NUM_LEGS) for j in range(robot.JOINTS_PER_LEG)])
+        return robot.per_joint_type([getattr(g, attribute) for g in (self.hip_rx, self.hip_ry, self.knee_ry)])
 
 
 @dataclass(frozen=True)

@@ -14,22 +14,9 @@ import argparse
 import logging
 import sys
 
-import yaml
-
 from lddaemon import config as configlib
 from lddaemon.daemon import app
-from lddaemon.daemon.logsetup import setup_logging
-
-
-def parse_overrides(items: list[str]) -> dict:
-    """``KEY=VALUE`` pairs (VALUE parsed as YAML) into a dotted-key dict."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
-        out[key] = yaml.safe_load(value)
-    return out
+from lddaemon.logsetup import setup_logging
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -54,10 +41,10 @@ def main(argv: list[str] | None = None) -> int:
         return ctl.main(argv[1:])
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level)
-    overrides = parse_overrides(args.set)
-    if args.controller:
-        overrides["controller"] = args.controller
     try:
+        overrides = configlib.parse_overrides(args.set)
+        if args.controller:
+            overrides["controller"] = args.controller
         cfgs = app.load_configs(args.config, overrides)
     except configlib.ConfigError as e:
         logging.getLogger("lddaemon").error("bad configuration: %s", e)
