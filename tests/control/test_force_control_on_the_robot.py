@@ -58,6 +58,7 @@ def test_servo_adds_kF_JT_times_measured_minus_predicted_force():
         added = tau - np.asarray(msg.ff_d)
         k_F = ctrl_cfg.force_gain
         for leg in range(robot.NUM_LEGS):
-            cols = slice(robot.NV_BASE + robot.leg_slice(leg).start, robot.NV_BASE + robot.leg_slice(leg).stop)
+            sl = robot.leg_slice(leg)
+            cols = slice(robot.NV_BASE + sl.start, robot.NV_BASE + sl.stop)
             expected = k_F * model.J_WF[leg][:, cols].T @ dF_W[leg] if stance[leg] else np.zeros(3)
             np.testing.assert_allclose(added[robot.leg_slice(leg)], expected, atol=TORQUE_TOL)
