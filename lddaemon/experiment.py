@@ -12,7 +12,11 @@ Metrics (all from truth unless named):
   or the daemon latched FALL;
 * ``foothold_error_mm``: mean distance at touch-down between the swing foot
   (truth, 30 ms after the planned touch-down so the foot has settled) and its
-  planned foothold (``daemon_status_t.touchdown_target``), as in Table I;
+  planned foothold (``daemon_status_t.touchdown_target``) in W, as in Table I;
+  it includes the drift of the whole robot from its world plan;
+* ``foothold_error_trunk_mm``: the same with both sides taken relative to the
+  trunk (truth trunk vs ``daemon_status_t.trunk_target``): how well the leg
+  put the foot where the plan wanted it relative to the body;
 * ``cycles``: completed crawl cycles (four touch-downs each);
 * timing and fault counters from the last daemon status.
 """
@@ -34,6 +38,7 @@ SETTLE_S = 0.03  # [s] after the planned touch-down before the foot position is 
 class _Touchdown:
     leg: int
     target: np.ndarray
+    trunk_target: np.ndarray  # planned trunk position at the touch-down [m, W]
     t: float  # truth time of the planned touch-down [s]
 
 
@@ -51,7 +56,7 @@ class WalkMonitor:
     walked: bool = False  # walking started and then ended
     falls: int = 0
     errors_m: list[float] = field(default_factory=list)
-    error_vectors: list = field(default_factory=list)
+    trunk_errors_m: list[float] = field(default_factory=list)
     _pending: list[_Touchdown] = field(default_factory=list)
     _fallen: bool = False
     _truth_fallen: bool = False
@@ -84,8 +89,11 @@ class WalkMonitor:
         t = m.utime * 1e-6
         while self._pending and t >= self._pending[0].t + SETTLE_S:
             td = self._pending.pop(0)
-            self.errors_m.append(float(np.linalg.norm(np.asarray(m.p_WF[td.leg]) - td.target)))
-            self.error_vectors.append(np.asarray(m.p_WF[td.leg]) - td.target)
+            foot = np.asarray(m.p_WF[td.leg])
+            self.errors_m.append(float(np.linalg.norm(foot - td.target)))
+            # Relative to the trunk: (foot - trunk) measured against (foothold - trunk) planned.
+            rel = (foot - np.asarray(m.qpos[0:3])) - (td.target - td.trunk_target)
+            self.trunk_errors_m.append(float(np.linalg.norm(rel)))
         if self.walk_t0 is not None and self.walk_t1 is None:
             self.walk_x1 = m.qpos[0]
 
@@ -100,7 +108,8 @@ class WalkMonitor:
         self._fall_latched = bool(s.faults & ldlcm.daemon_status_t.FALL)
         self._count_fall()
         if self._swing_leg >= 0 and s.swing_leg != self._swing_leg:
-            self._pending.append(_Touchdown(self._swing_leg, self._target.copy(), self.t))
+            self._pending.append(_Touchdown(self._swing_leg, self._target.copy(),
+                                            np.asarray(s.trunk_target, dtype=float), self.t))
         self._swing_leg = s.swing_leg
         if s.swing_leg >= 0:
             self._target[:] = s.touchdown_target
@@ -120,6 +129,8 @@ class WalkMonitor:
             "cycles": int(s.steps // robot.NUM_LEGS) if s else 0,
             "steps": int(s.steps) if s else 0,
             "foothold_error_mm": round(1e3 * float(np.mean(self.errors_m)), 2) if self.errors_m else None,
+            "foothold_error_trunk_mm": (round(1e3 * float(np.mean(self.trunk_errors_m)), 2)
+                                        if self.trunk_errors_m else None),
             "foothold_error_estimated_mm": (round(1e3 * s.foothold_error, 2)
                                             if s and s.foothold_error >= 0 else None),
             "deadline_misses": int(s.deadline_misses) if s else 0,

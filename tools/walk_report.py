@@ -24,7 +24,7 @@ from lddaemon.experiment import run_lockstep_walk
 from lddaemon.robot import REPO_ROOT
 
 COLUMNS = ("controller", "scenario", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
-           "cycle_compute_p99_ms")
+           "foothold_error_trunk_mm", "cycle_compute_p99_ms")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "steps", "foothold_error"]
+    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "int64_t", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -196,6 +196,13 @@ class daemon_status_t(object):
         LCM Type: double[3]
         """
 
+        self.trunk_target = [ 0.0 for dim0 in range(3) ]
+        """
+        Planned trunk position p_WB in W at this tick [m]; (0, 0, 0) without a plan.
+        With touchdown_target it gives the foothold relative to the trunk.
+        LCM Type: double[3]
+        """
+
         self.steps = 0
         """
         Steps completed (touch-downs) since the daemon started.
@@ -238,6 +245,7 @@ class daemon_status_t(object):
         buf.write(b"\0")
         buf.write(struct.pack(">bddd", self.swing_leg, self.step_progress, self.speed, self.distance))
         buf.write(struct.pack('>3d', *self.touchdown_target[:3]))
+        buf.write(struct.pack('>3d', *self.trunk_target[:3]))
         buf.write(struct.pack(">qd", self.steps, self.foothold_error))
 
     @staticmethod
@@ -266,13 +274,14 @@ class daemon_status_t(object):
         self.phase = buf.read(__phase_len)[:-1].decode('utf-8', 'replace')
         self.swing_leg, self.step_progress, self.speed, self.distance = struct.unpack(">bddd", buf.read(25))
         self.touchdown_target = struct.unpack('>3d', buf.read(24))
+        self.trunk_target = struct.unpack('>3d', buf.read(24))
         self.steps, self.foothold_error = struct.unpack(">qd", buf.read(16))
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0x2bd9c62f4345ceab) & 0xffffffffffffffff
+        tmphash = (0x22fbac0e473fc5b8) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

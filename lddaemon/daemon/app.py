@@ -618,6 +618,7 @@ class Daemon:
         st.speed = self.speed
         st.distance = self.distance
         st.touchdown_target = self._swing_target if self._swing_leg >= 0 else self._zeros[:3]
+        st.trunk_target = self._zeros[:3] if self.plan_ref is None else self.plan_ref.p_WB
         st.steps = self.steps
         st.foothold_error = self.foothold_error
         self.tp.publish(transport.CH_STATUS, st)
