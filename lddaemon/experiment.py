@@ -31,6 +31,8 @@ import numpy as np
 from lddaemon import robot, transport
 
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
+WALK_OVER_MODES = (ldlcm.daemon_status_t.BALANCING, ldlcm.daemon_status_t.SITTING,
+                   ldlcm.daemon_status_t.LIMP, ldlcm.daemon_status_t.STANDING_UP)
 SETTLE_S = 0.03  # [s] after the planned touch-down before the foot position is read
 
 
@@ -102,7 +104,9 @@ class WalkMonitor:
         walking = s.mode in WALKING_MODES
         if walking and self.walk_t0 is None and self.truth is not None:
             self.walk_t0, self.walk_x0 = self.t, self.truth.qpos[0]
-        if not walking and self.walk_t0 is not None and self.walk_t1 is None:
+        # The walk is over when the daemon is done with it; SAFE alone is not the end
+        # (a short stall resumes the walk where it was).
+        if s.mode in WALK_OVER_MODES and self.walk_t0 is not None and self.walk_t1 is None:
             self.walk_t1 = self.t
             self.walked = True
         self._fall_latched = bool(s.faults & ldlcm.daemon_status_t.FALL)
