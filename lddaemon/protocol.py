@@ -528,45 +528,6 @@ def fill_command(cmd: robot_command_t, servo_type: Any = None, **arrays: Any) ->
     return cmd
 
 
-@dataclass
-class CommandArrays:
-    """robot_command_t as numpy arrays (the simulated robot's servo input).
-
-    Shapes as in :func:`fill_command`; ``servo_type`` (12,) int8,
-    ``leg_mode`` (4,) int8.
-    """
-
-    servo_type: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS, dtype=np.int8))
-    q_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    qd_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    ff_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    k: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    b: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    tau_d: np.ndarray = field(default_factory=lambda: np.zeros(NUM_JOINTS))
-    tau_min: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, -TAU_LIMIT_DEFAULT))
-    tau_max: np.ndarray = field(default_factory=lambda: np.full(NUM_JOINTS, TAU_LIMIT_DEFAULT))
-    leg_mode: np.ndarray = field(default_factory=lambda: np.zeros(NUM_LEGS, dtype=np.int8))
-    force_gain: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3, 3)))
-    f_d: np.ndarray = field(default_factory=lambda: np.zeros((NUM_LEGS, 3)))
-    seq: int = -1
-    utime: int = -1
-    reenable: int = 0
-
-
-def command_to_arrays(msg: robot_command_t, out: CommandArrays | None = None) -> CommandArrays:
-    """Copy ``msg`` into ``out`` (allocated if None) and return it."""
-    if out is None:
-        out = CommandArrays()
-    out.servo_type[:] = msg.servo_type
-    out.leg_mode[:] = msg.leg_mode
-    for name in _COMMAND_SHAPES:
-        getattr(out, name)[:] = getattr(msg, name)
-    out.seq = msg.seq
-    out.utime = msg.utime
-    out.reenable = msg.reenable
-    return out
-
-
 def heightmap_from_message(msg: heightmap_t) -> HeightMap | None:
     """The planner's :class:`HeightMap` of a (validated) heightmap_t; None if under 2 x 2 cells.
 

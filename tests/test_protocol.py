@@ -13,6 +13,7 @@ from hypothesis import strategies as st
 from lddaemon import protocol as p
 from lddaemon import robot
 from lddaemon.transport import Transport
+from sim_robot.protocol import command_from_msg
 
 CMD = ldlcm.robot_command_t
 
@@ -210,7 +211,7 @@ def test_fill_command_and_back():
     assert list(cmd.servo_type) == [CMD.PD] * 12
     # [leg][joint][component]: leg 2, row HIP_RY, column z
     assert cmd.force_gain[2][robot.HIP_RY][2] == gains[2, robot.HIP_RY, 2]
-    back = p.command_to_arrays(CMD.decode(cmd.encode()))
+    back = command_from_msg(CMD.decode(cmd.encode()))  # the robot's own decoding
     np.testing.assert_array_equal(back.force_gain, gains)
     np.testing.assert_array_equal(back.k, np.full(12, 3.0))
     np.testing.assert_array_equal(back.tau_min, np.full(12, -1000.0))

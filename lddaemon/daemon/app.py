@@ -151,11 +151,6 @@ def load_configs(daemon_file: str = "daemon", overrides: dict | None = None) -> 
     )
 
 
-def heightmap_from_message(m: ldlcm.heightmap_t) -> HeightMap:
-    """The planner's HeightMap (heights indexed [y, x]) of a heightmap_t (indexed [x][y])."""
-    return HeightMap(np.array([m.x0, m.y0]), m.resolution, np.asarray(m.height, dtype=float).T)
-
-
 class Daemon:
     """One control tick at a time; see the module docstring.
 
@@ -358,7 +353,7 @@ class Daemon:
                                         mocap.trunk_age)
         hm = self.heightmap_in.take()
         if hm is not None:
-            self.heightmap = heightmap_from_message(hm)
+            self.heightmap = protocol.heightmap_from_message(hm)  # None if degenerate: flat
 
         if self.tp.rejected_total != self.rejected_seen:
             self.rejected_seen = self.tp.rejected_total

@@ -1,6 +1,6 @@
-"""The daemon's state machine and fault bookkeeping (pure logic, no I/O).
+"""The daemon's state machine and fault bookkeeping (logic only, no I/O).
 
-Modes (numbers as in ``daemon_status_t``)::
+Modes (numbers from ``daemon_status_t``)::
 
     WAITING ──fresh state + pose──► STANDING_UP ──done──► BALANCING ──start──► WALKING
        ▲                                 ▲                    ▲  │                │ course done / stop
@@ -19,27 +19,31 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+import ldlcm
+
+_S = ldlcm.daemon_status_t  # the numbers are the wire contract's (lcmtypes/daemon_status_t.lcm)
+
 
 class Mode(enum.IntEnum):
-    WAITING = 0
-    STANDING_UP = 1
-    BALANCING = 2
-    WALKING = 3
-    STOPPING = 4
-    SITTING = 5
-    LIMP = 6
-    SAFE = 7
+    WAITING = _S.WAITING
+    STANDING_UP = _S.STANDING_UP
+    BALANCING = _S.BALANCING
+    WALKING = _S.WALKING
+    STOPPING = _S.STOPPING
+    SITTING = _S.SITTING
+    LIMP = _S.LIMP
+    SAFE = _S.SAFE
 
 
 class Fault(enum.IntFlag):
-    STALE_STATE = 1
-    BAD_INPUT = 2
-    STALE_MOCAP = 4
-    FALL = 8
-    ROBOT_FROZEN = 16
-    ESTOP = 32
-    CONTROL_ERROR = 64
-    DEADLINE = 128
+    STALE_STATE = _S.STALE_STATE
+    BAD_INPUT = _S.BAD_INPUT
+    STALE_MOCAP = _S.STALE_MOCAP
+    FALL = _S.FALL
+    ROBOT_FROZEN = _S.ROBOT_FROZEN
+    ESTOP = _S.ESTOP
+    CONTROL_ERROR = _S.CONTROL_ERROR
+    DEADLINE = _S.DEADLINE
 
 
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
