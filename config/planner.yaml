@@ -7,7 +7,7 @@ g: 0.08              # [s] margin/sway gain (paper g): m = m_s - g|v_x| is 0 at 
 step_length: 0.08    # [m] foot advance per crawl cycle
 stance_length: 0.20  # [m] front-hind foot distance of the nominal rectangle (hips at +-0.101)
 stance_width: 0.15   # [m] left-right foot distance (hip_ry joints at +-0.0596)
-trunk_height: 0.14   # [m] trunk origin above the mean foot-centre height (knees bent; 0.15 left no reach into rock valleys)
+trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment

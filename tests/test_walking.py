@@ -21,6 +21,7 @@ from lddaemon.experiment import run_lockstep_walk
 FLAT_BAR_M = 2.0
 FLAT_COURSE_M = 2.15
 MIN_SPEED_MPS = 0.04
+ROCKS_BAR_M = 1.5
 
 
 def walk(url: str, controller: str, scenario: str, distance: float, **kw) -> dict:
@@ -50,3 +51,10 @@ def test_lg_f_id_crosses_an_unperceived_3cm_box(udpm_url):
     s = walk(udpm_url, "LG-F/ID", "box_3cm", 1.1)
     assert s["falls"] == 0
     assert s["distance_m"] >= 1.0
+
+
+@pytest.mark.slow
+def test_lg_f_id_crosses_perceived_rocks(udpm_url):
+    s = walk(udpm_url, "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15)
+    assert s["falls"] == 0
+    assert s["distance_m"] >= ROCKS_BAR_M
