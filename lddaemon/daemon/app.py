@@ -210,7 +210,6 @@ class Daemon:
         self._control_failed = False
         self.watchdog_freezes = 0
         self.was_frozen = False
-        self.reenable = False
         self.ready_sent = False
         self.healthy = False
         self.steps = 0
