@@ -109,3 +109,24 @@ def test_starts_and_ends_at_rest(plan):
     assert plan.duration > 0 and DISTANCE / plan.duration > 0.05
 
 
+
+
+def test_early_touch_down_raises_that_foot_until_its_next_lift_off(cfg):
+    p_WF, p_WB = standing(cfg)
+    walk = plan_walk(p_WF, p_WB, 0.5, cfg)  # a fresh plan: touch_down_early changes it
+    ph = next(ph for ph in walk.cog.phases if ph.swing_leg >= 0)
+    leg, t = ph.swing_leg, ph.t0 + 0.8 * (ph.t1 - ph.t0)  # lowering
+    z = walk.sample(t).p_WF[leg][2] + 0.02  # the foot met something 2 cm above its path
+    contact = np.zeros(robot.NUM_LEGS, dtype=bool)
+    contact[leg] = True
+    feet = walk.sample(t).p_WF.copy()
+    feet[leg, 2] = z
+    assert walk.touch_down_early(t, contact, feet)
+    # Lowering stops at the contact, the stance that follows keeps the foot there,
+    # and its next swing starts from it.
+    assert walk.sample(ph.t1).p_WF[leg][2] == pytest.approx(z)
+    nxt = next(p for p in walk.cog.phases if p.swing_leg == leg and p.t0 > ph.t1)
+    assert walk.sample(0.5 * (ph.t1 + nxt.t0)).p_WF[leg][2] == pytest.approx(z)
+    assert walk.sample(nxt.t0).p_WF[leg][2] == pytest.approx(z)
+    # No contact, or a foot on its planned height: nothing changes.
+    assert not walk.touch_down_early(t, np.zeros(robot.NUM_LEGS, dtype=bool), feet)

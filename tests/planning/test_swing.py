@@ -78,3 +78,30 @@ def test_upper_hull_against_brute_force():
     assert np.all(np.interp(u, hu, hz) >= z - 1e-15)
     slopes = np.diff(hz) / np.diff(hu)
     assert np.all(np.diff(slopes) < 0)  # strictly concave
+
+
+def test_move_delay_one_lifts_before_moving_and_step_height_sets_the_top(cfg):
+    from dataclasses import replace
+
+    c = replace(cfg, swing_move_delay=1.0, swing_step_height=0.05)
+    p0, p1 = np.array([0.0, 0.0, robot.FOOT_RADIUS]), np.array([0.08, 0.0, robot.FOOT_RADIUS])
+    sw = SwingTrajectory(p0, p1, 0.0, 0.3, c)
+    lift_end = c.swing_lift_fraction  # s at which the foot is fully up
+    for s in np.linspace(0.0, lift_end, 20):
+        p, _, _ = sw(s * sw.T)
+        assert abs(p[0] - p0[0]) < 1e-12, "no forward motion while lifting"
+    top = max(sw(t)[0][2] for t in np.linspace(0.0, sw.T, 301))
+    assert top >= robot.FOOT_RADIUS + 0.05 - 1e-9
+
+
+def test_early_touch_down_holds_the_foot_on_the_contact(cfg):
+    p0, p1 = np.array([0.0, 0.0, robot.FOOT_RADIUS]), np.array([0.08, 0.0, robot.FOOT_RADIUS])
+    sw = SwingTrajectory(p0, p1, 0.0, 0.3, cfg)
+    assert not sw.lowering(0.1) and sw.lowering(0.2)
+    z_contact = robot.FOOT_RADIUS + 0.03  # the foot met an unperceived 3 cm board
+    sw.touch_down(z_contact)
+    for t in np.linspace(0.2, sw.T, 50):
+        p, v, a = sw(t)
+        assert p[2] >= z_contact - 1e-12
+    p, v, a = sw(sw.T)
+    assert p[2] == z_contact and v[2] == 0.0 and np.allclose(p[:2], p1[:2])
