@@ -498,10 +498,15 @@ def fill_state(msg: robot_state_t, **arrays: Any) -> robot_state_t:
     ``imu_quat`` (4,), ``imu_gyro`` (3,), ``imu_acc`` (3,). A wrong name or
     shape raises ValueError (a bug in the caller, not a peer's fault).
     """
+    return _fill(msg, _STATE_SHAPES, "fill_state", arrays)
+
+
+def _fill(msg: Any, shapes: dict, caller: str, arrays: dict) -> Any:
+    """Set the array fields ``arrays`` of ``msg``, checking names and shapes against ``shapes``."""
     for name, value in arrays.items():
-        shape = _STATE_SHAPES.get(name)
+        shape = shapes.get(name)
         if shape is None:
-            raise ValueError(f"fill_state: no array field {name!r}")
+            raise ValueError(f"{caller}: no array field {name!r}")
         setattr(msg, name, _as_list(name, value, shape))
     return msg
 
@@ -520,12 +525,7 @@ def fill_command(cmd: robot_command_t, servo_type: Any = None, **arrays: Any) ->
         else:
             codes = np.broadcast_to(np.asarray(servo_type, dtype=np.int8), (NUM_JOINTS,))
             cmd.servo_type = codes.tolist()
-    for name, value in arrays.items():
-        shape = _COMMAND_SHAPES.get(name)
-        if shape is None:
-            raise ValueError(f"fill_command: no array field {name!r}")
-        setattr(cmd, name, _as_list(name, value, shape))
-    return cmd
+    return _fill(cmd, _COMMAND_SHAPES, "fill_command", arrays)
 
 
 def heightmap_from_message(msg: heightmap_t) -> HeightMap | None:

@@ -73,6 +73,7 @@ class WholeBodyController:
         self.joint_damping = robot_config.per_joint("damping")
         self.joint_friction = robot_config.per_joint("friction")
         self._drive = np.zeros(robot.NUM_JOINTS)
+        self._friction = np.zeros(robot.NUM_JOINTS)
         self._tau_lo = -self.tau_limit
         # stance_jacobian's (J_c, Jdot_v_c) for k = 0..4 stance legs, allocated once.
         self._stance_buffers = tuple((np.zeros((3 * k, robot.NV)), np.zeros(3 * k))
@@ -107,9 +108,11 @@ class WholeBodyController:
         scatter_stance_forces(res.lam, ref.stance, self.lam_W)
         # tau_ID of eq. 4 plus the drive losses at the desired joint rates: viscous
         # damping and Coulomb friction, smoothed over FRICTION_SMOOTHING_RAD_S.
-        d = self._drive
+        d, f = self._drive, self._friction
         np.multiply(self.joint_damping, ref.qd_d, out=d)
-        d += self.joint_friction * np.tanh(ref.qd_d / FRICTION_SMOOTHING_RAD_S)
+        np.tanh(np.multiply(ref.qd_d, 1.0 / FRICTION_SMOOTHING_RAD_S, out=f), out=f)
+        f *= self.joint_friction
+        d += f
         d += res.tau
         out = self.mapper.map(spec, ref.q_d, ref.qd_d, d, self.lam_W, ref.stance, m.J_WF, m.R_WL)
         # Clip as maximum then minimum (what np.clip computes, without its wrapper's cost).

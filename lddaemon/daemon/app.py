@@ -220,6 +220,11 @@ class Daemon:
         self.v_pin = np.zeros(robot.NV)
         self._ref = WholeBodyReference.zeros()
         self._zeros = np.zeros(NUM_JOINTS)
+        # Buffers of the limp / hold commands (filled per tick, allocated once).
+        self._gain_k = np.zeros(NUM_JOINTS)
+        self._gain_b = np.zeros(NUM_JOINTS)
+        self._zero_force_gain = np.zeros((robot.NUM_LEGS, 3, 3))
+        self._zero_f_d = np.zeros((robot.NUM_LEGS, 3))
         self._ref_qv = (np.zeros(robot.NQ), np.zeros(robot.NV))  # generalized_reference's q, v
         self._status_faults: Fault | None = None  # faults whose names the status holds
         self._tilt_limit = math.radians(d.safety.fall_tilt_deg)
@@ -557,9 +562,11 @@ class Daemon:
 
     def _fill_uniform(self, servo_type: int, q_d: np.ndarray, kp: float, kd: float) -> None:
         z = self._zeros
+        self._gain_k.fill(kp)
+        self._gain_b.fill(kd)
         protocol.fill_command(self.command, servo_type=servo_type, q_d=q_d, qd_d=z, ff_d=z,
-                              k=np.full(NUM_JOINTS, kp), b=np.full(NUM_JOINTS, kd), tau_d=z,
-                              force_gain=np.zeros((robot.NUM_LEGS, 3, 3)), f_d=np.zeros((robot.NUM_LEGS, 3)),
+                              k=self._gain_k, b=self._gain_b, tau_d=z,
+                              force_gain=self._zero_force_gain, f_d=self._zero_f_d,
                               tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
 
     def fill_safe_command(self) -> None:
