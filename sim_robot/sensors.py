@@ -268,8 +268,8 @@ class Vicon:
     the robot's radio link). Tracked body rows: trunk, upper legs, lower legs.
 
     Noise: position + N(0, pos_noise) per axis; orientation q * exp(rot / 2)
-    with rot ~ N(0, rot_noise) per axis (body frame), renormalised. Noise is
-    drawn ``VICON_BLOCK`` frames at a time (per frame: the 27 position
+    with rot ~ N(0, rot_noise) per axis (body frame; unit times unit: no
+    renormalisation). Noise is drawn ``VICON_BLOCK`` frames at a time (per frame: the 27 position
     samples, then the 27 rotation samples, as one draw per frame would) and
     each rotation is turned into its quaternion-product matrix once per
     block, so a capture is a few array operations.
@@ -284,7 +284,7 @@ class Vicon:
         self._zero_age = np.zeros(NUM_TRACKED, int)
         self._zero_age.flags.writeable = False  # shared by every frame without dropout
         self._pending: list[tuple[float, int, ViconFrame]] = []
-        self._next_due = 0.0  # capture time of the next frame [s]
+        self.next_due = 0.0  # capture time of the next frame [s]
         self._blk_i = VICON_BLOCK
         self._pos_blk = self._rot_blk = None
 
@@ -304,7 +304,7 @@ class Vicon:
         self._blk_i = 0
 
     def capture_due(self, t: float) -> bool:
-        return t + 1e-9 >= self._next_due
+        return t + 1e-9 >= self.next_due
 
     def capture(self, t: float, pos: np.ndarray, quat: np.ndarray) -> None:
         """Capture the due frame from true poses in W: pos (9, 3), quat (9, 4)
@@ -317,8 +317,8 @@ class Vicon:
         self._blk_i += 1
         pos = pos + self._pos_blk[i] if c.pos_noise else np.array(pos, float)
         if c.rot_noise:
+            # unit times unit quaternion: unit to rounding, no renormalisation needed
             quat = np.matmul(self._rot_blk[i], quat[:, :, None])[:, :, 0]
-            quat /= np.sqrt(np.einsum("ij,ij->i", quat, quat))[:, None]
         else:
             quat = np.array(quat, float)
         if c.dropout:
@@ -348,7 +348,7 @@ class Vicon:
         )
         heapq.heappush(self._pending, (frame.arrival_time, n, frame))
         self.next_frame += 1
-        self._next_due = self.next_frame / c.rate_hz
+        self.next_due = self.next_frame / c.rate_hz
 
     def arrived(self, t: float) -> list[ViconFrame] | tuple:
         """Frames whose arrival time is at or before ``t``, oldest first."""

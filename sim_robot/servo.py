@@ -21,6 +21,7 @@ TORQUE_SATURATED). A flag is set when its clip changed the torque.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +35,8 @@ DEFAULT_TAU_LIMIT = 1000.0  # [N m] protocol default user limit
 _DEFAULT_TAU_MIN = np.full(NUM_JOINTS, -DEFAULT_TAU_LIMIT)
 _DEFAULT_TAU_MAX = np.full(NUM_JOINTS, DEFAULT_TAU_LIMIT)
 _ALL_PD = np.full(NUM_JOINTS, PD, np.int8)
+_ALL_PD_BYTES = _ALL_PD.tobytes()
+_NO_FORCE_GAIN_BYTES = np.zeros((NUM_LEGS, 3, 3)).tobytes()
 
 
 @dataclass
@@ -69,16 +72,15 @@ def pd_hold(q_hold: np.ndarray, k: float, b: float) -> ServoCommand:
 def check_command(cmd: ServoCommand) -> str | None:
     """Why the robot refuses ``cmd`` (None: accepted). Checks of the real robot:
     a negative gain, tau_min > tau_max, a CARTESIAN leg, an unknown servo type."""
-    # plain-float tests on the lists: numpy's per-call overhead dominates on 12-vectors
-    k, b = np.asarray(cmd.k).tolist(), np.asarray(cmd.b).tolist()
-    if any(v < 0 for v in k) or any(v < 0 for v in b):
+    # builtins on lists: numpy's per-call overhead dominates on 12-vectors
+    if min(np.asarray(cmd.k).tolist()) < 0 or min(np.asarray(cmd.b).tolist()) < 0:
         return "negative gain"
-    lo, hi = np.asarray(cmd.tau_min).tolist(), np.asarray(cmd.tau_max).tolist()
-    if any(a > b for a, b in zip(lo, hi, strict=True)):
+    if any(map(operator.gt, np.asarray(cmd.tau_min).tolist(), np.asarray(cmd.tau_max).tolist())):
         return "tau_min > tau_max"
     if any(m != INDEPENDENT for m in np.asarray(cmd.leg_mode).tolist()):
         return "CARTESIAN leg mode not supported"
-    if any(t < LIMP or t > TORQUE for t in np.asarray(cmd.servo_type).tolist()):
+    st = np.asarray(cmd.servo_type).tolist()
+    if min(st) < LIMP or max(st) > TORQUE:
         return "unknown servo type"
     return None
 
@@ -124,9 +126,11 @@ class CompiledCommand:
 
     def __init__(self, cmd: ServoCommand, torque_limit: np.ndarray):
         self.cmd = cmd
-        st = np.asarray(cmd.servo_type)
+        st = np.asarray(cmd.servo_type, np.int8)
         pd = st == PD
-        all_pd = bool(pd.all())  # the usual command: no masks needed
+        # the usual command, all PD: no masks needed (a bytes compare: numpy's
+        # reductions cost ~1 us of overhead on 12 elements)
+        all_pd = st.tobytes() == _ALL_PD_BYTES
         kb = np.concatenate((cmd.k, cmd.b))  # PD joints' gains, 0 elsewhere
         if not all_pd:
             kb *= np.concatenate((pd, pd))
@@ -144,7 +148,7 @@ class CompiledCommand:
         A.reshape(-1)[_KB_FLAT] = np.negative(kb, out=kb)  # -k on q, -b on qd
         gains = np.asarray(cmd.force_gain, float)  # (leg, joint, axis)
         self.uses_force = False  # False: the foot-force columns are zero
-        if gains.any():
+        if gains.tobytes() != _NO_FORCE_GAIN_BYTES and gains.any():
             leg_all_pd = pd.reshape(NUM_LEGS, 3).all(axis=1)
             gains = gains * leg_all_pd[:, None, None]
             self.uses_force = bool(gains.any())
@@ -152,20 +156,18 @@ class CompiledCommand:
             A[_FG_ROWS, _FG_COLS] = gains.reshape(-1)
         A[:, X_ONE] = const
         self.A = A
-        # a LIMP joint ignores (and resets) its user limits: its zero torque is never clipped
-        if limp is None:
-            self.tau_min = np.array(cmd.tau_min, float)
-            self.tau_max = np.array(cmd.tau_max, float)
-        else:
-            self.tau_min = np.where(limp, -DEFAULT_TAU_LIMIT, cmd.tau_min)
-            self.tau_max = np.where(limp, DEFAULT_TAU_LIMIT, cmd.tau_max)
+        # user limits (rows tau_min, tau_max); a LIMP joint ignores (and resets) its
+        # user limits: its zero torque is never clipped
+        user = np.array((cmd.tau_min, cmd.tau_max), float)
+        if limp is not None:
+            user[:, limp] = ((-DEFAULT_TAU_LIMIT,), (DEFAULT_TAU_LIMIT,))
+        self._tau_min_list, self._tau_max_list = user.tolist()  # for the flags
         limit = np.asarray(torque_limit, float)
         self.torque_limit = limit
-        neg = -limit
-        self.lo = np.minimum(np.maximum(self.tau_min, neg), limit)  # clip, without its overhead
-        self.hi = np.minimum(np.maximum(self.tau_max, neg), limit)
+        np.maximum(user, -limit, out=user)  # clip to the motor limit, without np.clip's overhead
+        np.minimum(user, limit, out=user)
+        self.lo, self.hi = user
         self.pre = np.zeros(NUM_JOINTS)  # torque before the limits of the last tick
-        self._tau_min_list, self._tau_max_list = self.tau_min.tolist(), self.tau_max.tolist()
 
 
 def servo_law(
