@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         url = transport.DEFAULT_URL
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
-    recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer)
+    recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer, dashboard="overview")
     print(f"demo: {args.controller} on '{args.scenario}', {args.walk_time:.0f} s of walking "
           f"at {args.speed:.2f} m/s ({'lockstep, memq' if args.memq else 'real time, two processes'})")
     started = time.monotonic()

@@ -1,35 +1,354 @@
-"""The rerun recording: a short real run written to .rrd and read back with rerun's reader."""
+"""The rerun recording and its dashboards, read back with rerun's own reader.
+
+A short lockstep walk (sim_robot.main.lockstep_pair over memq://) is recorded
+once; the tests read the .rrd with ``rerun.chunk.RrdReader`` and check the
+entities against physics and against each other, and the blueprint the file
+carries against the entities. The live process, ``lddaemon-telemetry``, is
+tested end to end over real LCM (udpm, inside the network namespace).
+"""
 
 from __future__ import annotations
 
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import ldlcm
+import numpy as np
+import pyarrow as pa
+import pytest
 from rerun.chunk import RrdReader
 
+from lddaemon import dashboards as dash
 from lddaemon import robot, transport
 from lddaemon.daemon import app
-from lddaemon.telemetry import TelemetryRecorder
+from lddaemon.daemon.supervisor import Mode
+from lddaemon.telemetry import MODE_COLORS, TelemetryRecorder
 from sim_robot.main import lockstep_pair
 
-SIM_S = 1.5  # [s] of simulated time: 150 states
+# [s] of simulated time: stand-up (2 s) + balancing (0.5 s) + 2.5 s of walking, about
+# 2.5 crawl cycles (each leg swings two or three times).
+SIM_S = 5.0
+OVERRIDES = {"behaviour.auto_walk": True, "behaviour.balance_s": 0.5}
+FLUSH_S = 0.5  # [s] several flushes in the run, so rows are split over batches
+WEIGHT_N = robot.TOTAL_MASS * robot.GRAVITY
+# Sensor bias 0.1 N per axis on each foot, the noise and the trunk still settling after
+# the stand-up leave the sum of the four force norms a few per cent above m g (+4 % here).
+WEIGHT_TOLERANCE = 0.10
+# Wiring check, not a controller benchmark (tests/test_walking.py does that): the LG
+# walk tracks to 0.03-0.06 rad RMS per joint; a wrong index (another joint's or leg's set
+# point) would be off by > 0.5 rad.
+Q_TRACKING_RMS_RAD = 0.1
+# VICON feet (lower-leg pose + knee-to-foot offset) against MuJoCo's foot sites: VICON
+# noise 0.2 mm + 2 mrad x 0.1 m, its 5 ms latency and the recorder's arrival stamping
+# (< one 10 ms period) give at most ~1.3 mm here, swing feet included.
+VICON_FOOT_ERROR_M = 0.003
+SPEED_AGREEMENT_MPS = 0.01  # VICON vs truth forward speed, both through the same low-pass
+# Mid-swing foot force z: sensor bias and noise (0.1 N each) against ~9 N (m g / 3) on a
+# stance foot.
+SWING_FORCE_N = 0.1 * WEIGHT_N
 
 
-def test_recording_holds_the_frame_tree_and_the_joint_channels(tmp_path):
+class Recording:
+    """A .rrd read with rerun's reader: temporal rows per (entity path, component) and the blueprint."""
+
+    def __init__(self, path: Path):
+        self.reader = RrdReader(path)
+        self.parts: dict[tuple[str, str], list[tuple[np.ndarray, list]]] = {}
+        self.static: dict[str, set[str]] = {}
+        for chunk in self.reader.stream():
+            batch = chunk.to_record_batch()
+            entity = str(chunk.entity_path)
+            components = [name for name in batch.schema.names if ":" in name]
+            if chunk.is_static:
+                self.static.setdefault(entity, set()).update(components)
+                continue
+            t = batch.column("time").cast(pa.int64()).to_numpy() * 1e-9
+            for name in components:
+                self.parts.setdefault((entity, name), []).append((t, batch.column(name).to_pylist()))
+
+    @property
+    def temporal_paths(self) -> set[str]:
+        return {entity for entity, _ in self.parts}
+
+    @property
+    def paths(self) -> set[str]:
+        return self.temporal_paths | set(self.static)
+
+    def rows(self, path: str, component: str) -> tuple[np.ndarray, list]:
+        """Times [s] and values of one component of ``path`` (e.g. "world/feet"), sorted by time."""
+        parts = self.parts[("/" + path, component)]
+        t = np.concatenate([p[0] for p in parts])
+        values = [v for p in parts for v in p[1]]
+        order = np.argsort(t, kind="stable")
+        return t[order], [values[i] for i in order]
+
+    def scalars(self, path: str) -> tuple[np.ndarray, np.ndarray]:
+        t, values = self.rows(path, "Scalars:scalars")
+        return t, np.array([v[0] for v in values])
+
+    def states(self, path: str) -> list[tuple[float, str]]:
+        t, values = self.rows(path, "StateChange:state")
+        return [(float(ti), v[0]) for ti, v in zip(t, values, strict=True)]
+
+    def blueprint_rows(self) -> dict[str, dict[str, list]]:
+        """Blueprint store: entity (e.g. /view/<id>/ViewContents) -> component -> values of its last row."""
+        (store,) = self.reader.blueprints()
+        rows: dict[str, dict[str, list]] = {}
+        for chunk in self.reader.stream(store=store):
+            batch = chunk.to_record_batch()
+            for name in batch.schema.names:
+                if ":" in name:
+                    rows.setdefault(str(chunk.entity_path), {})[name] = batch.column(name).to_pylist()[-1]
+        return rows
+
+
+def state_at(lanes: list[tuple[float, str]], t: np.ndarray) -> np.ndarray:
+    """The state of a StateChange lane in force at each time ``t`` ("" before the first)."""
+    index = np.searchsorted([ti for ti, _ in lanes], t, side="right") - 1
+    return np.array([lanes[i][1] if i >= 0 else "" for i in index])
+
+
+def leg_forces(rec: Recording, signal_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times and forces (n, leg, xyz) [N] of ``signal_name`` ("force" or "force_d")."""
+    axes = [[rec.scalars(dash.foot_path(leg, signal_name, a)) for a in range(3)]
+            for leg in range(robot.NUM_LEGS)]
+    return axes[0][0][0], np.array([[values for _, values in leg] for leg in axes]).transpose(2, 0, 1)
+
+
+@pytest.fixture(scope="module")
+def walk(tmp_path_factory) -> tuple[Recording, int]:
+    """The recording of a short lockstep walk on flat ground, and the number of periods."""
+    rrd = tmp_path_factory.mktemp("telemetry") / "walk.rrd"
     tp = transport.Transport("memq://")
-    rrd = tmp_path / "run.rrd"
-    recorder = TelemetryRecorder(tp, rrd, flush_s=0.5)
+    recorder = TelemetryRecorder(tp, rrd, flush_s=FLUSH_S, dashboard="legs")
     periods = 0
-    for _ in lockstep_pair(tp, app.load_configs(), scenario="flat", duration_s=SIM_S):
+    for _ in lockstep_pair(tp, app.load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
         recorder.poll(0.0)
         periods += 1
     recorder.close()
-    chunks = RrdReader(rrd).stream().to_chunks()
-    rows: dict[str, int] = {}
-    for chunk in chunks:
-        rows[str(chunk.entity_path)] = rows.get(str(chunk.entity_path), 0) + chunk.num_rows
-    for leg in robot.LEGS:
-        for joint in robot.JOINTS:
-            for name in ("q", "q_d", "tau", "ff"):
-                # One row per robot state (a few may still be in flight at the end).
-                assert rows.get(f"/joints/{leg}/{joint}/{name}", 0) >= periods - 5, (leg, joint, name)
-    for path in ("/world/truth/trunk", "/world/truth/feet", "/world/trunk", "/daemon/compute_ms",
-                 "/feet/FL/force_z"):
-        assert rows.get(path, 0) > 0, path
+    tp.close()
+    return Recording(rrd), periods
+
+
+def test_every_state_reaches_the_joint_and_foot_channels(walk):
+    rec, periods = walk
+    for leg in range(robot.NUM_LEGS):
+        for j in range(robot.JOINTS_PER_LEG):
+            for name in dash.JOINT_SIGNALS:
+                t, _ = rec.scalars(dash.joint_path(leg, j, name))
+                assert len(t) == periods, (leg, j, name)  # one row per state, none lost at close
+        for a in range(3):
+            assert len(rec.scalars(dash.foot_path(leg, "force", a))[0]) == periods
+            assert len(rec.scalars(dash.foot_path(leg, "force_d", a))[0]) >= periods - 1  # answers to states
+
+
+def test_the_feet_carry_the_weight_while_balancing(walk):
+    rec, _ = walk
+    t, force = leg_forces(rec, "force")
+    balancing = state_at(rec.states(dash.MODE), t) == "BALANCING"
+    assert balancing.sum() > 20
+    norms = np.linalg.norm(force[balancing], axis=2)  # (n, leg): the sensor frame tilts with the shank
+    assert abs(norms.sum(axis=1).mean() / WEIGHT_N - 1.0) < WEIGHT_TOLERANCE
+    # Standing square on four feet, each carries about a quarter of the weight.
+    share = norms.mean(axis=0) / WEIGHT_N
+    assert np.all((share > 0.15) & (share < 0.35)), share
+    assert np.all(force[balancing][..., 2].mean(axis=0) > 0.0)  # the ground pushes along +z of L
+
+
+def test_the_swing_foot_is_unloaded_and_its_force_set_point_is_zero(walk):
+    rec, _ = walk
+    t, force = leg_forces(rec, "force")
+    t_d, force_d = leg_forces(rec, "force_d")
+    swing = state_at(rec.states(dash.PHASE), t)
+    for leg, name in enumerate(robot.LEGS):
+        # The middle half of each swing: the phase boundaries lie within a period of lift-off
+        # and touch-down.
+        runs = np.split(in_swing := np.flatnonzero(swing == f"swing_{name}"),
+                        np.flatnonzero(np.diff(in_swing) > 1) + 1)
+        assert len(runs) >= 2, name
+        mid = np.concatenate([run[len(run) // 4: 3 * len(run) // 4] for run in runs])
+        assert np.abs(force[mid, leg, 2]).max() < SWING_FORCE_N, name
+        d = np.isin(t_d, t[mid])
+        assert np.abs(force_d[d, leg]).max() < 1e-9, name
+
+
+def test_joint_angles_track_their_set_points(walk):
+    rec, _ = walk
+    for leg in range(robot.NUM_LEGS):
+        for j in range(robot.JOINTS_PER_LEG):
+            t, q = rec.scalars(dash.joint_path(leg, j, "q"))
+            _, q_d = rec.scalars(dash.joint_path(leg, j, "q_d"))
+            commanded = state_at(rec.states(dash.MODE), t) != "WAITING"  # before: the robot's own set point
+            rms = np.sqrt(np.mean((q - q_d)[commanded] ** 2))
+            assert rms < Q_TRACKING_RMS_RAD, (robot.LEGS[leg], robot.JOINTS[j], rms)
+
+
+def test_vicon_feet_match_the_simulator_feet(walk):
+    rec, _ = walk
+    t_v, p_v = rec.rows(dash.FEET, "Points3D:positions")
+    t_s, p_s = rec.rows(dash.TRUTH_FEET, "Points3D:positions")
+    common, i_v, i_s = np.intersect1d(np.round(t_v, 6), np.round(t_s, 6), return_indices=True)
+    assert len(common) > 0.9 * len(t_s)
+    error = np.linalg.norm(np.array([p_v[i] for i in i_v]) - np.array([p_s[i] for i in i_s]), axis=2)
+    assert error.max() < VICON_FOOT_ERROR_M, error.max()
+
+
+def test_support_polygon_and_touchdown_target_follow_the_swing_phases(walk):
+    rec, _ = walk
+    t, strips = rec.rows(dash.SUPPORT, "LineStrips3D:strips")
+    phase = state_at(rec.states(dash.PHASE), t)
+    swinging = np.char.startswith(phase.astype(str), "swing_")
+    assert swinging.sum() > 50
+    vertices = np.array([len(row[0]) for row in strips])  # one closed strip per row
+    assert np.all(vertices[swinging] == 4) and np.all(vertices[~swinging] == 5)
+    t_td, touchdown = rec.rows(dash.PLAN_TOUCHDOWN, "Points3D:positions")
+    td_phase = state_at(rec.states(dash.PHASE), t_td)
+    has_target = np.array([len(p) for p in touchdown]) == 1
+    assert np.array_equal(has_target, np.char.startswith(td_phase.astype(str), "swing_"))
+    # The planned foothold lies on the flat floor (foot centre one foot radius up).
+    z = np.array([p[0][2] for p, keep in zip(touchdown, has_target, strict=True) if keep])
+    assert np.allclose(z, robot.FOOT_RADIUS, atol=1e-3)
+
+
+def test_distance_speed_and_rates_are_plausible(walk):
+    rec, _ = walk
+    t, distance = rec.scalars(dash.daemon_path("distance"))
+    assert distance[-1] > 0.1 and np.all(np.diff(distance) > -0.005)  # walked forward
+    _, desired = rec.scalars(dash.daemon_path("speed"))
+    t_v, v_vicon = rec.scalars(dash.TRUNK_SPEED_VICON)
+    t_s, v_truth = rec.scalars(dash.TRUNK_SPEED_TRUTH)
+    late = 4.0  # [s] walking for 1.5 s: the 1 s low-pass has settled
+    assert abs(v_vicon[t_v > late].mean() - v_truth[t_s > late].mean()) < SPEED_AGREEMENT_MPS
+    assert 0.5 * desired[-1] < v_truth[t_s > late].mean() < 1.5 * desired[-1]
+    # One state per 10 ms period of robot time in lockstep.
+    _, rate = rec.scalars(dash.lcm_rate_path(transport.CH_STATE))
+    assert np.allclose(rate, 100.0, atol=1.0), rate
+    _, compute = rec.scalars(dash.daemon_path("compute_ms"))
+    assert compute[0] == 0.0 and np.all(compute[1:] > 0.0)  # the work of the previous tick; none at first
+    assert [state for _, state in rec.states(dash.MODE)] == ["WAITING", "STANDING_UP", "BALANCING", "WALKING"]
+
+
+def test_every_daemon_mode_has_a_lane_colour():
+    assert set(MODE_COLORS) == {mode.name for mode in Mode}
+
+
+def _entity(path: str) -> str:
+    return "/" + path.strip("/")
+
+
+def _query_paths(origin: str, query: list[str]) -> list[str]:
+    # A query line is "[+ |- ]path": the path may start with $origin and end with /**.
+    return [_entity(line.lstrip("+ ").replace("$origin", origin)) for line in query
+            if not line.startswith("-")]
+
+
+def test_the_blueprint_shows_what_the_recorder_writes(walk):
+    """Both ways: every path a view names exists, every recorded time series is in some view."""
+    rec, _ = walk
+    rows = rec.blueprint_rows()
+    views = {entity: components["ViewBlueprint:space_origin"][0] for entity, components in rows.items()
+             if "ViewBlueprint:space_origin" in components}
+    assert len(views) > 40
+    shown: list[str] = []
+    for view, origin in views.items():
+        shown += _query_paths(_entity(origin), rows[f"{view}/ViewContents"]["ViewContents:query"])
+    tracked = [_entity(c["EyeControls3D:tracking_entity"][0]) for c in rows.values()
+               if "EyeControls3D:tracking_entity" in c]
+    assert tracked == [_entity(dash.TRUNK)]
+    for path in shown + tracked:
+        if path.endswith("/**"):
+            assert any(p.startswith(path[:-2]) for p in rec.paths), path
+        else:
+            assert path in rec.paths, f"a view shows {path}, which the recorder never writes"
+    for path in rec.temporal_paths:
+        assert any(path == s or (s.endswith("/**") and path.startswith(s[:-2])) for s in shown), \
+            f"{path} is recorded but no dashboard shows it"
+    # The tab the recorder was asked for ("legs") is the active one.
+    (active,) = [c["ContainerBlueprint:active_tab"][0] for c in rows.values()
+                 if "ContainerBlueprint:active_tab" in c]
+    assert rows[_entity(active)]["ContainerBlueprint:display_name"] == ["Legs"]
+
+
+# -- the live process over real LCM ----------------------------------------
+
+START_TIMEOUT_S = 30.0  # [s] imports of rerun and numpy in a niced process on a loaded 2-core VM
+LOG_TIMEOUT_S = 10.0
+N_STATES = 60
+
+
+class LogLines:
+    """The stderr lines of a process, read by a thread (a hung process must not hang the test)."""
+
+    def __init__(self, proc: subprocess.Popen):
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=lambda: [self.lines.put(line) for line in proc.stderr], daemon=True).start()
+
+    def wait_for(self, text: str, timeout_s: float) -> str:
+        deadline = time.monotonic() + timeout_s
+        while (remaining := deadline - time.monotonic()) > 0:
+            try:
+                line = self.lines.get(timeout=remaining)
+            except queue.Empty:
+                break
+            self.seen.append(line)
+            if text in line:
+                return line
+        raise AssertionError(f"{text!r} not logged in {timeout_s:.0f} s; got:\n{''.join(self.seen)}")
+
+
+def _robot_state(k: int) -> ldlcm.robot_state_t:
+    m = ldlcm.robot_state_t()
+    m.utime, m.seq = 10_000 * k, k
+    m.imu_quat = (0.0, 0.0, 0.0, 1.0)
+    m.q = [0.001 * k + 0.1 * i for i in range(robot.NUM_JOINTS)]
+    m.foot_force = [[0.0, 0.0, 6.7]] * robot.NUM_LEGS
+    return m
+
+
+def _status(k: int) -> ldlcm.daemon_status_t:
+    m = ldlcm.daemon_status_t()
+    m.utime, m.seq, m.tick = 10_000 * k, k, k
+    m.mode, m.mode_name, m.phase, m.swing_leg = m.BALANCING, "BALANCING", "four_leg", -1
+    m.compute_ms, m.period_ms = 0.5, 10.0
+    return m
+
+
+def test_cli_records_live_lcm_and_flushes_on_sigterm(tmp_path, udpm_url):
+    rrd = tmp_path / "live.rrd"
+    cmd = [sys.executable, "-m", "lddaemon.telemetry_cli", "--url", udpm_url, "--save", str(rrd),
+           "--report-s", "1", "--flush-s", "0.2", "--dashboard", "timing"]
+    proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    log = LogLines(proc)
+    try:
+        log.wait_for("recording LD_STATE", START_TIMEOUT_S)
+        # Nobody publishes yet: it says so instead of waiting silently.
+        assert "no LCM messages" in log.wait_for("no LCM messages", LOG_TIMEOUT_S)
+        with transport.Transport(udpm_url) as tp:
+            for k in range(N_STATES):
+                tp.publish(transport.CH_STATE, _robot_state(k))
+                tp.publish(transport.CH_STATUS, _status(k))
+                time.sleep(0.01)
+        assert "LD_STATE" in log.wait_for("hearing", LOG_TIMEOUT_S)
+        proc.send_signal(signal.SIGTERM)
+        log.wait_for("stopped after", LOG_TIMEOUT_S)
+        assert proc.wait(timeout=LOG_TIMEOUT_S) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    rec = Recording(rrd)
+    # Every state, including the ones still buffered when SIGTERM came (0.6 s of robot time,
+    # flushed every 0.2 s while states arrive, the rest at exit).
+    t, q = rec.scalars(dash.joint_path(robot.HL, robot.KNEE_RY, "q"))
+    k = np.arange(N_STATES)
+    assert np.allclose(t, 0.01 * k)
+    assert np.allclose(q, 0.001 * k + 0.1 * robot.joint_index(robot.HL, robot.KNEE_RY))
+    assert rec.states(dash.MODE) == [(0.0, "BALANCING")]
+    assert len(rec.scalars(dash.daemon_path("compute_ms"))[0]) == N_STATES
+    assert rec.reader.blueprints(), "the file carries the dashboards"
