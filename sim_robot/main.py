@@ -113,7 +113,17 @@ class SimRunner:
     # --- inputs -------------------------------------------------------------------
     def _on_command(self, msg: robot_command_t) -> None:
         self.down.send(command_from_msg(msg), self.sim.t)
-        self._new_command = True
+        # Lockstep: only the answer to the state just sent ends the wait. A host that
+        # timed out resends its previous command (state_seq of the state before); taking
+        # that as the answer would advance this period on the old command, and the run
+        # would depend on the machine's load. state_seq < 0: a host that does not echo.
+        if msg.state_seq < 0 or msg.state_seq == self.state_seq - 1:
+            self._new_command = True
+
+    @property
+    def answered(self) -> bool:
+        """Lockstep: the host has answered the state last published."""
+        return self._new_command
 
     # --- per tick -----------------------------------------------------------------
     def tick(self, defer_truth: bool = False) -> None:
@@ -223,7 +233,7 @@ class SimRunner:
             data = self.publish_state()
             if data is not None:  # not lost on the way up: wait for the answer
                 last_send = time.monotonic()
-                while not self._new_command and not stop.is_set():
+                while not self.answered and not stop.is_set():
                     self.transport.drain(0.05)
                     if time.monotonic() - last_send > resend_s:
                         self.transport.publish_raw(CH_STATE, data)
@@ -402,10 +412,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     setup_logging(logging.INFO)
-    cfg = configlib.load(SimConfig, args.config, configlib.parse_overrides(args.set))
-    scen_over = configlib.parse_overrides(args.scenario_set)
-    if args.obstacle_height is not None:
-        scen_over["features.obstacle.height"] = args.obstacle_height
+    try:
+        cfg = configlib.load(SimConfig, args.config, configlib.parse_overrides(args.set))
+        scen_over = configlib.parse_overrides(args.scenario_set)
+        if args.obstacle_height is not None:
+            scen_over["features.obstacle.height"] = args.obstacle_height
+        scenario = load_scenario(args.scenario, scen_over)
+    except configlib.ConfigError as e:
+        # One line naming the file and the key, exit code 2, as lddaemon does (no traceback).
+        log.error("bad configuration: %s", e)
+        return 2
     stop = threading.Event()
 
     def _on_signal(_sig, _frame):  # handlers only set a flag; the loop acts
@@ -419,11 +435,10 @@ def main(argv: list[str] | None = None) -> int:
     gc.freeze()
     return run(
         config=cfg,
-        scenario=args.scenario,
+        scenario=scenario,
         clock=args.clock,
         url=args.url,
         duration_s=args.duration,
         seed=args.seed,
         stop_event=stop,
-        scenario_overrides=scen_over,
     )

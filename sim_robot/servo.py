@@ -304,8 +304,16 @@ class Servo:
         return self.mode == self.FROZEN
 
     def receive(self, cmd: ServoCommand, t: float) -> bool:
-        """A command arrives at robot time ``t``; True if it is now in force."""
-        if cmd.seq >= 0 and cmd.seq <= self.applied_seq:
+        """A command arrives at robot time ``t``; True if it is now in force.
+
+        A command whose seq is not newer than the one in force is late (reordered
+        by the link) and dropped, except a ``reenable`` command while FROZEN: that
+        is a host taking control again, possibly a restarted one whose seq starts
+        over (without this, a restarted host, or one stray command with a high seq,
+        would lock the robot out of every later command for good).
+        """
+        rejoin = cmd.reenable and self.mode == self.FROZEN
+        if cmd.seq >= 0 and cmd.seq <= self.applied_seq and not rejoin:
             self.late_packets += 1  # overtaken by a newer command on the link
             return False
         reason = check_command(cmd)

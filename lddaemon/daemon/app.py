@@ -351,8 +351,9 @@ class Daemon:
         mocap = self.mocap_in.take()
         if mocap is not None and mocap.frame_number != self.last_mocap_frame:
             self.last_mocap_frame = mocap.frame_number
-            self.mocap_recv_ns = self.mocap_in.recv_ns
-            self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
+            if mocap.trunk_age == 0:  # a frame that did not see the trunk does not refresh its pose
+                self.mocap_recv_ns = self.mocap_in.recv_ns
+                self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
             self.estimator.update_mocap(mocap.frame_number, mocap.trunk_pos, mocap.trunk_quat,
                                         mocap.trunk_age)
         hm = self.heightmap_in.take()
@@ -384,9 +385,10 @@ class Daemon:
                 if not self.was_frozen:
                     self.watchdog_freezes += 1
             self.was_frozen = frozen
+            # SAFE included: a fault that cleared in SAFE would restart the stand-up every tick
             if self.estimator.has_pose and est.mocap_age * 1e3 > d.safety.mocap_timeout_ms \
                     and self.supervisor.mode in (Mode.STANDING_UP, Mode.BALANCING, Mode.WALKING,
-                                                 Mode.STOPPING):
+                                                 Mode.STOPPING, Mode.SAFE):
                 observed |= Fault.STALE_MOCAP
             if self.estimator.has_pose:
                 roll, pitch = est.roll_pitch()
@@ -520,6 +522,7 @@ class Daemon:
     def _request_plan(self, est) -> None:
         """Start planning the course from the current stance in the worker thread."""
         self.plan = None
+        self.plan_ref = None  # its plan is gone: the status must not sample it
         self._planning = self._planner_pool.submit(
             plan_walk, self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
             self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
@@ -645,7 +648,12 @@ class Daemon:
     def tick_and_report(self, now_ns: int, pacer: rate.Pacer, timing: rate.TickTiming) -> None:
         """:meth:`tick` (command published) then :meth:`publish_status` with the pacer's timing."""
         self.tick(now_ns, overran=pacer.last_overran)
-        self.publish_status(now_ns, pacer, timing)
+        try:
+            self.publish_status(now_ns, pacer, timing)
+        except Exception:  # noqa: BLE001 - reporting never kills the loop: CONTROL_ERROR next tick
+            if not self._control_failed:
+                log.exception("status report failed")
+            self._control_failed = True
 
 
 class _Signals:

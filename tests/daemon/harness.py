@@ -1,13 +1,21 @@
 """Process-level helpers for the daemon's integration tests (run inside tools/netns).
 
-* :class:`Proc` - ``python -m lddaemon`` / ``python -m sim_robot`` as a real
-  subprocess, its log in a file.
-* :class:`Listener` - records LD_STATUS, LD_COMMAND and LD_STATE in a background
-  thread, each message stamped with the test's monotonic receive time [ns].
+The process rig itself lives in :mod:`lddaemon.rig` (shared with
+``tools/fault_campaign.py``) and is re-exported here:
+
+* ``Proc``, ``daemon_proc``, ``sim_proc`` - the two programs as real subprocesses;
+* ``Listener`` - LD_STATUS / LD_COMMAND / LD_STATE / SIM_TRUTH recorded with receive times;
+* ``Rig`` / ``RigOptions`` - simulator + daemon (+ ``LinkRelay``) started with the robot balancing;
+* ``malformed_packet``, ``status_line``, ``fault_lines``, ``is_hold_command``, ``wait_until``.
+
+Test-only helpers defined here:
+
 * :class:`NotifyManager` - a bound AF_UNIX datagram socket standing in for
   systemd's ``$NOTIFY_SOCKET``; records every datagram with its receive time.
 * :class:`FakeRobot` - publishes valid robot_state_t + mocap_t at 100 Hz (a
   robot that never moves); states can be paused to make the input go stale.
+* :func:`assert_fault_edges_logged_once` - every fault edge in the status
+  stream has exactly one log line.
 
 Timing is only ever compared with generous margins: the machine is a noisy
 2-core VM, so the tests assert orderings and counts, not milliseconds.
@@ -16,142 +24,57 @@ Timing is only ever compared with generous margins: the machine is a noisy
 from __future__ import annotations
 
 import os
-import signal
 import socket
-import subprocess
-import sys
 import threading
 import time
-from collections.abc import Callable
 from pathlib import Path
 
-import ldlcm
-
 from lddaemon import protocol, transport
-
-REPO = Path(__file__).resolve().parents[2]
-NS = 1_000_000_000
-STOP_TIMEOUT_S = 15.0  # a clean exit after SIGTERM takes ~0.1 s; generous for a loaded VM
-
-
-def wait_until(pred: Callable[[], object], timeout_s: float, what: str, poll_s: float = 0.01):
-    """Poll ``pred`` until it returns something truthy (returned) or fail after ``timeout_s``."""
-    deadline = time.monotonic() + timeout_s
-    while True:
-        value = pred()
-        if value:
-            return value
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-        time.sleep(poll_s)
-
-
-class Proc:
-    """A Python subprocess (``python ARGS...``) started in the repo, output to ``log_path``."""
-
-    def __init__(self, args: list[str], log_path: Path, env: dict[str, str] | None = None):
-        self.log_path = log_path
-        self._log = open(log_path, "wb")  # noqa: SIM115 - closed in stop()/kill()
-        self.popen = subprocess.Popen([sys.executable, *args], cwd=REPO, stdout=self._log,
-                                      stderr=subprocess.STDOUT, env=env)
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid
-
-    def alive(self) -> bool:
-        return self.popen.poll() is None
-
-    def send(self, sig: int) -> None:
-        self.popen.send_signal(sig)
-
-    def log_text(self) -> str:
-        return self.log_path.read_text(errors="replace")
-
-    def stop(self, timeout_s: float = STOP_TIMEOUT_S) -> int:
-        """SIGTERM and wait; returns the exit code (fails if it does not exit in time)."""
-        if self.alive():
-            self.popen.send_signal(signal.SIGCONT)  # in case a test left it stopped
-            self.popen.send_signal(signal.SIGTERM)
-        try:
-            rc = self.popen.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            raise AssertionError(f"pid {self.pid} did not exit {timeout_s} s after SIGTERM; "
-                                 f"log:\n{self.log_text()[-3000:]}") from None
-        self._log.close()
-        return rc
-
-    def kill(self) -> None:
-        if self.alive():
-            self.popen.send_signal(signal.SIGCONT)
-            self.popen.kill()
-            self.popen.wait(5)
-        self._log.close()
+from lddaemon.daemon.supervisor import Fault, fault_names
+from lddaemon.rig import (  # noqa: F401 - re-exported for the tests
+    MALFORMED_KINDS,
+    NS,
+    REPO,
+    STOP_TIMEOUT_S,
+    LinkRelay,
+    Listener,
+    Proc,
+    Rig,
+    RigOptions,
+    daemon_proc,
+    fault_lines,
+    is_hold_command,
+    malformed_packet,
+    sim_proc,
+    status_line,
+    tick_rate_hz,
+    wait_until,
+)
 
 
-def daemon_proc(url: str, log_path: Path, *sets: str, env: dict[str, str] | None = None) -> Proc:
-    """``python -m lddaemon --url URL --set ...`` (real time, 100 Hz)."""
-    args = ["-m", "lddaemon", "--url", url]
-    for s in sets:
-        args += ["--set", s]
-    return Proc(args, log_path, env=env)
+def assert_fault_edges_logged_once(statuses: list, log: str, logs: str = "") -> dict[str, int]:
+    """Every fault start and clear in ``statuses`` ((recv_ns, daemon_status_t) of one daemon
+    run, complete) is logged exactly once in ``log`` (issue 7).
 
-
-def sim_proc(url: str, log_path: Path, scenario: str = "flat") -> Proc:
-    """``python -m sim_robot`` in real time (sim_robot.main.run behind its CLI)."""
-    return Proc(["-m", "sim_robot", "--url", url, "--clock", "realtime", "--scenario", scenario],
-                log_path)
-
-
-class Listener:
-    """Records the daemon's traffic: ``statuses``, ``commands``, ``states`` as (recv_ns, msg).
-
-    Lists are appended by the drain thread only (list.append is atomic);
-    read them through :meth:`snapshot`-style copies (``list(...)``).
+    Call after the daemon has exited, so that its log and the statuses are
+    complete. Returns the number of starts per fault name.
     """
-
-    def __init__(self, url: str):
-        self.tp = transport.Transport(url)
-        self.statuses: list[tuple[int, ldlcm.daemon_status_t]] = []
-        self.commands: list[tuple[int, ldlcm.robot_command_t]] = []
-        self.states: list[tuple[int, ldlcm.robot_state_t]] = []
-        def record(into: list) -> Callable[[object], None]:
-            return lambda m: into.append((time.monotonic_ns(), m))
-
-        self.tp.subscribe(transport.CH_STATUS, ldlcm.daemon_status_t,
-                          protocol.validate_daemon_status, on_message=record(self.statuses))
-        self.tp.subscribe(transport.CH_COMMAND, ldlcm.robot_command_t,
-                          on_message=record(self.commands))
-        self.tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, on_message=record(self.states))
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="listener", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            self.tp.drain(0.02)
-
-    def last_status(self) -> ldlcm.daemon_status_t | None:
-        return self.statuses[-1][1] if self.statuses else None
-
-    def wait_status(self, pred: Callable[[ldlcm.daemon_status_t], bool], timeout_s: float,
-                    what: str, after: int = 0) -> tuple[int, ldlcm.daemon_status_t]:
-        """First (index, status) at index >= ``after`` satisfying ``pred``."""
-        def find():
-            items = self.statuses
-            for i in range(after, len(items)):
-                if pred(items[i][1]):
-                    return i + 1  # truthy even for index 0
-            return None
-
-        i = wait_until(find, timeout_s, what) - 1
-        return i, self.statuses[i][1]
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(5)
-        self.tp.close()
+    ticks = [st.tick for _, st in statuses]
+    assert ticks == list(range(1, len(ticks) + 1)), "statuses missing: cannot compare"
+    starts = {}
+    prev = 0
+    edges = {f: [0, 0] for f in Fault}
+    for _, st in statuses:
+        assert st.fault_names == fault_names(st.faults)  # each fault shows by bit and by name
+        for f in Fault:
+            edges[f][0] += bool(st.faults & f and not prev & f)
+            edges[f][1] += bool(prev & f and not st.faults & f)
+        prev = st.faults
+    for f, (started, cleared) in edges.items():
+        assert len(fault_lines(log, "started", f.name)) == started, (f.name, logs)
+        assert len(fault_lines(log, "cleared", f.name)) == cleared, (f.name, logs)
+        starts[f.name] = started
+    return starts
 
 
 class NotifyManager:

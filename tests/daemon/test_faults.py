@@ -22,24 +22,21 @@ from __future__ import annotations
 import math
 import signal
 import time
-from dataclasses import dataclass
 
 import ldlcm
 import numpy as np
 import pytest
 from ldlcm import daemon_status_t as S
-from ldlcm import robot_command_t as C
 
 from lddaemon import transport
 from lddaemon.daemon.app import load_configs
-from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault, fault_names
+from lddaemon.daemon.supervisor import SAFE_FAULTS
 
-from .harness import Listener, Proc, daemon_proc, sim_proc, wait_until
+from . import harness
+from .harness import Rig, status_line
 
-STARTUP_S = 60.0  # [s] both processes up and the robot standing (~4 s unloaded)
-STANDUP_S = 1.0  # [s] stand-up move (default 2 s): shorter, to save test time
-STALE_TICKS = 3  # issue 7: stale state -> SAFE within 3 ticks (state_timeout_ms 30, 10 ms ticks)
 SIM_STALL_S = 0.2  # [s] simulator stopped; < safety.resume_within_s, so the daemon resumes
+STALE_TICKS = 3  # issue 7: stale state -> SAFE within 3 ticks (state_timeout_ms 30, 10 ms ticks)
 NAN_SEQ0 = 10**9  # seq of the injected NaN states: far from the simulator's own
 NAN_COUNT = 5
 NAN_GAP_S = 0.03  # [s] between injected NaN states (each in a tick of its own)
@@ -48,96 +45,25 @@ SETTLE_S = 0.3  # [s] for the last messages and log lines to arrive
 SAFETY = load_configs().daemon.safety
 
 
-@dataclass
-class Rig:
-    listener: Listener
-    sim: Proc
-    daemon: Proc
-
-    def logs(self) -> str:
-        return (f"--- daemon log:\n{self.daemon.log_text()[-4000:]}\n"
-                f"--- sim log:\n{self.sim.log_text()[-2000:]}")
-
-    def wait_status(self, pred, timeout_s, what, after=0):
-        try:
-            return self.listener.wait_status(pred, timeout_s, what, after)
-        except AssertionError as e:
-            raise AssertionError(f"{e}; last status: {status_line(self.listener.last_status())}\n"
-                                 f"{self.logs()}") from None
-
-    def command(self, seq: int) -> ldlcm.robot_command_t:
-        for _, c in reversed(self.listener.commands):
-            if c.seq == seq:
-                return c
-        raise AssertionError(f"command {seq} never seen on LD_COMMAND")
-
-
-def status_line(st) -> str:
-    if st is None:
-        return "none"
-    return (f"tick {st.tick} {st.mode_name} faults={st.fault_names or '-'} "
-            f"state_age {st.state_age_ms:.1f} ms rejected {st.rejected_messages}")
-
-
 @pytest.fixture
 def rig(tmp_path, udpm_url):
-    """Simulator + daemon, robot balancing."""
-    listener = Listener(udpm_url)
-    sim = sim_proc(udpm_url, tmp_path / "sim.log")
-    daemon = daemon_proc(udpm_url, tmp_path / "daemon.log", f"behaviour.standup_s={STANDUP_S}")
-    r = Rig(listener, sim, daemon)
+    """Simulator + daemon (lddaemon.rig.Rig), robot balancing."""
+    r = Rig(udpm_url, tmp_path).start()
     try:
-        r.wait_status(lambda st: st.mode == S.BALANCING, STARTUP_S, "BALANCING")
         time.sleep(0.2)  # a few ticks of balancing
         yield r
     finally:
-        daemon.kill()
-        sim.kill()
-        listener.close()
+        r.close()
 
 
 def is_hold_command(c: ldlcm.robot_command_t, q_hold) -> bool:
     """The damped posture hold of SAFE / of the exit command (Daemon.fill_hold_command)."""
-    return (list(c.servo_type) == [C.PD] * 12 and list(c.q_d) == list(q_hold)
-            and list(c.k) == [SAFETY.hold_kp] * 12 and list(c.b) == [SAFETY.hold_kd] * 12
-            and not any(c.qd_d) and not any(c.ff_d) and not any(c.tau_d)
-            and not any(x for leg in c.force_gain for row in leg for x in row)
-            and not any(x for f in c.f_d for x in f))
-
-
-def fault_lines(log: str, edge: str, name: str) -> list[str]:
-    """Log lines ``fault <edge>: A,B,...`` whose fault list holds ``name``."""
-    out = []
-    for line in log.splitlines():
-        _, sep, names = line.partition(f"fault {edge}: ")
-        if sep and name in names.split(","):
-            out.append(line)
-    return out
+    return harness.is_hold_command(c, q_hold, SAFETY.hold_kp, SAFETY.hold_kd)
 
 
 def assert_fault_edges_logged_once(rig: Rig) -> dict[str, int]:
-    """Every fault start and clear in the status stream is logged exactly once (issue 7).
-
-    Call after the daemon has exited, so that its log and the statuses are
-    complete. Returns the number of starts per fault name.
-    """
-    ticks = [st.tick for _, st in rig.listener.statuses]
-    assert ticks == list(range(1, len(ticks) + 1)), "statuses missing: cannot compare"
-    log = rig.daemon.log_text()
-    starts = {}
-    prev = 0
-    edges = {f: [0, 0] for f in Fault}
-    for _, st in rig.listener.statuses:
-        assert st.fault_names == fault_names(st.faults)  # each fault shows by bit and by name
-        for f in Fault:
-            edges[f][0] += bool(st.faults & f and not prev & f)
-            edges[f][1] += bool(prev & f and not st.faults & f)
-        prev = st.faults
-    for f, (started, cleared) in edges.items():
-        assert len(fault_lines(log, "started", f.name)) == started, (f.name, rig.logs())
-        assert len(fault_lines(log, "cleared", f.name)) == cleared, (f.name, rig.logs())
-        starts[f.name] = started
-    return starts
+    return harness.assert_fault_edges_logged_once(rig.listener.statuses, rig.daemon.log_text(),
+                                                  rig.logs())
 
 
 def test_stale_state_safe_within_3_ticks_logged_once(rig):
@@ -271,6 +197,7 @@ def test_sigterm_last_command_is_safe(rig):
                                            list(last.ff_d), list(last.q_d), list(q_last))
     # ... and it differs from what balancing sends (force control, feedforward).
     assert not is_hold_command(balancing, balancing.q_d)
-    wait_until(lambda: "safe command published" in rig.daemon.log_text(), 5.0, "the exit log line")
+    harness.wait_until(lambda: "safe command published" in rig.daemon.log_text(), 5.0,
+                       "the exit log line")
     print(f"last command seq {last.seq} (state {last.state_seq}): PD hold k={last.k[0]} "
           f"b={last.b[0]}; the sim kept running: {rig.sim.alive()}")

@@ -117,3 +117,34 @@ def test_main_help(argv, capsys):
     with pytest.raises(SystemExit):
         main(argv)
     assert "lockstep" in capsys.readouterr().out
+
+
+def test_lockstep_waits_for_the_answer_to_its_own_state(sim_cfg):
+    """A resent older command (the host timed out) does not end the lockstep wait: only
+    a command echoing the state just sent does (else runs would depend on load)."""
+    from lddaemon import config, transport
+    from lddaemon.robot import RobotConfig
+    from sim_robot.main import SimRunner
+    from sim_robot.protocol import command_to_msg
+    from sim_robot.scenarios import load_scenario
+    from sim_robot.servo import pd_hold
+
+    tp = transport.Transport("memq://")
+    runner = SimRunner(sim_cfg, config.load(RobotConfig, "robot"), load_scenario("flat"), "lockstep",
+                       tp, seed=0)
+    i = sim_cfg.initial
+    hold = pd_hold(nominal_posture(i.hip_rx, i.hip_ry, i.knee_ry), HOLD_K, HOLD_B)
+    runner.publish_state()  # state 0
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=1, utime=0, state_seq=0))
+    tp.drain(0.0)
+    assert runner.answered
+    runner.advance_period()
+    runner.publish_state()  # state 1
+    assert not runner.answered
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=1, utime=0, state_seq=0))  # resent
+    tp.drain(0.0)
+    assert not runner.answered
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=2, utime=0, state_seq=1))
+    tp.drain(0.0)
+    assert runner.answered
+    tp.close()
