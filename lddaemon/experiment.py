@@ -18,7 +18,11 @@ Metrics (all from truth unless named):
   trunk (truth trunk vs ``daemon_status_t.trunk_target``): how well the leg
   put the foot where the plan wanted it relative to the body;
 * ``cycles``: completed crawl cycles (four touch-downs each);
-* timing and fault counters from the last daemon status.
+* timing and fault counters from the last daemon status;
+* ``walk_ended`` (the daemon ended the walk: BALANCING after the course, or
+  STANDING_UP/SITTING/LIMP after an aborted one), ``sim_time_s``, and where
+  the robot ended: ``final_trunk_x_m`` and ``final_feet_x_m`` (truth, W, legs
+  FL, FR, HL, HR).
 """
 
 from __future__ import annotations
@@ -143,32 +147,59 @@ class WalkMonitor:
             "rejected_messages": int(s.rejected_messages) if s else 0,
             "final_mode": s.mode_name if s else "none",
             "final_faults": s.fault_names if s else "",
+            # Where the robot ended (truth, last SIM_TRUTH): for pass criteria such as
+            # "all four feet beyond the obstacle" (tools/table1.py).
+            "walk_ended": bool(self.walked),
+            "sim_time_s": round(self.t, 3),
+            "final_trunk_x_m": round(float(self.truth.qpos[0]), 4) if self.truth else None,
+            "final_feet_x_m": ([round(float(p[0]), 4) for p in self.truth.p_WF]
+                               if self.truth else None),
         }
 
 
 def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float = 2.0,
                       speed_mps: float = 0.08, url: str = transport.DEFAULT_URL, seed: int = 0,
                       scenario_overrides: dict | None = None, max_sim_s: float | None = None,
-                      stop_when_fallen: bool = True) -> dict:
+                      stop_when_fallen: bool = True, planner_overrides: dict | None = None) -> dict:
     """Stand up and walk ``distance_m`` with ``controller`` on ``scenario``, in lockstep.
 
-    Runs the real entry points (``sim_robot.main.run`` and
-    ``lddaemon.daemon.app.run``) in two threads talking LCM at ``url`` and
-    returns :meth:`WalkMonitor.summary`. Reproducible for a seed.
+    Returns :meth:`WalkMonitor.summary`. With a udpm ``url``: the real entry
+    points (``sim_robot.main.run`` and ``lddaemon.daemon.app.run``) in two
+    threads talking LCM, as the two processes do; reproducible for a seed on a
+    quiet machine, but under heavy load a run can take another path (the
+    daemon's wall-clock fallbacks, docs/planning.md). With ``memq://``: the
+    simulator and the daemon in this one thread on one transport
+    (:func:`sim_robot.main.lockstep_pair`), bit-reproducible for a seed
+    whatever the load. ``planner_overrides``: dotted keys of
+    config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``.
     """
+    import dataclasses
     import threading
 
+    from lddaemon import config as configlib
     from lddaemon.daemon import app
+    from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
 
     cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
                                        "behaviour.walk_distance_m": distance_m,
                                        "behaviour.speed_mps": speed_mps})
+    if planner_overrides:
+        cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
     # Stand-up + balance, the walk at the desired speed, and the plan's start/stop.
     max_sim_s = max_sim_s or 6.0 + 1.5 * distance_m / speed_mps
-    stop = threading.Event()
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
+    if url.startswith("memq://"):
+        try:
+            for _ in sim_main.lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
+                                            scenario_overrides=scenario_overrides):
+                if monitor.walked or (stop_when_fallen and monitor.falls):
+                    break
+        finally:
+            tp.close()
+        return monitor.summary(controller)
+    stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(
         scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
         stop_event=stop, scenario_overrides=scenario_overrides))

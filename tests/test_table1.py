@@ -1,0 +1,140 @@
+"""tools/table1.py: the pass criterion and the table on synthetic summaries, WalkMonitor's end
+position fields, and one short real run whose row must carry what the table needs."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+
+import ldlcm
+import pytest
+
+from lddaemon import robot
+from lddaemon.experiment import WalkMonitor
+
+_spec = importlib.util.spec_from_file_location("table1", robot.REPO_ROOT / "tools" / "table1.py")
+table1 = importlib.util.module_from_spec(_spec)
+sys.modules["table1"] = table1
+_spec.loader.exec_module(table1)
+
+END = table1.BOARD_END_X  # 0.40: the board spans x = 0.30 .. 0.40 m
+
+
+def summary(falls=0, trunk=0.8, feet=(0.9, 0.9, 0.7, 0.7), **kw) -> dict:
+    return {"falls": falls, "final_trunk_x_m": trunk, "final_feet_x_m": list(feet), **kw}
+
+
+def run(controller, height, outcome, seed=0, **kw) -> dict:
+    return {"controller": controller, "height_cm": height, "seed": seed, "outcome": outcome, **kw}
+
+
+def test_board_geometry_matches_the_scenario_file():
+    assert table1._board_geometry() == pytest.approx((table1.BOARD_START_X, table1.BOARD_END_X))
+
+
+def test_pass_needs_no_fall_and_everything_beyond_the_board():
+    assert table1.judge(summary())[0] == "P"
+    # A fall on the board is F, whatever the positions.
+    assert table1.judge(summary(falls=1))[0] == "F"
+    assert table1.judge(summary(falls=1, trunk=0.2, feet=(0.29, 0.28, 0.08, 0.08)))[0] == "F"
+    # A fall with every foot well short of the board: never reached it (the paper's X).
+    assert table1.judge(summary(falls=1, trunk=-0.1, feet=(0.04, 0.04, -0.08, -0.04)))[0] == "X"
+    # No fall, but a hind foot still on (or touching) the board: not passed (S: stopped short).
+    assert table1.judge(summary(feet=(0.6, 0.6, END + 0.005, 0.6)))[0] == "S"
+    assert table1.judge(summary(feet=(0.6, 0.6, END + table1.FOOT_RADIUS + 0.001, 0.6)))[0] == "P"
+    # No fall, stopped in front of the board (the daemon aborted the walk).
+    assert table1.judge(summary(trunk=0.25, feet=(0.29, 0.29, 0.1, 0.1)))[0] == "S"
+    # No result at all.
+    assert table1.judge({"error": "boom"})[0] == "F"
+    assert table1.judge(summary(trunk=None))[0] == "F"
+
+
+def test_cell_text():
+    assert table1.cell_text(["P"] * 10) == "P"
+    assert table1.cell_text(["F"] * 3) == "F"
+    assert table1.cell_text(["X"] * 3) == "X"
+    assert table1.cell_text(["S"] * 3) == "S"
+    assert table1.cell_text(["X", "F"]) == "F"
+    assert table1.cell_text(["S", "F"]) == "F"
+    assert table1.cell_text(["P"] * 7 + ["F"] * 3) == "7/10"
+    assert table1.cell_text([]) == ""
+
+
+def test_markdown_table_has_the_papers_shape():
+    runs = []
+    for seed in range(2):
+        runs += [run("HG-PD", 1.0, "P", seed, foothold_error_trunk_mm=10.0, foothold_error_mm=50.0),
+                 run("HG-PD", 4.0, "F", seed),
+                 run("LG-PD", 1.0, "X", seed),
+                 run("LG-F/ID", 4.0, "P" if seed else "F", seed),
+                 run("MG-ID", 4.0, "S", seed),
+                 run("HG-PD", "flat", "P", seed, falls=0, foothold_error_trunk_mm=8.0 + seed,
+                     foothold_error_mm=40.0),
+                 run("LG-PD", "flat", "F", seed, falls=1)]
+    runs.append(run("HG-F", 1.0, "F", error="crashed"))  # errors are not counted
+    md = table1.format_markdown(runs, heights=(1.0, 4.0))
+    lines = md.splitlines()
+    header = next(line for line in lines if line.startswith("| obstacle"))
+    assert header.split("|")[2:-1] == [f" {c} " for c in table1.CONTROLLERS]
+    row = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]]
+           for line in lines if line.startswith("| ")}
+    col = {c: i for i, c in enumerate(table1.CONTROLLERS)}
+    # The measured table comes first; dict() keeps the last row of a label, so read in order.
+    measured = [line for line in lines if line.startswith("| 1.0 ") or line.startswith("| 4.0 ")]
+    m1, m4 = ([c.strip() for c in m.split("|")[2:-1]] for m in measured[:2])
+    assert m1[col["HG-PD"]] == "P" and m1[col["LG-PD"]] == "X" and m1[col["HG-F"]] == ""
+    assert m4[col["HG-PD"]] == "F" and m4[col["LG-F/ID"]] == "1/2" and m4[col["MG-ID"]] == "S"
+    assert row["flat: foothold error rel. trunk [mm]"][col["HG-PD"]] == "8.5"
+    assert row["flat: foothold error rel. trunk [mm]"][col["LG-PD"]] == "fail"
+    assert row["passed board runs: rel. trunk [mm]"][col["HG-PD"]] == "10.0"
+    assert row["paper sim, avg. tracking [mm]"][col["LG-F/ID"]] == "6.3"
+    assert row["paper sim, avg. tracking [mm]"][col["LG-PD"]] == "fail"
+    # The paper's table follows, with its 6.5 cm row; then the agreement count.
+    assert row["6.5"][col["LG-F/ID"]] == "P" and row["7.0"][col["LG-F/ID"]] == "F"
+    assert "Agreement with the paper" in md and "LG-F/ID 4.0 cm: measured 1/2, paper P" in md
+    assert "MG-ID 4.0 cm: measured S, paper P" in md and "HG-PD 4.0 cm" not in md.split("Cells that")[1]
+
+
+def test_paper_transcription_is_complete():
+    for h, cells in table1.PAPER_TABLE1A.items():
+        assert len(cells) == 12, h
+    assert len(table1.PAPER_TRACKING_MM) == 12
+
+
+class _FakeTransport:
+    def __init__(self):
+        self.handlers = {}
+
+    def subscribe(self, channel, _type, on_message):
+        self.handlers[channel] = on_message
+
+
+def test_walk_monitor_reports_where_the_robot_ended():
+    tp = _FakeTransport()
+    mon = WalkMonitor(tp)
+    assert mon.summary("X")["final_feet_x_m"] is None
+    truth = ldlcm.sim_truth_t()
+    truth.utime = 2_000_000
+    truth.qpos = [0.5] + [0.0] * 18
+    truth.p_WF = [[0.6, 0.1, 0.0], [0.61, -0.1, 0.0], [0.4, 0.1, 0.0], [0.41, -0.1, 0.0]]
+    from lddaemon import transport
+    tp.handlers[transport.CH_SIM_TRUTH](truth)
+    s = mon.summary("X")
+    assert s["final_trunk_x_m"] == 0.5
+    assert s["final_feet_x_m"] == [0.6, 0.61, 0.4, 0.41]
+    assert s["walk_ended"] is False and s["sim_time_s"] == 2.0
+
+
+@pytest.mark.slow
+def test_one_real_run_has_the_fields_the_table_needs(udpm_url):
+    # One lockstep walk over udpm in the namespace, the way the campaign runs it (about 3 s).
+    row = table1.run_one({"controller": "HG-PD", "height_cm": 1.0, "seed": 0, "course_m": 0.8,
+                          "speed_mps": 0.08, "url": udpm_url})
+    assert "error" not in row, row.get("error")
+    for key in ("controller", "height_cm", "seed", "falls", "distance_m", "final_trunk_x_m",
+                "final_feet_x_m", "walk_ended", "foothold_error_mm", "foothold_error_trunk_mm",
+                "wall_s"):
+        assert key in row, key
+    assert len(row["final_feet_x_m"]) == robot.NUM_LEGS
+    outcome, reason = table1.judge(row)
+    assert outcome in ("P", "F", "X") and reason
