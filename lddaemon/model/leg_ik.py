@@ -353,6 +353,10 @@ def leg_ik_acceleration(leg: int, q_leg: np.ndarray, qd_leg: np.ndarray,
 ZERO3 = (0.0, 0.0, 0.0)
 # Shrink factors tried, in order, on an unreachable target (leg_ik_motion_clamped).
 WORKSPACE_SHRINK = (0.998, 0.995, 0.99, 0.98, 0.96, 0.93, 0.9)
+LIMIT_SHRINK = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1, 0.0)
+# Per leg, the foot straight below its hip_ry joint at mid reach, in B [m].
+_SAFE_POINT = tuple((hx, hy + d, hz - 0.5 * sum(REACH_RANGE[leg]))
+                    for leg, (hx, hy, hz, d, _, _) in enumerate(_CONST))
 
 
 def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
@@ -360,22 +364,27 @@ def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
 
     Returns ``(q_leg, qd_leg, qdd_leg, clamped)``. A target out of reach (or at
     a singular posture) is moved towards the hip_rx joint along the line
-    joining them, by the first factor of :data:`WORKSPACE_SHRINK` that works,
-    and then held (zero rate and acceleration): the leg stretches as far as
-    it can in that direction instead of the controller failing. Raises the
-    last error if no factor works.
+    joining them, by the first factor of :data:`WORKSPACE_SHRINK` that works;
+    a target that needs a joint beyond its limits is moved towards the foot
+    below the hip (:data:`LIMIT_SHRINK`). The clamped target is held (zero
+    rate and acceleration): the leg goes as far as it can in that direction
+    instead of the controller failing.
     """
     try:
         return (*leg_ik_motion(leg, p_BF_B, v_BF_B, a_BF_B), False)
     except (UnreachableError, SingularLegError) as e:
         error = e
-    hip = robot.P_B_HIPRX[leg]
-    d = [float(p_BF_B[i]) - hip[i] for i in range(3)]
-    for k in WORKSPACE_SHRINK:
-        try:
-            return (*leg_ik_motion(leg, [hip[i] + k * d[i] for i in range(3)], ZERO3, ZERO3), True)
-        except (UnreachableError, SingularLegError) as e:
-            error = e
+    # Out of reach: towards the hip_rx joint. Beyond a joint limit (e.g. hip_rx for a
+    # foot high and wide): towards the foot under its hip at mid reach, which every leg
+    # reaches (tests/model), so the last factor, 0, always works.
+    for centre, factors in ((robot.P_B_HIPRX[leg], WORKSPACE_SHRINK), (_SAFE_POINT[leg], LIMIT_SHRINK)):
+        d = [float(p_BF_B[i]) - centre[i] for i in range(3)]
+        for k in factors:
+            try:
+                return (*leg_ik_motion(leg, [centre[i] + k * d[i] for i in range(3)], ZERO3, ZERO3),
+                        True)
+            except (UnreachableError, SingularLegError) as e:
+                error = e
     raise error
 
 

@@ -242,3 +242,23 @@ def test_clamped_motion_stretches_towards_an_unreachable_target():
         # A reachable target is untouched.
         q0, _, _, clamped0 = leg_ik_motion_clamped(leg, p, (0, 0, 0), (0, 0, 0))
         assert not clamped0 and np.allclose(q0, q, atol=1e-9)
+
+
+def test_clamped_motion_pulls_a_target_beyond_a_joint_limit_towards_the_hip():
+    """Feet high and wide (swings over unperceived blocks with the trunk shifted
+    sideways; targets logged on the demo course) need hip_rx beyond its limit: the
+    clamped IK returns angles within the limits instead of raising."""
+    from lddaemon.model.leg_ik import _SAFE_POINT, UnreachableError, leg_fk, leg_ik, leg_ik_motion_clamped
+
+    for leg in range(robot.NUM_LEGS):
+        leg_ik(leg, _SAFE_POINT[leg])  # the fallback's centre is reachable
+    for leg, target in ((2, (-0.1097, 0.0863, -0.0311)), (0, (0.1044, 0.0895, -0.0359))):
+        wide = np.array(target)  # [m] in B
+        with pytest.raises(UnreachableError, match="hip_rx"):
+            leg_ik(leg, wide)
+        q, qd, qdd, clamped = leg_ik_motion_clamped(leg, wide, (0.1, 0, 0), (1.0, 0, 0))
+        assert clamped and qd == (0.0, 0.0, 0.0) and qdd == (0.0, 0.0, 0.0)
+        lo, hi = robot.Q_MIN[robot.leg_slice(leg)], robot.Q_MAX[robot.leg_slice(leg)]
+        assert np.all(np.array(q) >= lo) and np.all(np.array(q) <= hi)
+        p = leg_fk(leg, np.array(q))
+        assert np.linalg.norm(p - wide) < 0.5 * np.linalg.norm(np.array(_SAFE_POINT[leg]) - wide)
