@@ -33,6 +33,9 @@ estimator:
   joint_rate_time_constant: 0.0  # [s] 0: joint rates used as measured
   orientation_gain: 0.2        # fraction of the IMU-VICON attitude error corrected per frame
   contact_force: 1.5           # [N] normal foot force above which a foot is in contact
+  mocap_max_jump: 0.05         # [m] a VICON trunk position this far from the last one is an outlier
+  mocap_max_turn: 0.35         # [rad] so is an orientation this far (20 deg) from the estimate
+  mocap_relock_frames: 10      # outliers in a row after which VICON is believed again
 
 realtime:
   enabled: false               # true: apply the options below at start-up (needs privileges)

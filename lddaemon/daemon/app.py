@@ -49,6 +49,10 @@ log = logging.getLogger("lddaemon")
 
 # Lockstep: wall time without a robot state after which it counts as stale [s].
 LOCKSTEP_STALE_S = 2.0
+# [s] of robot time: a state at most this much older than the last one used was
+# reordered by the link (jitter of tens of ms) and is dropped; an older one is a
+# restarted robot whose clock began again.
+REORDER_WINDOW_S = 0.5
 PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
 
 
@@ -203,6 +207,7 @@ class Daemon:
         self.joint_traj: JointTrajectory | None = None
         self.hold_q = np.zeros(NUM_JOINTS)
         self.last_state: ldlcm.robot_state_t | None = None
+        self.reordered_states = 0  # states that arrived after a newer one (dropped)
         self.last_mocap_frame = -1
         self.mocap_recv_ns = 0
         self.mocap_sender_latency = 0.0
@@ -323,6 +328,22 @@ class Daemon:
         self.wbc.set_config(cfgs.controller)
         log.info("reloaded controller and planner parameters")
 
+    def _is_reordered(self, state: ldlcm.robot_state_t) -> bool:
+        """True (counted in ``reordered_states``) for a state older than the last one used,
+        by at most REORDER_WINDOW_S of robot time: link jitter delivered it late. An
+        older one still is a restarted robot (its clock starts again) and is taken."""
+        last = self.last_state
+        if last is None:
+            return False
+        age_us = last.utime - state.utime
+        if 0 < age_us <= REORDER_WINDOW_S * 1e6 or (age_us == 0 and state.seq == last.seq):
+            self.reordered_states += 1
+            if self.reordered_states == 1:
+                log.warning("robot state %d arrived after state %d: dropped (counted from now on)",
+                            state.seq, last.seq)
+            return True
+        return False
+
     def take_repeated_state(self) -> bool:
         """Lockstep: True (and consumed) if the fresh state is one already controlled.
 
@@ -346,16 +367,22 @@ class Daemon:
         observed = Fault.DEADLINE if overran else Fault(0)
         d = self.cfgs.daemon
         state = self.state_in.take()
+        if state is not None and self._is_reordered(state):
+            state = None  # an older state overtaken on the link: this tick has none
         if state is not None:
             self.last_state = state
         mocap = self.mocap_in.take()
         if mocap is not None and mocap.frame_number != self.last_mocap_frame:
             self.last_mocap_frame = mocap.frame_number
-            if mocap.trunk_age == 0:  # a frame that did not see the trunk does not refresh its pose
+            if not self.estimator.update_mocap(mocap.frame_number, mocap.trunk_pos, mocap.trunk_quat,
+                                               mocap.trunk_age):
+                observed |= Fault.BAD_INPUT  # an outlier pose: rejected, not used
+                if self.estimator.mocap_rejected == 1:
+                    log.warning("VICON frame %d rejected: its trunk pose jumps (counted from now on)",
+                                mocap.frame_number)
+            elif mocap.trunk_age == 0:  # only a frame that saw the trunk refreshes its pose
                 self.mocap_recv_ns = self.mocap_in.recv_ns
                 self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
-            self.estimator.update_mocap(mocap.frame_number, mocap.trunk_pos, mocap.trunk_quat,
-                                        mocap.trunk_age)
         hm = self.heightmap_in.take()
         if hm is not None:
             self.heightmap = protocol.heightmap_from_message(hm)  # None if degenerate: flat
@@ -476,11 +503,15 @@ class Daemon:
                 self._hold_reference(ref)
                 self._finish_command(ref, spec)
                 return
+            # A frozen robot holds its joints (its watchdog): the plan waits with it, so that
+            # the references do not jump ahead when the robot is re-enabled.
+            advance = not observed & Fault.ROBOT_FROZEN
             if mode == Mode.WALKING:
                 if self.plan_t == 0.0:
                     self.walk_start_x = est.p_WB[0]
-                self.plan_t = min(self.plan_t + self.period, self.plan.duration)
-            elif mode == Mode.STOPPING and not self.is_four_leg(self.plan_t):
+                if advance:
+                    self.plan_t = min(self.plan_t + self.period, self.plan.duration)
+            elif mode == Mode.STOPPING and advance and not self.is_four_leg(self.plan_t):
                 self.plan_t = min(self.plan_t + self.period, self.plan.duration)
             self._track_touchdown(self.plan.phase_at(self.plan_t).swing_leg)
             if mode in (Mode.WALKING, Mode.STOPPING):  # a swing foot on unperceived terrain stops there

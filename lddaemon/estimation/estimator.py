@@ -37,7 +37,13 @@ class EstimatorConfig:
     Time constants in seconds; ``mocap_period`` the nominal VICON frame period
     [s]; ``contact_force`` the normal force [N] above which a foot counts as
     in contact; ``yaw_gain`` / ``tilt_gain`` the fraction of the VICON-IMU
-    orientation error corrected per fresh frame.
+    orientation error corrected per fresh frame. VICON outliers: a fresh frame
+    whose position is more than ``mocap_max_jump`` [m] from the last accepted
+    one, or whose orientation is more than ``mocap_max_turn`` [rad] from the
+    estimate, is rejected (a corrupted or swapped pose: one such frame would
+    otherwise tilt the estimate into a false fall); after
+    ``mocap_relock_frames`` rejections in a row the frames are believed again
+    (the robot really moved, e.g. carried).
     """
 
     mocap_period: float = 0.01
@@ -46,10 +52,14 @@ class EstimatorConfig:
     joint_rate_time_constant: float = 0.0
     orientation_gain: float = 0.2
     contact_force: float = 1.5
+    mocap_max_jump: float = 0.05
+    mocap_max_turn: float = 0.35
+    mocap_relock_frames: int = 10
 
     def __post_init__(self):
         for name in ("mocap_period", "velocity_time_constant", "gyro_time_constant",
-                     "joint_rate_time_constant", "contact_force"):
+                     "joint_rate_time_constant", "contact_force", "mocap_max_jump", "mocap_max_turn",
+                     "mocap_relock_frames"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.mocap_period <= 0.0:
@@ -161,6 +171,8 @@ class TrunkEstimator:
         self._last_frame: int | None = None
         self._p_mocap = (0.0, 0.0, 0.0)  # VICON trunk position of the newest fresh frame [m, W]
         self._v_mocap = (0.0, 0.0, 0.0)  # low-passed VICON trunk velocity [m/s, W]
+        self._rejected_run = 0  # outlier frames rejected in a row
+        self.mocap_rejected = 0  # outlier frames rejected in total
         self.estimate = TrunkEstimate(
             t=0.0, p_WB=np.zeros(3), quat_WB=np.array([0.0, 0.0, 0.0, 1.0]), v_WB_W=np.zeros(3),
             w_WB_B=np.zeros(3), q=np.zeros(NUM_JOINTS), qd=np.zeros(NUM_JOINTS),
@@ -171,17 +183,33 @@ class TrunkEstimator:
     def has_pose(self) -> bool:
         return self._has_pose
 
-    def update_mocap(self, frame_number: int, p_WB, quat_WB, age: int) -> None:
+    def update_mocap(self, frame_number: int, p_WB, quat_WB, age: int) -> bool:
         """Feed a motion-capture frame (call only for new frame numbers).
 
         ``p_WB`` (3,) [m] and ``quat_WB`` (4,) (x, y, z, w), any sequences.
         ``age`` is the trunk's age in frames (0 fresh); stale or never-seen
-        poses are ignored.
+        poses are ignored. Returns False for a frame rejected as an outlier
+        (counted in ``mocap_rejected``; see :class:`EstimatorConfig`).
         """
         if age != 0:
-            return
+            return True
         cfg = self.config
         px, py, pz = float(p_WB[0]), float(p_WB[1]), float(p_WB[2])
+        qx, qy, qz, qw = (float(c) for c in quat_WB)
+        n = _norm4(qx, qy, qz, qw)
+        quat = (qx / n, qy / n, qz / n, qw / n)
+        if self._has_pose and self._rejected_run < cfg.mocap_relock_frames:
+            lx, ly, lz = self._p_mocap
+            ex, ey, ez, ew = self.estimate.quat_WB.tolist()
+            dot = abs(ex * quat[0] + ey * quat[1] + ez * quat[2] + ew * quat[3])
+            turn = 2.0 * math.acos(min(1.0, dot))
+            if _norm3(px - lx, py - ly, pz - lz) > cfg.mocap_max_jump or turn > cfg.mocap_max_turn:
+                self._rejected_run += 1
+                self.mocap_rejected += 1
+                return False
+        if self._rejected_run >= cfg.mocap_relock_frames:  # believed again: start over from it
+            self._has_pose, self._last_frame, self._v_mocap = False, None, (0.0, 0.0, 0.0)
+        self._rejected_run = 0
         if self._last_frame is not None and frame_number > self._last_frame:
             dt = (frame_number - self._last_frame) * cfg.mocap_period
             alpha = _lowpass_alpha(dt, cfg.velocity_time_constant)
@@ -190,9 +218,6 @@ class TrunkEstimator:
                              vz + alpha * ((pz - lz) / dt - vz))
         self._last_frame = frame_number
         self._p_mocap = (px, py, pz)
-        qx, qy, qz, qw = (float(c) for c in quat_WB)
-        n = _norm4(qx, qy, qz, qw)
-        quat = (qx / n, qy / n, qz / n, qw / n)
         est = self.estimate
         if not self._has_pose:
             est.quat_WB[:] = quat
@@ -201,6 +226,7 @@ class TrunkEstimator:
             # Correct the attitude a fraction of the way towards VICON.
             est.quat_WB[:] = quat_slerp_towards(est.quat_WB.tolist(), quat, cfg.orientation_gain)
         self._has_pose = True
+        return True
 
     def update_robot(self, t: float, q, qd, gyro_B, acc_B, foot_force_L, mocap_latency: float,
                      R_WL: np.ndarray | None = None) -> TrunkEstimate:

@@ -1,0 +1,84 @@
+"""The daemon against what the robot link does: a frozen robot, reordered states
+(docs/faults.md, bugs 7 and 8).
+
+Frozen: the walk plan waits while the robot reports FROZEN.
+
+Simulator and daemon in lockstep in this thread over memq:// (the loop of
+sim_robot.main.lockstep_pair, with the objects at hand): once walking, the
+simulated servo is put into its watchdog FROZEN state before each state is
+published, as if commands had stopped arriving. The daemon must not advance its
+plan clock while the states say FROZEN (else the references jump ahead by the
+frozen time at re-enable), and it does advance again afterwards.
+"""
+
+from __future__ import annotations
+
+from lddaemon import transport
+from lddaemon.daemon import app, rate
+from lddaemon.daemon.supervisor import Mode
+from sim_robot.main import SimRunner, _load, _no_wait
+from sim_robot.servo import Servo
+
+WALK_S = 4.5  # [s] simulated: stand-up 2 s + balancing 0.5 s, then walking
+FROZEN_PERIODS = 30  # 0.3 s of frozen states
+
+
+def test_plan_clock_waits_while_the_robot_is_frozen():
+    tp = transport.Transport("memq://")
+    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True, "behaviour.balance_s": 0.5})
+    cfg, robot_cfg, scenario = _load(None, None, "flat", None)
+    runner = SimRunner(cfg, robot_cfg, scenario, "lockstep", tp, seed=0)
+    daemon = app.Daemon(cfgs, tp, lockstep=True)
+    pacer = rate.LockstepPacer(daemon.state_in, round(cfgs.daemon.period_s * rate.NS_PER_S), timeout_s=0.0)
+    runner.start_lockstep()
+
+    def period(freeze: bool) -> None:
+        if freeze:
+            runner.sim.servo.mode = Servo.FROZEN
+        runner.publish_state()
+        tp.drain(0.0)
+        if daemon.state_in.fresh:
+            daemon.step(pacer, _no_wait)
+            tp.drain(0.0)
+        runner.advance_period()
+
+    try:
+        while runner.sim.t < WALK_S - 1e-9:
+            period(False)
+        assert daemon.supervisor.mode == Mode.WALKING and daemon.plan_t > 0.5
+        t_frozen = daemon.plan_t
+        for _ in range(FROZEN_PERIODS):
+            period(True)
+        assert daemon.plan_t == t_frozen  # exactly: not one period further
+        for _ in range(10):
+            period(False)
+        assert daemon.plan_t > t_frozen + 0.05  # walking on after re-enable
+    finally:
+        daemon.close()
+        tp.close()
+
+
+def test_a_state_overtaken_on_the_link_is_dropped_a_restarted_robot_is_not():
+    """Newest by robot time wins, not newest received (docs/faults.md, bug 8): with link
+    jitter a state can arrive after a newer one; the estimator would see time go back."""
+    from lddaemon import protocol
+    from lddaemon.daemon.app import REORDER_WINDOW_S
+
+    tp = transport.Transport("memq://")
+    daemon = app.Daemon(app.load_configs("daemon"), tp)
+    try:
+        def deliver(seq: int, utime_us: int) -> None:
+            tp.publish(transport.CH_STATE, protocol.new_state(seq=seq, utime=utime_us))
+            tp.drain(0.0)
+            daemon.tick(1_000_000 + seq)
+
+        deliver(10, 100_000)
+        deliver(9, 90_000)  # 10 ms older: reordered by the link
+        assert daemon.last_state.seq == 10 and daemon.reordered_states == 1
+        deliver(11, 110_000)
+        assert daemon.last_state.seq == 11
+        deliver(0, 110_000 - round(2 * REORDER_WINDOW_S * 1e6))  # the robot restarted: its clock too
+        assert daemon.last_state.seq == 0 and daemon.reordered_states == 1
+    finally:
+        daemon.close()
+        tp.close()
