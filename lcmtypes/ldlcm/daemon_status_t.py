@@ -54,6 +54,12 @@ class daemon_status_t(object):
     """ An exception in the control step (caught, safe command sent). """
     DEADLINE = 128
     """ The last tick overran its period. """
+    ROBOT_UNDERVOLTAGE = 256
+    """ The robot reports UNDERVOLTAGE (battery low; reported, the walk goes on). """
+    ROBOT_KILLSWITCH = 512
+    """ The robot reports its KILLSWITCH (motor power cut): SAFE. """
+    ROBOT_REFUSED = 1024
+    """ The robot refused the last command (a daemon bug: reported and logged). """
 
     def __init__(self):
         self.utime = 0

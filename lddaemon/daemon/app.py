@@ -155,6 +155,21 @@ def load_configs(daemon_file: str = "daemon", overrides: dict | None = None) -> 
     )
 
 
+# robot_state_t status flags the daemon reports as its own faults (ROBOT_FROZEN has its
+# own handling: re-enable, plan clock held)
+_ROBOT_FLAG_FAULTS = ((ldlcm.robot_state_t.UNDERVOLTAGE, Fault.ROBOT_UNDERVOLTAGE),
+                      (ldlcm.robot_state_t.KILLSWITCH, Fault.ROBOT_KILLSWITCH),
+                      (ldlcm.robot_state_t.COMMAND_REFUSED, Fault.ROBOT_REFUSED))
+
+
+def _robot_faults(status: int) -> Fault:
+    f = Fault(0)
+    for flag, fault in _ROBOT_FLAG_FAULTS:
+        if status & flag:
+            f |= fault
+    return f
+
+
 class Daemon:
     """One control tick at a time; see the module docstring.
 
@@ -406,6 +421,7 @@ class Daemon:
                                                   np.asarray(s.foot_force), mocap_latency, self.model.R_WL)
             else:
                 est = self.estimator.estimate
+            observed |= _robot_faults(s.status)
             frozen = bool(s.status & ldlcm.robot_state_t.FROZEN)
             if frozen:
                 observed |= Fault.ROBOT_FROZEN

@@ -44,10 +44,14 @@ class Fault(enum.IntFlag):
     ESTOP = _S.ESTOP
     CONTROL_ERROR = _S.CONTROL_ERROR
     DEADLINE = _S.DEADLINE
+    ROBOT_UNDERVOLTAGE = _S.ROBOT_UNDERVOLTAGE
+    ROBOT_KILLSWITCH = _S.ROBOT_KILLSWITCH
+    ROBOT_REFUSED = _S.ROBOT_REFUSED
 
 
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
-SAFE_FAULTS = Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
+SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
+               | Fault.ROBOT_KILLSWITCH)
 
 
 def fault_names(faults: int) -> str:

@@ -82,3 +82,35 @@ def test_a_state_overtaken_on_the_link_is_dropped_a_restarted_robot_is_not():
     finally:
         daemon.close()
         tp.close()
+
+
+def test_the_robots_own_fault_flags_become_daemon_faults():
+    """UNDERVOLTAGE, KILLSWITCH and COMMAND_REFUSED in robot_state_t.status show in
+    daemon_status_t (docs/faults.md, bug 5); the kill switch (motor power cut) is SAFE."""
+    from ldlcm import daemon_status_t, robot_state_t
+
+    from lddaemon import protocol
+    from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault
+
+    assert Fault.ROBOT_KILLSWITCH in SAFE_FAULTS and Fault.ROBOT_UNDERVOLTAGE not in SAFE_FAULTS
+    tp = transport.Transport("memq://")
+    status = tp.subscribe(transport.CH_STATUS, daemon_status_t)
+    daemon = app.Daemon(app.load_configs("daemon"), tp)
+    pacer = rate.LockstepPacer(daemon.state_in, 10_000_000, timeout_s=0.0)
+    try:
+        flags = (robot_state_t.UNDERVOLTAGE, robot_state_t.KILLSWITCH, robot_state_t.COMMAND_REFUSED)
+        faults = (Fault.ROBOT_UNDERVOLTAGE, Fault.ROBOT_KILLSWITCH, Fault.ROBOT_REFUSED)
+        for k, (flag, fault) in enumerate(zip(flags, faults, strict=True)):
+            st = protocol.new_state(seq=k, utime=10_000 * (k + 1))
+            st.status |= flag
+            tp.publish(transport.CH_STATE, st)
+            tp.drain(0.0)
+            daemon.step(pacer, _no_wait)
+            tp.drain(0.0)
+            got = status.take()
+            assert got.faults & fault and fault.name in got.fault_names
+            assert got.faults & ~fault & (Fault.ROBOT_UNDERVOLTAGE | Fault.ROBOT_KILLSWITCH
+                                          | Fault.ROBOT_REFUSED) == 0
+    finally:
+        daemon.close()
+        tp.close()
