@@ -453,6 +453,7 @@ class Daemon:
             self._control_failed = True
             self.supervisor.force(Mode.SAFE)
             self.fill_safe_command()
+        self._log_ignored_requests()
         self.requests.clear()
         self._log_fault_edges()
         self.healthy = not (self.supervisor.faults.active & (Fault.STALE_STATE | Fault.CONTROL_ERROR))
@@ -461,6 +462,15 @@ class Daemon:
             self.ready_sent = True
             self.notifier.ready("first robot state received")
             log.info("robot state received: ready")
+
+    def _log_ignored_requests(self) -> None:
+        """An operator START / STAND / STOP that arrives in SAFE is not acted on (nor kept for
+        later: a walk must not start by itself when a fault clears); say so."""
+        r, sv = self.requests, self.supervisor
+        if sv.mode == Mode.SAFE and (r.start or r.stand or r.stop):
+            names = [n for n in ("start", "stand", "stop") if getattr(r, n)]
+            log.warning("operator %s ignored: SAFE (faults %s); send it again when the fault clears",
+                        "/".join(names), fault_names(sv.faults.active) or "-")
 
     def _control(self, est, observed: Fault, robot_seen: bool) -> None:
         sv = self.supervisor

@@ -114,3 +114,23 @@ def test_the_robots_own_fault_flags_become_daemon_faults():
     finally:
         daemon.close()
         tp.close()
+
+
+def test_an_operator_request_in_safe_is_not_kept_and_is_logged(caplog):
+    """docs/faults.md, bug 9: START while SAFE is not acted on, not kept for later (a walk
+    must not start by itself when the fault clears), and the log says so."""
+    from lddaemon.daemon.supervisor import Fault
+
+    tp = transport.Transport("memq://")
+    daemon = app.Daemon(app.load_configs("daemon"), tp)
+    try:
+        daemon.supervisor.force(Mode.SAFE)
+        daemon.supervisor.faults.update(Fault.STALE_STATE)
+        daemon.requests.start = True
+        with caplog.at_level("WARNING", logger="lddaemon"):
+            daemon.tick(1_000_000)
+        assert "operator start ignored: SAFE" in caplog.text
+        assert not daemon.requests.start
+    finally:
+        daemon.close()
+        tp.close()
