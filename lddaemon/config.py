@@ -14,6 +14,7 @@ the YAML tree before conversion (so they are checked the same way).
 from __future__ import annotations
 
 import dataclasses
+import os
 import types
 import typing
 from pathlib import Path
@@ -31,11 +32,14 @@ class ConfigError(ValueError):
 
 
 def config_path(name: str) -> Path:
-    """Path of ``config/<name>`` (``.yaml`` added if missing); absolute paths pass through."""
+    """The file of a config ``name`` (``.yaml`` added if missing): a bare name ("robot") is
+    ``config/robot.yaml`` whatever the working directory (a stray ``robot.yaml`` there
+    must not replace it silently); a path ("./robot.yaml", "/etc/ld/robot.yaml") is
+    used as given."""
     p = Path(name)
     if p.suffix not in (".yaml", ".yml"):
         p = p.with_suffix(".yaml")
-    return p if p.is_absolute() or p.exists() else CONFIG_DIR / p
+    return p if os.path.dirname(name) else CONFIG_DIR / p  # the raw text: Path drops "./"
 
 
 def read_yaml(path: Path) -> Any:

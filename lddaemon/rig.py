@@ -153,12 +153,15 @@ def daemon_proc(url: str, log_path: Path, *sets: str, env: dict[str, str] | None
 
 
 def sim_proc(url: str, log_path: Path, scenario: str = "flat", sets: tuple[str, ...] = (),
-             clock: str = "realtime", cwd: Path | None = None) -> Proc:
-    """``python -m sim_robot`` (real time by default; sim_robot.main.run behind its CLI)."""
+             clock: str = "realtime", robot_config: Path | None = None) -> Proc:
+    """``python -m sim_robot`` (real time by default; sim_robot.main.run behind its CLI);
+    ``robot_config``: a RobotConfig file for the simulator only (e.g. weaker motors)."""
     args = ["-m", "sim_robot", "--url", url, "--clock", clock, "--scenario", scenario]
+    if robot_config is not None:
+        args += ["--robot-config", str(robot_config)]
     for s in sets:
         args += ["--set", s]
-    return Proc(args, log_path, cwd=cwd)
+    return Proc(args, log_path)
 
 
 # --- listening -------------------------------------------------------------------------------------
@@ -552,8 +555,8 @@ class RigOptions:
     ``relay``: the daemon and the simulator on URLs of their own joined by a
     :class:`LinkRelay`; ``sim_sets`` / ``daemon_sets``: ``--set`` overrides;
     ``daemon_config``: a daemon config file (e.g. a copy to break on disk);
-    ``sim_cwd``: the simulator's working directory (a ``robot.yaml`` there
-    overrides config/robot.yaml for the simulator only, see lddaemon.config).
+    ``sim_robot_config``: a RobotConfig file for the simulator only (e.g. weaker
+    motors than the daemon's model assumes).
     """
 
     scenario: str = "flat"
@@ -561,7 +564,7 @@ class RigOptions:
     sim_sets: tuple[str, ...] = ()
     daemon_sets: tuple[str, ...] = ()
     daemon_config: Path | None = None
-    sim_cwd: Path | None = None
+    sim_robot_config: Path | None = None
     standup_s: float = STANDUP_S
 
 
@@ -618,7 +621,7 @@ class Rig:
         self.runs += 1
         o = self.options
         self.sim = sim_proc(self.robot_url, self.workdir / f"sim{self.runs}.log", o.scenario,
-                            o.sim_sets if sets is None else sets, cwd=o.sim_cwd)
+                            o.sim_sets if sets is None else sets, robot_config=o.sim_robot_config)
         return self.sim
 
     def start_daemon(self, *extra_sets: str) -> Proc:

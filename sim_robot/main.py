@@ -384,7 +384,9 @@ def main(argv: list[str] | None = None) -> int:
         "--scenario", default="flat", help=f"one of {scenario_names()} or a YAML path"
     )
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime")
-    parser.add_argument("--config", default="sim", help="SimConfig file (config/<name>.yaml)")
+    parser.add_argument("--config", default="sim", help="SimConfig file (config/<name>.yaml or a path)")
+    parser.add_argument("--robot-config", default="robot",
+                        help="RobotConfig file (config/<name>.yaml or a path), e.g. weaker motors")
     parser.add_argument("--url", default=None, help="LCM URL (default: lcm_url of the config)")
     parser.add_argument(
         "--duration", type=float, default=None, help="simulated seconds, default forever"
@@ -414,6 +416,7 @@ def main(argv: list[str] | None = None) -> int:
     setup_logging(logging.INFO)
     try:
         cfg = configlib.load(SimConfig, args.config, configlib.parse_overrides(args.set))
+        robot_cfg = configlib.load(RobotConfig, args.robot_config)
         scen_over = configlib.parse_overrides(args.scenario_set)
         if args.obstacle_height is not None:
             scen_over["features.obstacle.height"] = args.obstacle_height
@@ -435,6 +438,7 @@ def main(argv: list[str] | None = None) -> int:
     gc.freeze()
     return run(
         config=cfg,
+        robot_config=robot_cfg,
         scenario=scenario,
         clock=args.clock,
         url=args.url,

@@ -66,3 +66,19 @@ def test_wrong_type_and_validation_name_the_key():
 def test_override_of_unknown_key_is_an_error():
     with pytest.raises(config.ConfigError, match="no such key"):
         config.load(RobotConfig, "robot", {"hip_ry.stiffness": 1.0})
+
+
+def test_a_bare_name_is_config_dir_whatever_the_working_directory(tmp_path, monkeypatch):
+    """docs/faults.md, bug 10: a robot.yaml in the working directory used to replace
+    config/robot.yaml silently; only an explicit path selects another file."""
+    from lddaemon import config
+    from lddaemon.robot import RobotConfig
+
+    text = (config.CONFIG_DIR / "robot.yaml").read_text()
+    assert "torque_limit: 2.5" in text
+    (tmp_path / "robot.yaml").write_text(text.replace("torque_limit: 2.5", "torque_limit: 0.15"))
+    monkeypatch.chdir(tmp_path)
+    assert config.config_path("robot") == config.CONFIG_DIR / "robot.yaml"
+    default = config.load(RobotConfig, "robot")
+    local = config.load(RobotConfig, "./robot.yaml")
+    assert default != local and config.load(RobotConfig, str(tmp_path / "robot.yaml")) == local

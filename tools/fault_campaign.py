@@ -1155,14 +1155,12 @@ def f_weak_motors(c: Campaign, workdir: Path) -> Result:
                        "of 2.5 "
                        "(TORQUE_SATURATED flags)", "standing", "udpm",
                  "the daemon shows saturated joints; it does not balance a robot that is not standing")
-    sim_dir = workdir / "weak_motors"
-    sim_dir.mkdir(parents=True, exist_ok=True)
-    (sim_dir / "robot.yaml").write_text(
-        (CONFIG_DIR / "robot.yaml").read_text().replace("torque_limit: 2.5",
-                                                        f"torque_limit: {WEAK_TORQUE_NM}"))
+    weak = workdir / "weak_motors.yaml"
+    weak.write_text((CONFIG_DIR / "robot.yaml").read_text().replace("torque_limit: 2.5",
+                                                                    f"torque_limit: {WEAK_TORQUE_NM}"))
     c.close_rig()
     c.n_rigs += 1
-    rig = Rig(c._url(), workdir / f"rig{c.n_rigs}", RigOptions(sim_cwd=sim_dir))
+    rig = Rig(c._url(), workdir / f"rig{c.n_rigs}", RigOptions(sim_robot_config=weak))
     try:
         rig.start()
         m = rig.mark()
