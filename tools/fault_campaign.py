@@ -965,18 +965,18 @@ def f_foreign_limp(c: Campaign) -> Result:
                if "dropping message" in ln]
     if dropped:
         res.measured["daemon_dropped"] = dropped
-    res.detected = False  # nothing in daemon_status_t says "foreign commands"
-    res.detection = (f"not as such; flags seen: {','.join(flags) or '-'}"
+    res.detected = "FOREIGN_COMMAND" in flags  # robot_state_t.command_seq names a seq never sent
+    res.detection = (f"flags seen: {','.join(flags) or '-'}"
                      + (" (the lock-out froze the robot)" if frozen else ""))
     res.log_line = fault_line(daemon_log_since(rig, m))
     recover(rig, clear, res)
     common(res, rig, m, c)
-    res.verdict = "GAP" if res.recovered else "BUG"
+    res.verdict = ("ok" if res.detected else "GAP") if res.recovered else "BUG"
     res.notes = ("the robot obeyed the foreign commands (went limp for 0.5 s); afterwards it dropped the "
                  "daemon's commands as late packets (their seq is lower), froze after 50 ms, and came "
                  "back through the daemon's re-enable (before the fix in sim_robot/servo.py it stayed "
-                 "FROZEN for good). The daemon could detect it: robot_state_t.command_seq names a "
-                 "command it never sent")
+                 "FROZEN for good). The daemon reports FOREIGN_COMMAND while the robot applies a seq "
+                 "it never sent; it cannot stop another host from commanding the robot")
     return res
 
 

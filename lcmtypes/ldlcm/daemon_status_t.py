@@ -60,6 +60,8 @@ class daemon_status_t(object):
     """ The robot reports its KILLSWITCH (motor power cut): SAFE. """
     ROBOT_REFUSED = 1024
     """ The robot refused the last command (a daemon bug: reported and logged). """
+    FOREIGN_COMMAND = 2048
+    """ The robot applies a command this daemon did not send (another host commands it). """
 
     def __init__(self):
         self.utime = 0

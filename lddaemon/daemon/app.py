@@ -422,6 +422,8 @@ class Daemon:
             else:
                 est = self.estimator.estimate
             observed |= _robot_faults(s.status)
+            if s.command_seq > self.command_seq:  # a seq this daemon never sent
+                observed |= Fault.FOREIGN_COMMAND
             frozen = bool(s.status & ldlcm.robot_state_t.FROZEN)
             if frozen:
                 observed |= Fault.ROBOT_FROZEN

@@ -134,3 +134,29 @@ def test_an_operator_request_in_safe_is_not_kept_and_is_logged(caplog):
     finally:
         daemon.close()
         tp.close()
+
+
+def test_a_command_this_daemon_did_not_send_is_a_fault():
+    """docs/faults.md, bug 6: the robot applying a seq beyond the daemon's own (another
+    host, or an old daemon instance) shows as FOREIGN_COMMAND."""
+    from ldlcm import daemon_status_t
+
+    from lddaemon import protocol
+    from lddaemon.daemon.supervisor import Fault
+
+    tp = transport.Transport("memq://")
+    status = tp.subscribe(transport.CH_STATUS, daemon_status_t)
+    daemon = app.Daemon(app.load_configs("daemon"), tp)
+    pacer = rate.LockstepPacer(daemon.state_in, 10_000_000, timeout_s=0.0)
+    try:
+        for k, applied in enumerate((-1, 1, 10**9)):  # none yet, ours, a foreign one
+            st = protocol.new_state(seq=k, utime=10_000 * (k + 1))
+            st.command_seq = applied
+            tp.publish(transport.CH_STATE, st)
+            tp.drain(0.0)
+            daemon.step(pacer, _no_wait)
+            tp.drain(0.0)
+            assert bool(status.take().faults & Fault.FOREIGN_COMMAND) == (applied == 10**9)
+    finally:
+        daemon.close()
+        tp.close()
