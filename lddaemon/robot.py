@@ -238,14 +238,18 @@ class MotorParams:
             raise ValueError(f"torque_limit must be > 0, got {self.torque_limit}")
 
 
+class PerJointType:
+    """Base of the config dataclasses with one field per joint type (hip_rx, hip_ry, knee_ry)."""
+
+    def per_joint(self, attribute: str) -> np.ndarray:
+        """``attribute`` of the per-type values for the 12 joints, API order."""
+        return per_joint_type([getattr(getattr(self, j.lower()), attribute) for j in JOINTS])
+
+
 @dataclass(frozen=True)
-class RobotConfig:
+class RobotConfig(PerJointType):
     """Estimated (not published) LittleDog drive data, per joint type."""
 
     hip_rx: MotorParams
     hip_ry: MotorParams
     knee_ry: MotorParams
-
-    def per_joint(self, attribute: str) -> np.ndarray:
-        """``attribute`` of MotorParams for the 12 joints, API order."""
-        return per_joint_type([getattr(p, attribute) for p in (self.hip_rx, self.hip_ry, self.knee_ry)])

@@ -317,6 +317,66 @@ def run(
     return 0
 
 
+class LockstepPair:
+    """The simulated robot and the daemon in lockstep in ONE thread on ONE transport.
+
+    For memq:// (delivery only within one LCM instance) when two processes
+    cannot talk: ``tp`` is shared by the simulator (``runner``), the daemon
+    (``daemon``: ``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``,
+    ``cfgs`` an ``app.Configs``) and whatever else the caller subscribed on it
+    (recorder, monitor). :meth:`period`: the sim publishes its state (and the
+    period's truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration
+    of its loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and
+    status); the sim advances one host period. A state lost on the simulated up
+    link gets no daemon tick (the sim holds the previous command), as with two
+    processes. The sim's ``config`` / ``robot_config`` default to
+    config/sim.yaml / config/robot.yaml.
+    """
+
+    def __init__(
+        self,
+        tp: Transport,
+        cfgs: Configs,
+        scenario: str | Scenario = "course",
+        seed: int = 0,
+        config: SimConfig | None = None,
+        robot_config: RobotConfig | None = None,
+        scenario_overrides: dict | None = None,
+    ):
+        from lddaemon.daemon import app, rate  # the daemon stack is heavy: only when asked
+
+        cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
+        self.tp = tp
+        self.runner = SimRunner(cfg, robot_cfg, scen, "lockstep", tp, seed)
+        self.daemon = app.Daemon(cfgs, tp, lockstep=True)
+        period_ns = round(cfgs.daemon.period_s * rate.NS_PER_S)
+        # Never waits: the state is already in the inbox when it is asked.
+        self.pacer = rate.LockstepPacer(self.daemon.state_in, period_ns, timeout_s=0.0)
+        log.info(
+            "sim_robot + lddaemon in one process over %s (lockstep): scenario %s, controller %s",
+            tp.url,
+            scen.name,
+            self.daemon.spec.name,
+        )
+        self.runner.start_lockstep()
+
+    def period(self) -> float:
+        """One host period; returns the sim time [s] after it."""
+        tp, daemon = self.tp, self.daemon
+        self.runner.publish_state()
+        tp.drain(0.0)
+        if daemon.state_in.fresh:
+            daemon.step(self.pacer, _no_wait)
+            tp.drain(0.0)
+        self.runner.advance_period()
+        return self.runner.sim.t
+
+    def finish(self) -> None:
+        """At the end: the truth still deferred, delivered."""
+        self.runner.flush()
+        self.tp.drain(0.0)
+
+
 def lockstep_pair(
     tp: Transport,
     cfgs: Configs,
@@ -327,49 +387,15 @@ def lockstep_pair(
     robot_config: RobotConfig | None = None,
     scenario_overrides: dict | None = None,
 ) -> Iterator[float]:
-    """The simulated robot and the daemon in lockstep in ONE thread on ONE transport.
-
-    For memq:// (delivery only within one LCM instance) when two processes
-    cannot talk: ``tp`` is shared by the simulator, the daemon
-    (``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``, ``cfgs`` an
-    ``app.Configs``) and whatever else the caller subscribed on it (recorder,
-    monitor). Per host period: the sim publishes its state (and the period's
-    truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration of its
-    loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and
-    status); the sim advances one host period. A state lost on the simulated
-    up link gets no daemon tick (the sim holds the previous command), as with
-    two processes. Yields the sim time [s] after each period, so the caller
-    can poll its own subscribers (their messages are already drained); stops
-    after ``duration_s`` of simulated time (None: when the caller stops
-    iterating). The sim's ``config`` / ``robot_config`` default to
-    config/sim.yaml / config/robot.yaml.
-    """
-    from lddaemon.daemon import app, rate  # the daemon stack is heavy: only when asked
-
-    cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
-    runner = SimRunner(cfg, robot_cfg, scen, "lockstep", tp, seed)
-    daemon = app.Daemon(cfgs, tp, lockstep=True)
-    period_ns = round(cfgs.daemon.period_s * rate.NS_PER_S)
-    # Never waits: the state is already in the inbox when it is asked.
-    pacer = rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=0.0)
-    log.info(
-        "sim_robot + lddaemon in one process over %s (lockstep): scenario %s, controller %s",
-        tp.url,
-        scen.name,
-        daemon.spec.name,
-    )
-    runner.start_lockstep()
-    sim = runner.sim
-    while duration_s is None or sim.t < duration_s - 1e-9:
-        runner.publish_state()
-        tp.drain(0.0)
-        if daemon.state_in.fresh:
-            daemon.step(pacer, _no_wait)
-            tp.drain(0.0)
-        runner.advance_period()
-        yield sim.t
-    runner.flush()
-    tp.drain(0.0)
+    """:class:`LockstepPair` period by period: yields the sim time [s] after each, so the
+    caller can poll its own subscribers (their messages are already drained); stops
+    after ``duration_s`` of simulated time (None: when the caller stops iterating)."""
+    pair = LockstepPair(tp, cfgs, scenario, seed, config, robot_config, scenario_overrides)
+    t = pair.runner.sim.t
+    while duration_s is None or t < duration_s - 1e-9:
+        t = pair.period()
+        yield t
+    pair.finish()
 
 
 def _no_wait(_timeout_s: float) -> None:

@@ -128,16 +128,12 @@ class JointGains:
 
 
 @dataclass(frozen=True)
-class HighGains:
-    """The HG gain set, per joint type (every leg uses the same gains)."""
+class HighGains(robot.PerJointType):
+    """The HG gain set, per joint type (every leg uses the same gains); ``per_joint("kp")``."""
 
     hip_rx: JointGains
     hip_ry: JointGains
     knee_ry: JointGains
-
-    def per_joint(self, attribute: str) -> np.ndarray:
-        """``attribute`` ("kp" or "kd") for the 12 joints, API order."""
-        return robot.per_joint_type([getattr(g, attribute) for g in (self.hip_rx, self.hip_ry, self.knee_ry)])
 
 
 @dataclass(frozen=True)
