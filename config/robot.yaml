@@ -1,4 +1,4 @@
-# LittleDog drive data per joint type: RobotConfig (lddaemon/robot.py).
+# LittleDog drive data per joint type: RobotConfig (lddaemon/core/robot.py).
 #
 # ESTIMATES. The public LittleDog sources give no motor or gear data
 # (../shared/reference/littledog.md). Small hobby-class geared motors: a few

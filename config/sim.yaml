@@ -9,7 +9,7 @@ lockstep_resend: 0.5        # [s wall] lockstep: resend the state if no command 
 truth_rate_hz: 100.0        # SIM_TRUTH
 heightmap_period: 1.0       # [s] perceived terrain republished (and once at start)
 cpu_temperature: 45.0       # [deg C] constant
-lcm_url: "udpm://239.255.76.67:7667?ttl=0"  # = lddaemon.transport.DEFAULT_URL
+lcm_url: "udpm://239.255.76.67:7667?ttl=0"  # = lddaemon.core.transport.DEFAULT_URL
 
 physics:
   # timestep = 1 / (400 Hz * substeps) = 0.833 ms: at most 1 ms, a whole number

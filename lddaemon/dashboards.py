@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import rerun.blueprint as rrb
 
-from lddaemon.robot import JOINTS, JOINTS_PER_LEG, LEGS, NUM_LEGS
+from lddaemon.core.robot import JOINTS, JOINTS_PER_LEG, LEGS, NUM_LEGS
 
 DASHBOARDS = ("overview", "legs", "timing")
 AXES = "xyz"

@@ -26,9 +26,9 @@ import sys
 import time
 from pathlib import Path
 
-from lddaemon import transport
+from lddaemon.core import transport
+from lddaemon.core.robot import REPO_ROOT
 from lddaemon.experiment import WalkMonitor
-from lddaemon.robot import REPO_ROOT
 from lddaemon.telemetry import TelemetryRecorder
 
 STARTUP_S = 3.5  # [s] stand up (2 s) + balance (1 s) before walking, with margin

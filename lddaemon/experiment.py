@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import ldlcm
 import numpy as np
 
-from lddaemon import robot, transport
+from lddaemon.core import robot, transport
 
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
 WALK_OVER_MODES = (ldlcm.daemon_status_t.BALANCING, ldlcm.daemon_status_t.SITTING,
@@ -176,7 +176,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     import dataclasses
     import threading
 
-    from lddaemon import config as configlib
+    from lddaemon.core import config as configlib
     from lddaemon.daemon import app
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main

@@ -43,9 +43,9 @@ from urllib.parse import urlsplit, urlunsplit
 import ldlcm
 from ldlcm import daemon_status_t as S
 
-from lddaemon import protocol, transport
+from lddaemon.core import protocol, transport
+from lddaemon.core.robot import REPO_ROOT
 from lddaemon.daemon.ctl import CtlClient
-from lddaemon.robot import REPO_ROOT
 
 REPO = REPO_ROOT
 NS = 1_000_000_000

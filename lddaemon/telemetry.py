@@ -32,7 +32,7 @@ import numpy as np
 import rerun as rr
 
 from lddaemon import dashboards as dash
-from lddaemon import robot, transport
+from lddaemon.core import robot, transport
 
 log = logging.getLogger(__name__)
 

@@ -37,8 +37,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from lddaemon import dashboards, transport
-from lddaemon.logsetup import setup_logging
+from lddaemon import dashboards
+from lddaemon.core import transport
+from lddaemon.core.logsetup import setup_logging
 from lddaemon.telemetry import TelemetryRecorder
 
 log = logging.getLogger(__name__)

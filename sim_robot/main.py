@@ -24,10 +24,10 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
 
-from lddaemon import config as configlib
-from lddaemon.logsetup import setup_logging
-from lddaemon.robot import RobotConfig
-from lddaemon.transport import (
+from lddaemon.core import config as configlib
+from lddaemon.core.logsetup import setup_logging
+from lddaemon.core.robot import RobotConfig
+from lddaemon.core.transport import (
     CH_COMMAND,
     CH_HEIGHTMAP,
     CH_MOCAP,

@@ -12,7 +12,7 @@ import threading
 import numpy as np
 from ldlcm import robot_state_t
 
-from lddaemon.transport import CH_COMMAND, CH_STATE, Transport
+from lddaemon.core.transport import CH_COMMAND, CH_STATE, Transport
 
 from .protocol import command_to_msg
 from .servo import pd_hold

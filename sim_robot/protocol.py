@@ -2,7 +2,7 @@
 
 Only the robot's own messages (lcmtypes/robot_command_t, robot_state_t,
 mocap_t, heightmap_t) plus the simulator-only sim_truth_t. Arrays are API
-order on both sides (lddaemon.robot), so no reordering happens here.
+order on both sides (lddaemon.core.robot), so no reordering happens here.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 from ldlcm import heightmap_t, mocap_t, robot_command_t, robot_state_t, sim_truth_t
 
-from lddaemon.robot import NUM_LEGS
+from lddaemon.core.robot import NUM_LEGS
 
 from .sensors import ViconFrame
 from .servo import ServoCommand

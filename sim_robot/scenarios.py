@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from lddaemon import config
-from lddaemon.robot import CONFIG_DIR
+from lddaemon.core import config
+from lddaemon.core.robot import CONFIG_DIR
 
 SCENARIO_DIR = CONFIG_DIR / "scenarios"
 

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon.robot import NUM_JOINTS, NUM_LEGS
+from lddaemon.core.robot import NUM_JOINTS, NUM_LEGS
 
 from .sim_config import (
     BatteryConfig,

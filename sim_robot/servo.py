@@ -1,6 +1,6 @@
 """The on-board servo of LittleDog: pure numpy, no MuJoCo, no LCM, no clock.
 
-All joint arrays are (12,) in LittleDog API order (lddaemon.robot); leg arrays
+All joint arrays are (12,) in LittleDog API order (lddaemon.core.robot); leg arrays
 (4, ...) in leg order FL, FR, HL, HR. Torques [N m], angles [rad].
 
 Servo law per joint, run at 400 Hz with the freshest sensor readings:
@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lddaemon.robot import NUM_JOINTS, NUM_LEGS
+from lddaemon.core.robot import NUM_JOINTS, NUM_LEGS
 
 LIMP, PD, TORQUE = 0, 1, 2  # robot_command_t servo types
 INDEPENDENT, CARTESIAN = 0, 1  # robot_command_t leg modes

@@ -1,6 +1,6 @@
 """Typed configuration of the simulated robot (``config/sim.yaml``).
 
-Loaded strictly by :func:`lddaemon.config.load` (``config.load(SimConfig, "sim")``):
+Loaded strictly by :func:`lddaemon.core.config.load` (``config.load(SimConfig, "sim")``):
 an unknown or missing key is an error naming the file and key. Times are in
 seconds, angles in radians, forces in N, torques in N m unless a suffix says
 otherwise.

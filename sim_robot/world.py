@@ -15,7 +15,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from lddaemon.robot import (
+from lddaemon.core.robot import (
     API_JOINT_NAMES,
     FOOT_NAMES,
     FOOT_RADIUS,

@@ -17,11 +17,11 @@ from pathlib import Path
 
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 PURE = ("model", "control", "planning", "estimation")
 FORBIDDEN = {"lcm", "ldlcm", "yaml", "time", "rerun", "socket", "os", "pathlib", "mujoco",
-             "lddaemon.config", "lddaemon.transport", "lddaemon.protocol", "sim_robot"}
+             "lddaemon.core.config", "lddaemon.core.transport", "lddaemon.core.protocol", "sim_robot"}
 PKG = robot.REPO_ROOT / "lddaemon"
 
 
@@ -54,14 +54,14 @@ def test_importing_the_pure_core_loads_no_io_module():
     code = (f"import sys, importlib; [importlib.import_module(m) for m in '{mods}'.split(', ')]; "
             "import lddaemon.model.rigid_body, lddaemon.control.whole_body, "
             "lddaemon.planning.references, lddaemon.estimation.estimator; "
-            "print(sorted(m for m in ('lcm', 'yaml', 'rerun', 'mujoco', 'lddaemon.config', "
-            "'lddaemon.transport') if m in sys.modules))")
+            "print(sorted(m for m in ('lcm', 'yaml', 'rerun', 'mujoco', 'lddaemon.core.config', "
+            "'lddaemon.core.transport') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
 
 
 def test_the_daemon_never_reads_simulator_truth():
-    from lddaemon import transport
+    from lddaemon.core import transport
     from lddaemon.daemon import app
 
     tp = transport.Transport("memq://")

@@ -12,7 +12,7 @@ import pytest
 import rerun.blueprint as rrb
 
 from lddaemon import dashboards as dash
-from lddaemon.robot import LEGS, REPO_ROOT
+from lddaemon.core.robot import LEGS, REPO_ROOT
 
 DOC = REPO_ROOT / "docs" / "telemetry.md"
 PLACEHOLDERS = {"<LEG>": "|".join(LEGS), "<JOINT>": "HIP_RX|HIP_RY|KNEE_RY", "<AXIS>": "x|y|z",

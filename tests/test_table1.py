@@ -9,7 +9,7 @@ import sys
 import ldlcm
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.experiment import WalkMonitor
 
 _spec = importlib.util.spec_from_file_location("table1", robot.REPO_ROOT / "tools" / "table1.py")
@@ -117,7 +117,7 @@ def test_walk_monitor_reports_where_the_robot_ended():
     truth.utime = 2_000_000
     truth.qpos = [0.5] + [0.0] * 18
     truth.p_WF = [[0.6, 0.1, 0.0], [0.61, -0.1, 0.0], [0.4, 0.1, 0.0], [0.41, -0.1, 0.0]]
-    from lddaemon import transport
+    from lddaemon.core import transport
     tp.handlers[transport.CH_SIM_TRUTH](truth)
     s = mon.summary("X")
     assert s["final_trunk_x_m"] == 0.5

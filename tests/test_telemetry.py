@@ -24,7 +24,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from lddaemon import dashboards as dash
-from lddaemon import robot, transport
+from lddaemon.core import robot, transport
 from lddaemon.daemon import app
 from lddaemon.daemon.supervisor import Mode
 from lddaemon.telemetry import MODE_COLORS, TelemetryRecorder

@@ -140,7 +140,7 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
     stalled simulator makes the daemon go SAFE), report the ticks measured
     (``ticks`` < requested, ``complete`` False) instead of raising.
     """
-    from lddaemon import transport
+    from lddaemon.core import transport
     from lddaemon.daemon import app
 
     url = transport.DEFAULT_URL  # bench runs inside tools/netns

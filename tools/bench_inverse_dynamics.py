@@ -23,8 +23,8 @@ import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from lddaemon import robot  # noqa: E402
 from lddaemon.control import inverse_dynamics as idm  # noqa: E402
+from lddaemon.core import robot  # noqa: E402
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

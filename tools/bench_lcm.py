@@ -29,8 +29,8 @@ from pathlib import Path
 import numpy as np
 from ldlcm import operator_command_t, robot_command_t, robot_state_t
 
-from lddaemon import protocol
-from lddaemon.transport import Transport
+from lddaemon.core import protocol
+from lddaemon.core.transport import Transport
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
 # Own channels, so a bench never disturbs (or is disturbed by) a daemon or

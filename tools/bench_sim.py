@@ -31,8 +31,8 @@ HOLD_K, HOLD_B = 20.0, 0.1  # posture-holding PD gains [N m/rad], [N m s/rad]
 
 
 def _inprocess_sim():
-    from lddaemon import config
-    from lddaemon.robot import RobotConfig
+    from lddaemon.core import config
+    from lddaemon.core.robot import RobotConfig
     from sim_robot.scenarios import load_scenario
     from sim_robot.sim import SimRobot, nominal_posture
     from sim_robot.sim_config import SimConfig
@@ -83,7 +83,7 @@ def inprocess_result(repeats: int = REPEATS) -> dict:
     """The in-process factor as the median of ``repeats`` runs (this machine's load
     varies by 1.5x from one second to the next), with the bare physics' ceiling
     measured in the same run: ``steps_per_period`` steps of ``physics_step_us``."""
-    from lddaemon import config
+    from lddaemon.core import config
     from sim_robot.sim_config import SimConfig
 
     cfg = config.load(SimConfig, "sim")
@@ -104,7 +104,7 @@ def inprocess_result(repeats: int = REPEATS) -> dict:
 
 
 def realtime_factor_lcm(sim_seconds: float = SIM_SECONDS) -> float:
-    from lddaemon import config
+    from lddaemon.core import config
     from sim_robot.posture_client import PostureClient
     from sim_robot.sim import nominal_posture
     from sim_robot.sim_config import SimConfig

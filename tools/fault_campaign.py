@@ -54,7 +54,8 @@ from ldlcm import daemon_status_t as S
 from ldlcm import operator_command_t as Op
 from ldlcm import robot_state_t as RS
 
-from lddaemon import transport
+from lddaemon.core import transport
+from lddaemon.core.robot import CONFIG_DIR, REPO_ROOT
 from lddaemon.daemon.supervisor import SAFE_FAULTS, fault_names
 from lddaemon.rig import (
     HEALTHY_MODES,
@@ -69,7 +70,6 @@ from lddaemon.rig import (
     tick_rate_hz,
     wait_until,
 )
-from lddaemon.robot import CONFIG_DIR, REPO_ROOT
 
 OUT = REPO_ROOT / "out" / "fault_campaign.json"
 PORT0 = 21000  # udpm ports below the ephemeral range (lddaemon.rig.ROBOT_PORT_OFFSET)

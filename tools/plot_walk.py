@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-from lddaemon import config, robot  # noqa: E402
+from lddaemon.core import config, robot  # noqa: E402
 from lddaemon.planning import PlannerConfig, plan_walk, standing_stance  # noqa: E402
 from lddaemon.planning.cog import plan_cog  # noqa: E402
 from lddaemon.planning.footholds import crawl_sequence  # noqa: E402

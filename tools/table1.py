@@ -54,7 +54,7 @@ DEFAULT_HEIGHTS_CM = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 6.5, 7.0)  # the paper's row
 #: are the values of config/scenarios/box_3cm.yaml (centre x = 0.35 m, 0.10 m long).
 BOARD_START_X = 0.30
 BOARD_END_X = 0.40
-FOOT_RADIUS = 0.0103  # lddaemon.robot.FOOT_RADIUS
+FOOT_RADIUS = 0.0103  # lddaemon.core.robot.FOOT_RADIUS
 #: A fall with every foot centre this far short of the board's near edge never reached it.
 NOT_REACHED_MARGIN_M = 0.05
 #: The controllers in the paper's column order (lddaemon.control.controllers.CONTROLLER_NAMES).
@@ -410,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
         return "memq://" if args.transport == "memq" else f"udpm://239.255.76.67:{port}?ttl=0"
 
     board_start, board_end = _board_geometry()
-    from lddaemon.config import parse_overrides
+    from lddaemon.core.config import parse_overrides
     planner_overrides = parse_overrides(args.planner_set)
     doc = {"sessions": [], "runs": []}
     if args.resume and args.out.exists():

@@ -20,8 +20,8 @@ import sys
 from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
+from lddaemon.core.robot import REPO_ROOT
 from lddaemon.experiment import run_lockstep_walk
-from lddaemon.robot import REPO_ROOT
 
 COLUMNS = ("controller", "scenario", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
            "foothold_error_trunk_mm", "cycle_compute_p99_ms")

@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 #: Gain sets and their scale relative to HG (paper, section V.A).
 GAIN_SCALES = {"HG": 1.0, "MG": 1.0 / 2.0, "LG": 1.0 / 6.0}

@@ -77,7 +77,7 @@ import math
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 #: Largest tolerated 2-norm condition number of A = S_u Q^T S^T before eq. 4 is
 #: regularized. sigma_max(A) <= 1, so this bounds the torque gain on the least

@@ -21,15 +21,15 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lddaemon import robot
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoCommand, ServoMapper
 from lddaemon.control.inverse_dynamics import (
     FloatingBaseInverseDynamics,
     InverseDynamicsResult,
     scatter_stance_forces,
 )
+from lddaemon.core import robot
+from lddaemon.core.robot import RobotConfig
 from lddaemon.model.rigid_body import RigidBodyModel
-from lddaemon.robot import RobotConfig
 
 
 @dataclass

@@ -29,10 +29,11 @@ from dataclasses import dataclass, replace
 import ldlcm
 import numpy as np
 
-from lddaemon import config as configlib
-from lddaemon import protocol, robot, transport
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
 from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
+from lddaemon.core import config as configlib
+from lddaemon.core import protocol, robot, transport
+from lddaemon.core.robot import NUM_JOINTS, RobotConfig
 from lddaemon.daemon import rate
 from lddaemon.daemon.realtime import RealtimeConfig, setup_realtime
 from lddaemon.daemon.sdnotify import Notifier
@@ -43,7 +44,6 @@ from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.posture import JointTrajectory, sitting_joint_angles, standing_joint_angles
 from lddaemon.planning.references import WalkPlan, generalized_reference, plan_walk
 from lddaemon.planning.terrain import HeightMap
-from lddaemon.robot import NUM_JOINTS, RobotConfig
 
 log = logging.getLogger("lddaemon")
 
@@ -400,7 +400,8 @@ class Daemon:
                 self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
         hm = self.heightmap_in.take()
         if hm is not None:
-            self.heightmap = protocol.heightmap_from_message(hm)  # None if degenerate: flat
+            grid = protocol.height_grid_from_message(hm)  # None if degenerate: flat
+            self.heightmap = None if grid is None else HeightMap(grid.origin, grid.resolution, grid.heights)
 
         if self.tp.rejected_total != self.rejected_seen:
             self.rejected_seen = self.tp.rejected_total

@@ -24,8 +24,8 @@ from typing import TextIO
 
 import ldlcm
 
-from lddaemon import protocol
-from lddaemon import transport as tp
+from lddaemon.core import protocol
+from lddaemon.core import transport as tp
 
 EXIT_OK = 0
 EXIT_REFUSED = 1
@@ -54,7 +54,7 @@ WATCH_PERIOD_S = 0.5  # ~2 Hz
 
 
 class CtlClient:
-    """Operator side of the protocol over an open :class:`~lddaemon.transport.Transport`.
+    """Operator side of the protocol over an open :class:`~lddaemon.core.transport.Transport`.
 
     ``seq0``: first sequence number; the default is the wall-clock time in
     microseconds, so numbers increase across invocations and two clients

@@ -14,9 +14,9 @@ import argparse
 import logging
 import sys
 
-from lddaemon import config as configlib
+from lddaemon.core import config as configlib
+from lddaemon.core.logsetup import setup_logging
 from lddaemon.daemon import app
-from lddaemon.logsetup import setup_logging
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -15,7 +15,7 @@ daemon's loop does not care which one drives it:
   simulator steps only when it has our command), with a timeout so a dead sim
   still yields ticks in which the daemon can raise STALE_STATE.
 
-Usage in the daemon (``wait_fn`` is :meth:`lddaemon.transport.Transport.drain`,
+Usage in the daemon (``wait_fn`` is :meth:`lddaemon.core.transport.Transport.drain`,
 so LCM is handled while waiting and the receive queue never fills)::
 
     pacer = (LockstepPacer(state_inbox, PERIOD_NS, timeout_s=0.1) if lockstep
@@ -292,7 +292,7 @@ class RateKeeper(_PacerBase):
 class LockstepPacer(_PacerBase):
     """Ticks paced by fresh robot states instead of the wall clock.
 
-    ``inbox`` is the transport's robot-state :class:`~lddaemon.transport.Inbox`
+    ``inbox`` is the transport's robot-state :class:`~lddaemon.core.transport.Inbox`
     (its ``recv_ns`` must come from the same ``clock_ns``; Transport's default
     is ``time.monotonic_ns`` too). :meth:`wait` calls ``wait_fn`` (the
     transport's drain) until ``inbox.fresh`` is set or ``timeout_s`` passes; it

@@ -5,7 +5,7 @@ thread. It never raises: each step that fails returns a message saying what
 failed and how to permit it, and the daemon runs on (best-effort timing,
 visible in ``deadline_misses`` and the start-up log). A frozen
 :class:`RealtimeConfig` comes from the daemon's YAML (``realtime:`` section,
-loaded by :mod:`lddaemon.config`).
+loaded by :mod:`lddaemon.core.config`).
 
 Linux applies ``sched_setscheduler(0, ...)`` and ``sched_setaffinity(0, ...)``
 to the *calling thread*; threads created afterwards inherit them. So call it

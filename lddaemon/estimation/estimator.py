@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon.robot import GRAVITY, NUM_JOINTS, NUM_LEGS, rotation_from_quat_xyzw
+from lddaemon.core.robot import GRAVITY, NUM_JOINTS, NUM_LEGS, rotation_from_quat_xyzw
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Each leg is a hip roll (``HIP_RX``, axis x of B) followed by two parallel
 pitch joints (``HIP_RY``, ``KNEE_RY``, axis y of the hip). With the offsets of
-:mod:`lddaemon.robot`, the foot centre F of leg ``leg`` with joint angles
+:mod:`lddaemon.core.robot`, the foot centre F of leg ``leg`` with joint angles
 ``q_leg = (q_rx, q_ry, q_kn)`` [rad] (API order) is::
 
     p_BF_B = P_B_HIPRX + Rx(q_rx) @ (P_HIPRX_HIPRY
@@ -43,7 +43,7 @@ import math
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 # Targets this far [m] outside the reachable hip_ry-foot distance range are
 # clipped onto it instead of rejected: a foot position computed by FK at the
@@ -68,7 +68,7 @@ if not (np.all(robot.P_HIPRX_HIPRY[:, [0, 2]] == 0.0) and np.all(robot.P_HIPRY_K
         and np.all(robot.P_HIPRY_KNEE[:, 2] == -robot.UPPER_LEG_LENGTH)
         and np.all(np.hypot(robot.P_KNEE_FOOT[:, 0], robot.P_KNEE_FOOT[:, 2])
                    == np.hypot(robot.FOOT_X, robot.FOOT_Z))):
-    raise ImportError("lddaemon.robot leg offsets do not have the structure leg_ik assumes")
+    raise ImportError("lddaemon.core.robot leg offsets do not have the structure leg_ik assumes")
 
 _L1 = robot.UPPER_LEG_LENGTH  # hip_ry -> knee
 _L2 = math.hypot(robot.FOOT_X, robot.FOOT_Z)  # knee -> foot centre

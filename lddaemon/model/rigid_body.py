@@ -1,6 +1,6 @@
 """Floating-base rigid-body model of LittleDog (Pinocchio), evaluated once per tick.
 
-Conventions are Pinocchio's (see :mod:`lddaemon.robot`):
+Conventions are Pinocchio's (see :mod:`lddaemon.core.robot`):
 
 * ``q`` (19,): ``[p_WB (3) [m], quat_WB (x, y, z, w), joint angles (12) [rad]]``
 * ``v`` (18,): ``[v_WB_B (3) [m/s], w_WB_B (3) [rad/s], joint rates (12) [rad/s]]``
@@ -22,8 +22,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from lddaemon import robot
-from lddaemon.robot import JointOrdering, RobotConfig
+from lddaemon.core import robot
+from lddaemon.core.robot import JointOrdering, RobotConfig
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

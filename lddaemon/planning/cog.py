@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.planning.footholds import StepSequence, swing_pairs
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import PiecewiseQuintic

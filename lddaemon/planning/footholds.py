@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.model.leg_ik import UnreachableError, leg_ik
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.terrain import HeightMap

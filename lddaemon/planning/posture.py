@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik
 from lddaemon.planning.footholds import nominal_feet_B
 from lddaemon.planning.params import PlannerConfig

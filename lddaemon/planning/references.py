@@ -43,7 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik_motion_clamped
 from lddaemon.planning.cog import FOUR_LEG, CogPlan, plan_cog
 from lddaemon.planning.footholds import StepSequence, crawl_sequence

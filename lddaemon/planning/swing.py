@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
 from lddaemon.planning.terrain import HeightMap

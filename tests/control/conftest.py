@@ -11,7 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

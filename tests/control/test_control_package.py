@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 
 def test_bench_runs_and_reports_the_expected_keys():

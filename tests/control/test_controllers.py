@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lddaemon import config, robot
 from lddaemon.control.controllers import (
     CONTROLLER_NAMES,
     GAIN_SCALES,
@@ -15,7 +14,8 @@ from lddaemon.control.controllers import (
     ServoMapper,
     parse_controller,
 )
-from lddaemon.robot import RobotConfig
+from lddaemon.core import config, robot
+from lddaemon.core.robot import RobotConfig
 
 #: Two evaluations of the same product in different association order: round-off.
 ALGEBRA_TOL = 1e-12

@@ -13,9 +13,9 @@ from __future__ import annotations
 import ldlcm
 import numpy as np
 
-from lddaemon import config, protocol, robot
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
 from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
+from lddaemon.core import config, protocol, robot
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.footholds import nominal_feet_B
 from lddaemon.planning.params import PlannerConfig

@@ -12,9 +12,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lddaemon import robot
 from lddaemon.control import inverse_dynamics as idm
 from lddaemon.control.inverse_dynamics import FloatingBaseInverseDynamics, scatter_stance_forces
+from lddaemon.core import robot
 
 #: qdd from forward dynamics vs qdd_d. Both solves are backward stable; with
 #: cond(KKT) ~ 1e4 and cond_A, cond_R < 1e2 the errors are ~1e-12: 1e-8 is

@@ -29,7 +29,7 @@ import threading
 import time
 from pathlib import Path
 
-from lddaemon import protocol, transport
+from lddaemon.core import protocol, transport
 from lddaemon.daemon.supervisor import Fault, fault_names
 from lddaemon.rig import (  # noqa: F401 - re-exported for the tests
     MALFORMED_KINDS,

@@ -10,7 +10,7 @@ import time
 import ldlcm
 import pytest
 
-from lddaemon import transport as tp
+from lddaemon.core import transport as tp
 from lddaemon.daemon import ctl
 
 Cmd = ldlcm.operator_command_t

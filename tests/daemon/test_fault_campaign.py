@@ -46,10 +46,10 @@ from ldlcm import daemon_status_t as S
 from ldlcm import operator_command_t as Op
 from ldlcm import robot_state_t as RS
 
-from lddaemon import transport
+from lddaemon.core import transport
+from lddaemon.core.robot import CONFIG_DIR, Q_MAX, Q_MIN
 from lddaemon.daemon.app import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
-from lddaemon.robot import CONFIG_DIR, Q_MAX, Q_MIN
 
 from .harness import (
     MALFORMED_KINDS,

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 from ldlcm import daemon_status_t as S
 
-from lddaemon import transport
+from lddaemon.core import transport
 from lddaemon.daemon.app import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
 

@@ -183,7 +183,7 @@ def test_lockstep_ticks_on_fresh_state_and_times_out():
 
 def test_real_clock_pacing_with_transport_drain():
     """Real monotonic clock, real LCM drain: sanity only (noisy machine), numbers printed."""
-    from lddaemon.transport import Transport
+    from lddaemon.core.transport import Transport
 
     tr = Transport("memq://")
     rk = RateKeeper(PERIOD)

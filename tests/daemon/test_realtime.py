@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from lddaemon import config
+from lddaemon.core import config
 from lddaemon.daemon import realtime
 from lddaemon.daemon.realtime import RealtimeConfig, describe_realtime, setup_realtime
 

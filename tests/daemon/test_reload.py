@@ -13,7 +13,7 @@ import subprocess
 import sys
 import time
 
-from lddaemon.robot import CONFIG_DIR
+from lddaemon.core.robot import CONFIG_DIR
 
 START_TIMEOUT_S = 20.0  # imports of Pinocchio and MuJoCo on a loaded 2-core machine
 

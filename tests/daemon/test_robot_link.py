@@ -16,7 +16,7 @@ from __future__ import annotations
 import pytest
 from ldlcm import daemon_status_t, robot_state_t
 
-from lddaemon import protocol, transport
+from lddaemon.core import protocol, transport
 from lddaemon.daemon import app, rate
 from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault, Mode
 from sim_robot.main import LockstepPair, _no_wait

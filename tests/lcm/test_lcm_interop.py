@@ -20,8 +20,8 @@ import ldlcm
 import numpy as np
 import pytest
 
-from lddaemon import protocol
-from lddaemon.transport import CH_COMMAND, CH_STATE, Transport
+from lddaemon.core import protocol
+from lddaemon.core.transport import CH_COMMAND, CH_STATE, Transport
 
 from .lcm_helpers import TOOLS, WHEEL, as_plain, gen_lcmtypes
 
@@ -34,8 +34,8 @@ EXCHANGE_PERIOD_S = 0.005  # [s] between round trips
 ECHO = """
 import sys
 from ldlcm import robot_state_t
-from lddaemon import protocol
-from lddaemon.transport import Transport, CH_STATE, CH_COMMAND
+from lddaemon.core import protocol
+from lddaemon.core.transport import Transport, CH_STATE, CH_COMMAND
 tr = Transport(sys.argv[1])
 inbox = tr.subscribe(CH_STATE, robot_state_t, validator=protocol.validate_robot_state)
 print("ready", flush=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.model import leg_ik
 from lddaemon.model.leg_ik import (
     SingularLegError,

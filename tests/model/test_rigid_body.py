@@ -7,10 +7,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lddaemon import robot
-from lddaemon.config import load
+from lddaemon.core import robot
+from lddaemon.core.config import load
+from lddaemon.core.robot import JointOrdering, MotorParams, RobotConfig
 from lddaemon.model.rigid_body import RigidBodyModel
-from lddaemon.robot import JointOrdering, MotorParams, RobotConfig
 from sim_robot.world import load_robot_spec
 
 SEED = 1234

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lddaemon import config, robot
+from lddaemon.core import config, robot
 from lddaemon.planning import PlannerConfig, standing_stance
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 
 
 def triangle_margin(c_xy: np.ndarray, tri: np.ndarray) -> float:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.planning.cog import plan_cog
 from lddaemon.planning.footholds import crawl_sequence
 from lddaemon.planning.references import com_from_trunk

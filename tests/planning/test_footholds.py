@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.planning.footholds import NoFootholdError, crawl_sequence, select_foothold
 from lddaemon.planning.terrain import HeightMap
 

@@ -24,7 +24,7 @@ def test_planning_imports_are_pure():
 
 
 def test_planner_yaml_loads():
-    from lddaemon import config
+    from lddaemon.core import config
     from lddaemon.planning import PlannerConfig
     cfg = config.load(PlannerConfig, "planner")
     assert cfg.margin(cfg.v_x) > 0.0

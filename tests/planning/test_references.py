@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning import generalized_reference, plan_walk

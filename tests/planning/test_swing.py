@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from lddaemon import robot
+from lddaemon.core import robot
 from lddaemon.planning.swing import SwingTrajectory, upper_hull
 from lddaemon.planning.terrain import HeightMap
 

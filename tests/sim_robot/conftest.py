@@ -2,8 +2,8 @@
 
 import pytest
 
-from lddaemon import config
-from lddaemon.robot import RobotConfig
+from lddaemon.core import config
+from lddaemon.core.robot import RobotConfig
 from sim_robot.sim_config import SimConfig
 
 

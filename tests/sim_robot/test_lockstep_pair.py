@@ -5,7 +5,7 @@ import math
 
 from ldlcm import daemon_status_t, robot_state_t, sim_truth_t
 
-from lddaemon import transport
+from lddaemon.core import transport
 from lddaemon.daemon import app
 from sim_robot.main import lockstep_pair
 

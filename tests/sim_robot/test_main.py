@@ -122,8 +122,8 @@ def test_main_help(argv, capsys):
 def test_lockstep_waits_for_the_answer_to_its_own_state(sim_cfg):
     """A resent older command (the host timed out) does not end the lockstep wait: only
     a command echoing the state just sent does (else runs would depend on load)."""
-    from lddaemon import config, transport
-    from lddaemon.robot import RobotConfig
+    from lddaemon.core import config, transport
+    from lddaemon.core.robot import RobotConfig
     from sim_robot.main import SimRunner
     from sim_robot.protocol import command_to_msg
     from sim_robot.scenarios import load_scenario

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lddaemon import config
+from lddaemon.core import config
 from sim_robot.scenarios import load_scenario, scenario_names
 from sim_robot.sim import SimRobot
 from sim_robot.sim_config import SimConfig

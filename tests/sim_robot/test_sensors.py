@@ -4,7 +4,7 @@ quaternion-product matrices give the same numbers."""
 
 import numpy as np
 
-from lddaemon.robot import NUM_JOINTS
+from lddaemon.core.robot import NUM_JOINTS
 from sim_robot.sensors import (
     NOISE_BLOCK,
     NUM_TRACKED,

@@ -4,7 +4,7 @@ robot-side command checks and the watchdog state machine."""
 import numpy as np
 import pytest
 
-from lddaemon.robot import NUM_JOINTS, Q_MAX, Q_MIN
+from lddaemon.core.robot import NUM_JOINTS, Q_MAX, Q_MIN
 from sim_robot.servo import (
     AT_MOTION_LIMIT,
     LIMP,

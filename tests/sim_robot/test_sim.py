@@ -4,7 +4,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from lddaemon.robot import API_JOINT_NAMES, FOOT_NAMES, FOOT_RADIUS, GRAVITY, TOTAL_MASS
+from lddaemon.core.robot import API_JOINT_NAMES, FOOT_NAMES, FOOT_RADIUS, GRAVITY, TOTAL_MASS
 from sim_robot.protocol import state_msg
 from sim_robot.scenarios import load_scenario
 from sim_robot.servo import pd_hold

@@ -3,9 +3,9 @@
 Under systemd, stderr is a stream into journald (``$JOURNAL_STREAM`` holds its
 ``device:inode``). The journal stamps every line itself and reads an optional
 ``<N>`` syslog priority prefix, so there each record is written as
-``<4>lddaemon.transport: message`` (no timestamp; ``journalctl -p warning``
+``<4>lddaemon.core.transport: message`` (no timestamp; ``journalctl -p warning``
 then filters correctly). On a terminal it is
-``2026-12-12T10:01:02.123+01:00 WARNING lddaemon.transport: message``.
+``2026-12-12T10:01:02.123+01:00 WARNING lddaemon.core.transport: message``.
 
 Either way a record is exactly one line: newlines in the message or a
 traceback are replaced by `` | `` so journald (which splits on newlines and

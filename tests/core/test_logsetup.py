@@ -9,7 +9,7 @@ import re
 
 import pytest
 
-from lddaemon.logsetup import is_journal_stream, setup_logging, syslog_priority
+from lddaemon.core.logsetup import is_journal_stream, setup_logging, syslog_priority
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""lddaemon.protocol: validators, safe constructors, numpy <-> message helpers."""
+"""lddaemon.core.protocol: validators, safe constructors, numpy <-> message helpers."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from lddaemon import protocol as p
-from lddaemon import robot
-from lddaemon.transport import Transport
+from lddaemon.core import protocol as p
+from lddaemon.core import robot
+from lddaemon.core.transport import Transport
 from sim_robot.protocol import command_from_msg
 
 CMD = ldlcm.robot_command_t
@@ -231,13 +231,18 @@ def test_fill_helpers_refuse_wrong_shapes_and_names():
         p.fill_state(p.new_state(), foot_force=np.zeros(12))
 
 
-def test_heightmap_from_message_transposes_to_the_planners_grid():
+def test_height_grid_from_message_transposes_to_the_planners_grid():
+    from lddaemon.planning.terrain import HeightMap  # the layout the daemon hands the planner
+
     m = ldlcm.heightmap_t()
     m.nx, m.ny, m.x0, m.y0, m.resolution = 3, 2, -1.0, 0.5, 0.1
     m.height = [[0.0, 0.0], [0.0, 0.04], [0.0, 0.0]]  # cell i=1 (x), j=1 (y) is raised
-    hm = p.heightmap_from_message(ldlcm.heightmap_t.decode(m.encode()))
-    assert hm.heights.shape == (2, 3)
+    grid = p.height_grid_from_message(ldlcm.heightmap_t.decode(m.encode()))
+    assert grid.heights.shape == (2, 3) and grid.resolution == pytest.approx(0.1)
+    np.testing.assert_array_equal(grid.origin, [-1.0, 0.5])
+    assert grid.heights[1, 1] == pytest.approx(0.04, abs=1e-6)  # row along y, column along x
+    hm = HeightMap(grid.origin, grid.resolution, grid.heights)
     assert hm.height_at([-1.0 + 0.1, 0.5 + 0.1]) == pytest.approx(0.04, abs=1e-6)  # float32 cell
     assert hm.height_at([-1.0, 0.5]) == 0.0
     m.nx, m.height = 1, [[0.0, 0.0]]
-    assert p.heightmap_from_message(m) is None
+    assert p.height_grid_from_message(m) is None

@@ -22,7 +22,7 @@ from typing import Any, TypeVar
 
 import yaml
 
-from lddaemon.robot import CONFIG_DIR
+from lddaemon.core.robot import CONFIG_DIR
 
 T = TypeVar("T")
 

@@ -1,4 +1,4 @@
-"""lddaemon.transport: typed newest-wins subscriptions; malformed input is counted, never raised."""
+"""lddaemon.core.transport: typed newest-wins subscriptions; malformed input is counted, never raised."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import time
 import ldlcm
 import pytest
 
-from lddaemon import protocol, transport
-from lddaemon.transport import (
+from lddaemon.core import protocol, transport
+from lddaemon.core.transport import (
     CH_COMMAND,
     CH_OPERATOR,
     CH_STATE,
@@ -190,8 +190,8 @@ def test_non_finite_field_names_the_field():
 # the newest packets, before LCM ever sees them).
 BURST = """
 import sys, time
-from lddaemon import protocol
-from lddaemon.transport import Transport, CH_STATE
+from lddaemon.core import protocol
+from lddaemon.core.transport import Transport, CH_STATE
 tr = Transport(sys.argv[1])
 time.sleep(0.3)
 for seq in range(1, 101):
@@ -217,7 +217,7 @@ def test_udpm_two_processes_newest_wins():
 
 def test_command_channel_constant_matches_the_lcm_comment():
     # The .lcm header names the channel; the constant is its single definition in code.
-    from pathlib import Path
+    from lddaemon.core.robot import REPO_ROOT
 
-    text = (Path(__file__).resolve().parents[1] / "lcmtypes" / "robot_command_t.lcm").read_text()
+    text = (REPO_ROOT / "lcmtypes" / "robot_command_t.lcm").read_text()
     assert f"channel {CH_COMMAND}" in text

@@ -1,4 +1,4 @@
-"""The constants of lddaemon.robot reach the compiled Pinocchio and MuJoCo models.
+"""The constants of lddaemon.core.robot reach the compiled Pinocchio and MuJoCo models.
 
 Both engines load description/littledog.urdf; these tests read the compiled
 models back by name and compare with the constants, so an edit to either the
@@ -12,8 +12,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from lddaemon import robot
-from lddaemon.robot import JointOrdering
+from lddaemon.core import robot
+from lddaemon.core.robot import JointOrdering
 from sim_robot.world import load_robot_spec
 
 # Masses go through float parsing and one sum in each engine: a few ulp of 2.7 kg.

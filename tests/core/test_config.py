@@ -7,13 +7,13 @@ from pathlib import Path
 
 import pytest
 
-from lddaemon import config
-from lddaemon.robot import CONFIG_DIR, RobotConfig
+from lddaemon.core import config
+from lddaemon.core.robot import CONFIG_DIR, RobotConfig
 
 # Which dataclass each config file holds ("module:Class"). A new file in config/
 # must be added here, so no config goes unchecked.
 SCHEMAS = {
-    "robot.yaml": "lddaemon.robot:RobotConfig",
+    "robot.yaml": "lddaemon.core.robot:RobotConfig",
     "controller.yaml": "lddaemon.control.controllers:ControllerConfig",
     "planner.yaml": "lddaemon.planning.params:PlannerConfig",
     "daemon.yaml": "lddaemon.daemon.app:DaemonConfig",
@@ -71,8 +71,8 @@ def test_override_of_unknown_key_is_an_error():
 def test_a_bare_name_is_config_dir_whatever_the_working_directory(tmp_path, monkeypatch):
     """docs/faults.md, bug 10: a robot.yaml in the working directory used to replace
     config/robot.yaml silently; only an explicit path selects another file."""
-    from lddaemon import config
-    from lddaemon.robot import RobotConfig
+    from lddaemon.core import config
+    from lddaemon.core.robot import RobotConfig
 
     text = (config.CONFIG_DIR / "robot.yaml").read_text()
     assert "torque_limit: 2.5" in text

@@ -33,7 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]  # lddaemon/core/robot.py -> the repository
 URDF_PATH = REPO_ROOT / "description" / "littledog.urdf"
 CONFIG_DIR = REPO_ROOT / "config"
 

@@ -276,7 +276,7 @@ class Transport:
         """Subscribe ``channel`` as ``msg_type``; returns its :class:`Inbox`.
 
         ``validator(msg)`` returns None to accept or a short reason to refuse
-        (counted as OUT_OF_RANGE; see lddaemon.protocol). ``on_message`` is
+        (counted as OUT_OF_RANGE; see lddaemon.core.protocol). ``on_message`` is
         called for every accepted message, in arrival order (for channels
         where every message matters, e.g. operator commands).
         """

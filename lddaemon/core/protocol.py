@@ -12,8 +12,9 @@ the reference for every field's unit, frame, sign and array order):
   refusing a whole command.
 * **numpy <-> message helpers** for the hot path: :class:`StateArrays` /
   :func:`state_to_arrays` (preallocated, filled in place), :func:`fill_state`,
-  :func:`fill_command`, :class:`CommandArrays` / :func:`command_to_arrays`;
-  and :func:`heightmap_from_message` for the planner.
+  :func:`fill_command`; and :class:`HeightGrid` / :func:`height_grid_from_message`,
+  the perceived terrain as plain arrays (the daemon makes the planner's
+  ``HeightMap`` of it: the wire layer knows nothing of the planner).
   Arrays are in LittleDog API order: joints ``3 * leg + joint`` (12,), legs
   FL, FR, HL, HR; quaternions (x, y, z, w).
 """
@@ -36,8 +37,7 @@ from ldlcm import (
     robot_state_t,
 )
 
-from lddaemon.planning.terrain import HeightMap
-from lddaemon.robot import GRAVITY, NUM_JOINTS, NUM_LEGS, Q_MAX, Q_MIN
+from lddaemon.core.robot import GRAVITY, NUM_JOINTS, NUM_LEGS, Q_MAX, Q_MIN
 
 # --- plausibility bounds ------------------------------------------------------
 # A value outside these is not a state of this robot but a corrupt or
@@ -528,14 +528,28 @@ def fill_command(cmd: robot_command_t, servo_type: Any = None, **arrays: Any) ->
     return _fill(cmd, _COMMAND_SHAPES, "fill_command", arrays)
 
 
-def heightmap_from_message(msg: heightmap_t) -> HeightMap | None:
-    """The planner's :class:`HeightMap` of a (validated) heightmap_t; None if under 2 x 2 cells.
+@dataclass(frozen=True)
+class HeightGrid:
+    """A heightmap_t as numpy, laid out as the planner's ``HeightMap`` wants it.
 
-    The message holds ``height[i][j]`` with i along x (nx rows); HeightMap
+    ``origin`` (2,) [m]: x, y of cell (0, 0) in W; ``resolution`` [m]: cell
+    size; ``heights`` (ny, nx) [m]: ground height z in W, row i along y,
+    column j along x, cell (i, j) at ``origin + (j, i) * resolution``.
+    """
+
+    origin: np.ndarray
+    resolution: float
+    heights: np.ndarray
+
+
+def height_grid_from_message(msg: heightmap_t) -> HeightGrid | None:
+    """The :class:`HeightGrid` of a (validated) heightmap_t; None if under 2 x 2 cells.
+
+    The message holds ``height[i][j]`` with i along x (nx rows); the grid
     wants ``heights[i, j]`` with i along y, shape (ny, nx): a transpose. A
     grid too small to interpolate carries no terrain, like no map at all.
     """
     if msg.nx < 2 or msg.ny < 2:
         return None
     heights = np.asarray(msg.height, dtype=float).reshape(msg.nx, msg.ny).T
-    return HeightMap(np.array([msg.x0, msg.y0]), float(msg.resolution), heights)
+    return HeightGrid(np.array([msg.x0, msg.y0]), float(msg.resolution), heights)
