@@ -29,7 +29,7 @@ from pathlib import Path
 from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.experiment import WalkMonitor
-from lddaemon.telemetry import TelemetryRecorder
+from lddaemon.telemetry.recorder import TelemetryRecorder
 
 STARTUP_S = 3.5  # [s] stand up (2 s) + balance (1 s) before walking, with margin
 

@@ -23,11 +23,11 @@ import pyarrow as pa
 import pytest
 from rerun.chunk import RrdReader
 
-from lddaemon import dashboards as dash
 from lddaemon.core import robot, transport
 from lddaemon.daemon import app
 from lddaemon.daemon.supervisor import Mode
-from lddaemon.telemetry import MODE_COLORS, TelemetryRecorder
+from lddaemon.telemetry import dashboards as dash
+from lddaemon.telemetry.recorder import MODE_COLORS, TelemetryRecorder
 from sim_robot.main import lockstep_pair
 
 # [s] of simulated time: stand-up (2 s) + balancing (0.5 s) + 2.5 s of walking, about
@@ -321,7 +321,7 @@ def _status(k: int) -> ldlcm.daemon_status_t:
 
 def test_cli_records_live_lcm_and_flushes_on_sigterm(tmp_path, udpm_url):
     rrd = tmp_path / "live.rrd"
-    cmd = [sys.executable, "-m", "lddaemon.telemetry_cli", "--url", udpm_url, "--save", str(rrd),
+    cmd = [sys.executable, "-m", "lddaemon.telemetry.cli", "--url", udpm_url, "--save", str(rrd),
            "--report-s", "1", "--flush-s", "0.2", "--dashboard", "timing"]
     proc = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
     log = LogLines(proc)

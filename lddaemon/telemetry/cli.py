@@ -4,8 +4,8 @@
                        [--dashboard overview|legs|timing] [--duration S] [--flush-s S]
 
 Subscribes to LD_STATE, LD_COMMAND, LD_MOCAP, LD_HEIGHTMAP, LD_STATUS and
-SIM_TRUTH and streams them (lddaemon.telemetry.TelemetryRecorder) with the
-dashboards (lddaemon.dashboards) to a viewer and/or an .rrd file: --spawn
+SIM_TRUTH and streams them (lddaemon.telemetry.recorder.TelemetryRecorder) with the
+dashboards (lddaemon.telemetry.dashboards) to a viewer and/or an .rrd file: --spawn
 starts a viewer, --connect streams to a running one, --stdout writes the
 stream for `| rerun -`. It is a separate process with its own subscription:
 it never slows the daemon (it runs niced; when it falls behind, only its own
@@ -22,7 +22,7 @@ listens to (see docs/telemetry.md):
     tools/netns sh -c '.venv/bin/sim-robot & sim=$!; .venv/bin/lddaemon & daemon=$!
       .venv/bin/lddaemon-telemetry --save out/live.rrd --duration 30; kill $daemon $sim'
 
-``python -m lddaemon.telemetry_cli`` is the same program.
+``python -m lddaemon.telemetry.cli`` is the same program.
 """
 
 from __future__ import annotations
@@ -37,10 +37,10 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from lddaemon import dashboards
 from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
-from lddaemon.telemetry import TelemetryRecorder
+from lddaemon.telemetry import dashboards
+from lddaemon.telemetry.recorder import TelemetryRecorder
 
 log = logging.getLogger(__name__)
 

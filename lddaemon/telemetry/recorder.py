@@ -6,7 +6,7 @@ simulator's ``SIM_TRUTH``. Callbacks only append rows to preallocated numpy
 columns; :meth:`TelemetryRecorder.flush` sends them in batches with
 ``send_columns`` (one call per entity per flush, instead of thousands of
 ``log`` calls). The entity tree and the dashboards that show it are defined
-in :mod:`lddaemon.dashboards`; the recording carries that blueprint, so
+in :mod:`lddaemon.telemetry.dashboards`; the recording carries that blueprint, so
 opening the .rrd (or a viewer it streams to) shows the dashboards.
 docs/telemetry.md has the table of entity paths with frames and units.
 
@@ -31,8 +31,8 @@ import ldlcm
 import numpy as np
 import rerun as rr
 
-from lddaemon import dashboards as dash
 from lddaemon.core import robot, transport
+from lddaemon.telemetry import dashboards as dash
 
 log = logging.getLogger(__name__)
 
@@ -157,7 +157,7 @@ class TelemetryRecorder:
     ``spawn`` a new viewer on port :data:`VIEWER_PORT`; ``connect_url`` a
     running viewer (``rerun+http://HOST:PORT/proxy``); ``stdout`` the .rrd
     stream on standard output (``... | rerun -``). ``dashboard``: the tab shown
-    first, one of :data:`lddaemon.dashboards.DASHBOARDS`. Call :meth:`poll`
+    first, one of :data:`lddaemon.telemetry.dashboards.DASHBOARDS`. Call :meth:`poll`
     often (it drains LCM and flushes every ``flush_s`` seconds of robot time)
     and :meth:`close` at the end.
     """

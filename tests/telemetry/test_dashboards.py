@@ -1,7 +1,7 @@
 """The dashboards as layout: tab choice, per-leg tabs, and the documented entity table.
 
 Whether the recorder writes every path a view refers to is tested on a real
-recording in tests/test_telemetry.py.
+recording in tests/telemetry/test_recorder.py.
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ import re
 import pytest
 import rerun.blueprint as rrb
 
-from lddaemon import dashboards as dash
 from lddaemon.core.robot import LEGS, REPO_ROOT
+from lddaemon.telemetry import dashboards as dash
 
 DOC = REPO_ROOT / "docs" / "telemetry.md"
 PLACEHOLDERS = {"<LEG>": "|".join(LEGS), "<JOINT>": "HIP_RX|HIP_RY|KNEE_RY", "<AXIS>": "x|y|z",

@@ -16,8 +16,8 @@ Pure layout: this module only builds ``rerun.blueprint`` objects (no I/O).
   dropped messages, and the message rate per channel seen by the recorder.
 
 The entity paths are defined here, next to the views that read them;
-:mod:`lddaemon.telemetry` writes them (docs/telemetry.md has the table with
-frames and units). tests/test_telemetry.py checks on a recorded walk that
+:mod:`lddaemon.telemetry.recorder` writes them (docs/telemetry.md has the table with
+frames and units). tests/telemetry/test_recorder.py checks on a recorded walk that
 every path a view refers to is written and every recorded series is shown.
 """
 
