@@ -24,10 +24,10 @@ $(STAMP): pyproject.toml
 # private network namespace (falls back to one process over memq:// without).
 demo: $(STAMP)
 	@if $(NETNS) --check; then \
-	  $(NETNS) $(PY) -m lddaemon.demo $(DEMO_ARGS); \
+	  $(NETNS) $(PY) -m lddaemon.harness.demo $(DEMO_ARGS); \
 	else \
 	  echo "network namespaces unavailable: running the demo in one process over memq://"; \
-	  $(PY) -m lddaemon.demo --memq $(DEMO_ARGS); \
+	  $(PY) -m lddaemon.harness.demo --memq $(DEMO_ARGS); \
 	fi
 
 test: $(STAMP)

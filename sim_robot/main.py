@@ -18,8 +18,7 @@ import logging
 import signal
 import threading
 import time
-from collections.abc import Iterator
-from typing import TYPE_CHECKING, Literal
+from typing import Literal
 
 import numpy as np
 from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
@@ -42,9 +41,6 @@ from .scenarios import Scenario, load_scenario, scenario_names
 from .sim import SimRobot
 from .sim_config import LinkDirection, SimConfig
 
-if TYPE_CHECKING:
-    from lddaemon.daemon.app import Configs
-
 log = logging.getLogger("sim_robot")
 
 Clock = Literal["realtime", "lockstep"]
@@ -57,9 +53,11 @@ STALL_LOG_S = 0.1
 class SimRunner:
     """Process shell around :class:`SimRobot`: transport, link, clocks, schedules.
 
-    ``transport`` is used, not owned: the caller closes it (it may be shared,
-    e.g. with the daemon over memq:// in :func:`lockstep_pair`). Messages are
-    reused and encoded as soon as they are filled.
+    ``transport`` is used, not owned: the caller closes it (it may be shared
+    over memq:// with a host in the same thread, which then drives the lockstep
+    period by period: :meth:`start_lockstep`, then per period
+    :meth:`publish_state`, the host's answer, :meth:`advance_period`; at the end
+    :meth:`flush`). Messages are reused and encoded as soon as they are filled.
     """
 
     def __init__(
@@ -271,7 +269,15 @@ class SimRunner:
             self.tick()
 
 
-def _load(config, robot_config, scenario, scenario_overrides):
+def load_inputs(
+    config: SimConfig | None = None,
+    robot_config: RobotConfig | None = None,
+    scenario: str | Scenario = "flat",
+    scenario_overrides: dict | None = None,
+) -> tuple[SimConfig, RobotConfig, Scenario]:
+    """The runner's inputs: ``config`` (default config/sim.yaml), ``robot_config``
+    (default config/robot.yaml) and the scenario (a name or file, with dotted
+    ``scenario_overrides``, or a :class:`Scenario` as given)."""
     cfg = config or configlib.load(SimConfig, "sim")
     robot_cfg = robot_config or configlib.load(RobotConfig, "robot")
     scen = (
@@ -296,7 +302,7 @@ def run(
     ``config`` defaults to config/sim.yaml, ``robot_config`` to config/robot.yaml,
     ``url`` to ``config.lcm_url``. Returns 0.
     """
-    cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
+    cfg, robot_cfg, scen = load_inputs(config, robot_config, scenario, scenario_overrides)
     stop = stop_event or threading.Event()
     transport = Transport(url or cfg.lcm_url)
     try:
@@ -315,91 +321,6 @@ def run(
     finally:
         transport.close()
     return 0
-
-
-class LockstepPair:
-    """The simulated robot and the daemon in lockstep in ONE thread on ONE transport.
-
-    For memq:// (delivery only within one LCM instance) when two processes
-    cannot talk: ``tp`` is shared by the simulator (``runner``), the daemon
-    (``daemon``: ``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``,
-    ``cfgs`` an ``app.Configs``) and whatever else the caller subscribed on it
-    (recorder, monitor). :meth:`period`: the sim publishes its state (and the
-    period's truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration
-    of its loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and
-    status); the sim advances one host period. A state lost on the simulated up
-    link gets no daemon tick (the sim holds the previous command), as with two
-    processes. The sim's ``config`` / ``robot_config`` default to
-    config/sim.yaml / config/robot.yaml.
-    """
-
-    def __init__(
-        self,
-        tp: Transport,
-        cfgs: Configs,
-        scenario: str | Scenario = "course",
-        seed: int = 0,
-        config: SimConfig | None = None,
-        robot_config: RobotConfig | None = None,
-        scenario_overrides: dict | None = None,
-    ):
-        from lddaemon.daemon import app, rate  # the daemon stack is heavy: only when asked
-
-        cfg, robot_cfg, scen = _load(config, robot_config, scenario, scenario_overrides)
-        self.tp = tp
-        self.runner = SimRunner(cfg, robot_cfg, scen, "lockstep", tp, seed)
-        self.daemon = app.Daemon(cfgs, tp, lockstep=True)
-        period_ns = round(cfgs.daemon.period_s * rate.NS_PER_S)
-        # Never waits: the state is already in the inbox when it is asked.
-        self.pacer = rate.LockstepPacer(self.daemon.state_in, period_ns, timeout_s=0.0)
-        log.info(
-            "sim_robot + lddaemon in one process over %s (lockstep): scenario %s, controller %s",
-            tp.url,
-            scen.name,
-            self.daemon.spec.name,
-        )
-        self.runner.start_lockstep()
-
-    def period(self) -> float:
-        """One host period; returns the sim time [s] after it."""
-        tp, daemon = self.tp, self.daemon
-        self.runner.publish_state()
-        tp.drain(0.0)
-        if daemon.state_in.fresh:
-            daemon.step(self.pacer, _no_wait)
-            tp.drain(0.0)
-        self.runner.advance_period()
-        return self.runner.sim.t
-
-    def finish(self) -> None:
-        """At the end: the truth still deferred, delivered."""
-        self.runner.flush()
-        self.tp.drain(0.0)
-
-
-def lockstep_pair(
-    tp: Transport,
-    cfgs: Configs,
-    scenario: str | Scenario = "course",
-    duration_s: float | None = None,
-    seed: int = 0,
-    config: SimConfig | None = None,
-    robot_config: RobotConfig | None = None,
-    scenario_overrides: dict | None = None,
-) -> Iterator[float]:
-    """:class:`LockstepPair` period by period: yields the sim time [s] after each, so the
-    caller can poll its own subscribers (their messages are already drained); stops
-    after ``duration_s`` of simulated time (None: when the caller stops iterating)."""
-    pair = LockstepPair(tp, cfgs, scenario, seed, config, robot_config, scenario_overrides)
-    t = pair.runner.sim.t
-    while duration_s is None or t < duration_s - 1e-9:
-        t = pair.period()
-        yield t
-    pair.finish()
-
-
-def _no_wait(_timeout_s: float) -> None:
-    return None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -4,7 +4,7 @@ Both real entry points run (``sim_robot.main.run`` and
 ``lddaemon.daemon.app.run``) in threads talking udpm inside the private network
 namespace; lockstep makes each run deterministic for its seed and faster than
 real time. Metrics come from the simulator's truth channel
-(:class:`lddaemon.experiment.WalkMonitor`). The numbers are printed so that
+(:class:`lddaemon.harness.experiment.WalkMonitor`). The numbers are printed so that
 `pytest -s` shows what the README reports.
 """
 
@@ -14,7 +14,7 @@ import json
 
 import pytest
 
-from lddaemon.experiment import run_lockstep_walk
+from lddaemon.harness.experiment import run_lockstep_walk
 
 # The issue's bars (README "Measured"). The planned course is a little longer
 # than the bar because the trunk ends the plan centred on its final stance.

@@ -6,12 +6,12 @@
 
 The system is the real one: ``python -m sim_robot`` (real time) and
 ``python -m lddaemon`` (100 Hz) as processes over udpm inside the network
-namespace (lddaemon.rig.Rig), the robot standing (BALANCING) or walking
-(``lddaemon ctl start``). Link faults go through lddaemon.rig.LinkRelay, a
+namespace (lddaemon.harness.rig.Rig), the robot standing (BALANCING) or walking
+(``lddaemon ctl start``). Link faults go through lddaemon.harness.rig.LinkRelay, a
 relay between the daemon's URL and the simulator's that can cut, lose, delay
 or rewrite one channel at a known instant. Faults whose outcome depends on
 *which* tick sees a single corrupted message (VICON jumps) run in lockstep in
-one process (sim_robot.main.lockstep_pair over memq://), which makes them
+one process (lddaemon.harness.lockstep.lockstep_pair over memq://), which makes them
 deterministic; start-up configuration faults need no robot at all.
 
 For every fault it records (out/fault_campaign.json, and a Markdown table,
@@ -57,7 +57,7 @@ from ldlcm import robot_state_t as RS
 from lddaemon.core import transport
 from lddaemon.core.robot import CONFIG_DIR, REPO_ROOT
 from lddaemon.daemon.supervisor import SAFE_FAULTS, fault_names
-from lddaemon.rig import (
+from lddaemon.harness.rig import (
     HEALTHY_MODES,
     MALFORMED_KINDS,
     NS,
@@ -72,7 +72,7 @@ from lddaemon.rig import (
 )
 
 OUT = REPO_ROOT / "out" / "fault_campaign.json"
-PORT0 = 21000  # udpm ports below the ephemeral range (lddaemon.rig.ROBOT_PORT_OFFSET)
+PORT0 = 21000  # udpm ports below the ephemeral range (lddaemon.harness.rig.ROBOT_PORT_OFFSET)
 WALK_SETTLE_S = 2.0  # [s] walking before the injection: mid-gait, past the first step
 RECOVER_S = 10.0  # [s] allowed for recovery after the fault clears
 CONFIG_TIMEOUT_S = 60.0
@@ -630,7 +630,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
     ``reset_s`` more to stand up again.
     """
     from lddaemon.daemon import app
-    from sim_robot.main import lockstep_pair
+    from lddaemon.harness.lockstep import lockstep_pair
 
     res = Result(case_id, f"VICON jump: {what}", phase, "lockstep (memq, one process)",
                  "a pose that jumps impossibly far in one frame is rejected as BAD_INPUT (an outlier), "

@@ -7,7 +7,7 @@
 Each run (controller, height, seed) stands the robot up and walks ``--distance``
 on scenario ``box_3cm`` with the board's height overridden
 (``features.obstacle.height``), in lockstep, through
-:func:`lddaemon.experiment.run_lockstep_walk`: by default simulator and daemon in
+:func:`lddaemon.harness.experiment.run_lockstep_walk`: by default simulator and daemon in
 one thread over memq:// (bit-reproducible for a seed whatever the machine's
 load); ``--transport udpm`` runs the real entry points in two threads over udpm
 inside the private network namespace (one port per run). Repetitions differ by ``seed``
@@ -241,7 +241,7 @@ def run_one(task: dict) -> dict:
     """One walk in this (worker) process; the summary plus the task's keys and the wall time."""
     import logging
     logging.disable(logging.WARNING)  # the daemon's per-fault warnings would flood the log
-    from lddaemon.experiment import run_lockstep_walk
+    from lddaemon.harness.experiment import run_lockstep_walk
 
     t0 = time.monotonic()
     row = dict(task)
@@ -330,8 +330,8 @@ def run_processes(queue: list[dict], jobs: int, record, t_start: float, stop_aft
 
     # Import the heavy modules once, before forking, so that each run starts at once.
     import lddaemon.daemon.app  # noqa: F401
-    import lddaemon.experiment  # noqa: F401
-    import sim_robot.main  # noqa: F401
+    import lddaemon.harness.experiment  # noqa: F401
+    import lddaemon.harness.lockstep  # noqa: F401
     ctx = multiprocessing.get_context("fork")
     running: dict = {}  # reader connection -> (process, task, start time)
     while queue or running:

@@ -6,7 +6,7 @@
 
 Each run stands the robot up and walks the course with the real entry points
 (sim_robot + lddaemon over udpm, lockstep, seed 0) and reports the metrics of
-lddaemon.experiment.WalkMonitor. Writes out/walk_report.json and prints a
+lddaemon.harness.experiment.WalkMonitor. Writes out/walk_report.json and prints a
 Markdown table.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.core.robot import REPO_ROOT
-from lddaemon.experiment import run_lockstep_walk
+from lddaemon.harness.experiment import run_lockstep_walk
 
 COLUMNS = ("controller", "scenario", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
            "foothold_error_trunk_mm", "cycle_compute_p99_ms")

@@ -699,7 +699,7 @@ class Daemon:
         ``pacer.wait(wait_fn)``, :meth:`tick`, :meth:`publish_status`, ``pacer.tick_done()``.
 
         For callers that own the loop and the transport, e.g.
-        ``sim_robot.main.lockstep_pair`` (simulator and daemon in one thread over memq://).
+        ``lddaemon.harness.lockstep.lockstep_pair`` (simulator and daemon in one thread over memq://).
         """
         timing = pacer.wait(wait_fn)
         self.tick_and_report(time.monotonic_ns(), pacer, timing)

@@ -1,6 +1,6 @@
 """Process-level helpers for the daemon's integration tests (run inside tools/netns).
 
-The process rig itself lives in :mod:`lddaemon.rig` (shared with
+The process rig itself lives in :mod:`lddaemon.harness.rig` (shared with
 ``tools/fault_campaign.py``) and is re-exported here:
 
 * ``Proc``, ``daemon_proc``, ``sim_proc`` - the two programs as real subprocesses;
@@ -31,7 +31,7 @@ from pathlib import Path
 
 from lddaemon.core import protocol, transport
 from lddaemon.daemon.supervisor import Fault, fault_names
-from lddaemon.rig import (  # noqa: F401 - re-exported for the tests
+from lddaemon.harness.rig import (  # noqa: F401 - re-exported for the tests
     MALFORMED_KINDS,
     NS,
     REPO,

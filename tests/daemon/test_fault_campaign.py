@@ -1,6 +1,6 @@
 """The fault campaign's faults that test_faults.py does not cover, as tests (run inside tools/netns).
 
-One shared rig for the module (lddaemon.rig.Rig, the one tools/fault_campaign.py
+One shared rig for the module (lddaemon.harness.rig.Rig, the one tools/fault_campaign.py
 uses): the simulator and the daemon as real processes, joined by a LinkRelay
 so that a link can be cut at a known instant; started once (~4 s), checked
 healthy before each test and restarted only if a test left it broken. The

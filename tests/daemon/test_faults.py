@@ -47,7 +47,7 @@ SAFETY = load_configs().daemon.safety
 
 @pytest.fixture
 def rig(tmp_path, udpm_url):
-    """Simulator + daemon (lddaemon.rig.Rig), robot balancing."""
+    """Simulator + daemon (lddaemon.harness.rig.Rig), robot balancing."""
     r = Rig(udpm_url, tmp_path).start()
     try:
         time.sleep(0.2)  # a few ticks of balancing

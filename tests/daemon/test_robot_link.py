@@ -4,7 +4,7 @@
 Frozen: the walk plan waits while the robot reports FROZEN.
 
 Simulator and daemon in lockstep in this thread over memq:// (the loop of
-sim_robot.main.lockstep_pair, with the objects at hand): once walking, the
+lddaemon.harness.lockstep.lockstep_pair, with the objects at hand): once walking, the
 simulated servo is put into its watchdog FROZEN state before each state is
 published, as if commands had stopped arriving. The daemon must not advance its
 plan clock while the states say FROZEN (else the references jump ahead by the
@@ -19,7 +19,7 @@ from ldlcm import daemon_status_t, robot_state_t
 from lddaemon.core import protocol, transport
 from lddaemon.daemon import app, rate
 from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault, Mode
-from sim_robot.main import LockstepPair, _no_wait
+from lddaemon.harness.lockstep import LockstepPair, no_wait
 from sim_robot.servo import Servo
 
 WALK_S = 4.5  # [s] simulated: stand-up 2 s + balancing 0.5 s, then walking
@@ -39,7 +39,7 @@ class DaemonAlone:
         """Deliver ``state``, run the tick it starts, return the daemon's status."""
         self.tp.publish(transport.CH_STATE, state)
         self.tp.drain(0.0)
-        self.daemon.step(self.pacer, _no_wait)
+        self.daemon.step(self.pacer, no_wait)
         self.tp.drain(0.0)
         return self.status.take()
 

@@ -1,6 +1,6 @@
 """The rerun recording and its dashboards, read back with rerun's own reader.
 
-A short lockstep walk (sim_robot.main.lockstep_pair over memq://) is recorded
+A short lockstep walk (lddaemon.harness.lockstep.lockstep_pair over memq://) is recorded
 once; the tests read the .rrd with ``rerun.chunk.RrdReader`` and check the
 entities against physics and against each other, and the blueprint the file
 carries against the entities. The live process, ``lddaemon-telemetry``, is
@@ -26,9 +26,9 @@ from rerun.chunk import RrdReader
 from lddaemon.core import robot, transport
 from lddaemon.daemon import app
 from lddaemon.daemon.supervisor import Mode
+from lddaemon.harness.lockstep import lockstep_pair
 from lddaemon.telemetry import dashboards as dash
 from lddaemon.telemetry.recorder import MODE_COLORS, TelemetryRecorder
-from sim_robot.main import lockstep_pair
 
 # [s] of simulated time: stand-up (2 s) + balancing (0.5 s) + 2.5 s of walking, about
 # 2.5 crawl cycles (each leg swings two or three times).

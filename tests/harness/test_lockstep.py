@@ -1,4 +1,4 @@
-"""sim_robot.main.lockstep_pair: simulator and daemon in one thread over memq://
+"""lddaemon.harness.lockstep.lockstep_pair: simulator and daemon in one thread over memq://
 (the demo's fallback without network namespaces): the daemon stands the robot up."""
 
 import math
@@ -7,7 +7,7 @@ from ldlcm import daemon_status_t, robot_state_t, sim_truth_t
 
 from lddaemon.core import transport
 from lddaemon.daemon import app
-from sim_robot.main import lockstep_pair
+from lddaemon.harness.lockstep import lockstep_pair
 
 SIM_S = 6.0  # [s] simulated: stand-up (behaviour.standup_s = 2 s) + balancing, with margin
 MIN_BALANCING_S = 2.0  # [s] simulated time the daemon must have been balancing at the end

@@ -169,7 +169,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     quiet machine, but under heavy load a run can take another path (the
     daemon's wall-clock fallbacks, docs/planning.md). With ``memq://``: the
     simulator and the daemon in this one thread on one transport
-    (:func:`sim_robot.main.lockstep_pair`), bit-reproducible for a seed
+    (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a seed
     whatever the load. ``planner_overrides``: dotted keys of
     config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``.
     """
@@ -178,6 +178,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
 
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
+    from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
 
@@ -192,8 +193,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     monitor = WalkMonitor(tp)
     if url.startswith("memq://"):
         try:
-            for _ in sim_main.lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
-                                            scenario_overrides=scenario_overrides):
+            for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
+                                   scenario_overrides=scenario_overrides):
                 if monitor.walked or (stop_when_fallen and monitor.falls):
                     break
         finally:

@@ -1,6 +1,6 @@
 """Real processes on LCM for the integration tests and the fault campaign.
 
-Evaluation tooling like :mod:`lddaemon.experiment`: it reads ``SIM_TRUTH``
+Evaluation tooling like :mod:`lddaemon.harness.experiment`: it reads ``SIM_TRUTH``
 and is never imported by the daemon. Used by ``tests/daemon`` (through
 ``tests/daemon/harness.py``) and ``tools/fault_campaign.py``; run inside the
 project's network namespace (``tools/netns``) for udpm URLs.

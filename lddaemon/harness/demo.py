@@ -28,7 +28,7 @@ from pathlib import Path
 
 from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT
-from lddaemon.experiment import WalkMonitor
+from lddaemon.harness.experiment import WalkMonitor
 from lddaemon.telemetry.recorder import TelemetryRecorder
 
 STARTUP_S = 3.5  # [s] stand up (2 s) + balance (1 s) before walking, with margin
@@ -98,7 +98,7 @@ def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder)
 def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> int:
     """Fallback without network namespaces: sim and daemon in this process, lockstep."""
     from lddaemon.daemon import app
-    from sim_robot.main import lockstep_pair
+    from lddaemon.harness.lockstep import lockstep_pair
 
     cfgs = app.load_configs("daemon", daemon_overrides(args))
     duration = STARTUP_S + 1.6 * args.walk_time + 5.0

@@ -10,7 +10,7 @@ import ldlcm
 import pytest
 
 from lddaemon.core import robot
-from lddaemon.experiment import WalkMonitor
+from lddaemon.harness.experiment import WalkMonitor
 
 _spec = importlib.util.spec_from_file_location("table1", robot.REPO_ROOT / "tools" / "table1.py")
 table1 = importlib.util.module_from_spec(_spec)
