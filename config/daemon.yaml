@@ -1,6 +1,7 @@
 # lddaemon: DaemonConfig (lddaemon/daemon/app.py).
-lcm_url: "udpm://239.255.76.67:7667?ttl=0"   # ttl=0: multicast never leaves the host
-period_s: 0.01                 # host control period [s]: 100 Hz, LittleDog's host rate
+# Host control period [s]: 100 Hz, LittleDog's host rate. The simulated robot holds its own
+# copy (config/sim.yaml host_period); tests/test_shared_parameters.py checks they agree.
+period_s: 0.01
 controller: "LG-F/ID"          # one of the twelve: {HG,MG,LG}-{PD,F,F/ID,ID}
 # Stand-up and sit-down run with this controller, whatever the walking one is:
 # with LG gains and no feedforward the robot could not lift its own weight.

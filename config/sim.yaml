@@ -2,14 +2,13 @@
 # Values marked "estimate" are not published for LittleDog; they are chosen to
 # be plausible for the hardware (littledog.md) and live only here.
 servo_rate_hz: 400.0        # on-board servo rate (paper, III.A)
-host_period: 0.01           # 100 Hz host cycle: one robot_state_t per period
+host_period: 0.01           # 100 Hz host cycle: one robot_state_t per period (= daemon.yaml period_s, tested)
 watchdog_timeout: 0.05      # [s] no fresh command -> FROZEN (issue 4 default)
 motion_limit_margin: 0.01   # [rad] AT_MOTION_LIMIT when within this of a limit
 lockstep_resend: 0.5        # [s wall] lockstep: resend the state if no command arrived
 truth_rate_hz: 100.0        # SIM_TRUTH
 heightmap_period: 1.0       # [s] perceived terrain republished (and once at start)
 cpu_temperature: 45.0       # [deg C] constant
-lcm_url: "udpm://239.255.76.67:7667?ttl=0"  # = lddaemon.core.transport.DEFAULT_URL
 
 physics:
   # timestep = 1 / (400 Hz * substeps) = 0.833 ms: at most 1 ms, a whole number
@@ -68,7 +67,9 @@ battery:                    # estimate: 2-cell lithium polymer pack
   idle_current: 0.5         # [A]
   current_per_nm2: 0.4      # [A/(N m)^2]
 
-initial:                    # nominal standing posture, FL leg (others mirrored)
+# Where the robot is set down at reset (feet on the terrain, LIMP), FL leg, others mirrored.
+# Not the daemon's stance (config/planner.yaml): its stand-up moves from what it measures.
+initial:
   hip_rx: 0.0
   hip_ry: 0.6
   knee_ry: -1.2

@@ -32,6 +32,7 @@ from lddaemon.core.transport import (
     CH_MOCAP,
     CH_SIM_TRUTH,
     CH_STATE,
+    DEFAULT_URL,
     Transport,
 )
 
@@ -300,11 +301,11 @@ def run(
     """Run the simulated robot until ``duration_s`` of simulated time or ``stop_event``.
 
     ``config`` defaults to config/sim.yaml, ``robot_config`` to config/robot.yaml,
-    ``url`` to ``config.lcm_url``. Returns 0.
+    ``url`` to ``lddaemon.core.transport.DEFAULT_URL``. Returns 0.
     """
     cfg, robot_cfg, scen = load_inputs(config, robot_config, scenario, scenario_overrides)
     stop = stop_event or threading.Event()
-    transport = Transport(url or cfg.lcm_url)
+    transport = Transport(url or DEFAULT_URL)
     try:
         runner = SimRunner(cfg, robot_cfg, scen, clock, transport, seed)
         log.info(
@@ -334,7 +335,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config", default="sim", help="SimConfig file (config/<name>.yaml or a path)")
     parser.add_argument("--robot-config", default="robot",
                         help="RobotConfig file (config/<name>.yaml or a path), e.g. weaker motors")
-    parser.add_argument("--url", default=None, help="LCM URL (default: lcm_url of the config)")
+    parser.add_argument("--url", default=None, help=f"LCM URL (default: {DEFAULT_URL})")
     parser.add_argument(
         "--duration", type=float, default=None, help="simulated seconds, default forever"
     )

@@ -157,10 +157,14 @@ class BatteryConfig:
 
 @dataclass(frozen=True)
 class InitialConfig:
-    """Nominal standing posture, front left leg; the other legs are mirrored.
+    """The posture the robot is set down in at reset (front left leg; the others mirrored).
 
-    Hind legs use ``-hip_ry``/``-knee_ry`` (knees point towards each other),
-    right legs ``-hip_rx``.
+    Where every simulated run starts, feet touching the terrain, joints LIMP; it
+    is the world's, not the controller's: the daemon's stance is
+    config/planner.yaml's (``trunk_height``, ``stance_length``, ``stance_width``)
+    and its stand-up moves there from whatever it measures
+    (tests/test_shared_parameters.py states how the two relate). Hind legs use
+    ``-hip_ry``/``-knee_ry`` (knees point towards each other), right legs ``-hip_rx``.
     """
 
     hip_rx: float
@@ -178,7 +182,6 @@ class SimConfig:
     truth_rate_hz: float  # SIM_TRUTH rate
     heightmap_period: float  # [s] heightmap republish period (perceived terrain only)
     cpu_temperature: float  # [deg C] reported constant
-    lcm_url: str
     physics: PhysicsConfig
     link: LinkConfig
     frozen: FrozenConfig

@@ -12,6 +12,8 @@ import os
 
 import pytest
 
+from lddaemon.core import transport
+
 # Distinct ports per test (and per concurrent pytest process), so tests never hear each other.
 _ports = itertools.count(20000 + os.getpid() % 1000 * 10)
 
@@ -27,4 +29,4 @@ def netns() -> None:
 @pytest.fixture
 def udpm_url(netns) -> str:
     """A udpm URL on a port of its own."""
-    return f"udpm://239.255.76.67:{next(_ports)}?ttl=0"
+    return transport.udpm_url(next(_ports))

@@ -30,9 +30,9 @@ import numpy as np
 from ldlcm import operator_command_t, robot_command_t, robot_state_t
 
 from lddaemon.core import protocol
-from lddaemon.core.transport import Transport
+from lddaemon.core.transport import DEFAULT_URL, Transport
 
-URL = "udpm://239.255.76.67:7667?ttl=0"
+URL = DEFAULT_URL
 # Own channels, so a bench never disturbs (or is disturbed by) a daemon or
 # simulator running in the same namespace.
 CH_STATE = "BENCH_LD_STATE"

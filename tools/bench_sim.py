@@ -24,9 +24,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from lddaemon.core.transport import udpm_url  # noqa: E402
+
 SIM_SECONDS = 10.0
 REPEATS = 5  # in-process runs of SIM_SECONDS; the median is reported
-BENCH_URL = "udpm://239.255.76.67:7711?ttl=0"
+BENCH_URL = udpm_url(7711)
 HOLD_K, HOLD_B = 20.0, 0.1  # posture-holding PD gains [N m/rad], [N m s/rad]
 
 

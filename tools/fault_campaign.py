@@ -261,7 +261,7 @@ class Campaign:
 
     def _url(self) -> str:
         self.port += 1
-        return f"udpm://239.255.76.67:{self.port}?ttl=0"
+        return transport.udpm_url(self.port)
 
     def close_rig(self) -> None:
         if self.rig is not None:

@@ -46,6 +46,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from lddaemon.core.transport import udpm_url
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = "box_3cm"
 FLAT = "flat"  # height key of the flat-ground runs
@@ -407,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
 
     def url(port: int) -> str:  # udpm: one port per run, no cross-talk
-        return "memq://" if args.transport == "memq" else f"udpm://239.255.76.67:{port}?ttl=0"
+        return "memq://" if args.transport == "memq" else udpm_url(port)
 
     board_start, board_end = _board_geometry()
     from lddaemon.core.config import parse_overrides

@@ -21,6 +21,7 @@ from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.core.robot import REPO_ROOT
+from lddaemon.core.transport import udpm_url
 from lddaemon.harness.experiment import run_lockstep_walk
 
 COLUMNS = ("controller", "scenario", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     ports = itertools.count(7900)
     rows = []
     for controller in args.controllers:
-        url = f"udpm://239.255.76.67:{next(ports)}?ttl=0"
+        url = udpm_url(next(ports))
         s = run_lockstep_walk(controller, args.scenario, args.distance, args.speed, url=url)
         s["scenario"] = args.scenario
         rows.append(s)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from io import BytesIO
 from itertools import chain
 from typing import Any, Generic, TypeVar
+from urllib.parse import urlsplit, urlunsplit
 
 import lcm
 
@@ -40,7 +41,17 @@ log = logging.getLogger(__name__)
 
 M = TypeVar("M")
 
+# The one LCM URL of the system (there is no other copy, in config/ or elsewhere): the daemon,
+# sim-robot, `lddaemon ctl`, lddaemon-telemetry and the harness default to it; each program's
+# --url overrides it (ttl=0: multicast never leaves the host; see docs/lcm.md).
 DEFAULT_URL = "udpm://239.255.76.67:7667?ttl=0"
+
+
+def udpm_url(port: int) -> str:
+    """:data:`DEFAULT_URL` on another UDP ``port``: tests, benchmarks and campaigns give each
+    run a port of its own so that concurrent runs never hear each other."""
+    parts = urlsplit(DEFAULT_URL)
+    return urlunsplit(parts._replace(netloc=f"{parts.hostname}:{port}"))
 
 # Channels of the robot protocol (lcmtypes/*.lcm).
 CH_COMMAND = "LD_COMMAND"  # robot_command_t, host -> robot

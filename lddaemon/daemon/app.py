@@ -119,7 +119,6 @@ class BehaviourConfig:
 class DaemonConfig:
     """config/daemon.yaml. ``period_s`` is the host control period (0.01: 100 Hz)."""
 
-    lcm_url: str
     period_s: float
     controller: str
     standup_controller: str
@@ -743,7 +742,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     d = cfgs.daemon
     for message in setup_realtime(d.realtime):
         log.warning("%s", message)
-    tp = transport.Transport(url or d.lcm_url)
+    tp = transport.Transport(url or transport.DEFAULT_URL)
     notifier = notifier or Notifier()
     daemon = Daemon(cfgs, tp, lockstep=lockstep, notifier=notifier)
     signals = _Signals()

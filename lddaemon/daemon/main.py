@@ -15,6 +15,7 @@ import logging
 import sys
 
 from lddaemon.core import config as configlib
+from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
 from lddaemon.daemon import app
 
@@ -23,7 +24,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lddaemon", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="daemon", help="daemon config file in config/ or a path")
-    p.add_argument("--url", default=None, help="LCM URL (default: lcm_url of the config)")
+    p.add_argument("--url", default=None,
+                   help=f"LCM URL (default: lddaemon.core.transport.DEFAULT_URL, {transport.DEFAULT_URL})")
     p.add_argument("--controller", default=None, help='controller, e.g. "LG-F/ID"')
     p.add_argument("--lockstep", action="store_true", help="pace ticks by the robot's states")
     p.add_argument("--duration", type=float, default=None, help="stop after this many seconds of ticks")

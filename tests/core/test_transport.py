@@ -203,7 +203,7 @@ for seq in range(1, 101):
 def test_udpm_two_processes_newest_wins():
     if os.environ.get("LDD_NETNS") != "1":
         pytest.fail("sends udpm multicast: run inside tools/netns (`make test` does)")
-    url = "udpm://239.255.76.67:7711?ttl=0"
+    url = transport.udpm_url(7711)
     tr = Transport(url)
     inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t, validator=protocol.validate_robot_state)
     proc = subprocess.run([sys.executable, "-c", BURST, url], timeout=20)
