@@ -29,8 +29,10 @@ high_gains:
     kp: 12.0    # [N m/rad]
     kd: 0.06    # [N m s/rad]
 
-# k_F [dimensionless]: force_gain[leg] = k_F J^T R_WL (eq. 9). Tuned in sim:
+# k_F [dimensionless], in [0, 5]: the scalar force gain of eq. 9; the daemon sends the
+# matrices force_gain[leg] = k_F J^T R_WL (robot_command_t). Tuned in sim:
 # the on-board loop F_{k+1} = F_0 - k_F (F_k - lambda) is stable for k_F < 1,
 # but with k_F = 0.5 (and 0.2) LG-F/ID drifted sideways and slipped back
 # (0.03 m/s over flat ground); 0.1 walks at 0.075 m/s, like LG-ID.
-force_gain: 0.1
+# `lddaemon ctl set k_F VALUE` changes it at run time, within the same bound.
+k_F: 0.1

@@ -1269,7 +1269,7 @@ def f_config_reload(c: Campaign, workdir: Path) -> Result:
     try:
         rig.start()
         wait_healthy(rig, 8.0)
-        set_reply = rig.request(Op.SET_PARAM, "force_gain", 0.2)
+        set_reply = rig.request(Op.SET_PARAM, "k_F", 0.2)
         m = rig.mark()
         cfg.write_text(cfg.read_text().replace("period_s: 0.01", "period_s: fast"))
         rig.daemon.send(signal.SIGHUP)
@@ -1279,34 +1279,34 @@ def f_config_reload(c: Campaign, workdir: Path) -> Result:
             line = ""
         res.reaction_ms = ms_since(m, time.monotonic_ns()) if line else None
         res.reaction = "'reload refused' logged (upper bound: polled)"
-        get = rig.request(Op.GET_PARAM, "force_gain")
+        get = rig.request(Op.GET_PARAM, "k_F")
         time.sleep(0.5)
         sts = rig.statuses_since(m)
         res.detected = bool(line) and "reload_daemon.yaml" in line and "period_s" in line
         res.log_line = line
-        res.measured.update(force_gain_before=set_reply.value if set_reply else None,
-                            force_gain_after=get.value if get else None,
+        res.measured.update(k_F_before=set_reply.value if set_reply else None,
+                            k_F_after=get.value if get else None,
                             tick_rate_hz=round(tick_rate_hz(sts), 1),
                             mode_after=sts[-1][1].mode_name)
-        # The good file again: a reload then does take the file's values (force_gain 0.1).
+        # The good file again: a reload then does take the file's values (k_F 0.1).
         cfg.write_text(cfg.read_text().replace("period_s: fast", "period_s: 0.01"))
         m2 = rig.mark()
         rig.daemon.send(signal.SIGHUP)
         try:
             wait_until_text(rig, m2, "reloaded controller and planner parameters", 5.0)
-            again = rig.request(Op.GET_PARAM, "force_gain")
-            res.measured["force_gain_after_good_reload"] = again.value if again else None
+            again = rig.request(Op.GET_PARAM, "k_F")
+            res.measured["k_F_after_good_reload"] = again.value if again else None
         except TimeoutError:
-            res.measured["force_gain_after_good_reload"] = None
+            res.measured["k_F_after_good_reload"] = None
         res.detection = "reload refused (log)" if res.detected else "no refusal logged"
         common(res, rig, m, c)
-        kept = res.measured["force_gain_after"] == 0.2
+        kept = res.measured["k_F_after"] == 0.2
         res.recovered = True
         res.recovery = "nothing to recover: kept running on the old config"
         res.verdict = "ok" if res.detected and kept and res.daemon_survived else "BUG"
-        res.notes = ("old config kept: force_gain set to 0.2 by ctl stayed 0.2 through the refused reload "
+        res.notes = ("old config kept: k_F set to 0.2 by ctl stayed 0.2 through the refused reload "
                      f"(a good reload then set it to the file's "
-                     f"{res.measured['force_gain_after_good_reload']})")
+                     f"{res.measured['k_F_after_good_reload']})")
     finally:
         rig.close()
     return res

@@ -136,25 +136,36 @@ class HighGains(robot.PerJointType):
     knee_ry: JointGains
 
 
+# Largest k_F accepted, from the file or at run time [dimensionless]. The on-board force
+# loop is stable for k_F < 1 (config/controller.yaml); a larger value is allowed for
+# experiments, one beyond this is a typo.
+K_F_MAX = 5.0
+
+
 @dataclass(frozen=True)
 class ControllerConfig:
     """``config/controller.yaml``: gains and the default controller.
 
     * ``controller``: default controller name, one of :data:`CONTROLLER_NAMES`.
     * ``high_gains``: HG gains per joint type (MG and LG are derived).
-    * ``force_gain``: ``k_F`` [dimensionless], scale of ``J^T`` in eq. 9, >= 0.
+    * ``k_F`` [dimensionless]: the scalar force gain of eq. 9 (scale of ``J^T``), in
+      ``[0, K_F_MAX]``; the wire carries the matrices ``force_gain[leg] = k_F J^T R_WL``.
+
+    The bound is checked here only; the run-time setter
+    (:meth:`~lddaemon.control.whole_body.WholeBodyController.set_k_F`) builds a
+    new config, so the same check refuses a bad value there.
     """
 
     controller: str
     high_gains: HighGains
-    force_gain: float
+    k_F: float
 
     def __post_init__(self):
         if self.controller not in CONTROLLER_NAMES:
             raise ValueError(f"controller: unknown controller {self.controller!r}; "
                              f"valid controllers: {', '.join(CONTROLLER_NAMES)}")
-        if not (math.isfinite(self.force_gain) and self.force_gain >= 0.0):
-            raise ValueError(f"force_gain must be finite and >= 0, got {self.force_gain}")
+        if not 0.0 <= self.k_F <= K_F_MAX:  # False for NaN too
+            raise ValueError(f"k_F must be in [0, {K_F_MAX:g}], got {self.k_F}")
 
     @property
     def spec(self) -> ControllerSpec:
@@ -238,7 +249,7 @@ class ServoMapper:
             for leg in range(robot.NUM_LEGS):
                 J_F[leg] = J_WF[leg][:, self._cols[leg]]
             np.matmul(J_F.transpose(0, 2, 1), R_WL, out=out.force_gain)
-            out.force_gain *= self.config.force_gain                          # k_F J^T R_WL
+            out.force_gain *= self.config.k_F                                 # k_F J^T R_WL
             np.matmul(R_WL.transpose(0, 2, 1), lam_W[:, :, None], out=out.f_d[:, :, None])  # R_WL^T lambda_W
             for leg in range(robot.NUM_LEGS):
                 if not stance[leg]:

@@ -91,13 +91,13 @@ class WholeBodyController:
         self.mapper = ServoMapper(config)
 
     @property
-    def force_gain(self) -> float:
-        return self.config.force_gain
+    def k_F(self) -> float:
+        """The scalar force gain of eq. 9 in force."""
+        return self.config.k_F
 
-    def set_force_gain(self, k_F: float) -> None:
-        if not 0.0 <= k_F <= 5.0:
-            raise ValueError("force_gain must be in [0, 5]")
-        self.set_config(replace(self.config, force_gain=k_F))
+    def set_k_F(self, k_F: float) -> None:
+        """Run-time k_F; ValueError (from :class:`ControllerConfig`'s one check) if out of bounds."""
+        self.set_config(replace(self.config, k_F=k_F))
 
     def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoCommand:
         """Servo inputs for ``ref`` under controller ``spec`` (model already updated)."""

@@ -277,13 +277,13 @@ class Daemon:
                 raise ValueError("walk_distance must be in [0, 50] m")
             self.walk_distance = v
 
-        def set_force_gain(v: float) -> None:
-            self.wbc.set_force_gain(v)
+        def set_k_F(v: float) -> None:
+            self.wbc.set_k_F(v)
 
         return {
             "speed": (lambda: self.speed, set_speed, "m/s"),
             "walk_distance": (lambda: self.walk_distance, set_distance, "m"),
-            "force_gain": (lambda: self.wbc.force_gain, set_force_gain, "1"),
+            "k_F": (lambda: self.wbc.k_F, set_k_F, "1"),
         }
 
     def _on_operator(self, m: ldlcm.operator_command_t) -> None:

@@ -8,6 +8,7 @@ import pytest
 from lddaemon.control.controllers import (
     CONTROLLER_NAMES,
     GAIN_SCALES,
+    K_F_MAX,
     LAWS,
     ControllerConfig,
     ControllerSpec,
@@ -58,8 +59,9 @@ def test_config_loads_and_validates(cfg, tmp_path):
     with pytest.raises(config.ConfigError,
                        match=r"key 'high_gains.knee_ry': kd must be finite and >= 0"):
         config.load(ControllerConfig, "controller", {"high_gains.knee_ry.kd": -0.1})
-    with pytest.raises(config.ConfigError, match=r"force_gain must be finite and >= 0"):
-        config.load(ControllerConfig, "controller", {"force_gain": -1.0})
+    for bad in (-1.0, K_F_MAX + 0.1, float("nan")):
+        with pytest.raises(config.ConfigError, match=r"k_F must be in \[0, 5\]"):
+            config.load(ControllerConfig, "controller", {"k_F": bad})
     bad = tmp_path / "controller.yaml"
     bad.write_text((robot.CONFIG_DIR / "controller.yaml").read_text() + "\nkd_scale: 2.0\n")
     with pytest.raises(config.ConfigError, match=r"key 'kd_scale': unknown key"):
@@ -109,7 +111,7 @@ def test_feedforward_and_force_terms_per_law(pinref, cfg, name):
     if not spec.force_control:
         assert (out.force_gain == 0).all() and (out.f_d == 0).all()
         return
-    k_F = cfg.force_gain
+    k_F = cfg.k_F
     for leg in range(robot.NUM_LEGS):
         if not stance[leg]:
             assert (out.force_gain[leg] == 0).all() and (out.f_d[leg] == 0).all()
@@ -143,7 +145,7 @@ def test_force_feedback_yields_to_extra_ground_force(pinref, cfg):
         tau_F = out.force_gain[leg] @ (R_WL[leg].T @ F_m_W - out.f_d[leg])
         cols = slice(robot.NV_BASE + 3 * leg, robot.NV_BASE + 3 * leg + 3)
         qd_up = np.linalg.solve(J_WF[leg][:, cols], [0.0, 0.0, 1.0])
-        assert tau_F @ qd_up == pytest.approx(cfg.force_gain * 3.0, rel=1e-9)
+        assert tau_F @ qd_up == pytest.approx(cfg.k_F * 3.0, rel=1e-9)
 
 
 def test_hg_damping_keeps_the_400hz_servo_stable(pinref, cfg):
@@ -162,3 +164,22 @@ def test_hg_damping_keeps_the_400hz_servo_stable(pinref, cfg):
     step = kd * SERVO_DT / (I_min + rotor)
     report = dict(zip(robot.API_JOINT_NAMES, step.round(2), strict=True))
     assert step.max() < DAMPING_STEP_MAX, report
+
+
+def test_run_time_k_F_has_the_config_bound(cfg):
+    # One bound, checked in ControllerConfig: the run-time setter (`lddaemon ctl set k_F`)
+    # refuses what the file would, with the same message, and keeps the old value.
+    from lddaemon.control.whole_body import WholeBodyController
+    from lddaemon.model.rigid_body import RigidBodyModel
+
+    robot_cfg = config.load(RobotConfig, "robot")
+    wbc = WholeBodyController(RigidBodyModel(robot_cfg), robot_cfg, cfg)
+    wbc.set_k_F(K_F_MAX)
+    assert wbc.k_F == K_F_MAX and wbc.mapper.config.k_F == K_F_MAX
+    for bad in (-0.1, K_F_MAX + 0.1, float("nan")):
+        with pytest.raises(ValueError) as at_run_time:
+            wbc.set_k_F(bad)
+        with pytest.raises(config.ConfigError) as in_the_file:
+            config.load(ControllerConfig, "controller", {"k_F": bad})
+        assert str(at_run_time.value) in str(in_the_file.value)
+        assert wbc.k_F == K_F_MAX

@@ -56,7 +56,7 @@ def test_servo_adds_kF_JT_times_measured_minus_predicted_force():
         F_m_L = np.einsum("lji,lj->li", model.R_WL, F_m_W)  # R_WL^T F_W
         tau = servo.update(0.0, np.asarray(msg.q_d), np.asarray(msg.qd_d), F_m_L).copy()
         added = tau - np.asarray(msg.ff_d)
-        k_F = ctrl_cfg.force_gain
+        k_F = ctrl_cfg.k_F
         for leg in range(robot.NUM_LEGS):
             sl = robot.leg_slice(leg)
             cols = slice(robot.NV_BASE + sl.start, robot.NV_BASE + sl.stop)

@@ -307,7 +307,7 @@ def test_vicon_reporting_the_trunk_unseen_goes_stale(rig):
 def test_sighup_with_a_bad_config_keeps_the_old_one(rig):
     config = rig.options.daemon_config
     good = config.read_text()
-    reply = rig.request(Op.SET_PARAM, "force_gain", 0.2)
+    reply = rig.request(Op.SET_PARAM, "k_F", 0.2)
     assert reply is not None and reply.ok and reply.value == 0.2
     log0 = rig.daemon.log_size()
     m = rig.mark()
@@ -317,7 +317,7 @@ def test_sighup_with_a_bad_config_keeps_the_old_one(rig):
         wait_until(lambda: "reload refused" in rig.daemon.log_text(log0), 5.0, "the refusal")
         refused = next(ln for ln in rig.daemon.log_text(log0).splitlines() if "reload refused" in ln)
         assert str(config) in refused and "period_s" in refused, refused  # file and key
-        kept = rig.request(Op.GET_PARAM, "force_gain")
+        kept = rig.request(Op.GET_PARAM, "k_F")
         assert kept is not None and kept.value == 0.2  # the old config is still in force
         time.sleep(SETTLE_S)
         assert_no_safe_from(rig.statuses_since(m), "a refused reload")
@@ -329,7 +329,7 @@ def test_sighup_with_a_bad_config_keeps_the_old_one(rig):
     rig.daemon.send(signal.SIGHUP)
     wait_until(lambda: "reloaded controller and planner parameters" in rig.daemon.log_text(log1), 5.0,
                "the reload")
-    assert rig.request(Op.GET_PARAM, "force_gain").value == load_configs().controller.force_gain
+    assert rig.request(Op.GET_PARAM, "k_F").value == load_configs().controller.k_F
 
 
 # (program, arguments, the error line must hold these); each started with a memq:// URL.
