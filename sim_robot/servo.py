@@ -16,24 +16,34 @@ then the user limits ``clip(tau, tau_min, tau_max)`` (flag USER_LIMIT), then
 the motor limit ``clip(tau, -torque_limit, +torque_limit)`` (flag
 TORQUE_SATURATED). A flag is set when its clip changed the torque.
 
-:class:`Servo` adds the robot-side command checks and the watchdog.
+:class:`Servo` adds the robot-side command check (the kernel's
+:func:`lddaemon.core.protocol.command_refusal`) and the watchdog.
 """
 
 from __future__ import annotations
 
-import operator
 from dataclasses import dataclass, field
 
 import numpy as np
 
+# The wire's codes and rules come from the kernel (lddaemon.core.protocol); re-exported here
+# (LIMP, PD, ... are part of this module's interface for its tests and tools).
+from lddaemon.core.protocol import (  # noqa: F401
+    AT_MOTION_LIMIT,
+    CARTESIAN,
+    INDEPENDENT,
+    LIMP,
+    PD,
+    TAU_LIMIT_DEFAULT,
+    TORQUE,
+    TORQUE_SATURATED,
+    USER_LIMIT,
+    command_refusal,
+)
 from lddaemon.core.robot import NUM_JOINTS, NUM_LEGS
 
-LIMP, PD, TORQUE = 0, 1, 2  # robot_command_t servo types
-INDEPENDENT, CARTESIAN = 0, 1  # robot_command_t leg modes
-TORQUE_SATURATED, USER_LIMIT, AT_MOTION_LIMIT = 1, 2, 4  # robot_state_t joint flags
-DEFAULT_TAU_LIMIT = 1000.0  # [N m] protocol default user limit
-_DEFAULT_TAU_MIN = np.full(NUM_JOINTS, -DEFAULT_TAU_LIMIT)
-_DEFAULT_TAU_MAX = np.full(NUM_JOINTS, DEFAULT_TAU_LIMIT)
+_DEFAULT_TAU_MIN = np.full(NUM_JOINTS, -TAU_LIMIT_DEFAULT)
+_DEFAULT_TAU_MAX = np.full(NUM_JOINTS, TAU_LIMIT_DEFAULT)
 _ALL_PD = np.full(NUM_JOINTS, PD, np.int8)
 _ALL_PD_BYTES = _ALL_PD.tobytes()
 _NO_FORCE_GAIN_BYTES = np.zeros((NUM_LEGS, 3, 3)).tobytes()
@@ -67,22 +77,6 @@ def pd_hold(q_hold: np.ndarray, k: float, b: float) -> ServoCommand:
     return ServoCommand(
         servo_type=_ALL_PD.copy(), q_d=np.array(q_hold, float), k=gains[0], b=gains[1]
     )
-
-
-def check_command(cmd: ServoCommand) -> str | None:
-    """Why the robot refuses ``cmd`` (None: accepted). Checks of the real robot:
-    a negative gain, tau_min > tau_max, a CARTESIAN leg, an unknown servo type."""
-    # builtins on lists: numpy's per-call overhead dominates on 12-vectors
-    if min(np.asarray(cmd.k).tolist()) < 0 or min(np.asarray(cmd.b).tolist()) < 0:
-        return "negative gain"
-    if any(map(operator.gt, np.asarray(cmd.tau_min).tolist(), np.asarray(cmd.tau_max).tolist())):
-        return "tau_min > tau_max"
-    if any(m != INDEPENDENT for m in np.asarray(cmd.leg_mode).tolist()):
-        return "CARTESIAN leg mode not supported"
-    st = np.asarray(cmd.servo_type).tolist()
-    if min(st) < LIMP or max(st) > TORQUE:
-        return "unknown servo type"
-    return None
 
 
 # The measured sample the servo law reads, one vector so that the law is one
@@ -160,7 +154,7 @@ class CompiledCommand:
         # user limits: its zero torque is never clipped
         user = np.array((cmd.tau_min, cmd.tau_max), float)
         if limp is not None:
-            user[:, limp] = ((-DEFAULT_TAU_LIMIT,), (DEFAULT_TAU_LIMIT,))
+            user[:, limp] = ((-TAU_LIMIT_DEFAULT,), (TAU_LIMIT_DEFAULT,))
         self._tau_min_list, self._tau_max_list = user.tolist()  # for the flags
         limit = np.asarray(torque_limit, float)
         self.torque_limit = limit
@@ -316,7 +310,7 @@ class Servo:
         if cmd.seq >= 0 and cmd.seq <= self.applied_seq and not rejoin:
             self.late_packets += 1  # overtaken by a newer command on the link
             return False
-        reason = check_command(cmd)
+        reason = command_refusal(cmd)  # the robot's rule, shared with the kernel
         if reason is not None:
             self.refused, self.refuse_reason = True, reason
             return False

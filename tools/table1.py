@@ -46,25 +46,33 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
+from lddaemon.control.controllers import CONTROLLER_NAMES
+from lddaemon.core.robot import FOOT_RADIUS
 from lddaemon.core.transport import udpm_url
+from sim_robot.scenarios import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = "box_3cm"
 FLAT = "flat"  # height key of the flat-ground runs
 DEFAULT_HEIGHTS_CM = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 6.5, 7.0)  # the paper's rows
-#: The board's trunk-start-relative geometry, read from the scenario file at run time; these
-#: are the values of config/scenarios/box_3cm.yaml (centre x = 0.35 m, 0.10 m long).
-BOARD_START_X = 0.30
-BOARD_END_X = 0.40
-FOOT_RADIUS = 0.0103  # lddaemon.core.robot.FOOT_RADIUS
+
+
+def _board_geometry() -> tuple[float, float]:
+    """x [m] of the board's near and far edge (trunk-start relative) in the scenario file."""
+    f = load_scenario(SCENARIO).features["obstacle"]
+    return f.x - f.length / 2, f.x + f.length / 2
+
+
+#: The board's x extent [m], from config/scenarios/box_3cm.yaml (0.30 .. 0.40 today).
+BOARD_START_X, BOARD_END_X = _board_geometry()
 #: A fall with every foot centre this far short of the board's near edge never reached it.
 NOT_REACHED_MARGIN_M = 0.05
-#: The controllers in the paper's column order (lddaemon.control.controllers.CONTROLLER_NAMES).
-CONTROLLERS = ("HG-PD", "HG-F", "HG-F/ID", "HG-ID", "MG-PD", "MG-F", "MG-F/ID", "MG-ID",
-               "LG-PD", "LG-F", "LG-F/ID", "LG-ID")
+#: The controllers, in the product's order, which is the paper's column order.
+CONTROLLERS = CONTROLLER_NAMES
 
-#: The paper's Table I a) (simulation), transcribed from the reference text. "X": cannot walk
-#: at all; None: no entry in the paper (the controller had already failed at a lower height).
+#: The paper's Table I a) (simulation), transcribed from the reference text, cells in
+#: CONTROLLERS order. "X": cannot walk at all; None: no entry in the paper (the controller
+#: had already failed at a lower height).
 _P, _F, _X, _N = "P", "F", "X", None
 PAPER_TABLE1A: dict[float, tuple] = {
     1.0: (_P, _P, _P, _P, _P, _P, _P, _P, _X, _X, _P, _P),
@@ -231,12 +239,6 @@ def _git(*args: str) -> str:
         return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
     except (OSError, subprocess.SubprocessError) as e:
         return f"git failed: {e}"
-
-
-def _board_geometry() -> tuple[float, float]:
-    from sim_robot.scenarios import load_scenario
-    f = load_scenario(SCENARIO).features["obstacle"]
-    return f.x - f.length / 2, f.x + f.length / 2
 
 
 def run_one(task: dict) -> dict:

@@ -46,7 +46,7 @@ foot, so the leg yields (the foot is lifted relative to the trunk) instead of
 pushing on into unexpected terrain: negative force feedback, as the paper
 intends ("counteract the PD controller").
 
-All output arrays are allocated once (:class:`ServoCommand`) and overwritten
+All output arrays are allocated once (:class:`ServoSetpoints`) and overwritten
 every tick.
 """
 
@@ -173,8 +173,12 @@ class ControllerConfig:
         return ControllerSpec.parse(self.controller)
 
 
-class ServoCommand:
-    """Servo set points for ``robot_command_t`` (arrays in API order, overwritten per tick).
+class ServoSetpoints:
+    """What the control law sets in ``robot_command_t`` (arrays in API order, overwritten per tick).
+
+    Only the set points and gains of the PD + force servo; the whole command
+    (servo types, torque limits, sequence numbers) is the daemon's to fill.
+
 
     * ``q_d`` (12,) [rad], ``qd_d`` (12,) [rad/s]: PD set points.
     * ``k`` (12,) [N m/rad], ``b`` (12,) [N m s/rad]: PD gains, >= 0.
@@ -211,7 +215,7 @@ class ServoMapper:
                                  robot.NV_BASE + robot.leg_slice(leg).stop)
                            for leg in range(robot.NUM_LEGS))
         self._J_F = np.zeros((robot.NUM_LEGS, 3, robot.JOINTS_PER_LEG))  # J_F of each leg
-        self.out = ServoCommand()
+        self.out = ServoSetpoints()
 
     def gains(self, spec: ControllerSpec) -> tuple[np.ndarray, np.ndarray]:
         """``(kp, kd)`` (12,) each, API order, for ``spec``'s gain set (read-only use)."""
@@ -219,7 +223,7 @@ class ServoMapper:
 
     def map(self, spec: ControllerSpec, q_d: np.ndarray, qd_d: np.ndarray, tau_id: np.ndarray,
             lam_W: np.ndarray, stance: np.ndarray, J_WF: np.ndarray,
-            R_WL: np.ndarray) -> ServoCommand:
+            R_WL: np.ndarray) -> ServoSetpoints:
         """Fill and return :attr:`out` for one tick.
 
         * ``spec``: the controller.

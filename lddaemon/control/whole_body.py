@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoCommand, ServoMapper
+from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoMapper, ServoSetpoints
 from lddaemon.control.inverse_dynamics import (
     FloatingBaseInverseDynamics,
     InverseDynamicsResult,
@@ -99,7 +99,7 @@ class WholeBodyController:
         """Run-time k_F; ValueError (from :class:`ControllerConfig`'s one check) if out of bounds."""
         self.set_config(replace(self.config, k_F=k_F))
 
-    def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoCommand:
+    def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoSetpoints:
         """Servo inputs for ``ref`` under controller ``spec`` (model already updated)."""
         m = self.model
         Jc, _ = m.stance_jacobian(ref.stance, out=self._stance_buffers[int(np.count_nonzero(ref.stance))])

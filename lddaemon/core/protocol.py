@@ -22,6 +22,7 @@ the reference for every field's unit, frame, sign and array order):
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -78,8 +79,15 @@ STATUS_BITS = (robot_state_t.CALIBRATED | robot_state_t.FROZEN | robot_state_t.U
                | robot_state_t.KILLSWITCH | robot_state_t.WATCHDOG | robot_state_t.COMMAND_REFUSED)
 JOINT_FLAG_BITS = (robot_state_t.TORQUE_SATURATED | robot_state_t.USER_LIMIT
                    | robot_state_t.AT_MOTION_LIMIT)
-SERVO_TYPES = (robot_command_t.LIMP, robot_command_t.PD, robot_command_t.TORQUE)
-LEG_MODES = (robot_command_t.INDEPENDENT, robot_command_t.CARTESIAN)
+# The codes under their wire names, for the side that executes commands (sim_robot's
+# servo, a hardware bridge): robot_command_t servo types and leg modes, robot_state_t
+# joint flags.
+LIMP, PD, TORQUE = robot_command_t.LIMP, robot_command_t.PD, robot_command_t.TORQUE
+INDEPENDENT, CARTESIAN = robot_command_t.INDEPENDENT, robot_command_t.CARTESIAN
+TORQUE_SATURATED, USER_LIMIT, AT_MOTION_LIMIT = (robot_state_t.TORQUE_SATURATED, robot_state_t.USER_LIMIT,
+                                                 robot_state_t.AT_MOTION_LIMIT)
+SERVO_TYPES = (LIMP, PD, TORQUE)
+LEG_MODES = (INDEPENDENT, CARTESIAN)
 _SERVO_SET = frozenset(SERVO_TYPES)
 _LEG_MODE_SET = frozenset(LEG_MODES)
 OPERATOR_COMMANDS = (operator_command_t.START, operator_command_t.STOP, operator_command_t.ESTOP,
@@ -290,22 +298,40 @@ def robot_command_reason(msg: robot_command_t) -> str | None:
     return None
 
 
-def command_refusal(msg: robot_command_t) -> str | None:
-    """Why the robot refuses this whole command (littledog.md), or None.
+def command_refusal(cmd: Any) -> str | None:
+    """Why the robot refuses this whole command (littledog.md), or None: the one check.
 
-    Negative k or b, tau_min > tau_max on any joint, or a CARTESIAN leg.
-    The refused command is not applied and the state reports
-    ``COMMAND_REFUSED``.
+    ``cmd``: a robot_command_t, or anything with its fields ``k``, ``b``,
+    ``tau_min``, ``tau_max``, ``servo_type`` (12,) and ``leg_mode`` (4,) as
+    sequences or numpy arrays (the simulated robot's ``sim_robot.servo.ServoCommand``).
+    Refused: a negative k or b, tau_min > tau_max on any joint, a CARTESIAN (or
+    unknown) leg mode, an unknown servo type. The refused command is not applied
+    and the state reports ``COMMAND_REFUSED``. Unknown codes never arrive over
+    LCM (:func:`validate_robot_command` drops them); a robot checks them anyway.
     """
-    for i in range(NUM_JOINTS):
-        if msg.k[i] < 0.0 or msg.b[i] < 0.0:
-            return f"negative gain on joint {i} (k={msg.k[i]:g}, b={msg.b[i]:g})"
-        if msg.tau_min[i] > msg.tau_max[i]:
-            return f"tau_min > tau_max on joint {i}"
-    for leg, mode in enumerate(msg.leg_mode):
-        if mode == robot_command_t.CARTESIAN:
+    k, b, lo, hi = _plain(cmd.k), _plain(cmd.b), _plain(cmd.tau_min), _plain(cmd.tau_max)
+    # Builtins on lists first (runs for every command the robot receives); the loop only
+    # to name the joint.
+    if min(k) < 0.0 or min(b) < 0.0:
+        i = next(i for i in range(NUM_JOINTS) if k[i] < 0.0 or b[i] < 0.0)
+        return f"negative gain on joint {i} (k={k[i]:g}, b={b[i]:g})"
+    if any(map(operator.gt, lo, hi)):
+        return f"tau_min > tau_max on joint {next(i for i in range(NUM_JOINTS) if lo[i] > hi[i])}"
+    for leg, mode in enumerate(_plain(cmd.leg_mode)):
+        if mode == CARTESIAN:
             return f"CARTESIAN leg mode on leg {leg} is not supported"
+        if mode != INDEPENDENT:
+            return f"leg_mode[{leg}] = {mode} unknown"
+    types = _plain(cmd.servo_type)
+    if not _SERVO_SET.issuperset(types):
+        i = next(i for i, s in enumerate(types) if s not in _SERVO_SET)
+        return f"servo_type[{i}] = {types[i]} unknown"
     return None
+
+
+def _plain(values: Any) -> Any:
+    """A numpy array as a list (Python's builtins are faster on 12 values); else as given."""
+    return values.tolist() if isinstance(values, np.ndarray) else values
 
 
 def validate_operator_command(msg: operator_command_t) -> str | None:

@@ -46,6 +46,7 @@ from ldlcm import daemon_status_t as S
 from lddaemon.core import protocol, transport
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.daemon.ctl import CtlClient
+from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault
 
 REPO = REPO_ROOT
 NS = 1_000_000_000
@@ -58,8 +59,8 @@ STANDUP_S = 1.0  # [s] stand-up move of the rig's daemon (default 2 s): saves ti
 ROBOT_PORT_OFFSET = -10000
 
 HEALTHY_MODES = (S.BALANCING, S.WALKING, S.STOPPING)
-# Daemon faults that put it in SAFE (supervisor.SAFE_FAULTS) and the robot's own freeze.
-UNHEALTHY_FAULTS = S.STALE_STATE | S.STALE_MOCAP | S.FALL | S.ESTOP | S.CONTROL_ERROR | S.ROBOT_FROZEN
+# Daemon faults that put it in SAFE (the supervisor's own set) and the robot's own freeze.
+UNHEALTHY_FAULTS = int(SAFE_FAULTS | Fault.ROBOT_FROZEN)
 HEALTHY_HOLD_S = 0.3  # [s] healthy this long counts as healthy (not a lucky tick)
 
 

@@ -4,6 +4,7 @@ robot-side command checks and the watchdog state machine."""
 import numpy as np
 import pytest
 
+from lddaemon.core.protocol import command_refusal
 from lddaemon.core.robot import NUM_JOINTS, Q_MAX, Q_MIN
 from sim_robot.servo import (
     AT_MOTION_LIMIT,
@@ -14,7 +15,6 @@ from sim_robot.servo import (
     USER_LIMIT,
     Servo,
     ServoCommand,
-    check_command,
     servo_law,
 )
 
@@ -112,12 +112,15 @@ def test_saturation_and_flags():
         ("b", -0.1, "negative gain"),
         ("tau_min", 2000.0, "tau_min > tau_max"),
         ("leg_mode", 1, "CARTESIAN"),
+        ("leg_mode", 7, "leg_mode[0] = 7 unknown"),
+        ("servo_type", 9, "servo_type[0] = 9 unknown"),
     ],
 )
 def test_refused_commands(field, value, reason):
+    # The servo refuses by the kernel's one rule (lddaemon.core.protocol.command_refusal).
     cmd = ServoCommand()
     getattr(cmd, field)[0] = value
-    assert reason in check_command(cmd)
+    assert reason in command_refusal(cmd)
     servo = make_servo()
     assert not servo.receive(cmd, 0.0) and servo.refused and servo.mode == Servo.INITIAL
 

@@ -9,6 +9,7 @@ import sys
 import ldlcm
 import pytest
 
+from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.core import robot
 from lddaemon.harness.experiment import WalkMonitor
 
@@ -28,8 +29,11 @@ def run(controller, height, outcome, seed=0, **kw) -> dict:
     return {"controller": controller, "height_cm": height, "seed": seed, "outcome": outcome, **kw}
 
 
-def test_board_geometry_matches_the_scenario_file():
-    assert table1._board_geometry() == pytest.approx((table1.BOARD_START_X, table1.BOARD_END_X))
+def test_the_board_is_the_scenario_files_and_the_readmes():
+    # Read from config/scenarios/box_3cm.yaml, not copied; the README quotes 0.30-0.40 m.
+    assert (table1.BOARD_START_X, table1.BOARD_END_X) == pytest.approx((0.30, 0.40))
+    assert "board at x = 0.30-0.40 m" in (robot.REPO_ROOT / "README.md").read_text()
+    assert table1.FOOT_RADIUS is robot.FOOT_RADIUS and table1.CONTROLLERS == CONTROLLER_NAMES
 
 
 def test_pass_needs_no_fall_and_everything_beyond_the_board():
