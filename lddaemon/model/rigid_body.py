@@ -6,8 +6,9 @@ Conventions are Pinocchio's (see :mod:`lddaemon.core.robot`):
 * ``v`` (18,): ``[v_WB_B (3) [m/s], w_WB_B (3) [rad/s], joint rates (12) [rad/s]]``
 
 with base velocities in the trunk frame B and joints in *Pinocchio's* order
-(``self.ordering`` maps to and from API order). Generalized forces (``h``,
-rows of ``J^T f``) are the duals of ``v``.
+(``self.ordering`` maps to and from API order; the constructor checks that
+the two are the same, which the controller relies on). Generalized forces
+(``h``, rows of ``J^T f``) are the duals of ``v``.
 
 Feet and legs are indexed in API leg order (FL, FR, HL, HR). F is the foot
 centre (the foot sphere's centre), L the lower-leg link frame (the frame of
@@ -58,6 +59,14 @@ class RigidBodyModel:
         # each one DOF; order them by their velocity index to be safe.
         actuated = sorted(range(2, self.model.njoints), key=lambda j: self.model.idx_vs[j])
         self.ordering = JointOrdering.from_engine_names([self.model.names[j] for j in actuated])
+        # The joint part of v, h, M and J (and so the inverse dynamics torques of
+        # control/inverse_dynamics.py) is in Pinocchio's order, and control/whole_body.py
+        # and controllers.py use it as API order without permuting. That holds only
+        # because Pinocchio orders this URDF's joints as the API does; stop here if not.
+        if not np.array_equal(self.ordering.engine_from_api, np.arange(robot.NUM_JOINTS)):
+            raise ValueError(f"{robot.URDF_PATH}: Pinocchio's joint order "
+                             f"{[self.model.names[j] for j in actuated]} is not the API order "
+                             f"{list(robot.API_JOINT_NAMES)}; the controller would mix up joints")
         if robot_config is not None:
             armature = self.model.armature.copy()
             rotor_inertia = robot_config.per_joint("rotor_inertia")  # API order

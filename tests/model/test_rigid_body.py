@@ -212,3 +212,18 @@ def test_update_reuses_buffers(model):
     after = [model.M, model.h, model.p_WF, model.v_WF, model.J_WF, model.Jdot_v_WF,
              model.p_WCoM, model.J_CoM, model.R_WL, model.R_WB]
     assert all(a is b for a, b in zip(buffers, after, strict=True))
+
+
+def test_pinocchio_joint_order_is_api_order_or_the_model_refuses(model, monkeypatch):
+    # The controller uses Pinocchio-ordered joint torques as API order (control/whole_body.py).
+    np.testing.assert_array_equal(model.ordering.engine_from_api, np.arange(robot.NUM_JOINTS))
+    real = JointOrdering.from_engine_names.__func__
+
+    def as_if_pinocchio_swapped_two(cls, names):  # FL hip_rx <-> FR hip_rx
+        names = list(names)
+        names[0], names[3] = names[3], names[0]
+        return real(cls, names)
+
+    monkeypatch.setattr(JointOrdering, "from_engine_names", classmethod(as_if_pinocchio_swapped_two))
+    with pytest.raises(ValueError, match="is not the API order"):
+        RigidBodyModel()

@@ -1,4 +1,8 @@
-"""The inverse dynamics benchmark runs (purity: tests/test_architecture.py)."""
+"""tools/bench_inverse_dynamics.py (part of `make bench`) runs and reports its keys.
+
+A smoke test of the tool, not of the control package: the inverse dynamics itself is
+checked in tests/control/test_inverse_dynamics.py, its purity in tests/test_architecture.py.
+"""
 
 from __future__ import annotations
 
