@@ -203,7 +203,7 @@ class SimRobot:
     def reset(self, q_api: np.ndarray | None = None) -> None:
         """Place the robot at the scenario start, feet just touching the terrain.
 
-        ``q_api`` (12,) joint angles (default: the nominal standing posture of
+        ``q_api`` (12,) joint angles (default: the reset posture ``initial`` of
         config/sim.yaml). The trunk is yawed by ``start.yaw_deg`` and pitched
         parallel to a sloped floor. Servo back to INITIAL (LIMP), clock to 0.
         """

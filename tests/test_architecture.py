@@ -9,7 +9,7 @@
   both processes (``lddaemon/harness``, and ``lddaemon/experiment.py``, its
   re-export); no product module imports the harness.
 * ``lddaemon.telemetry`` reads only the kernel: it records the wire, not the
-  daemon's insides.
+  daemon's insides; the daemon uses only the kernel and the math.
 * ``lddaemon.model``, ``.control``, ``.planning``, ``.estimation`` import no
   I/O (LCM, YAML, rerun, MuJoCo, clocks, sockets, config loading), checked on
   the source (every module, transitively through the package's own imports) and
@@ -114,6 +114,13 @@ def test_telemetry_reads_only_the_kernel():
     for path in sources(PKG / "telemetry"):
         bad = {n for n in project_imports(path)
                if not (within(n, "lddaemon.core") or within(n, "lddaemon.telemetry"))}
+        assert not bad, f"{rel(path)} imports {sorted(bad)}"
+
+
+def test_the_daemon_uses_only_the_kernel_and_the_math():
+    allowed = ("lddaemon.core", "lddaemon.daemon", *(f"lddaemon.{p}" for p in PURE))
+    for path in sources(PKG / "daemon"):
+        bad = {n for n in project_imports(path) if not any(within(n, a) for a in allowed)}
         assert not bad, f"{rel(path)} imports {sorted(bad)}"
 
 

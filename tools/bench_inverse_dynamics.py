@@ -58,7 +58,7 @@ def run(batches: int = 41, reps: int = 500) -> dict:
     q, v = _walking_state(model)
     pin.computeAllTerms(model, data, q, v)
     pin.updateFramePlacements(model, data)
-    # Pinocchio's joint order is the API order for this URDF (tests/test_robot.py);
+    # Pinocchio's joint order is the API order for this URDF (RigidBodyModel checks it);
     # the timing would not change with a permutation anyway.
     M = np.triu(data.M) + np.triu(data.M, 1).T
     h = data.nle.copy()

@@ -3,7 +3,7 @@
 Sources: ``../shared/reference/littledog.md`` (public LittleDog facts: MIT Robot
 Locomotion Group rigid-body description, LittleDog host API 1.1.2) and the paper,
 section III.A. The numbers here are the ones written into
-``description/littledog.urdf``; ``tests/test_robot.py`` checks that they reach the
+``description/littledog.urdf``; ``tests/core/test_robot.py`` checks that they reach the
 compiled Pinocchio and MuJoCo models.
 
 Orderings

@@ -35,7 +35,7 @@ def all_config_files() -> list[Path]:
 def test_every_config_file_loads(path: Path):
     rel = str(path.relative_to(CONFIG_DIR))
     spec = SCENARIO_SCHEMA if rel.startswith("scenarios/") else SCHEMAS.get(rel)
-    assert spec is not None, f"config/{rel} has no schema in tests/test_config.py"
+    assert spec is not None, f"config/{rel} has no schema in tests/core/test_config.py"
     config.load(_schema(spec), path)
 
 
