@@ -21,8 +21,10 @@ behaviour:
   auto_walk: false             # walk the course without waiting for `lddaemon ctl start`
   sit_after_walk: false        # sit down and go limp at the end of the course
   balance_s: 1.0               # [s] balancing before an automatic walk
-  walk_distance_m: 2.0         # length of the course [m]
-  speed_mps: 0.08              # desired mean forward speed (planner v_x) [m/s]
+  walk_distance_m: 2.0         # the automatic walk (and START without a goal): a goal this far straight ahead [m]
+  speed_mps: 0.08              # desired mean speed (the planner's v-bar_x; its one source) [m/s]
+  goal_tolerance_m: 0.03       # a walk ending this close to its goal position has reached it [m]
+  goal_tolerance_deg: 5.0      # ... and this close to its yaw [deg]
   standup_s: 2.0               # [s] duration of the stand-up move
   sit_s: 1.5                   # [s] duration of the sit-down move
   sit_height_m: 0.08           # trunk origin above the feet when sitting [m]

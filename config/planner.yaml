@@ -1,12 +1,17 @@
 # Crawl planner parameters: PlannerConfig (lddaemon/planning/params.py).
 # Paper section IV.B; choices and their reasons in docs/planning.md.
 # The paper gives no numbers for LittleDog; these are ours.
-v_x: 0.08            # [m/s] mean desired forward speed (paper v-bar_x)
 m_s: 0.012           # [m] static stability margin (paper m_s)
 g: 0.08              # [s] margin/sway gain (paper g): m = m_s - g|v_x| is 0 at 0.15 m/s
 step_length: 0.08    # [m] foot advance per crawl cycle
 stance_length: 0.20  # [m] front-hind foot distance of the nominal rectangle (hips at +-0.101)
 stance_width: 0.15   # [m] left-right foot distance (hip_ry joints at +-0.0596)
+lateral_step_length: 0.04  # [m] sideways advance per crawl cycle (holonomic steps near a goal)
+turn_step_deg: 16.0  # [deg] yaw per crawl cycle (8 deg per pair)
+turn_toward_goal_m: 0.15  # [m] farther from a goal the robot faces it and walks forward
+horizon_pairs: 3     # pairs planned at each lift-off; the last closes into a square stance
+drift_step_m: 0.01   # [m] most by which the drift correction moves per replanning (one per step)
+drift_turn_deg: 1.0  # [deg] most by which it turns per replanning
 trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs

@@ -3,9 +3,12 @@
     tools/netns .venv/bin/python tools/walk_report.py                 # the README's table
     tools/netns .venv/bin/python tools/walk_report.py --controllers LG-F/ID HG-PD \\
         --scenario flat --distance 2.15
+    tools/netns .venv/bin/python tools/walk_report.py --controllers LG-F/ID --goal 1 1 90 --seeds 0 1 2 3 4
+    tools/netns .venv/bin/python tools/walk_report.py --controllers LG-F/ID --velocity 0.06 0 0.1 20
 
 Each run stands the robot up and walks the course with the real entry points
-(sim_robot + lddaemon over udpm, lockstep, seed 0) and reports the metrics of
+(sim_robot + lddaemon over udpm, lockstep; seed 0 unless ``--seeds``), straight
+ahead or to a ``--goal`` / at a ``--velocity``, and reports the metrics of
 lddaemon.harness.experiment.WalkMonitor. Writes out/walk_report.json and prints a
 Markdown table.
 """
@@ -24,8 +27,9 @@ from lddaemon.core.robot import REPO_ROOT
 from lddaemon.core.transport import udpm_url
 from lddaemon.harness.experiment import run_lockstep_walk
 
-COLUMNS = ("controller", "scenario", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
+COLUMNS = ("controller", "scenario", "seed", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
            "foothold_error_trunk_mm", "cycle_compute_p99_ms")
+GOAL_COLUMNS = ("reached", "final_position_error_m", "final_yaw_error_deg")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -34,6 +38,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenario", default="flat")
     p.add_argument("--distance", type=float, default=1.0, help="planned course length [m]")
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s]")
+    p.add_argument("--seeds", nargs="*", type=int, default=[0])
+    walk = p.add_mutually_exclusive_group()
+    walk.add_argument("--goal", nargs=3, type=float, metavar=("X", "Y", "YAW_DEG"),
+                      help="walk to this pose in W [m, m, deg] instead of straight ahead")
+    walk.add_argument("--velocity", nargs=4, type=float, metavar=("VX", "VY", "WZ", "S"),
+                      help="walk at this velocity [m/s, m/s, rad/s] for S seconds")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "walk_report.json")
     args = p.parse_args(argv)
     if os.environ.get("LDD_NETNS") != "1":
@@ -41,17 +51,20 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     ports = itertools.count(7900)
     rows = []
-    for controller in args.controllers:
+    columns = COLUMNS + (GOAL_COLUMNS if args.goal or args.velocity else ())
+    for controller, seed in itertools.product(args.controllers, args.seeds):
         url = udpm_url(next(ports))
-        s = run_lockstep_walk(controller, args.scenario, args.distance, args.speed, url=url)
-        s["scenario"] = args.scenario
+        s = run_lockstep_walk(controller, args.scenario, args.distance, args.speed, url=url, seed=seed,
+                              goal=args.goal and tuple(args.goal),
+                              velocity=args.velocity and tuple(args.velocity))
+        s["scenario"], s["seed"] = args.scenario, seed
         rows.append(s)
-        print(json.dumps({k: s[k] for k in COLUMNS}), flush=True)
+        print(json.dumps({k: s[k] for k in columns}), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")
-    print("\n| " + " | ".join(COLUMNS) + " |\n|" + "---|" * len(COLUMNS))
+    print("\n| " + " | ".join(columns) + " |\n|" + "---|" * len(columns))
     for s in rows:
-        print("| " + " | ".join(str(s[k]) for k in COLUMNS) + " |")
+        print("| " + " | ".join(str(s[k]) for k in columns) + " |")
     return 0
 
 

@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error"]
+    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -62,6 +62,16 @@ class daemon_status_t(object):
     """ The robot refused the last command (a daemon bug: reported and logged). """
     FOREIGN_COMMAND = 2048
     """ The robot applies a command this daemon did not send (another host commands it). """
+    GOAL_NONE = 0
+    """ Where the walk goes. No goal (balancing, or never sent one). """
+    GOAL_ACTIVE = 1
+    """ Walking to `goal` (GOTO, the automatic walk, or the end of a VELOCITY walk). """
+    GOAL_REACHED = 2
+    """ Arrived: the walk ended within the tolerances of `goal`. """
+    GOAL_ABANDONED = 3
+    """ The walk ended elsewhere (stopped, blocked): `walk_reason` says why. """
+    GOAL_VELOCITY = 4
+    """ Walking at a velocity (VELOCITY without a duration): `goal` is its target now. """
 
     def __init__(self):
         self.utime = 0
@@ -224,6 +234,40 @@ class daemon_status_t(object):
         LCM Type: double
         """
 
+        self.goal_state = 0
+        """
+        One of the codes above.
+        LCM Type: int8_t
+        """
+
+        self.goal = [ 0.0 for dim0 in range(3) ]
+        """
+        Goal pose in W: x [m], y [m], yaw [rad]; zeros with GOAL_NONE.
+        LCM Type: double[3]
+        """
+
+        self.goal_distance = 0.0
+        """
+        Estimated trunk position's distance to the goal [m] and yaw error
+        (goal minus trunk, wrapped into [-pi, pi)) [rad]; 0 with GOAL_NONE.
+        LCM Type: double
+        """
+
+        self.goal_yaw_error = 0.0
+        """ LCM Type: double """
+        self.walk_reason = ""
+        """
+        Why the walk stopped short or changed its steps ("" if nothing to say),
+        e.g. "blocked: leg FL: no foothold near (+0.612, +0.075) m: ...".
+        LCM Type: string
+        """
+
+        self.replan_ms = 0.0
+        """
+        Time of the last replanning (footholds, COG, swings) [ms]; 0 before the first.
+        LCM Type: double
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -254,7 +298,14 @@ class daemon_status_t(object):
         buf.write(struct.pack(">bddd", self.swing_leg, self.step_progress, self.speed, self.distance))
         buf.write(struct.pack('>3d', *self.touchdown_target[:3]))
         buf.write(struct.pack('>3d', *self.trunk_target[:3]))
-        buf.write(struct.pack(">qd", self.steps, self.foothold_error))
+        buf.write(struct.pack(">qdb", self.steps, self.foothold_error, self.goal_state))
+        buf.write(struct.pack('>3d', *self.goal[:3]))
+        buf.write(struct.pack(">dd", self.goal_distance, self.goal_yaw_error))
+        __walk_reason_encoded = self.walk_reason.encode('utf-8')
+        buf.write(struct.pack('>I', len(__walk_reason_encoded)+1))
+        buf.write(__walk_reason_encoded)
+        buf.write(b"\0")
+        buf.write(struct.pack(">d", self.replan_ms))
 
     @staticmethod
     def decode(data: bytes):
@@ -283,13 +334,18 @@ class daemon_status_t(object):
         self.swing_leg, self.step_progress, self.speed, self.distance = struct.unpack(">bddd", buf.read(25))
         self.touchdown_target = struct.unpack('>3d', buf.read(24))
         self.trunk_target = struct.unpack('>3d', buf.read(24))
-        self.steps, self.foothold_error = struct.unpack(">qd", buf.read(16))
+        self.steps, self.foothold_error, self.goal_state = struct.unpack(">qdb", buf.read(17))
+        self.goal = struct.unpack('>3d', buf.read(24))
+        self.goal_distance, self.goal_yaw_error = struct.unpack(">dd", buf.read(16))
+        __walk_reason_len = struct.unpack('>I', buf.read(4))[0]
+        self.walk_reason = buf.read(__walk_reason_len)[:-1].decode('utf-8', 'replace')
+        self.replan_ms = struct.unpack(">d", buf.read(8))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0x22fbac0e473fc5b8) & 0xffffffffffffffff
+        tmphash = (0x868d7e0510033f8) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

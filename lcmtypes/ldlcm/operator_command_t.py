@@ -13,11 +13,11 @@ class operator_command_t(object):
     message matters (none may be superseded): the daemon handles each one.
     """
 
-    __slots__ = ["utime", "seq", "command", "name", "value"]
+    __slots__ = ["utime", "seq", "command", "name", "value", "pose", "twist", "duration"]
 
-    __typenames__ = ["int64_t", "int64_t", "int8_t", "string", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int8_t", "string", "double", "double", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, [3], [3], None]
 
     START = 1
     """ Stand up if needed, then walk. """
@@ -37,6 +37,16 @@ class operator_command_t(object):
     """ Stand up and balance, do not walk. """
     RESET = 9
     """ Clear a latched fault (fall, e-stop) and return to waiting. """
+    GOTO = 10
+    """
+    Walk to the pose `pose` in W (stand up if needed); the step in progress
+    finishes first. Arrival: within the configured tolerances, then balance.
+    """
+    VELOCITY = 11
+    """
+    Walk at the velocity `twist` (heading frame) for `duration` seconds, or
+    until STOP when `duration` is 0; from the next step.
+    """
 
     def __init__(self):
         self.utime = 0
@@ -70,6 +80,26 @@ class operator_command_t(object):
         LCM Type: double
         """
 
+        self.pose = [ 0.0 for dim0 in range(3) ]
+        """
+        GOTO: goal x [m], y [m] of the trunk origin in W and its yaw about z of W
+        [rad, counter-clockwise]; zeros when unused.
+        LCM Type: double[3]
+        """
+
+        self.twist = [ 0.0 for dim0 in range(3) ]
+        """
+        VELOCITY: forward [m/s], sideways [m/s, + left] along the trunk's heading,
+        and yaw rate [rad/s, counter-clockwise]; zeros when unused.
+        LCM Type: double[3]
+        """
+
+        self.duration = 0.0
+        """
+        VELOCITY: how long [s], >= 0; 0 walks until STOP.
+        LCM Type: double
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -84,6 +114,9 @@ class operator_command_t(object):
         buf.write(__name_encoded)
         buf.write(b"\0")
         buf.write(struct.pack(">d", self.value))
+        buf.write(struct.pack('>3d', *self.pose[:3]))
+        buf.write(struct.pack('>3d', *self.twist[:3]))
+        buf.write(struct.pack(">d", self.duration))
 
     @staticmethod
     def decode(data: bytes):
@@ -102,12 +135,15 @@ class operator_command_t(object):
         __name_len = struct.unpack('>I', buf.read(4))[0]
         self.name = buf.read(__name_len)[:-1].decode('utf-8', 'replace')
         self.value = struct.unpack(">d", buf.read(8))[0]
+        self.pose = struct.unpack('>3d', buf.read(24))
+        self.twist = struct.unpack('>3d', buf.read(24))
+        self.duration = struct.unpack(">d", buf.read(8))[0]
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if operator_command_t in parents: return 0
-        tmphash = (0x1908e1224198609e) & 0xffffffffffffffff
+        tmphash = (0x31e74b90415c1832) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -93,7 +93,12 @@ _LEG_MODE_SET = frozenset(LEG_MODES)
 OPERATOR_COMMANDS = (operator_command_t.START, operator_command_t.STOP, operator_command_t.ESTOP,
                      operator_command_t.SET_SPEED, operator_command_t.SET_CONTROLLER,
                      operator_command_t.SET_PARAM, operator_command_t.GET_PARAM,
-                     operator_command_t.STAND, operator_command_t.RESET)
+                     operator_command_t.STAND, operator_command_t.RESET, operator_command_t.GOTO,
+                     operator_command_t.VELOCITY)
+# Bounds of a VELOCITY command's twist (|v| [m/s], |w| [rad/s]) and duration [s]: well
+# beyond what the crawl walks (the daemon clamps to its step limits), far below garbage.
+TWIST_MAX = (1.0, 2.0)
+DURATION_MAX_S = 86400.0
 
 # Default user torque limits [N m] (littledog.md): restored when a joint goes LIMP.
 TAU_LIMIT_DEFAULT = 1000.0
@@ -340,7 +345,12 @@ def validate_operator_command(msg: operator_command_t) -> str | None:
         return f"unknown operator command {msg.command}"
     if len(msg.name) > NAME_MAX:
         return f"name longer than {NAME_MAX} characters"
-    return None
+    return _first(_shape_error("pose", msg.pose, (3,)), _shape_error("twist", msg.twist, (3,)),
+                  _abs_error("pose", msg.pose[:2], POSITION_MAX),
+                  _abs_error("twist", msg.twist[:2], TWIST_MAX[0]),
+                  _abs_error("twist", msg.twist[2:], TWIST_MAX[1]),
+                  None if 0.0 <= msg.duration <= DURATION_MAX_S
+                  else f"duration {msg.duration:g} s not in [0, {DURATION_MAX_S:g}]")
 
 
 def validate_heightmap(msg: heightmap_t) -> str | None:

@@ -20,10 +20,8 @@ from __future__ import annotations
 import logging
 import math
 import signal
-import sys
 import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import ldlcm
@@ -38,11 +36,12 @@ from lddaemon.daemon import rate
 from lddaemon.daemon.realtime import RealtimeConfig, setup_realtime
 from lddaemon.daemon.sdnotify import Notifier
 from lddaemon.daemon.supervisor import Fault, Mode, Requests, Supervisor, fault_names
+from lddaemon.daemon.walking import WalkCommand, Walker, trunk_yaw
 from lddaemon.estimation.estimator import EstimatorConfig, TrunkEstimator
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.posture import JointTrajectory, sitting_joint_angles, standing_joint_angles
-from lddaemon.planning.references import WalkPlan, generalized_reference, plan_walk
+from lddaemon.planning.references import generalized_reference
 from lddaemon.planning.terrain import HeightMap
 
 log = logging.getLogger("lddaemon")
@@ -53,7 +52,8 @@ LOCKSTEP_STALE_S = 2.0
 # reordered by the link (jitter of tens of ms) and is dropped; an older one is a
 # restarted robot whose clock began again.
 REORDER_WINDOW_S = 0.5
-PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
+# Desired walking speed [m/s]: the one bound of the config and the run-time parameter.
+SPEED_RANGE = (0.0, 0.3)
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,10 @@ class BehaviourConfig:
 
     auto_stand: stand up as soon as the robot is seen; auto_walk: walk the
     course after balance_s [s] of balancing; walk_distance_m: length of the
-    course; speed_mps: desired forward speed (the planner's v_x);
+    course, a goal straight ahead of the trunk (also the walk of a START that
+    names no goal); speed_mps: desired speed (the planner's v-bar_x, the one
+    source of it); goal_tolerance_m / goal_tolerance_deg: a walk that ends this
+    close to its goal has reached it;
     standup_s / sit_s: duration of the stand-up / sit-down motions [s];
     sit_height_m: trunk origin above the feet when sitting [m];
     sit_after_walk: sit and go limp at the end of the course.
@@ -104,6 +107,8 @@ class BehaviourConfig:
     balance_s: float
     walk_distance_m: float
     speed_mps: float
+    goal_tolerance_m: float
+    goal_tolerance_deg: float
     standup_s: float
     sit_s: float
     sit_height_m: float
@@ -113,6 +118,10 @@ class BehaviourConfig:
             raise ValueError("standup_s and sit_s must be > 0, balance_s >= 0")
         if not self.walk_distance_m >= 0:
             raise ValueError("walk_distance_m must be >= 0")
+        if not SPEED_RANGE[0] < self.speed_mps <= SPEED_RANGE[1]:
+            raise ValueError(f"speed_mps must be in ({SPEED_RANGE[0]}, {SPEED_RANGE[1]}] m/s")
+        if not (self.goal_tolerance_m > 0 and self.goal_tolerance_deg > 0):
+            raise ValueError("goal_tolerance_m and goal_tolerance_deg must be > 0")
 
 
 @dataclass(frozen=True)
@@ -211,13 +220,13 @@ class Daemon:
         self.command_seq = 0
         self.reply_seq = 0
         self.heightmap: HeightMap | None = None
-        self.plan: WalkPlan | None = None
-        self._planner_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
-        self._planning: Future | None = None  # a plan being made in the worker thread
+        b = d.behaviour
+        self.walker = Walker(cfgs.planner, self.period,
+                             (b.goal_tolerance_m, math.radians(b.goal_tolerance_deg)))
+        self._pending_walk: WalkCommand | None = None  # a GOTO / VELOCITY to start when balancing
         self.plan_ref = None  # planning Reference of the current tick
-        self.plan_t = 0.0
-        self.walk_start_x = math.nan
-        self.distance = 0.0
+        self.distance = 0.0  # path length of the trunk while walking [m]
+        self._last_xy: np.ndarray | None = None
         self.joint_traj: JointTrajectory | None = None
         self.hold_q = np.zeros(NUM_JOINTS)
         self.last_state: ldlcm.robot_state_t | None = None
@@ -268,8 +277,8 @@ class Daemon:
         """Runtime parameters by name: (getter, setter, unit)."""
 
         def set_speed(v: float) -> None:
-            if not 0.0 <= v <= 0.3:
-                raise ValueError("speed must be in [0, 0.3] m/s")
+            if not SPEED_RANGE[0] < v <= SPEED_RANGE[1]:
+                raise ValueError(f"speed must be in ({SPEED_RANGE[0]}, {SPEED_RANGE[1]}] m/s")
             self.speed = v
 
         def set_distance(v: float) -> None:
@@ -298,6 +307,9 @@ class Daemon:
             self.requests.stand = True
         elif m.command == C.RESET:
             self.requests.reset = True
+        elif m.command in (C.GOTO, C.VELOCITY):
+            self._on_walk_command(m)
+            return
         elif m.command == C.SET_SPEED:
             self._set_param(m, "speed", m.value)
             return
@@ -323,6 +335,34 @@ class Daemon:
             return
         self._reply(m, True, 0.0, f"command {m.command} accepted")
 
+    def _on_walk_command(self, m: ldlcm.operator_command_t) -> None:
+        """GOTO / VELOCITY: walking, the next lift-off plans toward it; balancing (or
+        before standing up), it starts a walk."""
+        est = self.estimator.estimate if self.estimator.has_pose else None
+        if est is None:
+            self._reply(m, False, 0.0, "no trunk pose yet")
+            return
+        if m.command == ldlcm.operator_command_t.GOTO:
+            cmd = WalkCommand(goal=tuple(float(a) for a in m.pose))
+            text = f"goto ({m.pose[0]:.3f}, {m.pose[1]:.3f}) m, {math.degrees(m.pose[2]):.1f} deg"
+        else:
+            origin = (float(est.p_WB[0]), float(est.p_WB[1]), trunk_yaw(est.quat_WB))
+            cmd = WalkCommand(twist=tuple(float(a) for a in m.twist), origin=origin,
+                              duration=m.duration if m.duration > 0 else math.inf)
+            text = (f"velocity ({m.twist[0]:.3f}, {m.twist[1]:.3f}) m/s, {m.twist[2]:.3f} rad/s"
+                    + (f" for {m.duration:g} s" if m.duration > 0 else " until stop"))
+        if self.supervisor.mode in (Mode.WALKING, Mode.STOPPING):
+            self.walker.set_command(cmd)
+            text += ": from the next step"
+        elif self.supervisor.mode == Mode.SAFE:
+            self._reply(m, False, 0.0, f"refused: SAFE ({fault_names(self.supervisor.faults.active)})")
+            return
+        else:
+            self._pending_walk = cmd
+            self.requests.start = True
+        log.info("operator: %s", text)
+        self._reply(m, True, 0.0, text)
+
     def _set_param(self, m: ldlcm.operator_command_t, name: str, value: float) -> None:
         params = self.parameters()
         if name not in params:
@@ -340,6 +380,7 @@ class Daemon:
         """SIGHUP: new gains and planner parameters; takes effect at the next plan."""
         self.cfgs = replace(self.cfgs, controller=cfgs.controller, planner=cfgs.planner)
         self.wbc.set_config(cfgs.controller)
+        self.walker.cfg = cfgs.planner
         log.info("reloaded controller and planner parameters")
 
     def _is_reordered(self, state: ldlcm.robot_state_t) -> bool:
@@ -477,11 +518,13 @@ class Daemon:
     def _control(self, est, observed: Fault, robot_seen: bool) -> None:
         sv = self.supervisor
         was = sv.mode
+        w = self.walker
+        if self._pending_walk is not None and was == Mode.BALANCING:
+            self.requests.start = True  # a GOTO / VELOCITY sent before the robot stood
         standup_done = self.joint_traj is not None and was == Mode.STANDING_UP and self.joint_traj.done
         sit_done = self.joint_traj is not None and was == Mode.SITTING and self.joint_traj.done
-        walk_done = self.plan is not None and was in (Mode.WALKING, Mode.STOPPING) \
-            and self.plan_t >= self.plan.duration
-        stop_point = self.plan is not None and was == Mode.STOPPING and self.is_four_leg(self.plan_t)
+        walk_done = w.plan is not None and was in (Mode.WALKING, Mode.STOPPING) and w.done
+        stop_point = w.plan is not None and was == Mode.STOPPING and w.four_leg()
         mode = sv.step(self.period, observed, self.requests, robot_seen=robot_seen,
                        standup_done=standup_done, walk_done=walk_done,
                        stop_point_reached=stop_point, sit_done=sit_done)
@@ -513,47 +556,7 @@ class Daemon:
             spec = self.standup_spec
             self.plan_ref = None
         else:
-            # A fresh plan from the current stance after standing up, and for every new
-            # walk; after a walk, balancing holds the plan's final posture. Planning runs
-            # in a worker thread (a long course on a height map takes longer than a tick);
-            # until it is done the robot holds its posture.
-            if (mode == Mode.BALANCING and (was == Mode.STANDING_UP or
-                                            (self.plan is None and self._planning is None))) or \
-                    (mode == Mode.WALKING and sv.entered and self.plan_t > 0.0):
-                self._request_plan(est)
-            # Lockstep waits for the plan: its ticks must not depend on the machine's speed.
-            if self._planning is not None and (self.lockstep or self._planning.done()) \
-                    and not self._take_plan():
-                sv.force(Mode.STANDING_UP)
-                self.fill_hold_command(est.q)
-                return
-            if self.plan is None:
-                self._hold_reference(ref)
-                self._finish_command(ref, spec)
-                return
-            # A frozen robot holds its joints (its watchdog): the plan waits with it, so that
-            # the references do not jump ahead when the robot is re-enabled.
-            advance = not observed & Fault.ROBOT_FROZEN
-            if mode == Mode.WALKING:
-                if self.plan_t == 0.0:
-                    self.walk_start_x = est.p_WB[0]
-                if advance:
-                    self.plan_t = min(self.plan_t + self.period, self.plan.duration)
-            elif mode == Mode.STOPPING and advance and not self.is_four_leg(self.plan_t):
-                self.plan_t = min(self.plan_t + self.period, self.plan.duration)
-            self._track_touchdown(self.plan.phase_at(self.plan_t).swing_leg)
-            if mode in (Mode.WALKING, Mode.STOPPING):  # a swing foot on unperceived terrain stops there
-                self.plan.touch_down_early(self.plan_t, est.contact, self.model.p_WF)
-            r = self.plan.sample(self.plan_t)
-            generalized_reference(r, self.model.ordering, out=(*self._ref_qv, ref.vdot_d))
-            ref.q_d[:] = r.q_d
-            ref.qd_d[:] = r.qd_d
-            ref.stance[:] = r.stance
-            self.plan_ref = r
-            if r.swing_leg >= 0:
-                self._swing_target[:] = r.p_WF_touchdown
-            if mode in (Mode.WALKING, Mode.STOPPING) and not math.isnan(self.walk_start_x):
-                self.distance = est.p_WB[0] - self.walk_start_x
+            self._walk_reference(mode, was, est, observed, ref)
         self._finish_command(ref, spec)
 
     def _finish_command(self, ref: WholeBodyReference, spec: ControllerSpec) -> None:
@@ -575,32 +578,51 @@ class Daemon:
             self.foothold_error = float(np.linalg.norm(self.model.p_WF[prev] - self._swing_target))
         self._swing_leg = swing_leg
 
-    def is_four_leg(self, t: float) -> bool:
-        return self.plan.phase_at(t).swing_leg < 0
-
-    def _request_plan(self, est) -> None:
-        """Start planning the course from the current stance in the worker thread."""
-        self.plan = None
-        self.plan_ref = None  # its plan is gone: the status must not sample it
-        self._planning = self._planner_pool.submit(
-            plan_walk, self.model.p_WF.copy(), est.p_WB.copy(), self.walk_distance,
-            self.cfgs.planner, v_x=self.speed, heightmap=self.heightmap)
-
-    def _take_plan(self) -> bool:
-        """Collect the finished plan; False (logged) if the walk is infeasible from this stance."""
-        job, self._planning = self._planning, None
-        try:
-            self.plan = job.result()
-        except ValueError as e:  # UnreachableError, NoFootholdError
-            log.warning("cannot plan a walk from this stance (%s): standing up again", e)
-            return False
-        self.plan_t = 0.0
-        self._swing_leg = -1
-        return True
+    def _walk_reference(self, mode: Mode, was: Mode, est, observed: Fault, ref: WholeBodyReference) -> None:
+        """BALANCING, WALKING, STOPPING: the walk's reference (or the posture held)."""
+        sv, w = self.supervisor, self.walker
+        yaw = trunk_yaw(est.quat_WB)
+        if mode == Mode.WALKING and sv.entered:
+            cmd, self._pending_walk = self._pending_walk, None
+            if cmd is None:  # START or the automatic walk: the course straight ahead
+                dist = self.walk_distance
+                cmd = WalkCommand(goal=(float(est.p_WB[0] + dist * math.cos(yaw)),
+                                        float(est.p_WB[1] + dist * math.sin(yaw)), yaw))
+            w.set_command(cmd)
+            self.distance = 0.0
+            self._last_xy = est.p_WB[:2].copy()
+            self._swing_leg = -1
+            if not w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.speed, self.heightmap):
+                sv.force(Mode.BALANCING)  # nothing to walk: balance (reason in the status, logged)
+                mode = Mode.BALANCING
+        elif mode == Mode.BALANCING and was in (Mode.WALKING, Mode.STOPPING):
+            w.finish(est.p_WB, yaw)
+        if w.plan is None:
+            self._hold_reference(ref)
+            self.plan_ref = None
+            return
+        # A frozen robot holds its joints (its watchdog): the plan waits with it, so that
+        # the references do not jump ahead when the robot is re-enabled.
+        advance = not observed & Fault.ROBOT_FROZEN
+        if advance and (mode == Mode.WALKING or (mode == Mode.STOPPING and not w.four_leg())):
+            w.advance(self.model.p_WF.copy(), self.speed, self.heightmap, replan=mode == Mode.WALKING)
+        self._track_touchdown(w.plan.phase_at(w.t).swing_leg)
+        if mode in (Mode.WALKING, Mode.STOPPING):  # a swing foot on unperceived terrain stops there
+            w.plan.touch_down_early(w.t, est.contact, self.model.p_WF)
+            xy = est.p_WB[:2]
+            self.distance += float(np.hypot(*(xy - self._last_xy)))
+            self._last_xy = xy.copy()
+        r = w.reference()
+        generalized_reference(r, self.model.ordering, out=(*self._ref_qv, ref.vdot_d))
+        ref.q_d[:] = r.q_d
+        ref.qd_d[:] = r.qd_d
+        ref.stance[:] = r.stance
+        self.plan_ref = r
+        if r.swing_leg >= 0:
+            self._swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
 
     def close(self) -> None:
-        """Stop the planner thread (a plan being made is abandoned)."""
-        self._planner_pool.shutdown(wait=False, cancel_futures=True)
+        """Nothing runs beside the loop (replanning is part of the tick)."""
 
     def _hold_reference(self, ref: WholeBodyReference) -> None:
         """Hold the joint angles last commanded, at rest on four feet (while planning)."""
@@ -672,18 +694,28 @@ class Daemon:
         st.watchdog_freezes = self.watchdog_freezes
         st.state_age_ms = (-1.0 if self.last_state is None
                            else max(0.0, (now_ns - self.state_in.recv_ns) / 1e6))
+        w = self.walker
         if self.plan_ref is not None:
-            ph = self.plan.phase_at(self.plan_t)
+            ph = w.plan.phase_at(w.t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg
-            st.step_progress = min(1.0, max(0.0, (self.plan_t - ph.t0) / max(ph.t1 - ph.t0, 1e-9)))
+            st.step_progress = min(1.0, max(0.0, (w.t - ph.t0) / max(ph.t1 - ph.t0, 1e-9)))
         else:
             st.phase, st.swing_leg, st.step_progress = sv.mode.name.lower(), -1, 0.0
         st.speed = self.speed
         st.distance = self.distance
         st.touchdown_target = self._swing_target if self._swing_leg >= 0 else self._zeros[:3]
-        st.trunk_target = self._zeros[:3] if self.plan_ref is None else self.plan_ref.p_WB
+        st.trunk_target = self._zeros[:3] if self.plan_ref is None else w.to_world(self.plan_ref.p_WB)
         st.steps = self.steps
         st.foothold_error = self.foothold_error
+        st.goal_state = w.goal_state
+        est = self.estimator.estimate if self.estimator.has_pose else None
+        if w.command is not None and est is not None:
+            goal, st.goal_distance, st.goal_yaw_error = w.goal_errors(est.p_WB, trunk_yaw(est.quat_WB))
+            st.goal = goal
+        else:
+            st.goal, st.goal_distance, st.goal_yaw_error = self._zeros[:3], 0.0, 0.0
+        st.walk_reason = w.reason
+        st.replan_ms = w.replan_ms
         self.tp.publish(transport.CH_STATUS, st)
 
     def _log_fault_edges(self) -> None:
@@ -755,9 +787,6 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.spec.name,
              "auto-walk" if d.behaviour.auto_walk else "waiting for START")
-    # The planner thread holds the GIL while it plans; a short switch interval lets
-    # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
-    sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)
     rate.gc_freeze_after_startup()
     loop_t = 0.0
     try:

@@ -5,11 +5,14 @@
   lddaemon ctl controller LG-F/ID   switch controller (waits for the reply)
   lddaemon ctl set NAME VALUE       set a parameter (waits for the reply)
   lddaemon ctl get NAME             read a parameter (waits for the reply)
+  lddaemon ctl goto X Y YAW_DEG     walk to a pose in W [m, m, deg] (waits for the reply)
+  lddaemon ctl velocity VX VY WZ [--for S]
+                                    walk at a velocity [m/s, m/s, rad/s] (waits for the reply)
   lddaemon ctl status               print the latest daemon status once
   lddaemon ctl watch                print the status at ~2 Hz until Ctrl-C
 
 Commands go out as operator_command_t on LD_OPERATOR with a sequence number;
-set/get/controller wait for the param_reply_t on LD_PARAM_REPLY echoing it.
+set/get/controller/goto/velocity wait for the param_reply_t on LD_PARAM_REPLY echoing it.
 The other commands have no reply: they are confirmed by seeing the daemon's
 status (LD_STATUS, 100 Hz) after sending. Exit code: 0 ok, 1 refused by the
 daemon, 2 no answer within --timeout (no daemon running?).
@@ -18,6 +21,7 @@ daemon, 2 no answer within --timeout (no daemon running?).
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from typing import TextIO
@@ -42,9 +46,13 @@ COMMANDS = {
     "controller": Cmd.SET_CONTROLLER,
     "set": Cmd.SET_PARAM,
     "get": Cmd.GET_PARAM,
+    "goto": Cmd.GOTO,
+    "velocity": Cmd.VELOCITY,
 }
 COMMAND_NAMES = {v: k for k, v in COMMANDS.items()}
-REPLY_COMMANDS = {Cmd.SET_CONTROLLER, Cmd.SET_PARAM, Cmd.GET_PARAM}
+REPLY_COMMANDS = {Cmd.SET_CONTROLLER, Cmd.SET_PARAM, Cmd.GET_PARAM, Cmd.GOTO, Cmd.VELOCITY}
+GOAL_NAMES = {getattr(ldlcm.daemon_status_t, n): n.removeprefix("GOAL_").lower()
+              for n in ("GOAL_NONE", "GOAL_ACTIVE", "GOAL_REACHED", "GOAL_ABANDONED", "GOAL_VELOCITY")}
 MODE_NAMES = {
     getattr(ldlcm.daemon_status_t, n): n
     for n in ("WAITING", "STANDING_UP", "BALANCING", "WALKING", "STOPPING", "SITTING", "LIMP",
@@ -76,8 +84,11 @@ class CtlClient:
             self._pending.discard(msg.request_seq)
             self.replies[msg.request_seq] = msg
 
-    def send(self, command: int, name: str = "", value: float = 0.0) -> int:
-        """Publish one operator_command_t; returns its seq."""
+    def send(self, command: int, name: str = "", value: float = 0.0, pose=(0.0, 0.0, 0.0),
+             twist=(0.0, 0.0, 0.0), duration: float = 0.0) -> int:
+        """Publish one operator_command_t; returns its seq. ``pose`` (x, y [m], yaw
+        [rad]) for GOTO, ``twist`` (vx, vy [m/s], wz [rad/s]) and ``duration`` [s] for
+        VELOCITY."""
         self.seq += 1
         msg = Cmd()
         msg.utime = time.time_ns() // 1000
@@ -85,6 +96,9 @@ class CtlClient:
         msg.command = command
         msg.name = name
         msg.value = float(value)
+        msg.pose = [float(a) for a in pose]
+        msg.twist = [float(a) for a in twist]
+        msg.duration = float(duration)
         if command in REPLY_COMMANDS:
             self._pending.add(msg.seq)  # before publishing: memq:// delivers on the next drain
         self.transport.publish(tp.CH_OPERATOR, msg)
@@ -101,9 +115,10 @@ class CtlClient:
         return self.replies.pop(seq)
 
     def request(self, command: int, name: str = "", value: float = 0.0,
-                timeout_s: float = 1.0) -> ldlcm.param_reply_t | None:
-        """Send and wait for the param_reply_t echoing the seq; None on timeout."""
-        return self.wait_reply(self.send(command, name, value), timeout_s)
+                timeout_s: float = 1.0, **walk) -> ldlcm.param_reply_t | None:
+        """Send and wait for the param_reply_t echoing the seq; None on timeout.
+        ``walk``: ``pose``, ``twist``, ``duration`` of :meth:`send`."""
+        return self.wait_reply(self.send(command, name, value, **walk), timeout_s)
 
     def wait_status(self, timeout_s: float) -> ldlcm.daemon_status_t | None:
         """The next daemon_status_t received within ``timeout_s``, else None."""
@@ -141,7 +156,10 @@ def format_status(s: ldlcm.daemon_status_t) -> str:
         f"  inputs      state age {s.state_age_ms:.1f} ms  rejected {s.rejected_messages}  "
         f"robot freezes {s.watchdog_freezes}",
         f"  planner     phase {s.phase or '-'}{leg} {s.step_progress:.2f}  "
-        f"speed {s.speed:.3f} m/s  distance {s.distance:.3f} m",
+        f"speed {s.speed:.3f} m/s  distance {s.distance:.3f} m  replan {s.replan_ms:.2f} ms",
+        f"  goal        {GOAL_NAMES.get(s.goal_state, '?')}  ({s.goal[0]:.3f}, {s.goal[1]:.3f}) m "
+        f"{math.degrees(s.goal[2]):.1f} deg  to go {s.goal_distance:.3f} m "
+        f"{math.degrees(s.goal_yaw_error):.1f} deg" + (f"  ({s.walk_reason})" if s.walk_reason else ""),
     ])
 
 
@@ -165,6 +183,16 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("name")
     sp.add_argument("value", type=float)
     sub.add_parser("get", help="read a parameter").add_argument("name")
+    gp = sub.add_parser("goto", help="walk to a pose in W (stand up if needed)")
+    gp.add_argument("x", type=float, help="[m]")
+    gp.add_argument("y", type=float, help="[m]")
+    gp.add_argument("yaw_deg", type=float, help="[deg], counter-clockwise")
+    vp = sub.add_parser("velocity", help="walk at a velocity in the heading frame")
+    vp.add_argument("vx", type=float, help="forward [m/s]")
+    vp.add_argument("vy", type=float, help="sideways, + left [m/s]")
+    vp.add_argument("wz", type=float, help="yaw rate [rad/s]")
+    vp.add_argument("--for", dest="duration", type=float, default=0.0, metavar="S",
+                    help="for S seconds (default: until stop)")
     sub.add_parser("status", help="print the latest status once")
     wp = sub.add_parser("watch", help="print the status at ~2 Hz until Ctrl-C")
     wp.add_argument("--count", type=int, default=0, help="stop after N prints (0: never)")
@@ -194,8 +222,16 @@ def run(args: argparse.Namespace, transport: tp.Transport, out: TextIO | None = 
     command = COMMANDS[args.cmd]
     name = getattr(args, "name", "")
     value = getattr(args, "value", 0.0)
+    walk = {}
+    if command == Cmd.GOTO:
+        walk = {"pose": (args.x, args.y, math.radians(args.yaw_deg))}
+    elif command == Cmd.VELOCITY:
+        if args.duration < 0:
+            print("lddaemon ctl: --for must be >= 0", file=err)
+            return EXIT_REFUSED
+        walk = {"twist": (args.vx, args.vy, args.wz), "duration": args.duration}
     if command in REPLY_COMMANDS:
-        reply = client.request(command, name, value, args.timeout)
+        reply = client.request(command, name, value, args.timeout, **walk)
         if reply is None:
             print(no_daemon, file=err)
             return EXIT_TIMEOUT

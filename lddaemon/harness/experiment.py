@@ -19,6 +19,11 @@ Metrics (all from truth unless named):
   put the foot where the plan wanted it relative to the body;
 * ``cycles``: completed crawl cycles (four touch-downs each);
 * timing and fault counters from the last daemon status;
+* for a walk to a goal (``run_lockstep_walk(goal=...)`` or ``velocity=...``):
+  ``reached`` (the daemon reported GOAL_REACHED), ``final_position_error_m``
+  and ``final_yaw_error_deg`` (truth trunk against the goal, or against the
+  pose the commanded twist leads to from the truth pose when it was sent);
+  ``final_yaw_deg`` always;
 * ``walk_ended`` (the daemon ended the walk: BALANCING after the course, or
   STANDING_UP/SITTING/LIMP after an aborted one), ``sim_time_s``, and where
   the robot ended: ``final_trunk_x_m`` and ``final_feet_x_m`` (truth, W, legs
@@ -27,6 +32,7 @@ Metrics (all from truth unless named):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import ldlcm
@@ -70,6 +76,7 @@ class WalkMonitor:
     _swing_leg: int = -1
     _target: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _first_x: float | None = None
+    goal: np.ndarray | None = None  # (x, y, yaw) [m, rad] in W the walk is sent to
 
     def __post_init__(self):
         self.tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, on_message=self._on_truth)
@@ -122,6 +129,23 @@ class WalkMonitor:
         if s.swing_leg >= 0:
             self._target[:] = s.touchdown_target
 
+    def truth_yaw(self) -> float:
+        """Yaw [rad] of the truth trunk (MuJoCo quaternion w, x, y, z in qpos[3:7])."""
+        w, x, y, z = self.truth.qpos[3:7]
+        return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+    def _goal_summary(self) -> dict:
+        if self.goal is None:
+            return {}
+        s, q = self.status, self.truth
+        e = float(np.hypot(q.qpos[0] - self.goal[0], q.qpos[1] - self.goal[1])) if q else None
+        dyaw = (self.goal[2] - self.truth_yaw() + math.pi) % (2 * math.pi) - math.pi if q else None
+        return {"goal": [round(float(g), 4) for g in self.goal],
+                "reached": bool(s is not None and s.goal_state == ldlcm.daemon_status_t.GOAL_REACHED),
+                "final_position_error_m": None if e is None else round(e, 4),
+                "final_yaw_error_deg": None if dyaw is None else round(abs(math.degrees(dyaw)), 2),
+                "walk_reason": s.walk_reason if s else ""}
+
     def summary(self, controller: str) -> dict:
         """The walk's metrics as a JSON-ready dict."""
         t1 = self.walk_t1 if self.walk_t1 is not None else self.t
@@ -149,6 +173,8 @@ class WalkMonitor:
             "final_faults": s.fault_names if s else "",
             # Where the robot ended (truth, last SIM_TRUTH): for pass criteria such as
             # "all four feet beyond the obstacle" (tools/table1.py).
+            "final_yaw_deg": round(math.degrees(self.truth_yaw()), 2) if self.truth else None,
+            **self._goal_summary(),
             "walk_ended": bool(self.walked),
             "sim_time_s": round(self.t, 3),
             "final_trunk_x_m": round(float(self.truth.qpos[0]), 4) if self.truth else None,
@@ -160,17 +186,23 @@ class WalkMonitor:
 def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float = 2.0,
                       speed_mps: float = 0.08, url: str = transport.DEFAULT_URL, seed: int = 0,
                       scenario_overrides: dict | None = None, max_sim_s: float | None = None,
-                      stop_when_fallen: bool = True, planner_overrides: dict | None = None) -> dict:
-    """Stand up and walk ``distance_m`` with ``controller`` on ``scenario``, in lockstep.
+                      stop_when_fallen: bool = True, planner_overrides: dict | None = None,
+                      goal: tuple[float, float, float] | None = None,
+                      velocity: tuple[float, float, float, float] | None = None) -> dict:
+    """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
-    Returns :meth:`WalkMonitor.summary`. With a udpm ``url``: the real entry
-    points (``sim_robot.main.run`` and ``lddaemon.daemon.app.run``) in two
-    threads talking LCM, as the two processes do; reproducible for a seed on a
-    quiet machine, but under heavy load a run can take another path (the
-    daemon's wall-clock fallbacks, docs/planning.md). With ``memq://``: the
-    simulator and the daemon in this one thread on one transport
-    (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a seed
-    whatever the load. ``planner_overrides``: dotted keys of
+    The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
+    with ``goal`` (x [m], y [m], yaw [deg]) in W, a GOTO sent on LD_OPERATOR
+    once the robot balances; or, with ``velocity`` (vx, vy [m/s], wz [rad/s],
+    duration [s]), a VELOCITY command likewise. Returns
+    :meth:`WalkMonitor.summary`. With a udpm ``url``: the real entry points
+    (``sim_robot.main.run`` and ``lddaemon.daemon.app.run``) in two threads
+    talking LCM, as the two processes do; reproducible for a seed on a quiet
+    machine, but under heavy load a run can take another path (the daemon's
+    wall-clock fallbacks, docs/planning.md). With ``memq://``: the simulator and
+    the daemon in this one thread on one transport
+    (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a
+    seed whatever the load. ``planner_overrides``: dotted keys of
     config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``.
     """
     import dataclasses
@@ -182,20 +214,28 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
 
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
+    sent_walk = goal is not None or velocity is not None
+    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
                                        "behaviour.walk_distance_m": distance_m,
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
-    # Stand-up + balance, the walk at the desired speed, and the plan's start/stop.
-    max_sim_s = max_sim_s or 6.0 + 1.5 * distance_m / speed_mps
+    if max_sim_s is None:
+        max_sim_s = _walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
+    sender = _WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
+
+    def poll() -> bool:
+        if sender is not None:
+            sender.poll()
+        return monitor.walked or (stop_when_fallen and monitor.falls > 0)
+
     if url.startswith("memq://"):
         try:
             for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
                                    scenario_overrides=scenario_overrides):
-                if monitor.walked or (stop_when_fallen and monitor.falls):
+                if poll():
                     break
         finally:
             tp.close()
@@ -209,9 +249,9 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     sim.start()
     daemon.start()
     try:
-        while sim.is_alive() and not monitor.walked:
+        while sim.is_alive():
             tp.drain(0.05)
-            if stop_when_fallen and monitor.falls:
+            if poll():
                 break
     finally:
         stop.set()
@@ -220,3 +260,57 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         tp.drain(0.0)
         tp.close()
     return monitor.summary(controller)
+
+
+# Simulated time allowed for a walk: stand-up and balance, the walk at half its
+# speed, turning at TURN_BOUND_DEG_S [deg/s] (the crawl turns ~8 deg per pair).
+STARTUP_S = 6.0
+TURN_BOUND_DEG_S = 5.0
+
+
+def _walk_time_bound(distance_m, speed_mps, goal, velocity) -> float:
+    if velocity is not None:
+        return STARTUP_S + 1.5 * velocity[3] + 10.0
+    if goal is None:
+        return STARTUP_S + 1.5 * distance_m / speed_mps
+    turn = abs(goal[2]) + 180.0  # facing the goal and back: at most this much turning
+    return STARTUP_S + 2.0 * math.hypot(goal[0], goal[1]) / speed_mps + turn / TURN_BOUND_DEG_S
+
+
+class _WalkSender:
+    """Sends a GOTO or VELOCITY once the robot has balanced for ``balance_s`` [s] (truth
+    clock), and gives the monitor the goal in W (a twist's end pose from the truth trunk)."""
+
+    def __init__(self, tp: transport.Transport, monitor: WalkMonitor, goal, velocity, balance_s: float):
+        self.tp, self.monitor = tp, monitor
+        self.goal, self.velocity, self.balance_s = goal, velocity, balance_s
+        self._balancing_since: float | None = None
+        self.sent = False
+
+    def poll(self) -> None:
+        m = self.monitor
+        if self.sent or m.status is None or m.truth is None:
+            return
+        if m.status.mode != ldlcm.daemon_status_t.BALANCING:
+            self._balancing_since = None
+            return
+        if self._balancing_since is None:
+            self._balancing_since = m.t
+        if m.t - self._balancing_since < self.balance_s:
+            return
+        from lddaemon.daemon.walking import integrate_twist
+
+        c = ldlcm.operator_command_t()
+        c.seq, c.utime = 1, 0
+        c.twist, c.pose = [0.0] * 3, [0.0] * 3
+        if self.goal is not None:
+            c.command = c.GOTO
+            c.pose = [float(self.goal[0]), float(self.goal[1]), math.radians(self.goal[2])]
+            m.goal = np.array(c.pose)
+        else:
+            vx, vy, wz, duration = self.velocity
+            c.command, c.twist, c.duration = c.VELOCITY, [float(vx), float(vy), float(wz)], float(duration)
+            start = (m.truth.qpos[0], m.truth.qpos[1], m.truth_yaw())
+            m.goal = integrate_twist(start, c.twist, duration)
+        self.tp.publish(transport.CH_OPERATOR, c)
+        self.sent = True

@@ -3,6 +3,7 @@
 * :mod:`.params`: :class:`PlannerConfig` (``config/planner.yaml``).
 * :mod:`.terrain`: :class:`HeightMap`, perceived ground heights.
 * :mod:`.footholds`: crawl step sequence [LH, LF, RH, RF] and foothold search.
+* :mod:`.gait`: where the pairs step: toward a target pose, from the measured stance.
 * :mod:`.cog`: the line-based COG planner (IV.B, seven steps).
 * :mod:`.splines`: quintic segments.
 * :mod:`.swing`: swing foot trajectories over the terrain's convex hull.
@@ -16,10 +17,11 @@ from lddaemon.planning.references import (
     Reference,
     WalkPlan,
     generalized_reference,
+    plan_to_goal,
     plan_walk,
     standing_stance,
 )
 from lddaemon.planning.terrain import HeightMap
 
 __all__ = ["HeightMap", "PlannerConfig", "Reference", "WalkPlan", "generalized_reference",
-           "plan_walk", "standing_stance"]
+           "plan_to_goal", "plan_walk", "standing_stance"]

@@ -1,4 +1,4 @@
-"""Line-based COG planner, paper section IV.B, the seven steps.
+"""Line-based COG planner, paper section IV.B, the seven steps, in the robot's heading frame.
 
 Names (paper, Fig. 2): for a pair of swings on side I (ipsilateral; C the
 contralateral side), IH/IF/CH/CF are the hind/front feet of each side. With
@@ -16,43 +16,59 @@ IF-CH line of pair n + 1. Per pair n the planner computes:
    previous and the next IF-CH lines ``D(n-1)`` and ``D(n+1)`` (the same foot
    pair two steps later) - the point of the largest achievable margin.
 2. **t_s**: the time of the three-leg phase (both swings). We use distances
-   along x: ``t_s(n) = (SO(n) - SI(n))_x / v_x`` (at least two
-   ``swing_min_duration``) and the four-leg time ``(SI(n+1) - SO(n))_x / v_x``,
-   so that the time between DCO(n-1) and DCO(n) is their x distance over v_x
-   (the paper's step 2 states the distance ||DCO(n), DCO(n+1)||; a time needs
-   the speed, and x keeps the x motion uniform).
-3. **m = max(0, m_s - g |v_x|)**: ``D(n)`` shifted back by m and forward by m.
-4. **|v_y| = max(0, |v_x| (1 - g |v_x| / m_s))**, signed towards the side I of
+   along the heading ``f`` of the stance: ``t_s(n) = (SO(n) - SI(n)) . f / v_f``
+   (at least two ``swing_min_duration``) and likewise for the four-leg segment
+   (at least ``four_leg_min_duration``), so that the forward motion is uniform
+   at ``v_f`` (the paper's step 2 states the distance ||DCO(n), DCO(n+1)||; a
+   time needs the speed). A segment with little forward motion (turning in
+   place, stepping sideways) takes ``2 |SO - SI| / v`` instead (mean speed v / 2).
+3. **m = max(0, m_s - g |v_f|)**: ``D(n)`` shifted back by m and forward by m.
+4. **|v_y| = max(0, |v_f| (1 - g |v_f| / m_s))**, signed towards the side I of
    pair n (the COG crosses D(n) from the C-side region of pair n to the
    region of pair n + 1 on the other side).
-5. **SO(n), SI(n+1)**: the line through DCO(n) along ``(v_x, v_y)`` meets the
-   shifted lines. SO(n) = DCO(n) - h u, SI(n+1) = DCO(n) + h u, u the unit
-   direction, h = m / (n_hat . u). If that four-leg segment would take less
-   than ``four_leg_min_duration``, h is lengthened (more margin, never less).
+5. **SO(n), SI(n+1)**: the line through DCO(n) along ``u``, the direction of
+   ``(v_f, v_y)`` in the heading frame, meets the shifted lines. SO(n) =
+   DCO(n) - h u, SI(n+1) = DCO(n) + h u, h = m / (n_hat . u). If that four-leg
+   segment would take less than ``four_leg_min_duration``, h is lengthened
+   (more margin, never less).
 6. **Quintic splines** SI(n) -> SO(n) (three legs) and SO(n) -> SI(n+1) (four
-   legs), velocity ``(v_x, +-v_y)`` and zero acceleration at every knot.
+   legs), velocity ``v_f f + v_y l`` (``l`` the heading's left) and zero
+   acceleration at every knot.
 7. **Split at t_s / 2**: hind swing in the first half of SI -> SO, front swing
    in the second half.
 
-Start and stop: the walk starts at rest at the current COG and ends at rest
-over the centroid of the final stance. The virtual DCO(-1) (before the first
-pair) and DCO(P-1) (after the last) are the projections of these rest points
-onto D(-1) and D(P-1); the start and stop segments are four-leg quintics of
-duration ``2 dx / v_x`` (mean speed v_x / 2; at least
-``start_stop_min_duration``).
+Heading frame and speed: ``f`` is the planned trunk yaw of the stance after
+the crossing. The forward speed ``v_f = alpha v`` scales the desired speed
+``v`` by the pair's forward advance over a nominal half cycle
+(``alpha = clamp(advance / (step_length / 2), 0, 1)``): a turn in place
+(alpha = 0) halts the COG at each knot and crosses the diagonals sideways
+(``u = +-l``), which is the paper's figure-eight limit of short steps (Fig. 3d).
 
-The spline is 3-D: ``(x, y)`` of the COG in W and ``z`` the *trunk origin*
-height, ``trunk_height`` above the mean foot height of the stance at each knot.
+Start: from rest at the current COG, the virtual DCO(-1) is the projection of
+the COG onto D(-1) and a four-leg start segment (duration ``2 d / v``, mean
+speed v / 2; at least ``start_stop_min_duration``) leads to SI(0). A plan made
+during a walk (a replan at a lift-off) starts instead from the reference
+state it takes over, with position, velocity and acceleration continuous:
+at a hind lift-off its first segment is pair 0's three-leg segment; at a front
+lift-off (the hind leg has stepped) the rest of it, with the front swing only.
+Stop: the walk ends at rest over the centroid of the final stance, DCO(P-1)
+being the projection of that point onto D(P-1).
+
+The spline is 4-D: ``(x, y)`` of the COG in W, ``z`` the *trunk origin*
+height, ``trunk_height`` above the mean foot height of the stance at each
+knot, and the trunk yaw [rad], the stance's planned yaw at each knot with a
+central-difference rate.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from lddaemon.core import robot
-from lddaemon.planning.footholds import StepSequence, swing_pairs
+from lddaemon.planning.footholds import StepSequence, side_legs
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import PiecewiseQuintic
 
@@ -63,7 +79,15 @@ MIN_CROSSING_COS = 0.2
 # Intersections of diagonals that are nearer parallel than this |sin| are ignored.
 MIN_INTERSECTION_SIN = 1e-3
 
+# A start state slower than this [m/s, rad/s] (and accelerating less than
+# REST_ACC) is at rest: the plan begins with the start segment.
+REST_SPEED = 1e-6
+REST_ACC = 1e-6
+
 FOUR_LEG = "four_leg"
+
+# Spline components.
+X, Y, Z, YAW = 0, 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -82,15 +106,34 @@ class Phase:
 
 
 @dataclass(frozen=True)
+class CogStart:
+    """State a COG plan starts from: ``p``, ``v``, ``a`` (4,) each of
+    (x_COG, y_COG, z_trunk, yaw) [m, rad] in W and their rates."""
+
+    p: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+
+    @staticmethod
+    def at_rest(c_xy, z_trunk: float, yaw: float) -> CogStart:
+        return CogStart(np.array([c_xy[0], c_xy[1], z_trunk, yaw], dtype=float), np.zeros(4), np.zeros(4))
+
+    @property
+    def resting(self) -> bool:
+        return bool(np.abs(self.v).max() < REST_SPEED and np.abs(self.a).max() < REST_ACC)
+
+
+@dataclass(frozen=True)
 class CogPlan:
     """Output of :func:`plan_cog`.
 
-    ``spline``: PiecewiseQuintic of ``(x_COG, y_COG, z_trunk)`` [m] in W.
+    ``spline``: PiecewiseQuintic of ``(x_COG, y_COG, z_trunk, yaw)`` [m, rad] in W.
     ``phases``: tuple of :class:`Phase` covering ``[0, duration]``.
     Per pair n (P pairs): ``dco``, ``so`` (P, 2); ``si`` (P, 2) (SI(n) starts
-    pair n); ``diagonals`` (P + 1, 2, 2): D(-1) .. D(P-1), endpoints [m];
-    ``normals`` (P + 1, 2) unit normals pointing ahead (+x side).
-    ``margin`` [m] and ``v_y`` [m/s] in force, ``v_x`` [m/s].
+    pair n; NaN for a pair the plan starts inside); ``diagonals`` (P + 1, 2, 2):
+    D(-1) .. D(P-1), endpoints [m]; ``normals`` (P + 1, 2) unit normals
+    pointing the way the COG crosses. ``margin`` [m] and ``v_y`` [m/s] of the
+    first crossing, ``v_x`` [m/s] the desired speed.
     """
 
     spline: PiecewiseQuintic
@@ -114,16 +157,29 @@ class CogPlan:
 REST_MONOTONE_FRACTION = 0.4
 
 
-def _rest_segment_duration(dx: float, v: float, t_min: float) -> float:
-    """Duration [s] of a start/stop segment over ``dx`` [m] between rest and ``v`` [m/s].
+def _rest_segment_duration(d: float, v: float, d_f: float, v_f_end: float, t_min: float) -> float:
+    """Duration [s] of a start/stop segment over ``d`` [m] between rest and a knot.
 
-    Mean speed v / 2 (``2 dx / v``), lengthened to ``t_min`` only as far as the
-    x motion stays monotonic (``dx / (0.4 v)``); at least 1e-3 s.
+    Mean speed v / 2 (``2 d / v``), lengthened to ``t_min`` only as far as the
+    forward motion stays monotonic (``d_f / (0.4 v_f_end)``, ``d_f`` [m] the
+    forward distance and ``v_f_end`` [m/s] the forward speed at the moving end);
+    at least 1e-3 s.
     """
-    t = 2.0 * dx / v
+    t = 2.0 * d / v
     if t < t_min:
-        t = min(t_min, dx / (REST_MONOTONE_FRACTION * v))
+        t = t_min if v_f_end <= REST_SPEED else min(t_min, max(d_f, 0.0) / (REST_MONOTONE_FRACTION * v_f_end))
     return max(t, 1e-3)
+
+
+def _segment_duration(a, b, f, v_f: float, v: float, t_min: float) -> float:
+    """Duration [s] from knot ``a`` to ``b`` (xy): forward distance along ``f`` at ``v_f``,
+    or ``2 |b - a| / v`` if that is shorter or there is no forward motion; at least ``t_min``."""
+    d = b - a
+    t = 2.0 * float(np.hypot(*d)) / v
+    along = float(d @ f)
+    if v_f > REST_SPEED and along > 0.0:
+        t = min(t, along / v_f)
+    return max(t, t_min)
 
 
 def _intersect(a1, b1, a2, b2) -> np.ndarray | None:
@@ -141,58 +197,74 @@ def _project(p, a, b) -> np.ndarray:
     return a + np.dot(p - a, d) / np.dot(d, d) * d
 
 
-def _normal_ahead(a, b) -> np.ndarray:
+def _normal_along(a, b, u, f) -> np.ndarray:
+    """Unit normal of the line a-b on the side ``u`` points to (``f`` if u runs along it)."""
     d = (b - a) / np.linalg.norm(b - a)
     n = np.array([-d[1], d[0]])
-    return n if n[0] >= 0.0 else -n
+    s = float(n @ u)
+    if abs(s) < 1e-12:
+        s = float(n @ f)
+    return n if s >= 0.0 else -n
+
+
+def _heading(yaw: float) -> tuple[np.ndarray, np.ndarray]:
+    """Forward and left unit vectors (2,) of a heading ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c, s]), np.array([-s, c])
 
 
 def diagonals(seq: StepSequence) -> np.ndarray:
-    """D(-1) .. D(P-1) as endpoint pairs (P + 1, 2, 2) [m] (xy of the two feet)."""
-    pairs = swing_pairs()
-    P = seq.num_pairs
-    out = np.empty((P + 1, 2, 2))
-    if seq.num_steps == 0:
-        return out[:0]
-    ih0 = seq.legs[0]
-    k0 = 0 if pairs[0][0] == ih0 else 1
-    if_0, ch_0 = pairs[k0][1], pairs[1 - k0][0]
-    out[0] = seq.stances[0][[if_0, ch_0], :2]
-    for n in range(P):
-        ih = int(seq.legs[2 * n])
-        k = 0 if pairs[0][0] == ih else 1
-        cf = pairs[1 - k][1]
-        out[n + 1] = seq.stances[2 * n + 2][[ih, cf], :2]
+    """D(-1) .. D(P-1) as endpoint pairs (P + 1, 2, 2) [m] (xy of the two feet), P pairs."""
+    groups = seq.groups()
+    out = np.empty((len(groups) + 1, 2, 2))
+    for g, steps in enumerate(groups):
+        side = robot.SIDE[seq.legs[steps[0]]]
+        ih, if_ = side_legs(side)
+        ch, cf = side_legs(-side)
+        if g == 0:
+            out[0] = seq.stances[steps[0]][[if_, ch], :2]
+        out[g + 1] = seq.stances[steps[-1] + 1][[ih, cf], :2]
     return out
 
 
-def plan_cog(seq: StepSequence, c0_xy: np.ndarray, z0_trunk: float, c_final_xy: np.ndarray,
-             cfg: PlannerConfig, v_x: float | None = None) -> CogPlan:
+def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: PlannerConfig,
+             v: float) -> CogPlan:
     """Plan the COG path of ``seq`` (the seven steps; see the module docstring).
 
-    ``c0_xy`` (2,) [m] current COG (at rest), ``z0_trunk`` [m] current trunk
-    height, ``c_final_xy`` (2,) [m] COG at the end (at rest). ``v_x`` [m/s]
-    overrides ``cfg.v_x``.
+    ``start``: the state the plan begins in (:meth:`CogStart.at_rest` before a
+    walk), ``c_final_xy`` (2,) [m] COG at the end (at rest), ``v`` [m/s] the
+    desired speed.
     """
-    v = cfg.v_x if v_x is None else float(v_x)
+    v = float(v)
     if not v > 0.0:
-        raise ValueError(f"v_x must be > 0, got {v}")
-    m, vy = cfg.margin(v), cfg.sway_speed(v)
-    c0 = np.asarray(c0_xy, dtype=float)
+        raise ValueError(f"speed must be > 0, got {v}")
     cf_xy = np.asarray(c_final_xy, dtype=float)
     stances = seq.stances
     z_of = [float(np.mean(s[:, 2])) + cfg.trunk_height for s in stances]
-    P = seq.num_pairs
-    if P == 0:
-        T = cfg.start_stop_min_duration
-        spline = PiecewiseQuintic([0.0, T], [[*c0, z0_trunk], [*cf_xy, z_of[0]]], np.zeros((2, 3)),
-                                  np.zeros((2, 3)))
+    groups = seq.groups()
+    P = len(groups)
+    c0 = start.p[:2]
+    if P == 0:  # no step: come to rest over the final point
+        d = float(np.hypot(*(cf_xy - c0)))
+        T = max(cfg.start_stop_min_duration, 2.0 * d / v)
+        end = [cf_xy[0], cf_xy[1], z_of[0], seq.yaws[0]]
+        spline = PiecewiseQuintic([0.0, T], [start.p, end], [start.v, np.zeros(4)], [start.a, np.zeros(4)])
         empty = np.zeros((0, 2))
         return CogPlan(spline, (Phase(0.0, T, FOUR_LEG, -1, -1, 0),), empty, empty, empty,
-                       np.zeros((0, 2, 2)), np.zeros((0, 2)), m, v, vy)
+                       np.zeros((0, 2, 2)), np.zeros((0, 2)), cfg.margin(v), v, cfg.sway_speed(v))
 
     D = diagonals(seq)
-    normals = np.array([_normal_ahead(a, b) for a, b in D])
+    last = [steps[-1] + 1 for steps in groups]  # stance row after each pair
+    # Crossing i = 0 .. P (DCO(i - 1)): heading, forward fraction alpha, side.
+    half = 0.5 * cfg.step_length
+    alpha = np.empty(P)
+    for g, steps in enumerate(groups):
+        f, _ = _heading(seq.yaws[last[g]])
+        adv = stances[last[g]][:, :2].mean(axis=0) - stances[steps[0]][:, :2].mean(axis=0)
+        alpha[g] = min(max(float(adv @ f) * (2.0 if len(steps) == 1 else 1.0) / half, 0.0), 1.0)
+    yaw_x = [seq.yaws[0]] + [seq.yaws[r] for r in last]
+    alpha_x = np.concatenate([[alpha[0]], alpha])
+    side_x = [-robot.SIDE[seq.legs[groups[0][0]]]] + [robot.SIDE[seq.legs[steps[0]]] for steps in groups]
     # Step 1: DCO(n), n = -1 .. P-1 (index n + 1).
     dco = np.empty((P + 1, 2))
     dco[0] = _project(c0, *D[0])
@@ -202,59 +274,106 @@ def plan_cog(seq: StepSequence, c0_xy: np.ndarray, z0_trunk: float, c_final_xy: 
         x_prev = _intersect(a, b, *D[n])
         x_next = _intersect(a, b, *D[n + 2])
         if x_prev is None or x_next is None:
-            dco[n + 1] = _project(stances[2 * n + 2][:, :2].mean(axis=0), a, b)
+            dco[n + 1] = _project(stances[last[n]][:, :2].mean(axis=0), a, b)
         else:
             dco[n + 1] = 0.5 * (x_prev + x_next)
-    # Steps 3-5: crossing directions and SO / SI around each DCO.
-    side = [float(robot.SIDE[seq.legs[0]]) * -1.0] + [float(robot.SIDE[seq.legs[2 * n]]) for n in range(P)]
-    vel = np.array([[v, s * vy] for s in side])  # boundary velocity at DCO(n), (P + 1, 2)
-    unit = vel / np.linalg.norm(vel, axis=1, keepdims=True)
+    # Steps 3-5: crossing velocities, directions and SO / SI around each DCO.
+    vel = np.empty((P + 1, 2))
+    unit = np.empty((P + 1, 2))
+    normals = np.empty((P + 1, 2))
+    fwd = np.empty((P + 1, 2))
     h = np.empty(P + 1)
+    margins = np.empty(P + 1)
     for i in range(P + 1):
-        cos = max(float(normals[i] @ unit[i]), MIN_CROSSING_COS)
-        h[i] = m / cos
-        if 0 < i < P:  # a four-leg segment between two pairs
-            h[i] = max(h[i], v * cfg.four_leg_min_duration / (2.0 * unit[i, 0]))
+        f, left = _heading(yaw_x[i])
+        fwd[i] = f
+        v_f = alpha_x[i] * v
+        r = cfg.sway_speed(v_f) / v_f if v_f > REST_SPEED else 1.0
+        s = side_x[i]
+        vel[i] = v_f * (f + s * r * left)
+        u = alpha_x[i] * f + s * (alpha_x[i] * r + 1.0 - alpha_x[i]) * left
+        unit[i] = u / np.linalg.norm(u)
+        normals[i] = _normal_along(*D[i], unit[i], f)
+        margins[i] = cfg.margin(v_f)
+        h[i] = margins[i] / max(float(normals[i] @ unit[i]), MIN_CROSSING_COS)
+        along = float(unit[i] @ f)
+        if 0 < i < P and v_f > REST_SPEED and along > 0.0:  # a four-leg segment between two pairs
+            h[i] = max(h[i], v_f * cfg.four_leg_min_duration / (2.0 * along))
     so_all = dco - h[:, None] * unit   # SO(n) at index n + 1
     si_all = dco + h[:, None] * unit   # SI(n + 1) at index n + 1
 
     # Step 6: knots. Step 7: split of each three-leg segment at t_s / 2.
-    T_, Pk, Vk = [0.0], [[*c0, z0_trunk]], [[0.0, 0.0, 0.0]]
+    T_, Pk, Vk, Ak = [0.0], [start.p.copy()], [start.v.copy()], [start.a.copy()]
     phases: list[Phase] = []
     t = 0.0
 
-    def knot(dt, xy, vxy, z):
+    def knot(dt, xy, vxy, z, yaw):
         nonlocal t
         t += dt
         T_.append(t)
-        Pk.append([xy[0], xy[1], z])
-        Vk.append([vxy[0], vxy[1], 0.0])
+        Pk.append(np.array([xy[0], xy[1], z, yaw]))
+        Vk.append(np.array([vxy[0], vxy[1], 0.0, 0.0]))
+        Ak.append(np.zeros(4))
 
-    dt = _rest_segment_duration(si_all[0, 0] - c0[0], v, cfg.start_stop_min_duration)
-    phases.append(Phase(0.0, dt, FOUR_LEG, -1, -1, 0))
-    knot(dt, si_all[0], vel[0], z_of[0])
-    pair_segments = []  # (t_SI, t_SO, ih, if) per pair
-    for n in range(P):
-        si, so = si_all[n], so_all[n + 1]
-        ts = max(2.0 * cfg.swing_min_duration, (so[0] - si[0]) / v)
-        pair_segments.append((t, t + ts, int(seq.legs[2 * n]), int(seq.legs[2 * n + 1])))
-        knot(ts, so, vel[n + 1], z_of[2 * n + 2])
+    resting = start.resting and len(groups[0]) == 2
+    if resting:
+        d = float(np.hypot(*(si_all[0] - c0)))
+        dt = _rest_segment_duration(d, v, float((si_all[0] - c0) @ fwd[0]), float(vel[0] @ fwd[0]),
+                                    cfg.start_stop_min_duration)
+        phases.append(Phase(0.0, dt, FOUR_LEG, -1, -1, 0))
+        knot(dt, si_all[0], vel[0], z_of[0], seq.yaws[0])
+    pair_segments = []  # (t_SI, t_SO, steps) per pair
+    for n, steps in enumerate(groups):
+        a_xy = Pk[-1][:2]
+        so = so_all[n + 1]
+        f_mean = fwd[n] + fwd[n + 1]
+        f_mean /= np.linalg.norm(f_mean)
+        t_min = cfg.swing_min_duration * len(steps)
+        ts = _segment_duration(a_xy, so, f_mean, alpha[n] * v, v, t_min)
+        pair_segments.append((t, t + ts, steps))
+        knot(ts, so, vel[n + 1], z_of[last[n]], yaw_x[n + 1])
         if n < P - 1:
-            knot((si_all[n + 1, 0] - so[0]) / v, si_all[n + 1], vel[n + 1], z_of[2 * n + 2])
-    knot(_rest_segment_duration(cf_xy[0] - so_all[P, 0], v, cfg.start_stop_min_duration),
-         cf_xy, (0.0, 0.0), z_of[-1])
-    spline = PiecewiseQuintic(T_, Pk, Vk, np.zeros((len(T_), 3)))
+            t4 = _segment_duration(so, si_all[n + 1], fwd[n + 1], alpha_x[n + 1] * v, v,
+                                   cfg.four_leg_min_duration)
+            knot(t4, si_all[n + 1], vel[n + 1], z_of[last[n]], yaw_x[n + 1])
+    d = float(np.hypot(*(cf_xy - so_all[P])))
+    knot(_rest_segment_duration(d, v, float((cf_xy - so_all[P]) @ fwd[P]), float(vel[P] @ fwd[P]),
+                                cfg.start_stop_min_duration),
+         cf_xy, (0.0, 0.0), z_of[-1], yaw_x[P])
+    _yaw_rates(T_, Pk, Vk)
+    spline = PiecewiseQuintic(T_, Pk, Vk, Ak)
 
     # Step 7: split each three-leg segment at t_s / 2, checked against both triangles.
-    for n, (ta, tb, ih, if_) in enumerate(pair_segments):
-        t_h, t_f = split_times(spline, ta, tb, stances[2 * n], stances[2 * n + 1], ih, if_, m)
-        phases.append(Phase(ta, t_h, f"swing_{robot.LEGS[ih]}", ih, 2 * n, 2 * n))
+    for n, (ta, tb, steps) in enumerate(pair_segments):
+        m = margins[n + 1]
+        if len(steps) == 2:
+            k_h, k_f = steps
+            ih, if_ = int(seq.legs[k_h]), int(seq.legs[k_f])
+            t_l, t_h, t_f = split_times(spline, ta, tb, stances[k_h], stances[k_f], ih, if_, m,
+                                        cfg.swing_min_duration)
+            if t_l > ta:
+                phases.append(Phase(ta, t_l, FOUR_LEG, -1, -1, k_h))
+            phases.append(Phase(t_l, t_h, f"swing_{robot.LEGS[ih]}", ih, k_h, k_h))
+        else:  # the front leg of a pair whose hind leg has stepped: lifts off once the COG allows
+            k_f = steps[0]
+            if_ = int(seq.legs[k_f])
+            t_h = ta
+            t_f = front_lift_off(spline, ta, tb, stances[k_f], if_, m, cfg.swing_min_duration)
         if t_f > t_h:  # no common point: hind touch-down, four legs, then front lift-off
-            phases.append(Phase(t_h, t_f, FOUR_LEG, -1, -1, 2 * n + 1))
-        phases.append(Phase(t_f, tb, f"swing_{robot.LEGS[if_]}", if_, 2 * n + 1, 2 * n + 1))
+            phases.append(Phase(t_h, t_f, FOUR_LEG, -1, -1, k_f))
+        phases.append(Phase(t_f, tb, f"swing_{robot.LEGS[if_]}", if_, k_f, k_f))
         t_next = pair_segments[n + 1][0] if n < P - 1 else T_[-1]
-        phases.append(Phase(tb, t_next, FOUR_LEG, -1, -1, 2 * n + 2))
-    return CogPlan(spline, tuple(phases), dco[1:], si_all[:P], so_all[1:], D, normals, m, v, vy)
+        phases.append(Phase(tb, t_next, FOUR_LEG, -1, -1, k_f + 1))
+    si_out = np.vstack([si_all[0][None] if resting else np.full((1, 2), np.nan), si_all[1:P]])
+    return CogPlan(spline, tuple(phases), dco[1:], si_out, so_all[1:], D, normals, float(margins[1]), v,
+                   cfg.sway_speed(alpha[0] * v))
+
+
+def _yaw_rates(T_, Pk, Vk) -> None:
+    """Yaw rate at the inner knots: the central difference of the knot yaws (C2 with the
+    knots' zero yaw acceleration); the ends keep theirs (start state, rest)."""
+    for k in range(1, len(T_) - 1):
+        Vk[k][YAW] = (Pk[k + 1][YAW] - Pk[k - 1][YAW]) / (T_[k + 1] - T_[k - 1])
 
 
 # Time step [s] of the feasibility scan in :func:`split_times`.
@@ -272,16 +391,19 @@ def triangle_margins(cs: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 
 def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarray, ih: int, if_: int,
-                m: float) -> tuple[float, float]:
-    """Hind touch-down ``t_h`` and front lift-off ``t_f`` [s] of the pair on ``[ta, tb]``.
+                m: float, swing_min: float) -> tuple[float, float, float]:
+    """Hind lift-off ``t_l``, touch-down ``t_h`` and front lift-off ``t_f`` [s] of the pair on ``[ta, tb]``.
 
-    The paper's step 7 puts both at ``(ta + tb) / 2``. On strongly irregular
-    footholds the COG there may lack the margin in one of the two triangles
-    (hind swing: ``before`` without IH; front swing: ``mid`` without IF). Then
-    the split moves to the nearest time inside both; if there is none, the
-    hind leg touches down when the COG leaves its triangle and the front leg
-    lifts off when the COG has entered the next one, with four-leg support in
-    between (``t_f > t_h``).
+    The paper's step 7 puts ``t_h = t_f = (ta + tb) / 2`` and ``t_l = ta``. On
+    strongly irregular footholds the COG there may lack the margin in one of
+    the two triangles (hind swing: ``before`` without IH; front swing: ``mid``
+    without IF). Then the split moves to the nearest time inside both; if there
+    is none, the hind leg touches down when the COG leaves its triangle and the
+    front leg lifts off when the COG has entered the next one, with four-leg
+    support in between (``t_f > t_h``). A plan made from measured feet may
+    start with the COG short of the hind triangle's margin: the hind leg then
+    lifts off when the COG has entered it (``t_l > ta``). Each swing keeps at
+    least ``swing_min`` [s] (less margin rather than a swing too fast to track).
     """
     keep = np.ones(len(before), dtype=bool)
     keep[ih] = False
@@ -295,15 +417,41 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     ok_f = triangle_margins(cs, tri_f) >= m - SPLIT_MARGIN_TOL
     t_mid = 0.5 * (ta + tb)
     i_mid = int(np.argmin(np.abs(ts - t_mid)))
-    if ok_h[: i_mid + 1].all() and ok_f[i_mid:].all():
-        return t_mid, t_mid
+    good = np.flatnonzero(ok_h[: i_mid + 1])
+    i_l = min(int(good[0]) if len(good) else 0, int(np.searchsorted(ts, max(ta, tb - 2.0 * swing_min))))
+    t_l = float(ts[i_l])
+    # A late hind lift-off moves the split so that both swings keep their time.
+    t_mid = min(max(t_mid, t_l + swing_min), max(t_l, tb - swing_min))
+    i_mid = int(np.argmin(np.abs(ts - t_mid)))
+    if ok_h[i_l: i_mid + 1].all() and ok_f[i_mid:].all():
+        return t_l, t_mid, t_mid
     # Last time up to which the hind swing is safe, first time from which the front swing is.
-    bad_h = np.flatnonzero(~ok_h)
-    t_h = ts[bad_h[0] - 1] if len(bad_h) and bad_h[0] > 0 else (ts[-1] if not len(bad_h) else ts[0])
+    bad_h = np.flatnonzero(~ok_h[i_l:]) + i_l
+    t_h = ts[bad_h[0] - 1] if len(bad_h) and bad_h[0] > i_l else (ts[-1] if not len(bad_h) else ts[i_l])
+    t_h = float(max(t_h, min(t_l + swing_min, tb - swing_min)))
     bad_f = np.flatnonzero(~ok_f)
     t_f = (ts[bad_f[-1] + 1] if len(bad_f) and bad_f[-1] < len(ts) - 1
            else (ts[0] if not len(bad_f) else ts[-1]))
+    t_f = float(min(t_f, max(t_h, tb - swing_min)))
     if t_f <= t_h:
         t = min(max(t_mid, t_f), t_h)
-        return t, t
-    return t_h, t_f
+        return t_l, t, t
+    return t_l, t_h, t_f
+
+
+def front_lift_off(spline, ta: float, tb: float, stance: np.ndarray, if_: int, m: float,
+                   swing_min: float) -> float:
+    """Lift-off time [s] of a front leg swinging on ``[ta, tb]`` alone (its hind leg has stepped).
+
+    The earliest time from which the COG keeps the margin ``m`` in the triangle
+    of ``stance`` without ``if_`` until ``tb``; at the latest ``tb - swing_min``
+    (the swing needs its time: a COG plan made from irregular measured feet may
+    enter the triangle late, and then the margin is what is left).
+    """
+    keep = np.ones(len(stance), dtype=bool)
+    keep[if_] = False
+    ts = np.linspace(ta, tb, max(3, int(np.ceil((tb - ta) / SPLIT_SCAN_DT)) + 1))
+    ok = triangle_margins(spline.positions(ts)[:, :2], stance[keep, :2]) >= m - SPLIT_MARGIN_TOL
+    bad = np.flatnonzero(~ok)
+    t_f = ta if not len(bad) else (ts[bad[-1] + 1] if bad[-1] < len(ts) - 1 else tb)
+    return float(min(t_f, max(ta, tb - swing_min)))

@@ -12,15 +12,27 @@ class PlannerConfig:
 
     No defaults: every value comes from ``config/planner.yaml`` (one source).
 
-    Paper parameters: ``v_x`` [m/s] mean desired forward speed (v-bar_x);
-    ``m_s`` [m] static stability margin; ``g`` [s] gain of the velocity
-    dependent margin ``m = m_s - g |v_x|`` and of the sway boundary condition
-    ``|v_y| = |v_x| (1 - g |v_x| / m_s)``.
+    Paper parameters: ``m_s`` [m] static stability margin; ``g`` [s] gain of
+    the velocity dependent margin ``m = m_s - g |v_x|`` and of the sway
+    boundary condition ``|v_y| = |v_x| (1 - g |v_x| / m_s)``. The desired
+    speed v-bar_x is an operator parameter (``config/daemon.yaml``
+    ``behaviour.speed_mps``), passed to the planner with each plan.
 
     Step sequence: ``step_length`` [m] forward advance of each foot per crawl
     cycle; nominal foot rectangle relative to the trunk origin, ``stance_length``
     [m] (front-hind foot distance) and ``stance_width`` [m] (left-right);
     ``trunk_height`` [m] trunk origin above the mean foot-centre height.
+
+    Stepping (:mod:`lddaemon.planning.gait`): ``lateral_step_length`` [m]
+    sideways advance per crawl cycle; ``turn_step_deg`` [deg] yaw per crawl
+    cycle; ``turn_toward_goal_m`` [m] beyond this distance the robot faces its
+    goal, nearer it steps onto the goal pose holonomically; ``horizon_pairs``
+    pairs planned at each replanning, the last of them closing into a square
+    stance (at least 3: the COG plan of pair 0 needs the diagonal of pair 1);
+    ``drift_step_m`` [m] and ``drift_turn_deg`` [deg]: the most by which the
+    drift of the robot from its reference taken out changes per replanning (a
+    fast correction, from a foot that slid off an unperceived edge, swings
+    the plan round; docs/planning.md).
 
     Timing: ``swing_min_duration`` [s] shortest swing of one leg;
     ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
@@ -43,13 +55,18 @@ class PlannerConfig:
     ``max_foothold_cost`` candidates above it are rejected.
     """
 
-    v_x: float
     m_s: float
     g: float
     step_length: float
     stance_length: float
     stance_width: float
     trunk_height: float
+    lateral_step_length: float
+    turn_step_deg: float
+    turn_toward_goal_m: float
+    horizon_pairs: int
+    drift_step_m: float
+    drift_turn_deg: float
     swing_min_duration: float
     four_leg_min_duration: float
     start_stop_min_duration: float
@@ -72,13 +89,15 @@ class PlannerConfig:
             value = getattr(self, f.name)
             if not math.isfinite(value):
                 raise ValueError(f"{f.name} must be finite, got {value}")
-        positive = ("v_x", "step_length", "stance_length", "stance_width", "trunk_height",
+        positive = ("step_length", "lateral_step_length", "turn_step_deg",
+                    "stance_length", "stance_width", "trunk_height",
                     "swing_min_duration", "four_leg_min_duration", "start_stop_min_duration",
                     "foothold_search_step", "foot_patch_radius")
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("m_s", "g", "swing_clearance", "swing_step_height", "foothold_search_radius", "w_slope",
+        for name in ("drift_step_m", "drift_turn_deg", "m_s", "g",
+                     "swing_clearance", "swing_step_height", "foothold_search_radius", "w_slope",
                      "w_roughness", "w_edge", "w_distance", "max_foothold_cost"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
@@ -88,6 +107,10 @@ class PlannerConfig:
             raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
         if not 0.5 <= self.swing_move_delay <= 1.0:
             raise ValueError(f"swing_move_delay must be in [0.5, 1], got {self.swing_move_delay}")
+        if self.turn_toward_goal_m < 0.0:
+            raise ValueError(f"turn_toward_goal_m must be >= 0, got {self.turn_toward_goal_m}")
+        if self.horizon_pairs < 3:
+            raise ValueError(f"horizon_pairs must be >= 3, got {self.horizon_pairs}")
         if self.terrain_profile_samples < 2:
             raise ValueError(f"terrain_profile_samples must be >= 2, got {self.terrain_profile_samples}")
 

@@ -1,8 +1,10 @@
 """Whole-body references of a crawl: trunk, feet and joints at any time (paper IV).
 
-:func:`plan_walk` chains the step sequence (:mod:`.footholds`), the COG plan
+:func:`plan_walk` chains the footholds (:mod:`.gait`), the COG plan
 (:mod:`.cog`) and the swing trajectories (:mod:`.swing`) into a
-:class:`WalkPlan`; :meth:`WalkPlan.sample` returns a :class:`Reference`.
+:class:`WalkPlan`; :meth:`WalkPlan.sample` returns a :class:`Reference`. A
+daemon makes a new plan at every lift-off from the measured stance, taking
+over the reference where the previous plan left it (see "Joining plans").
 
 Trunk from COG
 --------------
@@ -10,9 +12,10 @@ The planned path is the robot's centre of mass; the trunk carries 66 % of the
 mass. Each leg's mass (hip + upper + lower leg) is lumped at the point
 ``hip + LEG_COM_FRACTION (foot - hip)`` on the line from its hip_rx joint to
 its foot, the fraction computed from the link masses and COM offsets of
-:mod:`lddaemon.robot` for a straight leg. With the trunk yaw 0 and the hips
-symmetric about the trunk origin this makes the COM linear in the trunk and
-foot positions, so the trunk is solved in closed form::
+:mod:`lddaemon.robot` for a straight leg. With the hips symmetric about the
+trunk origin this makes the COM linear in the trunk and
+foot positions, whatever the trunk's yaw (the hips' offsets rotate with it
+and still sum to zero), so the trunk is solved in closed form::
 
     p_WB_xy = (M c_xy - m_leg k sum_i p_WF_i,xy) / (M - 4 m_leg k),   k = LEG_COM_FRACTION
 
@@ -21,18 +24,37 @@ leg pulls the trunk back as it moves forward. The trunk height is the COG
 spline's z component (trunk origin height). ``tests/planning`` measures the
 remaining error against Pinocchio's COM.
 
-Orientation: the trunk keeps ``R_WB = I`` (flat ground, yaw 0), so
-``w_WB = dw_WB = 0`` (stated in W; equal in B).
+Orientation: the trunk stays level and turns about z of W by the spline's
+yaw psi: ``R_WB = Rz(psi)``, ``w_WB = (0, 0, psi')``, ``dw_WB = (0, 0, psi'')``
+(equal in W and B).
 
 Joint references are exact IK of the planned feet in B
 (:mod:`lddaemon.model.leg_ik`), their rates and accelerations from the leg
-Jacobians: ``qd = J^-1 v_BF_B``, ``qdd = J^-1 (a_BF_B - Jdot qd)``. A stance
-foot has ``v_WF = a_WF = 0``, so ``v_BF_B = -v_WB``, ``a_BF_B = -a_WB``: the
-joint references move the trunk and keep the stance feet still.
+Jacobians: ``qd = J^-1 v_BF_B``, ``qdd = J^-1 (a_BF_B - Jdot qd)``, with
+``r = R^T (p_WF - p_WB)``::
 
-Cost: planning (footholds, COG splines, swings) is cheap enough to run at
-the start of a walk; each :meth:`WalkPlan.sample` evaluates the splines and
-the leg IK on demand (one call per 10 ms tick).
+    v_BF_B = R^T (v_WF - v_WB) - w x r
+    a_BF_B = R^T (a_WF - a_WB) - 2 w x v_BF_B - w x (w x r) - dw x r
+
+A stance foot has ``v_WF = a_WF = 0``: the joint references move the trunk
+and keep the stance feet still.
+
+Joining plans
+-------------
+A daemon replans at every lift-off. The new plan starts from the COG state
+(:class:`~lddaemon.planning.cog.CogStart`) and the stance feet of the
+reference it replaces, so trunk, feet and joint references are continuous
+(C2). The robot drifts from its reference (feet slip, land off their
+footholds): :func:`stance_drift` measures that drift from the stance feet,
+and the daemon takes it out through what the plan aims at (its targets seen
+in the reference's frame) and sees the height map through it, so that the
+footholds the planner picks are looked up where the real feet will go.
+Re-basing each plan on the measured feet instead was tried and is not used
+(docs/planning.md, "Replanning").
+
+Cost: a plan of a few pairs (footholds, COG splines, swings) takes a few ms
+(``make bench``: ``replan``); each :meth:`WalkPlan.sample` evaluates the
+splines and the leg IK on demand (one call per 10 ms tick).
 """
 
 from __future__ import annotations
@@ -45,8 +67,9 @@ import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik_motion_clamped
-from lddaemon.planning.cog import FOUR_LEG, CogPlan, plan_cog
-from lddaemon.planning.footholds import StepSequence, crawl_sequence
+from lddaemon.planning.cog import FOUR_LEG, YAW, CogPlan, CogStart, plan_cog
+from lddaemon.planning.footholds import StepSequence, nominal_feet_B
+from lddaemon.planning.gait import StepPlan, Target, plan_steps
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.swing import SwingTrajectory
 from lddaemon.planning.terrain import HeightMap
@@ -70,6 +93,26 @@ _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRAC
 # within the foot-height estimate's error (a few mm: VICON + kinematics).
 EARLY_TOUCHDOWN_MIN = 0.005
 
+
+
+def stance_drift(ref_WF: np.ndarray, meas_WF: np.ndarray, use=None) -> tuple[np.ndarray, np.ndarray, float]:
+    """The planar rigid motion that best takes the reference feet onto the measured ones.
+
+    ``ref_WF``, ``meas_WF`` (4, 3) [m, W]; ``use`` (4,) bool: the feet to fit
+    (default all; at least two). Returns (measured centroid (2,), reference
+    centroid (2,), rotation theta [rad]) with ``meas ~ c_m + R(theta) (ref -
+    c_r)`` in the least-squares sense (2-D Procrustes). Fitted over feet that
+    stood since the previous plan (whose reference was then the measured foot),
+    it is their slip: the drift of the robot from its reference, without the
+    trunk's sway and wobble and without the landing error of a foot that has
+    just touched down (one foot 2 cm off would turn the whole plan by degrees).
+    """
+    use = np.ones(len(ref_WF), dtype=bool) if use is None else np.asarray(use, dtype=bool)
+    r, m = np.asarray(ref_WF)[use, :2], np.asarray(meas_WF)[use, :2]
+    c_r, c_m = r.mean(axis=0), m.mean(axis=0)
+    H = (r - c_r).T @ (m - c_m)
+    theta = math.atan2(H[0, 1] - H[1, 0], H[0, 0] + H[1, 1])
+    return c_m, c_r, theta
 
 
 def trunk_from_com(c, feet_sum):
@@ -123,19 +166,40 @@ class WalkPlan:
     """A planned crawl. ``duration`` [s]; :meth:`sample` for t in [0, duration].
 
     Attributes for inspection and plotting: ``steps`` (StepSequence), ``cog``
-    (CogPlan), ``swings`` (one SwingTrajectory per step), ``config``.
+    (CogPlan), :meth:`swing` (the SwingTrajectory of a step), ``config``,
+    ``step_plan`` (the :class:`~lddaemon.planning.gait.StepPlan`: poses,
+    blocked).
     """
 
-    def __init__(self, steps: StepSequence, cog: CogPlan, swings: list[SwingTrajectory],
-                 config: PlannerConfig, heightmap: HeightMap | None = None):
-        self.steps, self.cog, self.swings, self.config = steps, cog, swings, config
+    def __init__(self, steps: StepSequence, cog: CogPlan, config: PlannerConfig,
+                 heightmap: HeightMap | None = None, step_plan: StepPlan | None = None):
+        self.steps, self.cog, self.config = steps, cog, config
+        self._swings: dict[int, SwingTrajectory] = {}
         self.heightmap = heightmap
+        self.step_plan = step_plan
         self.duration = cog.duration
         self._starts = [float(ph.t0) for ph in cog.phases]  # sorted phase start times [s]
+
+    def swing(self, step: int) -> SwingTrajectory:
+        """The swing of ``step``, made when first asked for (a replanned walk uses only its
+        first two)."""
+        sw = self._swings.get(step)
+        if sw is None:
+            ph = next(p for p in self.cog.phases if p.step == step and p.swing_leg >= 0)
+            leg = ph.swing_leg
+            sw = SwingTrajectory(self.steps.stances[step][leg], self.steps.stances[step + 1][leg],
+                                 ph.t0, ph.t1 - ph.t0, self.config, self.heightmap)
+            self._swings[step] = sw
+        return sw
 
     def phase_at(self, t: float):
         k = bisect.bisect_right(self._starts, t) - 1  # as np.searchsorted(side="right"), cheaper
         return self.cog.phases[min(max(k, 0), len(self.cog.phases) - 1)]
+
+    def cog_state(self, t: float) -> CogStart:
+        """The COG spline's state at ``t`` [s]: where a plan replacing this one starts."""
+        p, v, a = self.cog.spline(min(max(float(t), 0.0), self.duration))
+        return CogStart(p.copy(), v.copy(), a.copy())
 
     def sample(self, t: float) -> Reference:
         """The reference at ``t`` [s] (clamped to [0, duration]), evaluated on demand."""
@@ -148,7 +212,7 @@ class WalkPlan:
         touchdown = np.full(3, np.nan)
         if ph.swing_leg >= 0:
             leg = ph.swing_leg
-            feet[leg], v_f[leg], a_f[leg] = self.swings[ph.step](t)
+            feet[leg], v_f[leg], a_f[leg] = self.swing(ph.step)(t)
             stance[leg] = False
             touchdown = self.steps.stances[ph.step + 1][leg].copy()
         c, cd, cdd = self.cog.spline(t)
@@ -156,19 +220,22 @@ class WalkPlan:
         # cost more than the arithmetic (this runs every tick).
         feet_l, v_l, a_l = feet.tolist(), v_f.tolist(), a_f.tolist()
         p_B, v_B, a_B = _trunk(c, feet_l), _trunk(cd, v_l), _trunk(cdd, a_l)
+        yaw, w, dw = float(c[YAW]), float(cd[YAW]), float(cdd[YAW])
+        cy, sy = math.cos(yaw), math.sin(yaw)
         q, qd, qdd = [], [], []
         for leg in range(robot.NUM_LEGS):
+            r, vr, ar = _in_trunk(cy, sy, w, dw, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
+                                  _minus(a_l[leg], a_B))
             # A foothold out of reach (terrain lower than planned) stretches the leg
             # towards it instead of failing the tick.
-            ql, qdl, qddl, _ = leg_ik_motion_clamped(leg, _minus(feet_l[leg], p_B),
-                                                     _minus(v_l[leg], v_B), _minus(a_l[leg], a_B))
+            ql, qdl, qddl, _ = leg_ik_motion_clamped(leg, r, vr, ar)
             q += ql
             qd += qdl
             qdd += qddl
-        zero = np.zeros(3)
-        return Reference(t, np.array(p_B), np.eye(3), np.array(v_B), zero, np.array(a_B), zero.copy(),
-                         np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance, ph.name, ph.swing_leg,
-                         touchdown, np.array(q), np.array(qd), np.array(qdd))
+        R = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        return Reference(t, np.array(p_B), R, np.array(v_B), np.array([0.0, 0.0, w]), np.array(a_B),
+                         np.array([0.0, 0.0, dw]), np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
+                         ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd))
 
     def touch_down_early(self, t: float, contact, p_WF) -> bool:
         """Adapt the plan to a swing foot that met the ground early (unperceived terrain).
@@ -186,7 +253,7 @@ class WalkPlan:
         leg = ph.swing_leg
         if leg < 0 or not contact[leg]:
             return False
-        sw = self.swings[ph.step]
+        sw = self.swing(ph.step)
         z = float(p_WF[leg][2])
         if not sw.lowering(t) or z <= max(sw.z_touch, sw.p1[2] + EARLY_TOUCHDOWN_MIN):
             return False
@@ -195,18 +262,28 @@ class WalkPlan:
         later = [k for k in range(ph.step + 1, len(legs)) if legs[k] == leg]
         last_row = later[0] if later else len(stances) - 1  # the stance before its next lift-off
         stances[ph.step + 1:last_row + 1, leg, 2] = z
-        self.steps = StepSequence(legs, stances, self.steps.advances)
-        if later:
-            k, old = later[0], self.swings[later[0]]
-            self.swings[k] = SwingTrajectory(stances[k][leg], stances[k + 1][leg], old.t0, old.T,
-                                             self.config, self.heightmap)
+        self.steps = StepSequence(legs, stances, self.steps.yaws)
+        if later:  # its next swing starts from the new height (made again when asked for)
+            self._swings.pop(later[0], None)
         return True
+
+
+def _in_trunk(c: float, s: float, w: float, dw: float, x, xd, xdd):
+    """``r = R^T x`` and its first two derivatives in B for ``R = Rz(yaw)`` (``c, s`` its
+    cos and sin) turning at ``w`` [rad/s] with ``dw`` [rad/s^2] (see the module docstring)."""
+    rx, ry = c * x[0] + s * x[1], -s * x[0] + c * x[1]
+    ux, uy = c * xd[0] + s * xd[1], -s * xd[0] + c * xd[1]  # R^T xd
+    vx, vy = ux + w * ry, uy - w * rx  # - w x r, w = (0, 0, w)
+    gx, gy = c * xdd[0] + s * xdd[1], -s * xdd[0] + c * xdd[1]
+    ax = gx + 2.0 * w * vy + w * w * rx + dw * ry
+    ay = gy - 2.0 * w * vx + w * w * ry - dw * rx
+    return (rx, ry, x[2]), (vx, vy, xd[2]), (ax, ay, xdd[2])
 
 
 def _trunk(c: np.ndarray, feet: list) -> tuple[float, float, float]:
     """Trunk (3,) from the COG spline value ``c`` (3,) and the feet (4 x 3 floats): xy from
     :func:`trunk_from_com`, z from the spline (positions and their derivatives alike)."""
-    cx, cy, cz = c.tolist()
+    cx, cy, cz = c.tolist()[:3]
     (sx, sy, _), *others = feet
     for fx, fy, _ in others:  # summed in leg order, as numpy's sum over axis 0
         sx += fx
@@ -257,47 +334,72 @@ def _transpose_times(R: list, x: np.ndarray) -> tuple[float, float, float]:
 
 
 def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
-    """Quaternion (x, y, z, w) of ``R`` given as rows (nested lists)."""
-    w = 0.5 * math.sqrt(max(0.0, 1.0 + R[0][0] + R[1][1] + R[2][2]))
-    if w < 1e-6:
-        raise ValueError("rotation near 180 deg not supported")
-    return ((R[2][1] - R[1][2]) / (4 * w), (R[0][2] - R[2][0]) / (4 * w),
-            (R[1][0] - R[0][1]) / (4 * w), w)
+    """Quaternion (x, y, z, w) of ``R`` given as rows (nested lists), w >= 0.
+
+    Shepperd's method: the largest of w, x, y, z is found from the diagonal
+    first, so the result is accurate at any angle (a turn through 180 deg too).
+    """
+    t = R[0][0] + R[1][1] + R[2][2]
+    if t > 0.0:
+        w = 0.5 * math.sqrt(1.0 + t)
+        k = 0.25 / w
+        q = ((R[2][1] - R[1][2]) * k, (R[0][2] - R[2][0]) * k, (R[1][0] - R[0][1]) * k, w)
+    elif R[0][0] >= R[1][1] and R[0][0] >= R[2][2]:
+        x = 0.5 * math.sqrt(max(0.0, 1.0 + R[0][0] - R[1][1] - R[2][2]))
+        k = 0.25 / x
+        q = (x, (R[0][1] + R[1][0]) * k, (R[0][2] + R[2][0]) * k, (R[2][1] - R[1][2]) * k)
+    elif R[1][1] >= R[2][2]:
+        y = 0.5 * math.sqrt(max(0.0, 1.0 - R[0][0] + R[1][1] - R[2][2]))
+        k = 0.25 / y
+        q = ((R[0][1] + R[1][0]) * k, y, (R[1][2] + R[2][1]) * k, (R[0][2] - R[2][0]) * k)
+    else:
+        z = 0.5 * math.sqrt(max(0.0, 1.0 - R[0][0] - R[1][1] + R[2][2]))
+        k = 0.25 / z
+        q = ((R[0][2] + R[2][0]) * k, (R[1][2] + R[2][1]) * k, z, (R[1][0] - R[0][1]) * k)
+    return q if q[3] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
 
-def plan_walk(p_WF: np.ndarray, p_WB: np.ndarray, distance: float, config: PlannerConfig,
-              v_x: float | None = None, heightmap: HeightMap | None = None,
-              step_length: float | None = None, perturb_xy: np.ndarray | None = None) -> WalkPlan:
-    """Plan a crawl of ``distance`` [m] along +x of W from a four-leg stance at rest.
+def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, config: PlannerConfig, v: float,
+              heightmap: HeightMap | None = None, max_pairs: int | None = None,
+              other_yaw: float | None = None, reached_tol: tuple[float, float] | None = None) -> WalkPlan:
+    """Plan the next pairs of a crawl from the stance ``p_WF`` (4, 3) [m, W] (API order).
 
-    ``p_WF`` (4, 3) [m] current foot centres (API order), ``p_WB`` (3,) [m]
-    current trunk position (yaw 0 assumed). ``v_x`` [m/s] desired mean speed
-    (default ``config.v_x``), ``heightmap`` perceived terrain (None: flat),
-    ``step_length`` [m] override, ``perturb_xy`` (N, 2) [m] foothold offsets
-    (tests). Raises :class:`~lddaemon.planning.footholds.NoFootholdError` or
-    :class:`~lddaemon.model.leg_ik.UnreachableError` when the walk is infeasible.
+    ``start``: the COG state the plan begins in (:meth:`CogStart.at_rest` from
+    a standing robot, :meth:`WalkPlan.cog_state` of the plan it replaces);
+    ``next_leg``: the leg that lifts off first; ``target_of(j)``: the
+    :class:`~lddaemon.planning.gait.Target` of pair j; ``v`` [m/s] desired
+    speed; ``heightmap`` perceived terrain (None: flat); ``max_pairs`` horizon
+    (None: until the target); ``other_yaw`` [rad] planned yaw of the pose the other side stepped to
+    (default: the start's trunk yaw); ``reached_tol`` (m, rad): a target this
+    close counts as reached (default: to the millimetre).
+    A foothold that cannot be found shortens the walk (``step_plan.blocked``).
     """
     p_WF = np.asarray(p_WF, dtype=float).reshape(robot.NUM_LEGS, 3)
-    p_WB = np.asarray(p_WB, dtype=float).reshape(3)
-    steps = crawl_sequence(p_WF, p_WB, distance, config, heightmap, perturb_xy, step_length)
-    c0 = com_from_trunk(p_WB[:2], p_WF[:, :2].sum(axis=0))
+    sp = plan_steps(p_WF, next_leg, target_of, config, heightmap, max_pairs, yaw0=float(start.p[YAW]),
+                    other_yaw=other_yaw, **({} if reached_tol is None else {"reached_tol": reached_tol}))
+    steps = sp.steps
     final = steps.stances[-1]
-    c_final = final[:, :2].mean(axis=0)
-    cog = plan_cog(steps, c0, float(p_WB[2]), c_final, config, v_x)
-    swings = []
-    for ph in cog.phases:
-        if ph.swing_leg >= 0:
-            swings.append(SwingTrajectory(steps.stances[ph.step][ph.swing_leg],
-                                          steps.stances[ph.step + 1][ph.swing_leg],
-                                          ph.t0, ph.t1 - ph.t0, config, heightmap))
-    return WalkPlan(steps, cog, swings, config, heightmap)
+    cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v)
+    return WalkPlan(steps, cog, config, heightmap, sp)
 
 
-def standing_stance(config: PlannerConfig, p_WB=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Nominal foot centres (4, 3) [m] in W for a trunk at ``p_WB`` (yaw 0)."""
-    from lddaemon.planning.footholds import nominal_feet_B
-    return np.asarray(p_WB, dtype=float) + nominal_feet_B(config)
+def plan_to_goal(p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, goal, config: PlannerConfig, v: float,
+                 heightmap: HeightMap | None = None, max_pairs: int | None = None) -> WalkPlan:
+    """A whole walk from rest to ``goal`` (x, y, yaw) [m, rad] in W: a robot standing on
+    ``p_WF`` (4, 3) with its trunk at ``p_WB`` (3,), yaw ``yaw`` [rad] (tools, tests)."""
+    p_WF = np.asarray(p_WF, dtype=float).reshape(robot.NUM_LEGS, 3)
+    c0 = com_from_trunk(np.asarray(p_WB[:2], dtype=float), p_WF[:, :2].sum(axis=0))
+    target = Target(tuple(float(g) for g in goal))
+    return plan_walk(p_WF, CogStart.at_rest(c0, float(p_WB[2]), yaw), robot.CRAWL_SWING_ORDER[0],
+                     lambda _j: target, config, v, heightmap, max_pairs)
 
 
-__all__ = ["FOUR_LEG", "Reference", "WalkPlan", "generalized_reference", "plan_walk",
-           "standing_stance", "trunk_from_com", "com_from_trunk", "CogPlan"]
+def standing_stance(config: PlannerConfig, p_WB=(0.0, 0.0, 0.0), yaw: float = 0.0) -> np.ndarray:
+    """Nominal foot centres (4, 3) [m] in W for a trunk at ``p_WB`` with yaw ``yaw`` [rad]."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.asarray(p_WB, dtype=float) + nominal_feet_B(config) @ R.T
+
+
+__all__ = ["FOUR_LEG", "Reference", "WalkPlan", "generalized_reference", "plan_walk", "plan_to_goal",
+           "standing_stance", "trunk_from_com", "com_from_trunk", "CogPlan", "CogStart"]

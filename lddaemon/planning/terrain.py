@@ -17,11 +17,22 @@ PATCH_SAMPLES = 5  # samples per side of the foot patch
 
 @dataclass(frozen=True)
 class HeightMap:
-    """``origin`` (2,) [m] xy of cell (0, 0) in W; ``resolution`` [m]; ``heights`` (ny, nx) [m]."""
+    """``origin`` (2,) [m] xy of cell (0, 0) in W; ``resolution`` [m]; ``heights`` (ny, nx) [m].
+
+    ``view``: None, or a planar rigid motion (to (2,), from (2,), theta [rad])
+    through which queries are seen: a point ``p`` is looked up at ``to + R(theta)
+    (p - from)`` of W (:meth:`seen_through`; a planner whose reference has
+    drifted from the robot looks up the ground where the robot will step).
+    """
 
     origin: np.ndarray
     resolution: float
     heights: np.ndarray
+    view: tuple | None = None
+
+    def seen_through(self, view) -> HeightMap:
+        """This map with its queries seen through ``view`` (see the class docstring)."""
+        return HeightMap(self.origin, self.resolution, self.heights, view)
 
     def __post_init__(self):
         h = np.asarray(self.heights, dtype=float)
@@ -41,6 +52,11 @@ class HeightMap:
 
     def _grid_coords(self, xy) -> tuple[np.ndarray, np.ndarray]:
         xy = np.asarray(xy, dtype=float)
+        if self.view is not None:
+            to, frm, theta = self.view
+            c, s = np.cos(theta), np.sin(theta)
+            x, y = xy[..., 0] - frm[0], xy[..., 1] - frm[1]
+            xy = np.stack([to[0] + c * x - s * y, to[1] + s * x + c * y], axis=-1)
         ny, nx = self.heights.shape
         gx = np.clip((xy[..., 0] - self.origin[0]) / self.resolution, 0.0, nx - 1.0)
         gy = np.clip((xy[..., 1] - self.origin[1]) / self.resolution, 0.0, ny - 1.0)

@@ -69,14 +69,14 @@ def test_plan_clock_waits_while_the_robot_is_frozen():
     try:
         while runner.sim.t < WALK_S - 1e-9:
             period(False)
-        assert daemon.supervisor.mode == Mode.WALKING and daemon.plan_t > 0.5
-        t_frozen = daemon.plan_t
+        assert daemon.supervisor.mode == Mode.WALKING and daemon.walker.walk_t > 0.5
+        t_frozen = daemon.walker.walk_t
         for _ in range(FROZEN_PERIODS):
             period(True)
-        assert daemon.plan_t == t_frozen  # exactly: not one period further
+        assert daemon.walker.walk_t == t_frozen  # exactly: not one period further
         for _ in range(10):
             period(False)
-        assert daemon.plan_t > t_frozen + 0.05  # walking on after re-enable
+        assert daemon.walker.walk_t > t_frozen + 0.05  # walking on after re-enable
     finally:
         daemon.close()
         tp.close()

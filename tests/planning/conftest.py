@@ -6,7 +6,11 @@ import numpy as np
 import pytest
 
 from lddaemon.core import config, robot
-from lddaemon.planning import PlannerConfig, standing_stance
+from lddaemon.planning import PlannerConfig, plan_to_goal, standing_stance
+from lddaemon.planning.gait import Target, plan_steps
+
+# The configured desired speed (config/daemon.yaml behaviour.speed_mps) [m/s].
+SPEED = 0.08
 
 
 @pytest.fixture(scope="session")
@@ -18,3 +22,14 @@ def standing(cfg: PlannerConfig, x: float = 0.0):
     """(p_WF (4, 3), p_WB (3,)) of the nominal stance on flat ground z = 0."""
     p_WB = np.array([x, 0.0, cfg.trunk_height + robot.FOOT_RADIUS])
     return standing_stance(cfg, p_WB), p_WB
+
+
+def steps_to(cfg: PlannerConfig, p_WF, goal, heightmap=None):
+    """The StepSequence of a whole walk from the stance ``p_WF`` to ``goal`` (x, y, yaw)."""
+    return plan_steps(p_WF, robot.CRAWL_SWING_ORDER[0], lambda _j: Target(tuple(goal)), cfg, heightmap).steps
+
+
+def course(cfg: PlannerConfig, distance: float, v: float = SPEED):
+    """The WalkPlan of a straight walk of ``distance`` [m] along +x from :func:`standing`."""
+    p_WF, p_WB = standing(cfg)
+    return plan_to_goal(p_WF, p_WB, 0.0, (distance, 0.0, 0.0), cfg, v)

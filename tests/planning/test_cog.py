@@ -2,15 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lddaemon.core import robot
-from lddaemon.planning.cog import plan_cog
-from lddaemon.planning.footholds import crawl_sequence
+from lddaemon.planning.cog import CogStart, plan_cog
+from lddaemon.planning.footholds import StepSequence
 from lddaemon.planning.references import com_from_trunk
 
-from .conftest import standing
+from .conftest import SPEED, standing, steps_to
 from .helpers import three_leg_margins
 
 # The COG must keep the margin in force; 1e-9 m allows rounding only: SI and SO
@@ -26,11 +28,26 @@ PERTURBATION = 0.02  # [m] +- foothold perturbation of the issue
 DISTANCE = 0.48  # [m] six crawl cycles at the nominal step
 
 
-def make(cfg, v_x=None, step_length=None, perturb=None, distance=DISTANCE):
+def perturbed(seq: StepSequence, perturb: np.ndarray) -> StepSequence:
+    """``seq`` with step k's foothold moved by ``perturb[k]`` (2,) [m] from its touch-down on."""
+    stances = seq.stances.copy()
+    for k, leg in enumerate(seq.legs):
+        stances[k + 1:, leg, :2] = stances[k + 1, leg, :2] + perturb[k]
+        later = [j for j in range(k + 1, seq.num_steps) if seq.legs[j] == leg]
+        if later:
+            stances[later[0] + 1:, leg, :2] = seq.stances[later[0] + 1:, leg, :2]
+    return StepSequence(seq.legs, stances, seq.yaws)
+
+
+def make(cfg, v_x=SPEED, step_length=None, perturb=None, distance=DISTANCE):
     p_WF, p_WB = standing(cfg)
-    seq = crawl_sequence(p_WF, p_WB, distance, cfg, perturb_xy=perturb, step_length=step_length)
+    if step_length is not None:
+        cfg = dataclasses.replace(cfg, step_length=step_length)
+    seq = steps_to(cfg, p_WF, (distance, 0.0, 0.0))
+    if perturb is not None:
+        seq = perturbed(seq, perturb)
     c0 = com_from_trunk(p_WB[:2], p_WF[:, :2].sum(axis=0))
-    cog = plan_cog(seq, c0, p_WB[2], seq.stances[-1][:, :2].mean(axis=0), cfg, v_x)
+    cog = plan_cog(seq, CogStart.at_rest(c0, p_WB[2], 0.0), seq.stances[-1][:, :2].mean(axis=0), cfg, v_x)
     return seq, cog
 
 
@@ -46,18 +63,19 @@ def sway_amplitude(cog, n_skip=2, dt=0.005):
 def test_cog_inside_support_triangle_with_margin_flat(cfg, v_x):
     seq, cog = make(cfg, v_x)
     _, margins = three_leg_margins(seq, cog)
-    print(f"v_x={v_x}: margin in force {cog.margin * 1e3:.2f} mm, min {margins.min() * 1e3:.2f} mm")
-    assert margins.min() >= cog.margin - MARGIN_TOL
+    # The margin in force is cfg.margin(alpha v_x), least at full speed (alpha = 1).
+    print(f"v_x={v_x}: margin at speed {cfg.margin(v_x) * 1e3:.2f} mm, min {margins.min() * 1e3:.2f} mm")
+    assert margins.min() >= cfg.margin(v_x) - MARGIN_TOL
 
 
 @pytest.mark.parametrize("seed", range(8))
 def test_cog_inside_support_triangle_with_perturbed_footholds(cfg, seed):
     rng = np.random.default_rng(seed)
-    n_steps = crawl_sequence(*standing(cfg), DISTANCE, cfg).num_steps
+    n_steps = steps_to(cfg, standing(cfg)[0], (DISTANCE, 0.0, 0.0)).num_steps
     perturb = rng.uniform(-PERTURBATION, PERTURBATION, (n_steps, 2))
     seq, cog = make(cfg, perturb=perturb)
     _, margins = three_leg_margins(seq, cog)
-    assert margins.min() >= cog.margin - MARGIN_TOL
+    assert margins.min() >= cfg.margin(SPEED) - MARGIN_TOL
 
 
 @pytest.mark.parametrize("v_x", SPEEDS)
@@ -80,7 +98,7 @@ def test_short_steps_give_the_figure_eight(cfg):
     assert vx.min() <= 0.0
     # ... and the stability margin still holds.
     seq, cog = make(cfg, step_length=0.02, distance=0.12)
-    assert three_leg_margins(seq, cog)[1].min() >= cog.margin - MARGIN_TOL
+    assert three_leg_margins(seq, cog)[1].min() >= cfg.margin(SPEED) - MARGIN_TOL
 
 
 def test_spline_joins_are_continuous(cfg):
@@ -111,8 +129,9 @@ def test_swing_order_is_the_papers(cfg):
     swings = [ph.swing_leg for ph in cog.phases if ph.swing_leg >= 0]
     order = list(robot.CRAWL_SWING_ORDER)
     assert swings == (order * len(swings))[:len(swings)]
-    # Hind and front swings split the three-leg segment at t_s / 2.
-    sw = [ph for ph in cog.phases if ph.swing_leg >= 0]
+    # Hind and front swings split the three-leg segment at t_s / 2 (the middle pairs:
+    # the closing half step into the square stance may move the split for its margins).
+    sw = [ph for ph in cog.phases if ph.swing_leg >= 0][:-2]
     for hind, front in zip(sw[::2], sw[1::2], strict=True):
         assert hind.t1 == front.t0
         assert abs((hind.t1 - hind.t0) - (front.t1 - front.t0)) < 1e-12

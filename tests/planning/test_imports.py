@@ -27,4 +27,4 @@ def test_planner_yaml_loads():
     from lddaemon.core import config
     from lddaemon.planning import PlannerConfig
     cfg = config.load(PlannerConfig, "planner")
-    assert cfg.margin(cfg.v_x) > 0.0
+    assert cfg.margin(0.08) > 0.0

@@ -8,9 +8,9 @@ import pytest
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
-from lddaemon.planning import generalized_reference, plan_walk
+from lddaemon.planning import generalized_reference
 
-from .conftest import standing
+from .conftest import course
 
 FK_TOL = 1e-6  # [m] issue: FK(q_d) reproduces the planned feet
 # Stance feet, world frame, via FK of the joint references: still to rounding.
@@ -29,7 +29,7 @@ DISTANCE = 0.24
 
 @pytest.fixture(scope="module")
 def plan(cfg):
-    return plan_walk(*standing(cfg), DISTANCE, cfg)
+    return course(cfg, DISTANCE)
 
 
 @pytest.fixture(scope="module")
@@ -112,8 +112,7 @@ def test_starts_and_ends_at_rest(plan):
 
 
 def test_early_touch_down_raises_that_foot_until_its_next_lift_off(cfg):
-    p_WF, p_WB = standing(cfg)
-    walk = plan_walk(p_WF, p_WB, 0.5, cfg)  # a fresh plan: touch_down_early changes it
+    walk = course(cfg, 0.5)  # a fresh plan: touch_down_early changes it
     ph = next(ph for ph in walk.cog.phases if ph.swing_leg >= 0)
     leg, t = ph.swing_leg, ph.t0 + 0.8 * (ph.t1 - ph.t0)  # lowering
     z = walk.sample(t).p_WF[leg][2] + 0.02  # the foot met something 2 cm above its path

@@ -1,0 +1,298 @@
+"""The walk behaviour of the daemon: where to go, the plan in force, replanning at every lift-off.
+
+A :class:`Walker` holds the walk's command (a goal pose, or a velocity that
+moves a target pose along), the :class:`~lddaemon.planning.references.WalkPlan`
+in force and its clock. Each tick of WALKING or STOPPING it advances the
+plan clock and returns the reference; at every lift-off it plans the next
+``horizon_pairs`` pairs anew from the stance as measured (kinematics +
+VICON), the previous reference moved onto it by the drift so that the joint
+references stay continuous (``lddaemon.planning.references``, "Joining
+plans"); the plan then lives in the real world and the goal is the robot's. Each plan ends at rest
+in a square stance, so a plan that cannot be replaced (a replanning that
+fails, a blocked foothold) still brings the robot to a stop on four legs.
+
+A new goal, velocity or speed takes effect at the next lift-off. A walk is
+over when its plan is: the goal is then reached if the estimated trunk pose
+is within ``goal_tolerance_m`` and ``goal_tolerance_deg`` of it.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass
+
+import ldlcm
+import numpy as np
+
+from lddaemon.core import robot
+from lddaemon.planning.cog import CogStart
+from lddaemon.planning.gait import Target, pose_error, wrap_angle
+from lddaemon.planning.params import PlannerConfig
+from lddaemon.planning.references import (
+    Reference,
+    WalkPlan,
+    com_from_trunk,
+    plan_walk,
+    stance_drift,
+)
+from lddaemon.planning.terrain import HeightMap
+
+log = logging.getLogger("lddaemon")
+
+_S = ldlcm.daemon_status_t
+
+
+@dataclass(frozen=True)
+class WalkCommand:
+    """Where a walk goes, in W. ``goal`` (x, y, yaw) [m, rad] for a GOTO; for a
+    velocity walk ``twist`` (forward, sideways [m/s], yaw rate [rad/s]) in the
+    heading frame from the pose ``origin`` (the trunk when it was given), for
+    ``duration`` [s] (``math.inf``: until STOP)."""
+
+    goal: tuple[float, float, float] | None = None
+    twist: tuple[float, float, float] | None = None
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    duration: float = math.inf
+
+    def target_at(self, t: float) -> np.ndarray:
+        """Target pose (3,) at walk time ``t`` [s]: the goal, or ``origin`` moved by the twist."""
+        if self.twist is None:
+            return np.array(self.goal, dtype=float)
+        return integrate_twist(self.origin, self.twist, min(max(t, 0.0), self.duration))
+
+    @property
+    def final(self) -> np.ndarray | None:
+        """The pose the walk ends on, None for a velocity walk until STOP."""
+        if self.twist is None:
+            return np.array(self.goal, dtype=float)
+        return None if math.isinf(self.duration) else self.target_at(self.duration)
+
+
+def integrate_twist(origin, twist, t: float) -> np.ndarray:
+    """Pose (3,) reached from ``origin`` (x, y, yaw) moving at the constant body ``twist``
+    (vx, vy [m/s], wz [rad/s]) for ``t`` [s] (an arc; a line when wz = 0)."""
+    x, y, yaw = (float(a) for a in origin)
+    vx, vy, wz = (float(a) for a in twist)
+    dyaw = wz * t
+    if abs(dyaw) < 1e-9:
+        fx, fy = vx * t, vy * t
+    else:  # integral of R(yaw + wz s) (vx, vy) ds in the frame of the origin
+        s, c = math.sin(dyaw), 1.0 - math.cos(dyaw)
+        fx, fy = (vx * s - vy * c) / wz, (vx * c + vy * s) / wz
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return np.array([x + cy * fx - sy * fy, y + sy * fx + cy * fy, yaw + dyaw])
+
+
+def trunk_yaw(quat_WB_xyzw) -> float:
+    """Yaw [rad] of a trunk orientation quaternion (x, y, z, w)."""
+    x, y, z, w = (float(a) for a in quat_WB_xyzw)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Walker:
+    """Owns the walk: command, plan, plan clock, replanning (see the module docstring).
+
+    ``cfg``: planner parameters; ``period`` [s]: control period; ``tolerance``:
+    (position [m], yaw [rad]) of arrival.
+    """
+
+    def __init__(self, cfg: PlannerConfig, period: float, tolerance: tuple[float, float]):
+        self.cfg = cfg
+        self.period = period
+        self.tolerance = tolerance
+        # The planner closes on a target within half the arrival tolerance: the drift of
+        # the trunk from its reference moves the target by millimetres at every step.
+        self.step_tolerance = (0.5 * tolerance[0], 0.5 * tolerance[1])
+        self.command: WalkCommand | None = None
+        self.plan: WalkPlan | None = None
+        self.t = 0.0  # plan time [s]
+        self.walk_t = 0.0  # time walked since the command [s] (targets of a velocity walk)
+        self.goal_state = _S.GOAL_NONE
+        self.reason = ""
+        self.replan_ms = 0.0
+        self.replan_times_ms: list[float] = []  # every replanning's time (bench, tests)
+        self._replanned = -1  # step of the plan in force that was planned at its lift-off
+        self._failed = False
+        self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
+        # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
+        self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
+
+    # --- commands --------------------------------------------------------------------
+
+    def set_command(self, command: WalkCommand) -> None:
+        """A new goal or velocity: takes effect at the next lift-off (or the next walk)."""
+        self.command = command
+        self.walk_t = 0.0
+        self.goal_state = _S.GOAL_VELOCITY if command.final is None else _S.GOAL_ACTIVE
+        self.reason = ""
+
+    def target_of(self, speed: float):
+        """``target_of(j)`` for the planner: the command's target for pair j, seen in the
+        reference's frame (through the inverse of the drift)."""
+        cmd = self.command
+        if cmd is None:
+            raise ValueError("no walk command")
+        to_ref = self.to_reference
+        if cmd.twist is None:
+            goal = Target(tuple(to_ref(cmd.goal)), face=True)
+            return lambda _j: goal
+        t_pair = 0.5 * self.cfg.step_length / speed  # a pair's time at the desired speed
+        t0 = self.walk_t
+        return lambda j: Target(tuple(to_ref(cmd.target_at(t0 + (j + 1) * t_pair))), face=False)
+
+    def to_reference(self, pose) -> np.ndarray:
+        """A pose (3,) of W in the reference's frame: the inverse of the drift in force."""
+        to, frm, theta = self._view
+        c, s = math.cos(theta), math.sin(theta)
+        x, y = pose[0] - to[0], pose[1] - to[1]
+        return np.array([frm[0] + c * x + s * y, frm[1] - s * x + c * y, pose[2] - theta])
+
+    def to_world(self, p) -> np.ndarray:
+        """A point (3,) of the reference in W, through the drift in force (z unchanged)."""
+        to, frm, theta = self._view
+        c, s = math.cos(theta), math.sin(theta)
+        x, y = p[0] - frm[0], p[1] - frm[1]
+        return np.array([to[0] + c * x - s * y, to[1] + s * x + c * y, p[2]])
+
+    # --- planning --------------------------------------------------------------------
+
+    def start(self, p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, speed: float,
+              heightmap: HeightMap | None) -> bool:
+        """Plan a walk from rest: the stance ``p_WF`` (4, 3) [m, W], trunk at ``p_WB``
+        (3,) with yaw ``yaw`` [rad]. After an earlier walk, from its reference held
+        since (its drift still in force). False (reason set, logged) if no step can be planned."""
+        self.walk_t = 0.0
+        if self.plan is not None:
+            held = self.plan.cog_state(self.t)
+            start = CogStart(held.p, np.zeros(4), np.zeros(4))
+            p_WF = self.plan.sample(self.t).p_WF
+        else:
+            self._view = (np.zeros(2), np.zeros(2), 0.0)
+            self.drift = np.zeros(3)
+            c0 = com_from_trunk(np.asarray(p_WB[:2], dtype=float), np.asarray(p_WF)[:, :2].sum(axis=0))
+            start = CogStart.at_rest(c0, float(p_WB[2]), yaw)
+        plan = self._plan(p_WF, start, robot.CRAWL_SWING_ORDER[0], speed, heightmap)
+        if plan is None:
+            return False
+        if plan.steps.num_steps == 0:
+            self._end_reason(plan, p_WB, yaw)
+            return False
+        self._take(plan)
+        return True
+
+    def _plan(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap,
+              other_yaw: float | None = None) -> WalkPlan | None:
+        t0 = time.perf_counter()
+        hm = None if heightmap is None else heightmap.seen_through(self._view)
+        try:
+            plan = plan_walk(p_WF, start, next_leg, self.target_of(speed), self.cfg, speed, hm,
+                             self.cfg.horizon_pairs, other_yaw, self.step_tolerance)
+        except ValueError as e:  # UnreachableError, a degenerate stance
+            if not self._failed:
+                log.warning("replanning failed (%s): finishing the plan in force", e)
+            self._failed = True
+            self.reason = f"replanning failed: {e}"
+            return None
+        finally:
+            self.replan_ms = 1e3 * (time.perf_counter() - t0)
+            self.replan_times_ms.append(self.replan_ms)
+        self._failed = False
+        blocked = plan.step_plan.blocked
+        if blocked and f"blocked: {blocked}" != self.reason:
+            log.warning("walk shortened, a foothold is missing: %s", blocked)
+        self.reason = f"blocked: {blocked}" if blocked else ""
+        return plan
+
+    def _take(self, plan: WalkPlan) -> None:
+        self.plan = plan
+        self.t = 0.0
+        # Its first swing was planned now, even if the COG makes it wait a little.
+        self._replanned = next((ph.step for ph in plan.cog.phases if ph.swing_leg >= 0), -1)
+
+    def advance(self, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None, replan: bool) -> None:
+        """One period of plan time; at a lift-off (``replan``: WALKING) a new plan.
+
+        The new plan continues the reference (its stance and COG state). The
+        measured feet ``p_WF`` (4, 3) [m, W] (kinematics + VICON; all four are
+        on the ground at a lift-off) against the reference's give its drift
+        (:func:`~lddaemon.planning.references.stance_drift`); the drift in force
+        follows it by at most ``drift_step_m`` and ``drift_turn_deg`` per
+        replanning and moves the targets into the reference's frame and the
+        height map's lookups out of it.
+        """
+        plan = self.plan
+        self.t = min(self.t + self.period, plan.duration)
+        self.walk_t += self.period
+        ph = plan.phase_at(self.t)
+        if not replan or ph.swing_leg < 0 or ph.step == self._replanned or self.command is None:
+            return
+        self._replanned = ph.step
+        ref_feet = plan.sample(self.t).p_WF
+        c_m, c_r, theta = stance_drift(ref_feet, p_WF)
+        # Move the drift in force toward the fit by at most one increment: a foot that
+        # slid off an unperceived edge must not swing the whole plan round in one step.
+        _, _, theta_old = self._view
+        limit = math.radians(self.cfg.drift_turn_deg)
+        theta = theta_old + min(max(wrap_angle(theta - theta_old), -limit), limit)
+        p_old = self.to_world(np.array([c_r[0], c_r[1], 0.0]))[:2]
+        d = c_m - p_old
+        n = float(np.hypot(*d))
+        p_new = p_old + (d if n <= self.cfg.drift_step_m else d * (self.cfg.drift_step_m / n))
+        self._view = (p_new, c_r, theta)
+        self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], theta])
+        new = self._plan(ref_feet, plan.cog_state(self.t), ph.swing_leg, speed, heightmap,
+                         self._other_side_yaw(plan, ph.step, ph.swing_leg))
+        if new is not None:
+            self._take(new)
+
+    @staticmethod
+    def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:
+        """Planned yaw of the pose the other side than ``leg``'s last stepped to, in ``plan``
+        before ``step`` (None if it did not step in this plan: the start's yaw is used)."""
+        sp, legs = plan.step_plan, plan.steps.legs
+        for k in range(step - 1, -1, -1):
+            if robot.SIDE[legs[k]] != robot.SIDE[leg]:
+                return float(sp.step_poses[k][2])
+        return None
+
+    def reference(self) -> Reference:
+        return self.plan.sample(self.t)
+
+    @property
+    def done(self) -> bool:
+        return self.plan is not None and self.t >= self.plan.duration
+
+    def four_leg(self) -> bool:
+        return self.plan.phase_at(self.t).swing_leg < 0
+
+    def finish(self, p_WB: np.ndarray, yaw: float) -> None:
+        """The walk is over (plan done, or stopped): decide reached or abandoned."""
+        self._end_reason(self.plan, p_WB, yaw)
+
+    def _end_reason(self, plan: WalkPlan | None, p_WB, yaw: float) -> None:
+        final = None if self.command is None else self.command.final
+        if final is None:
+            self.goal_state = _S.GOAL_NONE if self.command is None else _S.GOAL_ABANDONED
+            return
+        d, e = pose_error((p_WB[0], p_WB[1], yaw), final)
+        if d <= self.tolerance[0] and e <= self.tolerance[1]:
+            self.goal_state = _S.GOAL_REACHED
+            self.reason = ""
+            log.info("goal (%.3f, %.3f, %.1f deg) reached: %.1f mm, %.1f deg off", final[0], final[1],
+                     math.degrees(final[2]), 1e3 * d, math.degrees(e))
+        else:
+            self.goal_state = _S.GOAL_ABANDONED
+            if not self.reason:
+                self.reason = "stopped before the goal"
+            log.warning("walk ended %.3f m and %.1f deg from its goal: %s", d, math.degrees(e), self.reason)
+
+    def goal_errors(self, p_WB, yaw: float) -> tuple[np.ndarray, float, float]:
+        """(goal pose (3,), distance [m], yaw error [rad]) of the estimated trunk now."""
+        if self.command is None:
+            return np.zeros(3), 0.0, 0.0
+        g = self.command.final
+        if g is None:
+            g = self.command.target_at(self.walk_t)
+        return g, float(math.hypot(g[0] - p_WB[0], g[1] - p_WB[1])), wrap_angle(g[2] - yaw)
