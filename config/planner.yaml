@@ -12,6 +12,7 @@ turn_toward_goal_m: 0.15  # [m] farther from a goal the robot faces it and walks
 horizon_pairs: 3     # pairs planned at each lift-off; the last closes into a square stance
 drift_step_m: 0.01   # [m] most by which the drift correction moves per replanning (one per step)
 drift_turn_deg: 1.0  # [deg] most by which it turns per replanning
+swing_aim_max_m: 0.005  # [m] most a swing foot's target moves to aim it from the estimated trunk (8: 6 mm error, 15: a fall in 1 of 4)
 trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs

@@ -58,3 +58,39 @@ def test_lg_f_id_crosses_perceived_rocks(udpm_url):
     s = walk(udpm_url, "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15)
     assert s["falls"] == 0
     assert s["distance_m"] >= ROCKS_BAR_M
+
+
+# Issue bars for walks to a goal: the truth trunk within 3 cm and 5 deg of it.
+GOAL_POSITION_TOL_M = 0.03
+GOAL_YAW_TOL_DEG = 5.0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller, goal", [("LG-F/ID", (1.0, 1.0, 90.0)), ("HG-PD", (0.0, 0.0, 180.0))])
+def test_walks_to_a_goal_that_needs_a_turn(controller, goal):
+    s = run_lockstep_walk(controller, "flat", url="memq://", goal=goal)
+    print(json.dumps(s))
+    assert s["falls"] == 0 and s["reached"], s["walk_reason"]
+    assert s["final_position_error_m"] <= GOAL_POSITION_TOL_M
+    assert s["final_yaw_error_deg"] <= GOAL_YAW_TOL_DEG
+
+
+@pytest.mark.slow
+def test_velocity_walk_ends_where_the_twist_leads():
+    s = run_lockstep_walk("LG-F/ID", "flat", url="memq://", velocity=(0.06, 0.0, 0.1, 20.0))
+    print(json.dumps(s))
+    assert s["falls"] == 0 and s["reached"]
+    assert s["final_position_error_m"] <= GOAL_POSITION_TOL_M
+    assert s["final_yaw_error_deg"] <= GOAL_YAW_TOL_DEG
+    assert 19.0 <= s["walk_time_s"] <= 25.0  # the twist's 20 s, and the closing step
+
+
+@pytest.mark.slow
+def test_an_unplannable_foothold_stops_the_walk_before_it():
+    """The gap scenario's perceived 8 cm platform is out of reach: the robot stops in front
+    of it, balancing, and says why; no stand-up loop."""
+    s = run_lockstep_walk("LG-F/ID", "gap", url="memq://", goal=(1.5, 0.0, 0.0))
+    print(json.dumps(s))
+    assert s["falls"] == 0 and s["walk_ended"] and s["final_mode"] == "BALANCING"
+    assert not s["reached"] and s["walk_reason"].startswith("blocked: ")
+    assert s["final_trunk_x_m"] < 0.5  # before the platform

@@ -612,7 +612,7 @@ class Daemon:
             xy = est.p_WB[:2]
             self.distance += float(np.hypot(*(xy - self._last_xy)))
             self._last_xy = xy.copy()
-        r = w.reference()
+        r = w.reference(est.p_WB, yaw) if mode in (Mode.WALKING, Mode.STOPPING) else w.reference()
         generalized_reference(r, self.model.ordering, out=(*self._ref_qv, ref.vdot_d))
         ref.q_d[:] = r.q_d
         ref.qd_d[:] = r.qd_d

@@ -134,6 +134,8 @@ def format_reply(reply: ldlcm.param_reply_t, command: int) -> str:
     when there is none, e.g. for a controller switch or a refusal).
     """
     verdict = "ok" if reply.ok else "refused"
+    if not reply.name:  # goto / velocity: the message says it all
+        return f"{verdict}: {reply.message}"
     text = f"{verdict}: {reply.name}"
     if reply.ok and command in (Cmd.SET_PARAM, Cmd.GET_PARAM):
         text += f" = {reply.value:g}"

@@ -27,7 +27,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.core import robot
-from lddaemon.planning.cog import CogStart
+from lddaemon.planning.cog import YAW, CogStart
 from lddaemon.planning.gait import Target, pose_error, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.references import (
@@ -115,9 +115,11 @@ class Walker:
         self.replan_times_ms: list[float] = []  # every replanning's time (bench, tests)
         self._replanned = -1  # step of the plan in force that was planned at its lift-off
         self._failed = False
+        self._blocked_logged = False
         self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
         # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
         self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
+        self._swing_hold: tuple | None = None  # (step, touch-down time, mapped foothold xy) of a swing
 
     # --- commands --------------------------------------------------------------------
 
@@ -127,6 +129,7 @@ class Walker:
         self.walk_t = 0.0
         self.goal_state = _S.GOAL_VELOCITY if command.final is None else _S.GOAL_ACTIVE
         self.reason = ""
+        self._blocked_logged = False
 
     def target_of(self, speed: float):
         """``target_of(j)`` for the planner: the command's target for pair j, seen in the
@@ -200,13 +203,15 @@ class Walker:
             self.replan_times_ms.append(self.replan_ms)
         self._failed = False
         blocked = plan.step_plan.blocked
-        if blocked and f"blocked: {blocked}" != self.reason:
-            log.warning("walk shortened, a foothold is missing: %s", blocked)
+        if blocked and not self._blocked_logged:  # once per walk: each replan meets it again
+            log.info("a foothold is missing: shorter steps, or a stop before it (%s)", blocked)
+            self._blocked_logged = True
         self.reason = f"blocked: {blocked}" if blocked else ""
         return plan
 
     def _take(self, plan: WalkPlan) -> None:
         self.plan = plan
+        self._swing_hold = None
         self.t = 0.0
         # Its first swing was planned now, even if the COG makes it wait a little.
         self._replanned = next((ph.step for ph in plan.cog.phases if ph.swing_leg >= 0), -1)
@@ -223,13 +228,22 @@ class Walker:
         height map's lookups out of it.
         """
         plan = self.plan
-        self.t = min(self.t + self.period, plan.duration)
+        t_next = min(self.t + self.period, plan.duration)
         self.walk_t += self.period
-        ph = plan.phase_at(self.t)
-        if not replan or ph.swing_leg < 0 or ph.step == self._replanned or self.command is None:
+        if self._swing_hold is not None and self._swing_hold[1] <= t_next:
+            # The mapped swing touches down within this period: its foot stands there.
+            step, _, xy = self._swing_hold
+            plan.hold_foothold(step, xy)
+            self._swing_hold = None
+        # The lift-off within this period, if any: the new plan starts at its instant,
+        # where every foot is on the ground and the old plan's state is its own (C2 join).
+        ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
+                   and p.step != self._replanned), None) if replan and self.command is not None else None
+        if ph is None:
+            self.t = t_next
             return
         self._replanned = ph.step
-        ref_feet = plan.sample(self.t).p_WF
+        ref_feet = plan.sample(ph.t0).p_WF
         c_m, c_r, theta = stance_drift(ref_feet, p_WF)
         # Move the drift in force toward the fit by at most one increment: a foot that
         # slid off an unperceived edge must not swing the whole plan round in one step.
@@ -242,10 +256,13 @@ class Walker:
         p_new = p_old + (d if n <= self.cfg.drift_step_m else d * (self.cfg.drift_step_m / n))
         self._view = (p_new, c_r, theta)
         self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], theta])
-        new = self._plan(ref_feet, plan.cog_state(self.t), ph.swing_leg, speed, heightmap,
+        new = self._plan(ref_feet, plan.cog_state(ph.t0), ph.swing_leg, speed, heightmap,
                          self._other_side_yaw(plan, ph.step, ph.swing_leg))
-        if new is not None:
-            self._take(new)
+        if new is None:
+            self.t = t_next
+            return
+        self._take(new)
+        self.t = min(t_next - ph.t0, new.duration)
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:
@@ -257,8 +274,33 @@ class Walker:
                 return float(sp.step_poses[k][2])
         return None
 
-    def reference(self) -> Reference:
-        return self.plan.sample(self.t)
+    def reference(self, p_WB=None, yaw: float | None = None) -> Reference:
+        """The reference now; with the estimated trunk ``p_WB`` (3,) [m, W] and ``yaw``
+        [rad], the swing foot is aimed from where the trunk really is
+        (:meth:`WalkPlan.sample`'s ``swing_map``)."""
+        plan = self.plan
+        ph = plan.phase_at(self.t)
+        if p_WB is None or ph.swing_leg < 0:
+            return plan.sample(self.t)
+        est = self.to_reference((p_WB[0], p_WB[1], yaw))
+        c = plan.cog.spline(self.t)[0]
+        ref_xy = plan.sample(self.t).p_WB[:2]
+        d = float(c[YAW]) - est[2]
+        A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
+        b = ref_xy - A @ est[:2]
+        p1 = plan.steps.stances[ph.step + 1][ph.swing_leg, :2]
+        # A trunk far off its reference (a wobble, a stumble) is not chased: the map moves
+        # the foothold by at most swing_aim_max_m, scaled down as a whole (15 mm let the
+        # low-gain trunk's wobble feed into the footholds: a fall in 1 of 4 runs).
+        shift = A @ p1 + b - p1
+        n = float(np.hypot(*shift))
+        if n > self.cfg.swing_aim_max_m:
+            k = self.cfg.swing_aim_max_m / n
+            d *= k
+            A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
+            b = ref_xy - A @ (ref_xy + k * (est[:2] - ref_xy))
+        self._swing_hold = (ph.step, ph.t1, A @ p1 + b)
+        return plan.sample(self.t, (A, b))
 
     @property
     def done(self) -> bool:

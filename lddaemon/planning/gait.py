@@ -31,8 +31,9 @@ goal. A daemon replans at every lift-off, so only the closing pair of the
 plan that reaches the goal is ever walked.
 
 A nominal foothold with no acceptable foothold near it (height map) shortens
-the step to half, then to a step in place; if that fails too the plan stops
-before that pair and ``StepPlan.blocked`` says why.
+the step to half; if that fails too, the pair closes into a square stance
+where the robot is and the plan ends there, ``StepPlan.blocked`` saying why
+(a step in place would only mark time in front of the obstacle).
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ from lddaemon.planning.terrain import HeightMap
 POSE_REACHED_M = 1e-3
 POSE_REACHED_RAD = math.radians(0.2)
 # Shortened steps tried when a foothold is missing: fractions of the step.
-SHORTER_STEPS = (0.5, 0.0)
+SHORTER_STEPS = (0.5,)
 # Upper bound on the pairs of a plan without a horizon (a whole course).
 MAX_PAIRS = 2000
 
@@ -126,7 +127,7 @@ def step_toward(pose, target: Target, cfg: PlannerConfig) -> np.ndarray:
     if facing:  # the heading takes the goal's side offset out: forward only, and only as
         # far as the heading already points at the goal
         t = np.array([min(max(e_B[0], 0.0), fwd) * max(0.0, math.cos(yaw_des - pose[2])), 0.0])
-    xy = pose[:2] + rot2(pose[2] + 0.5 * dyaw) @ t
+    xy = pose[:2] + rot2(pose[2]) @ t
     return np.array([xy[0], xy[1], pose[2] + dyaw])
 
 
@@ -189,7 +190,7 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
             break
         closing = reached or j == limit - 1
         y_want = y_prev.copy() if closing else step_toward(y_prev, target, cfg)
-        step = None
+        step, forced = None, False
         for frac in (1.0,) if closing else (1.0, *SHORTER_STEPS):
             y = y_prev + frac * (y_want - y_prev)
             try:
@@ -197,9 +198,19 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
                 break
             except NoFootholdError as e:
                 blocked = str(e)
+        if step is None and not closing:
+            # No way forward: close into a square stance where the robot is, and end there
+            # (stepping in place would only wait in front of the obstacle).
+            forced = closing = True
+            y = y_prev.copy()
+            try:
+                step = _pair_footholds(pair, y, y_prev, here, nominal_B, z_flat, cfg, heightmap)
+            except NoFootholdError:
+                step = None
         if step is None:
             break
-        blocked = ""
+        if not forced and frac == 1.0:
+            blocked = ""
         yaw_pair = y_prev[2] + 0.5 * wrap_angle(y[2] - y_prev[2])  # the mean of both sides' poses
         for leg, p in step:
             stance = stances[-1].copy()

@@ -32,7 +32,9 @@ class PlannerConfig:
     ``drift_step_m`` [m] and ``drift_turn_deg`` [deg]: the most by which the
     drift of the robot from its reference taken out changes per replanning (a
     fast correction, from a foot that slid off an unperceived edge, swings
-    the plan round; docs/planning.md).
+    the plan round; docs/planning.md); ``swing_aim_max_m`` [m] the most a
+    swing foot's target is moved to aim it from the trunk as estimated rather
+    than from the reference trunk.
 
     Timing: ``swing_min_duration`` [s] shortest swing of one leg;
     ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
@@ -66,6 +68,7 @@ class PlannerConfig:
     turn_toward_goal_m: float
     horizon_pairs: int
     drift_step_m: float
+    swing_aim_max_m: float
     drift_turn_deg: float
     swing_min_duration: float
     four_leg_min_duration: float
@@ -96,7 +99,7 @@ class PlannerConfig:
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("drift_step_m", "drift_turn_deg", "m_s", "g",
+        for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "m_s", "g",
                      "swing_clearance", "swing_step_height", "foothold_search_radius", "w_slope",
                      "w_roughness", "w_edge", "w_distance", "max_foothold_cost"):
             if getattr(self, name) < 0.0:

@@ -71,6 +71,7 @@ from lddaemon.planning.cog import FOUR_LEG, YAW, CogPlan, CogStart, plan_cog
 from lddaemon.planning.footholds import StepSequence, nominal_feet_B
 from lddaemon.planning.gait import StepPlan, Target, plan_steps
 from lddaemon.planning.params import PlannerConfig
+from lddaemon.planning.splines import smoothstep5
 from lddaemon.planning.swing import SwingTrajectory
 from lddaemon.planning.terrain import HeightMap
 
@@ -201,8 +202,17 @@ class WalkPlan:
         p, v, a = self.cog.spline(min(max(float(t), 0.0), self.duration))
         return CogStart(p.copy(), v.copy(), a.copy())
 
-    def sample(self, t: float) -> Reference:
-        """The reference at ``t`` [s] (clamped to [0, duration]), evaluated on demand."""
+    def sample(self, t: float, swing_map=None) -> Reference:
+        """The reference at ``t`` [s] (clamped to [0, duration]), evaluated on demand.
+
+        ``swing_map``: None, or ``(A (2, 2), b (2,))``, the planar rigid map
+        ``x -> A x + b`` that takes the trunk as estimated onto the reference's
+        (both in the reference's frame). The swing foot's target is moved by it,
+        blended in over the first half of the swing (:data:`SWING_MAP_RISE`), so
+        that the leg, moved relative to the reference trunk, puts the foot on its
+        foothold from the trunk where it really is ("a swing leg goes to the
+        planned world foothold"); :meth:`hold_foothold` then keeps the stance there.
+        """
         t = min(max(float(t), 0.0), self.duration)
         ph = self.phase_at(t)
         feet = self.steps.stances[ph.stance_index].copy()
@@ -215,6 +225,9 @@ class WalkPlan:
             feet[leg], v_f[leg], a_f[leg] = self.swing(ph.step)(t)
             stance[leg] = False
             touchdown = self.steps.stances[ph.step + 1][leg].copy()
+            if swing_map is not None:
+                _map_swing(swing_map, (t - ph.t0) / (ph.t1 - ph.t0), 1.0 / (ph.t1 - ph.t0),
+                           feet[leg], v_f[leg], a_f[leg])
         c, cd, cdd = self.cog.spline(t)
         # Scalar float math from here on: a dozen 3-vector numpy ops per leg would
         # cost more than the arithmetic (this runs every tick).
@@ -258,14 +271,48 @@ class WalkPlan:
         if not sw.lowering(t) or z <= max(sw.z_touch, sw.p1[2] + EARLY_TOUCHDOWN_MIN):
             return False
         sw.touch_down(z)
-        legs, stances = self.steps.legs, self.steps.stances.copy()
-        later = [k for k in range(ph.step + 1, len(legs)) if legs[k] == leg]
-        last_row = later[0] if later else len(stances) - 1  # the stance before its next lift-off
-        stances[ph.step + 1:last_row + 1, leg, 2] = z
-        self.steps = StepSequence(legs, stances, self.steps.yaws)
-        if later:  # its next swing starts from the new height (made again when asked for)
-            self._swings.pop(later[0], None)
+        self._move_foothold(ph.step, z=z)
         return True
+
+    def hold_foothold(self, step: int, xy) -> None:
+        """The foot of ``step`` stands at ``xy`` (2,) [m] (where a mapped swing put it) until
+        its next lift-off, which then starts from there."""
+        self._move_foothold(step, xy=xy)
+
+    def _move_foothold(self, step: int, xy=None, z: float | None = None) -> None:
+        leg = int(self.steps.legs[step])
+        legs, stances = self.steps.legs, self.steps.stances.copy()
+        later = [k for k in range(step + 1, len(legs)) if legs[k] == leg]
+        last_row = later[0] if later else len(stances) - 1  # the stance before its next lift-off
+        if xy is not None:
+            stances[step + 1:last_row + 1, leg, :2] = xy
+        if z is not None:
+            stances[step + 1:last_row + 1, leg, 2] = z
+        self.steps = StepSequence(legs, stances, self.steps.yaws)
+        if later:  # its next swing starts from there (made again when asked for)
+            self._swings.pop(later[0], None)
+
+
+# Fraction of a swing over which a swing map is blended in (smoothstep): in full
+# from mid-swing on, while the foot still moves across, well before it comes down.
+SWING_MAP_RISE = 0.5
+
+
+def _map_swing(swing_map, s: float, ds: float, p, v, a) -> None:
+    """Move a swing foot's xy (``p``, ``v``, ``a`` (3,), changed in place) by the planar
+    map ``x -> A x + b`` blended in with ``W = S(s / SWING_MAP_RISE)``, ``s`` the
+    swing's progress and ``ds`` its rate [1/s]: ``x + W (A x + b - x)`` and its
+    derivatives (the map itself held constant)."""
+    A, b = swing_map
+    W, dW, ddW = smoothstep5(s / SWING_MAP_RISE)
+    k = ds / SWING_MAP_RISE
+    dW, ddW = dW * k, ddW * k * k
+    M = A - np.eye(2)
+    d = M @ p[:2] + b
+    dv, da = M @ v[:2], M @ a[:2]
+    p[:2] += W * d
+    a[:2] += W * da + 2.0 * dW * dv + ddW * d
+    v[:2] += W * dv + dW * d
 
 
 def _in_trunk(c: float, s: float, w: float, dw: float, x, xd, xdd):

@@ -151,6 +151,21 @@ def test_validate_operator_command():
     assert "name" in p.validate_operator_command(m)
 
 
+def test_validate_walk_commands():
+    C = ldlcm.operator_command_t
+    m = C()
+    m.command, m.pose, m.twist, m.duration = C.GOTO, [2.0, -1.0, 3.0], [0.0] * 3, 0.0
+    assert p.validate_operator_command(m) is None
+    m.pose = [p.POSITION_MAX * 2, 0.0, 0.0]
+    assert "pose" in p.validate_operator_command(m)
+    m.command, m.pose, m.twist, m.duration = C.VELOCITY, [0.0] * 3, [0.06, 0.0, 0.1], 20.0
+    assert p.validate_operator_command(m) is None
+    m.twist = [5.0, 0.0, 0.0]
+    assert "twist" in p.validate_operator_command(m)
+    m.twist, m.duration = [0.06, 0.0, 0.1], -1.0
+    assert "duration" in p.validate_operator_command(m)
+
+
 def test_validate_heightmap():
     m = ldlcm.heightmap_t()
     m.nx, m.ny, m.resolution = 2, 3, 0.01

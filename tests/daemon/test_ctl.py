@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import io
+import math
 import threading
 import time
 
@@ -54,6 +55,8 @@ class Responder:
         self.publish_status()
 
     def answer(self, cmd: Cmd) -> ldlcm.param_reply_t:
+        if cmd.command in (Cmd.GOTO, Cmd.VELOCITY):
+            return self.reply(cmd.seq, True, "", "walking there")
         if cmd.command == Cmd.SET_CONTROLLER:
             ok = cmd.name == "LG-F/ID"
             return self.reply(cmd.seq, ok, cmd.name, "switched" if ok else "unknown controller")
@@ -106,6 +109,18 @@ def test_refusal_exits_1(memq):
     code, _, err = run_ctl(["controller", "XX"], memq)
     assert code == 1 and "unknown controller" in err
     assert run_ctl(["controller", "LG-F/ID"], memq)[:2] == (0, "ok: LG-F/ID (switched)\n")
+
+
+def test_goto_and_velocity_carry_their_pose_twist_and_duration(memq):
+    daemon = Responder(memq)
+    assert run_ctl(["goto", "1", "-0.5", "90"], memq)[:2] == (0, "ok: walking there\n")
+    assert run_ctl(["velocity", "0.06", "0", "0.1", "--for", "20"], memq)[0] == 0
+    assert run_ctl(["velocity", "0.05", "0.01", "0"], memq)[0] == 0
+    goto, vel, until_stop = daemon.commands
+    assert goto.command == Cmd.GOTO and list(goto.pose) == pytest.approx([1.0, -0.5, math.pi / 2])
+    assert vel.command == Cmd.VELOCITY and list(vel.twist) == pytest.approx([0.06, 0.0, 0.1])
+    assert vel.duration == 20.0 and until_stop.duration == 0.0
+    assert run_ctl(["velocity", "0.05", "0", "0", "--for", "-1"], memq)[0] == ctl.EXIT_REFUSED
 
 
 def test_reply_must_echo_our_seq(memq):

@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
-from lddaemon.planning import generalized_reference
+from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk
+from lddaemon.planning.gait import Target
 
-from .conftest import course
+from .conftest import SPEED, course, standing
 
 FK_TOL = 1e-6  # [m] issue: FK(q_d) reproduces the planned feet
 # Stance feet, world frame, via FK of the joint references: still to rounding.
@@ -27,9 +30,14 @@ FD_TOL_QDD = 1e-2  # [rad/s^2]
 DISTANCE = 0.24
 
 
-@pytest.fixture(scope="module")
-def plan(cfg):
-    return course(cfg, DISTANCE)
+# A walk straight ahead, and one that turns and side-steps onto a goal.
+PLANS = {"straight": (DISTANCE, 0.0, 0.0), "turning": (0.3, 0.2, math.radians(60.0))}
+
+
+@pytest.fixture(scope="module", params=sorted(PLANS))
+def plan(cfg, request):
+    p_WF, p_WB = standing(cfg)
+    return plan_to_goal(p_WF, p_WB, 0.0, PLANS[request.param], cfg, SPEED)
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +52,9 @@ def test_fk_of_joint_references_reproduces_feet_and_stance_is_still(plan):
             sl = robot.leg_slice(leg)
             p = leg_fk(leg, ref.q_d[sl])
             np.testing.assert_allclose(ref.p_WB + ref.R_WB @ p, ref.p_WF[leg], atol=FK_TOL)
-            v_W = ref.v_WB_W + ref.R_WB @ (leg_jacobian(leg, ref.q_d[sl]) @ ref.qd_d[sl])
+            # v_WF = v_WB + w x (R p_BF) + R J qd (the trunk turns on the turning walk)
+            v_W = (ref.v_WB_W + np.cross(ref.w_WB_W, ref.R_WB @ p)
+                   + ref.R_WB @ (leg_jacobian(leg, ref.q_d[sl]) @ ref.qd_d[sl]))
             if ref.stance[leg]:
                 np.testing.assert_allclose(v_W, 0.0, atol=STANCE_VEL_TOL)
                 np.testing.assert_allclose(ref.v_WF[leg], 0.0, atol=0.0)
@@ -106,7 +116,47 @@ def test_starts_and_ends_at_rest(plan):
         assert ref.stance.all() and ref.phase == "four_leg" and ref.swing_leg == -1
         np.testing.assert_allclose(ref.v_WB_W, 0.0, atol=1e-12)
         np.testing.assert_allclose(ref.qd_d, 0.0, atol=1e-9)
-    assert plan.duration > 0 and DISTANCE / plan.duration > 0.05
+    assert plan.duration > 0
+
+
+def test_ends_on_the_goal(plan):
+    """The final square stance is the goal's nominal stance (the trunk on the goal)."""
+    goal = next(g for g in PLANS.values() if np.allclose(plan.step_plan.poses[-1], g, atol=1e-3))
+    ref = plan.sample(plan.duration)
+    np.testing.assert_allclose(ref.p_WB[:2], goal[:2], atol=1e-9 + 1e-3)
+    assert math.atan2(ref.R_WB[1, 0], ref.R_WB[0, 0]) == pytest.approx(goal[2], abs=1e-3)
+
+
+# A replan joins its predecessor up to rounding of the spline evaluation (q [rad],
+# qd [rad/s], qdd [rad/s^2]): the new COG spline starts from the old one's state and
+# the stance is the old reference's.
+JOIN_TOL = (1e-9, 1e-7, 1e-4)
+
+
+@pytest.mark.parametrize("lift_off", [0, 1, 4, 5])
+def test_a_replan_at_a_lift_off_joins_the_reference_c2(cfg, lift_off):
+    old = course(cfg, 1.0)
+    swings = [ph for ph in old.cog.phases if ph.swing_leg >= 0]
+    ph = swings[lift_off]  # hind (even) and front (odd) lift-offs
+    t = ph.t0  # a daemon replans at the lift-off instant (lddaemon.daemon.walking)
+    a = old.sample(t)
+    goal = Target((1.0, 0.0, 0.0))
+    new = plan_walk(a.p_WF, old.cog_state(t), ph.swing_leg, lambda _j: goal, cfg, SPEED, max_pairs=3)
+    b = new.sample(0.0)
+    jumps = [np.abs(b.q_d - a.q_d).max(), np.abs(b.qd_d - a.qd_d).max(), np.abs(b.qdd_d - a.qdd_d).max()]
+    print(f"lift-off {lift_off} ({ph.name}): joint jumps (q, qd, qdd) {jumps}")
+    assert np.all(np.array(jumps) <= JOIN_TOL)
+    assert new.phase_at(0.0).swing_leg in (ph.swing_leg, -1)  # the same leg lifts (or waits)
+
+
+def test_a_half_turn_has_a_quaternion(cfg, model):
+    """Shepperd's method: the generalized reference of a trunk turned 180 deg."""
+    p_WF, p_WB = standing(cfg)
+    walk = plan_to_goal(p_WF, p_WB, 0.0, (0.0, 0.0, math.pi), cfg, SPEED)
+    ref = walk.sample(walk.duration)
+    q, _, _ = generalized_reference(ref, model.ordering)
+    x, y, z, w = q[3:7]
+    assert abs(z) == pytest.approx(1.0, abs=1e-6) and abs(w) < 1e-3
 
 
 
