@@ -20,6 +20,7 @@ from __future__ import annotations
 import logging
 import math
 import signal
+import sys
 import threading
 import time
 from dataclasses import dataclass, replace
@@ -52,6 +53,7 @@ LOCKSTEP_STALE_S = 2.0
 # reordered by the link (jitter of tens of ms) and is dropped; an older one is a
 # restarted robot whose clock began again.
 REORDER_WINDOW_S = 0.5
+PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
 # Desired walking speed [m/s]: the one bound of the config and the run-time parameter.
 SPEED_RANGE = (0.0, 0.3)
 
@@ -622,7 +624,8 @@ class Daemon:
             self._swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
 
     def close(self) -> None:
-        """Nothing runs beside the loop (replanning is part of the tick)."""
+        """Stop the planner thread (a plan being made is abandoned)."""
+        self.walker.close()
 
     def _hold_reference(self, ref: WholeBodyReference) -> None:
         """Hold the joint angles last commanded, at rest on four feet (while planning)."""
@@ -787,6 +790,9 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.spec.name,
              "auto-walk" if d.behaviour.auto_walk else "waiting for START")
+    # The planner thread holds the GIL while it plans; a short switch interval lets
+    # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
+    sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)
     rate.gc_freeze_after_startup()
     loop_t = 0.0
     try:

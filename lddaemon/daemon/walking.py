@@ -21,6 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import ldlcm
@@ -42,6 +43,10 @@ from lddaemon.planning.terrain import HeightMap
 log = logging.getLogger("lddaemon")
 
 _S = ldlcm.daemon_status_t
+
+# A plan for a lift-off is started this long [s] before it, in the planner thread, so
+# that the tick does not carry its time (make bench: replan, 5-8 ms on this machine).
+REPLAN_LEAD_S = 0.03
 
 
 @dataclass(frozen=True)
@@ -119,7 +124,12 @@ class Walker:
         self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
         # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
         self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
-        self._swing_hold: tuple | None = None  # (step, touch-down time, mapped foothold xy) of a swing
+        # (step, touch-down time, mapped foothold xy, map) of the swing in progress; a map
+        # frozen for the rest of a swing whose foothold a plan being made relies on
+        self._swing_hold: tuple | None = None
+        self._frozen_map: tuple | None = None
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+        self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
 
     # --- commands --------------------------------------------------------------------
 
@@ -187,20 +197,35 @@ class Walker:
 
     def _plan(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap,
               other_yaw: float | None = None) -> WalkPlan | None:
-        t0 = time.perf_counter()
+        """Plan now (in this thread); None (reason set, logged) if it failed."""
+        return self._accept(self._plan_job(self._plan_args(p_WF, start, next_leg, speed, heightmap,
+                                                           other_yaw)))
+
+    def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw):
+        """Everything a plan needs, fixed now: the command's targets and the drift in force."""
         hm = None if heightmap is None else heightmap.seen_through(self._view)
+        return (np.array(p_WF), start, next_leg, self.target_of(speed), self.cfg, speed, hm,
+                self.cfg.horizon_pairs, other_yaw, self.step_tolerance)
+
+    @staticmethod
+    def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
+        """``plan_walk(*args)`` and its time [ms]; runs in the planner thread (pure math)."""
+        t0 = time.perf_counter()
         try:
-            plan = plan_walk(p_WF, start, next_leg, self.target_of(speed), self.cfg, speed, hm,
-                             self.cfg.horizon_pairs, other_yaw, self.step_tolerance)
+            out: WalkPlan | Exception = plan_walk(*args)
         except ValueError as e:  # UnreachableError, a degenerate stance
+            out = e
+        return out, 1e3 * (time.perf_counter() - t0)
+
+    def _accept(self, result: tuple[WalkPlan | Exception, float]) -> WalkPlan | None:
+        plan, self.replan_ms = result
+        self.replan_times_ms.append(self.replan_ms)
+        if isinstance(plan, Exception):
             if not self._failed:
-                log.warning("replanning failed (%s): finishing the plan in force", e)
+                log.warning("replanning failed (%s): finishing the plan in force", plan)
             self._failed = True
-            self.reason = f"replanning failed: {e}"
+            self.reason = f"replanning failed: {plan}"
             return None
-        finally:
-            self.replan_ms = 1e3 * (time.perf_counter() - t0)
-            self.replan_times_ms.append(self.replan_ms)
         self._failed = False
         blocked = plan.step_plan.blocked
         if blocked and not self._blocked_logged:  # once per walk: each replan meets it again
@@ -212,6 +237,7 @@ class Walker:
     def _take(self, plan: WalkPlan) -> None:
         self.plan = plan
         self._swing_hold = None
+        self._frozen_map = None
         self.t = 0.0
         # Its first swing was planned now, even if the COG makes it wait a little.
         self._replanned = next((ph.step for ph in plan.cog.phases if ph.swing_leg >= 0), -1)
@@ -232,37 +258,71 @@ class Walker:
         self.walk_t += self.period
         if self._swing_hold is not None and self._swing_hold[1] <= t_next:
             # The mapped swing touches down within this period: its foot stands there.
-            step, _, xy = self._swing_hold
+            step, _, xy, _ = self._swing_hold
             plan.hold_foothold(step, xy)
             self._swing_hold = None
-        # The lift-off within this period, if any: the new plan starts at its instant,
-        # where every foot is on the ground and the old plan's state is its own (C2 join).
-        ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
-                   and p.step != self._replanned), None) if replan and self.command is not None else None
-        if ph is None:
+        if not replan or self.command is None:
+            self._job = None  # stopping: the plan in force ends the walk
             self.t = t_next
             return
+        if self._job is None:
+            # The next lift-off within REPLAN_LEAD_S: plan it now, in the planner thread.
+            ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
+                       + REPLAN_LEAD_S and p.step != self._replanned), None)
+            if ph is not None:
+                self._submit(ph, p_WF, speed, heightmap)
+        if self._job is not None and self._job[0] <= t_next:
+            # Its lift-off falls in this period: the new plan starts at that instant, where
+            # every foot is on the ground and the old plan's state is its own (C2 join).
+            t_lift, future = self._job
+            self._job = None
+            new = self._accept(future.result())  # waits if not done: the same in lockstep
+            if new is not None:
+                self._take(new)
+                self.t = min(t_next - t_lift, new.duration)
+                return
+        self.t = t_next
+
+    def _submit(self, ph, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None) -> None:
+        """Start planning from the lift-off ``ph`` of the plan in force, ahead of it."""
+        plan = self.plan
         self._replanned = ph.step
-        ref_feet = plan.sample(ph.t0).p_WF
-        c_m, c_r, theta = stance_drift(ref_feet, p_WF)
+        now = plan.phase_at(self.t)
+        stood = np.ones(robot.NUM_LEGS, dtype=bool)
+        if now.swing_leg >= 0:
+            stood[now.swing_leg] = False  # in the air: no measure of the drift
+            if self._swing_hold is not None and self._swing_hold[0] == now.step:
+                # It touches down before the lift-off: its foothold is fixed now, the map
+                # frozen for the rest of its swing, so that both plans agree on it.
+                step, _, xy, smap = self._swing_hold
+                plan.hold_foothold(step, xy)
+                self._frozen_map = (step, smap)
+                self._swing_hold = None
+        ref_now = plan.sample(self.t).p_WF
+        c_m, c_r, theta = stance_drift(ref_now, p_WF, stood)
         # Move the drift in force toward the fit by at most one increment: a foot that
         # slid off an unperceived edge must not swing the whole plan round in one step.
+        # Near the goal the steps are small and holonomic: the drift is taken in full, or
+        # the walk would end off the goal by what the limits held back.
+        final = self.command.final
+        near = final is not None and float(np.hypot(*(c_m - final[:2]))) <= self.cfg.turn_toward_goal_m
         _, _, theta_old = self._view
-        limit = math.radians(self.cfg.drift_turn_deg)
+        limit = math.inf if near else math.radians(self.cfg.drift_turn_deg)
         theta = theta_old + min(max(wrap_angle(theta - theta_old), -limit), limit)
         p_old = self.to_world(np.array([c_r[0], c_r[1], 0.0]))[:2]
         d = c_m - p_old
         n = float(np.hypot(*d))
-        p_new = p_old + (d if n <= self.cfg.drift_step_m else d * (self.cfg.drift_step_m / n))
+        step = math.inf if near else self.cfg.drift_step_m
+        p_new = p_old + (d if n <= step else d * (step / n))
         self._view = (p_new, c_r, theta)
         self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], theta])
-        new = self._plan(ref_feet, plan.cog_state(ph.t0), ph.swing_leg, speed, heightmap,
-                         self._other_side_yaw(plan, ph.step, ph.swing_leg))
-        if new is None:
-            self.t = t_next
-            return
-        self._take(new)
-        self.t = min(t_next - ph.t0, new.duration)
+        args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
+                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
+        self._job = (ph.t0, self._pool.submit(self._plan_job, args))
+
+    def close(self) -> None:
+        """Stop the planner thread (a plan being made is abandoned)."""
+        self._pool.shutdown(wait=False, cancel_futures=True)
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:
@@ -282,6 +342,8 @@ class Walker:
         ph = plan.phase_at(self.t)
         if p_WB is None or ph.swing_leg < 0:
             return plan.sample(self.t)
+        if self._frozen_map is not None and self._frozen_map[0] == ph.step:
+            return plan.sample(self.t, self._frozen_map[1])
         est = self.to_reference((p_WB[0], p_WB[1], yaw))
         c = plan.cog.spline(self.t)[0]
         ref_xy = plan.sample(self.t).p_WB[:2]
@@ -299,7 +361,7 @@ class Walker:
             d *= k
             A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
             b = ref_xy - A @ (ref_xy + k * (est[:2] - ref_xy))
-        self._swing_hold = (ph.step, ph.t1, A @ p1 + b)
+        self._swing_hold = (ph.step, ph.t1, A @ p1 + b, (A, b))
         return plan.sample(self.t, (A, b))
 
     @property

@@ -224,7 +224,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         max_sim_s = _walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
-    sender = _WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
+    sender = WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
 
     def poll() -> bool:
         if sender is not None:
@@ -277,7 +277,7 @@ def _walk_time_bound(distance_m, speed_mps, goal, velocity) -> float:
     return STARTUP_S + 2.0 * math.hypot(goal[0], goal[1]) / speed_mps + turn / TURN_BOUND_DEG_S
 
 
-class _WalkSender:
+class WalkSender:
     """Sends a GOTO or VELOCITY once the robot has balanced for ``balance_s`` [s] (truth
     clock), and gives the monitor the goal in W (a twist's end pose from the truth trunk)."""
 

@@ -23,6 +23,7 @@ IK from the planned trunk poses at both ends of the foot's stance, the trunk
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -97,11 +98,13 @@ def nominal_feet_B(cfg: PlannerConfig) -> np.ndarray:
                      np.full(robot.NUM_LEGS, -cfg.trunk_height)], axis=1)
 
 
-def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray, cfg: PlannerConfig) -> np.ndarray:
-    """The documented foothold cost J (N,) (dimensionless) of ground points ``xy`` (N, 2) [m]."""
-    r = cfg.foot_patch_radius
-    return (cfg.w_slope * hm.slope_at(xy) + cfg.w_roughness * hm.roughness_at(xy, r)
-            + cfg.w_edge * hm.edge_at(xy, r) + cfg.w_distance * np.linalg.norm(xy - xy_nominal, axis=1))
+def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray,
+                  cfg: PlannerConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The documented foothold cost J (N,) (dimensionless) of ground points ``xy`` (N, 2) [m],
+    and their ground heights (N,) [m]."""
+    z, slope, roughness, edge = hm.measures(xy, cfg.foot_patch_radius)
+    return (cfg.w_slope * slope + cfg.w_roughness * roughness + cfg.w_edge * edge
+            + cfg.w_distance * np.linalg.norm(xy - xy_nominal, axis=1)), z
 
 
 def reachable(leg: int, p_WF: np.ndarray, trunk_poses) -> bool:
@@ -117,6 +120,14 @@ def reachable(leg: int, p_WF: np.ndarray, trunk_poses) -> bool:
     return True
 
 
+@functools.lru_cache(maxsize=4)
+def _search_grid(radius: float, step: float) -> np.ndarray:
+    """Candidate offsets (K, 2) [m]: a grid of ``step`` within ``radius`` of the nominal foothold."""
+    n = int(math.floor(radius / step))
+    return np.array([(i * step, j * step) for i in range(-n, n + 1) for j in range(-n, n + 1)
+                     if (i * step) ** 2 + (j * step) ** 2 <= radius * radius + 1e-12])
+
+
 def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_yaw, z_trunk_above: float,
                     cfg: PlannerConfig, z_other_feet=None) -> np.ndarray:
     """Best foot centre (3,) [m] in W near ``xy_nominal`` (see the module docstring).
@@ -127,13 +138,9 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_ya
     foot height with the candidate, as the COG plan puts the trunk (a foot in
     a valley then needs a longer leg).
     """
-    R, h = cfg.foothold_search_radius, cfg.foothold_search_step
-    n = int(math.floor(R / h))
-    offsets = np.array([(i * h, j * h) for i in range(-n, n + 1) for j in range(-n, n + 1)
-                        if (i * h) ** 2 + (j * h) ** 2 <= R * R + 1e-12])
-    xy = xy_nominal + offsets
-    cost = foothold_cost(hm, xy, xy_nominal, cfg)
-    z = hm.height_at(xy) + robot.FOOT_RADIUS
+    xy = xy_nominal + _search_grid(cfg.foothold_search_radius, cfg.foothold_search_step)
+    cost, z = foothold_cost(hm, xy, xy_nominal, cfg)
+    z = z + robot.FOOT_RADIUS
     reason = "every candidate costs more than max_foothold_cost"
     # Cheapest first (a stable sort keeps the grid order among equal costs); the
     # first reachable one is the best.

@@ -8,6 +8,7 @@ bilinear; outside the grid the nearest border cell is used.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -74,39 +75,37 @@ class HeightMap:
              + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
         return float(z) if np.ndim(z) == 0 else z
 
-    def slope_at(self, xy) -> np.ndarray:
-        """Ground slope |grad z| [m/m] at points ``xy`` (N, 2), central differences over one cell."""
-        xy = np.asarray(xy, dtype=float)
-        dx = np.array([self.resolution, 0.0])
-        dy = np.array([0.0, self.resolution])
-        gx = (self.height_at(xy + dx) - self.height_at(xy - dx)) / (2 * self.resolution)
-        gy = (self.height_at(xy + dy) - self.height_at(xy - dy)) / (2 * self.resolution)
-        return np.hypot(gx, gy)
+    def measures(self, xy, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Ground measures at points ``xy`` (N, 2) [m], from one batched lookup (the foothold
+        search's cost, evaluated for every candidate at every replanning):
 
-    @staticmethod
-    def _patch_offsets(radius: float, n: int = PATCH_SAMPLES) -> np.ndarray:
-        """(n*n, 2) offsets [m] of a square patch of half-size ``radius``."""
-        s = np.linspace(-radius, radius, n)
-        X, Y = np.meshgrid(s, s)
-        return np.stack([X.ravel(), Y.ravel()], axis=1)
-
-    def patch(self, xy, radius: float) -> np.ndarray:
-        """Heights (N, n*n) [m] on a square of half-size ``radius`` [m] around each of ``xy`` (N, 2)."""
-        xy = np.asarray(xy, dtype=float)
-        return self.height_at(xy[:, None, :] + self._patch_offsets(radius)[None])
-
-    def roughness_at(self, xy, radius: float) -> np.ndarray:
-        """Roughness (N,) [m]: std of the patch heights about their best plane (radius [m])."""
-        off = self._patch_offsets(radius)
-        A = np.column_stack([np.ones(len(off)), off])
-        z = self.patch(xy, radius)  # (N, n*n)
-        residual = z - z @ np.linalg.pinv(A).T @ A.T  # least-squares plane per patch
-        return residual.std(axis=1)
-
-    def edge_at(self, xy, radius: float) -> np.ndarray:
-        """Edge measure (N,) [m]: largest height drop or rise from the centre within ``radius`` [m].
-
-        Large near a step, a gap or a peak: a foot placed there may slip off.
+        * ``z`` (N,) [m] height;
+        * ``slope`` (N,) [m/m] |grad z|, central differences over one cell;
+        * ``roughness`` (N,) [m] std of the heights on a square of half-size
+          ``radius`` [m] about their least-squares plane;
+        * ``edge`` (N,) [m] the largest height drop or rise from the centre on that
+          square: large near a step, a gap or a peak, where a foot may slip off.
         """
-        z0 = self.height_at(np.asarray(xy, dtype=float))
-        return np.max(np.abs(self.patch(xy, radius) - z0[:, None]), axis=1)
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        N, d = len(xy), self.resolution
+        off, projection = _patch(float(radius))
+        pts = np.concatenate([xy, xy + (d, 0.0), xy - (d, 0.0), xy + (0.0, d), xy - (0.0, d),
+                              (xy[:, None, :] + off[None]).reshape(-1, 2)])
+        h = self.height_at(pts)
+        z = h[:N]
+        slope = np.hypot(h[N:2 * N] - h[2 * N:3 * N], h[3 * N:4 * N] - h[4 * N:5 * N]) / (2.0 * d)
+        patch = h[5 * N:].reshape(N, len(off))
+        roughness = (patch - patch @ projection).std(axis=1)
+        edge = np.max(np.abs(patch - z[:, None]), axis=1)
+        return z, slope, roughness, edge
+
+
+@functools.lru_cache(maxsize=8)
+def _patch(radius: float, n: int = PATCH_SAMPLES) -> tuple[np.ndarray, np.ndarray]:
+    """(n*n, 2) offsets [m] of a square of half-size ``radius``, and the (n*n, n*n) matrix
+    that projects heights on them onto their least-squares plane."""
+    s = np.linspace(-radius, radius, n)
+    X, Y = np.meshgrid(s, s)
+    off = np.stack([X.ravel(), Y.ravel()], axis=1)
+    A = np.column_stack([np.ones(len(off)), off])
+    return off, (A @ np.linalg.pinv(A)).T
