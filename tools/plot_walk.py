@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -18,9 +19,9 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from lddaemon.core import config, robot  # noqa: E402
-from lddaemon.planning import PlannerConfig, plan_walk, standing_stance  # noqa: E402
-from lddaemon.planning.cog import plan_cog  # noqa: E402
-from lddaemon.planning.footholds import crawl_sequence  # noqa: E402
+from lddaemon.planning import PlannerConfig, standing_stance  # noqa: E402
+from lddaemon.planning.cog import CogStart, plan_cog  # noqa: E402
+from lddaemon.planning.gait import Target, plan_steps  # noqa: E402
 from lddaemon.planning.references import com_from_trunk  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
@@ -28,13 +29,16 @@ COLORS = {robot.FL: "tab:blue", robot.FR: "tab:orange", robot.HL: "tab:green", r
 
 
 def plan(cfg, speed, distance, step_length=None):
+    """(CogPlan, StepSequence) of a walk of ``distance`` straight ahead from a nominal stance."""
+    if step_length is not None:
+        cfg = dataclasses.replace(cfg, step_length=step_length)
     p_WB = np.array([0.0, 0.0, cfg.trunk_height + robot.FOOT_RADIUS])
     p_WF = standing_stance(cfg, p_WB)
-    if step_length is None:
-        return plan_walk(p_WF, p_WB, distance, cfg, v_x=speed).cog, crawl_sequence(p_WF, p_WB, distance, cfg)
-    seq = crawl_sequence(p_WF, p_WB, distance, cfg, step_length=step_length)
+    goal = Target((distance, 0.0, 0.0))
+    seq = plan_steps(p_WF, robot.CRAWL_SWING_ORDER[0], lambda _j: goal, cfg).steps
     c0 = com_from_trunk(p_WB[:2], p_WF[:, :2].sum(axis=0))
-    return plan_cog(seq, c0, p_WB[2], seq.stances[-1][:, :2].mean(axis=0), cfg, speed), seq
+    start = CogStart.at_rest(c0, float(p_WB[2]), 0.0)
+    return plan_cog(seq, start, seq.stances[-1][:, :2].mean(axis=0), cfg, speed), seq
 
 
 def draw(ax, cog, seq, label=None, color="k", details=True):
@@ -106,7 +110,7 @@ def speeds_figure(cfg, out: Path, speeds, distance):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--speed", type=float, default=None, help="desired mean speed v_x [m/s]")
+    parser.add_argument("--speed", type=float, default=0.08, help="desired mean speed v_x [m/s]")
     parser.add_argument("--distance", type=float, default=0.32, help="walk distance [m]")
     parser.add_argument("--step-length", type=float, default=None, help="step length [m]")
     parser.add_argument("--out", type=Path, default=None, help="PNG to write")
@@ -123,7 +127,7 @@ def main(argv=None) -> int:
                title="Fig. 3d: short steps (2 cm): the COG halts and moves back - the figure-eight pattern",
                zoom=True)
         return 0
-    speed = cfg.v_x if args.speed is None else args.speed
+    speed = args.speed
     out = args.out or DOCS / f"fig3_v{round(speed * 100):03d}.png"
     figure(cfg, out, speed, args.distance, args.step_length)
     return 0

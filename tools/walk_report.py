@@ -20,6 +20,7 @@ import itertools
 import json
 import os
 import sys
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
@@ -30,6 +31,10 @@ from lddaemon.harness.experiment import run_lockstep_walk
 COLUMNS = ("controller", "scenario", "seed", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
            "foothold_error_trunk_mm", "cycle_compute_p99_ms")
 GOAL_COLUMNS = ("reached", "final_position_error_m", "final_yaw_error_deg")
+
+
+def _walk(run: dict) -> dict:
+    return run_lockstep_walk(**run)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -44,22 +49,26 @@ def main(argv: list[str] | None = None) -> int:
                       help="walk to this pose in W [m, m, deg] instead of straight ahead")
     walk.add_argument("--velocity", nargs=4, type=float, metavar=("VX", "VY", "WZ", "S"),
                       help="walk at this velocity [m/s, m/s, rad/s] for S seconds")
+    p.add_argument("--memq", action="store_true",
+                   help="simulator and daemon in one process over memq:// (bit-reproducible, no netns)")
+    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (with --memq)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "walk_report.json")
     args = p.parse_args(argv)
-    if os.environ.get("LDD_NETNS") != "1":
+    if not args.memq and os.environ.get("LDD_NETNS") != "1":
         print("run inside the private network namespace: tools/netns ... (see README)", file=sys.stderr)
         return 2
     ports = itertools.count(7900)
-    rows = []
     columns = COLUMNS + (GOAL_COLUMNS if args.goal or args.velocity else ())
-    for controller, seed in itertools.product(args.controllers, args.seeds):
-        url = udpm_url(next(ports))
-        s = run_lockstep_walk(controller, args.scenario, args.distance, args.speed, url=url, seed=seed,
-                              goal=args.goal and tuple(args.goal),
-                              velocity=args.velocity and tuple(args.velocity))
-        s["scenario"], s["seed"] = args.scenario, seed
-        rows.append(s)
-        print(json.dumps({k: s[k] for k in columns}), flush=True)
+    runs = [dict(controller=c, scenario=args.scenario, distance_m=args.distance, speed_mps=args.speed,
+                 url="memq://" if args.memq else udpm_url(next(ports)), seed=seed,
+                 goal=args.goal and tuple(args.goal), velocity=args.velocity and tuple(args.velocity))
+            for c, seed in itertools.product(args.controllers, args.seeds)]
+    rows = []
+    with ProcessPoolExecutor(max(1, args.jobs) if args.memq else 1) as pool:
+        for run, s in zip(runs, pool.map(_walk, runs), strict=True):
+            s["scenario"], s["seed"] = args.scenario, run["seed"]
+            rows.append(s)
+            print(json.dumps({k: s[k] for k in columns}), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")
     print("\n| " + " | ".join(columns) + " |\n|" + "---|" * len(columns))

@@ -526,6 +526,9 @@ class Daemon:
         standup_done = self.joint_traj is not None and was == Mode.STANDING_UP and self.joint_traj.done
         sit_done = self.joint_traj is not None and was == Mode.SITTING and self.joint_traj.done
         walk_done = w.plan is not None and was in (Mode.WALKING, Mode.STOPPING) and w.done
+        if walk_done and was == Mode.WALKING and est is not None and robot_seen and w.arrive(
+                self.model.p_WF.copy(), est.p_WB, trunk_yaw(est.quat_WB), self.speed, self.heightmap):
+            walk_done = False  # one more walk to correct the arrival
         stop_point = w.plan is not None and was == Mode.STOPPING and w.four_leg()
         mode = sv.step(self.period, observed, self.requests, robot_seen=robot_seen,
                        standup_done=standup_done, walk_done=walk_done,

@@ -47,6 +47,9 @@ _S = ldlcm.daemon_status_t
 # A plan for a lift-off is started this long [s] before it, in the planner thread, so
 # that the tick does not carry its time (make bench: replan, 5-8 ms on this machine).
 REPLAN_LEAD_S = 0.03
+# Walks again from its end to correct an arrival outside the tolerances at most this often.
+ARRIVAL_RETRIES = 2
+ARRIVAL_SETTLE_S = 0.5  # [s] the plan's end held before the arrival is judged
 
 
 @dataclass(frozen=True)
@@ -121,6 +124,8 @@ class Walker:
         self._replanned = -1  # step of the plan in force that was planned at its lift-off
         self._failed = False
         self._blocked_logged = False
+        self._retries = 0
+        self._halted = False  # a plan ended the walk where the robot stands (blocked)
         self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
         # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
         self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
@@ -130,6 +135,7 @@ class Walker:
         self._frozen_map: tuple | None = None
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
+        self._done_at: float | None = None  # walk time at which the plan in force ended
 
     # --- commands --------------------------------------------------------------------
 
@@ -140,6 +146,8 @@ class Walker:
         self.goal_state = _S.GOAL_VELOCITY if command.final is None else _S.GOAL_ACTIVE
         self.reason = ""
         self._blocked_logged = False
+        self._retries = 0
+        self._halted = False
 
     def target_of(self, speed: float):
         """``target_of(j)`` for the planner: the command's target for pair j, seen in the
@@ -201,11 +209,12 @@ class Walker:
         return self._accept(self._plan_job(self._plan_args(p_WF, start, next_leg, speed, heightmap,
                                                            other_yaw)))
 
-    def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw):
+    def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw,
+                   pair_pose=None):
         """Everything a plan needs, fixed now: the command's targets and the drift in force."""
         hm = None if heightmap is None else heightmap.seen_through(self._view)
         return (np.array(p_WF), start, next_leg, self.target_of(speed), self.cfg, speed, hm,
-                self.cfg.horizon_pairs, other_yaw, self.step_tolerance)
+                self.cfg.horizon_pairs, other_yaw, self.step_tolerance, pair_pose)
 
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
@@ -227,15 +236,21 @@ class Walker:
             self.reason = f"replanning failed: {plan}"
             return None
         self._failed = False
-        blocked = plan.step_plan.blocked
-        if blocked and not self._blocked_logged:  # once per walk: each replan meets it again
-            log.info("a foothold is missing: shorter steps, or a stop before it (%s)", blocked)
+        sp = plan.step_plan
+        if sp.blocked and not self._blocked_logged:  # once per walk: each replan meets it again
+            log.info("a foothold is missing: shorter steps, or a stop before it (%s)", sp.blocked)
             self._blocked_logged = True
-        self.reason = f"blocked: {blocked}" if blocked else ""
+        if sp.stopped:
+            # No way forward: this plan ends the walk where the robot stands; it is not
+            # replanned (each replan would close in place again: marking time).
+            self._halted = True
+        if not self._halted or sp.blocked:
+            self.reason = f"blocked: {sp.blocked}" if sp.blocked else ""
         return plan
 
     def _take(self, plan: WalkPlan) -> None:
         self.plan = plan
+        self._done_at = None
         self._swing_hold = None
         self._frozen_map = None
         self.t = 0.0
@@ -261,8 +276,8 @@ class Walker:
             step, _, xy, _ = self._swing_hold
             plan.hold_foothold(step, xy)
             self._swing_hold = None
-        if not replan or self.command is None:
-            self._job = None  # stopping: the plan in force ends the walk
+        if not replan or self.command is None or self._halted:
+            self._job = None  # stopping, or blocked: the plan in force ends the walk
             self.t = t_next
             return
         if self._job is None:
@@ -298,27 +313,63 @@ class Walker:
                 plan.hold_foothold(step, xy)
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
-        ref_now = plan.sample(self.t).p_WF
-        c_m, c_r, theta = stance_drift(ref_now, p_WF, stood)
+        self._update_drift(plan.sample(self.t).p_WF, p_WF, stood)
+        # A front leg follows the pose its hind leg stepped to in this pair.
+        pair_pose = plan.step_plan.step_poses[ph.step] if robot.IS_FRONT[ph.swing_leg] else None
+        args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
+                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg), pair_pose)
+        self._job = (ph.t0, self._pool.submit(self._plan_job, args))
+
+    def _update_drift(self, ref_WF: np.ndarray, p_WF: np.ndarray, stood=None, full: bool = False) -> None:
+        """Fit the drift of the measured feet ``p_WF`` from the reference's ``ref_WF`` (the
+        feet ``stood`` on the ground) and move the drift in force toward it."""
+        c_m, c_r, theta = stance_drift(ref_WF, p_WF, stood)
         # Move the drift in force toward the fit by at most one increment: a foot that
         # slid off an unperceived edge must not swing the whole plan round in one step.
         # Near the goal the steps are small and holonomic: the drift is taken in full, or
         # the walk would end off the goal by what the limits held back.
         final = self.command.final
         near = final is not None and float(np.hypot(*(c_m - final[:2]))) <= self.cfg.turn_toward_goal_m
+        full = full or near
         _, _, theta_old = self._view
-        limit = math.inf if near else math.radians(self.cfg.drift_turn_deg)
+        limit = math.inf if full else math.radians(self.cfg.drift_turn_deg)
         theta = theta_old + min(max(wrap_angle(theta - theta_old), -limit), limit)
         p_old = self.to_world(np.array([c_r[0], c_r[1], 0.0]))[:2]
         d = c_m - p_old
         n = float(np.hypot(*d))
-        step = math.inf if near else self.cfg.drift_step_m
+        step = math.inf if full else self.cfg.drift_step_m
         p_new = p_old + (d if n <= step else d * (step / n))
         self._view = (p_new, c_r, theta)
         self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], theta])
-        args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
-                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
-        self._job = (ph.t0, self._pool.submit(self._plan_job, args))
+
+    def arrive(self, p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, speed: float,
+               heightmap: HeightMap | None) -> bool:
+        """The plan is done: True if the walk goes on to correct its arrival.
+
+        The plan's end is held for ``ARRIVAL_SETTLE_S`` (the robot settles; a walk
+        started while it still sways tipped it over). A walk that then stands outside
+        the arrival tolerances of its goal (the last steps slipped after the last drift
+        was taken) walks again from where it stands, with the drift measured now taken
+        in full, at most ``ARRIVAL_RETRIES`` times; not after a blocked or failed plan,
+        whose reason stands.
+        """
+        final = None if self.command is None else self.command.final
+        if final is None or self.reason or self._retries >= ARRIVAL_RETRIES:
+            return False
+        if self._done_at is None:
+            self._done_at = self.walk_t
+        if self.walk_t - self._done_at < ARRIVAL_SETTLE_S:
+            self.walk_t += self.period
+            return True  # hold the plan's end until the robot has settled
+        self._done_at = None
+        d, e = pose_error((p_WB[0], p_WB[1], yaw), final)
+        if d <= self.tolerance[0] and e <= self.tolerance[1]:
+            return False
+        self._retries += 1
+        log.info("arrived %.1f mm and %.1f deg off the goal: stepping again to correct it", 1e3 * d,
+                 math.degrees(e))
+        self._update_drift(self.plan.sample(self.t).p_WF, p_WF, full=True)
+        return self.start(p_WF, p_WB, yaw, speed, heightmap)
 
     def close(self) -> None:
         """Stop the planner thread (a plan being made is abandoned)."""

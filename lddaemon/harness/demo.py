@@ -45,7 +45,7 @@ def parse_args(argv):
     p.add_argument("--goal", nargs=3, type=float, default=(1.2, 0.25, 45.0), metavar=("X", "Y", "YAW_DEG"),
                    help="where to walk in W [m, m, deg] (default: %(default)s)")
     p.add_argument("--walk-time", type=float, default=30.0, help="most seconds of walking")
-    p.add_argument("--speed", type=float, default=0.06, help="desired speed [m/s]")
+    p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s] (the configured one)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "demo")
     p.add_argument("--min-distance", type=float, default=0.6, help="success threshold [m]")
     p.add_argument("--memq", action="store_true", help="one process over memq:// (lockstep)")

@@ -77,6 +77,10 @@ class WalkMonitor:
     _target: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _first_x: float | None = None
     goal: np.ndarray | None = None  # (x, y, yaw) [m, rad] in W the walk is sent to
+    # For figures: (leg, planned foothold (3,), truth foot (3,)) per touch-down, and the
+    # truth trunk xy while walking (every truth message).
+    touchdowns: list = field(default_factory=list)
+    trunk_path: list = field(default_factory=list)
 
     def __post_init__(self):
         self.tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, on_message=self._on_truth)
@@ -104,11 +108,13 @@ class WalkMonitor:
             td = self._pending.pop(0)
             foot = np.asarray(m.p_WF[td.leg])
             self.errors_m.append(float(np.linalg.norm(foot - td.target)))
+            self.touchdowns.append((td.leg, td.target, foot.copy()))
             # Relative to the trunk: (foot - trunk) measured against (foothold - trunk) planned.
             rel = (foot - np.asarray(m.qpos[0:3])) - (td.target - td.trunk_target)
             self.trunk_errors_m.append(float(np.linalg.norm(rel)))
         if self.walk_t0 is not None and self.walk_t1 is None:
             self.walk_x1 = m.qpos[0]
+            self.trunk_path.append((m.qpos[0], m.qpos[1]))
 
     def _on_status(self, s: ldlcm.daemon_status_t) -> None:
         self.status = s
@@ -227,9 +233,13 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     sender = WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
 
     def poll() -> bool:
+        """True when the run is over: the walk ended (and the robot stood on for
+        AFTER_WALK_S, so that a fall at the very end is counted) or it fell."""
         if sender is not None:
             sender.poll()
-        return monitor.walked or (stop_when_fallen and monitor.falls > 0)
+        if stop_when_fallen and monitor.falls > 0:
+            return True
+        return monitor.walked and monitor.t >= monitor.walk_t1 + AFTER_WALK_S
 
     if url.startswith("memq://"):
         try:
@@ -262,6 +272,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     return monitor.summary(controller)
 
 
+# [s] of simulated time a run goes on after the walk ended, standing (falls count).
+AFTER_WALK_S = 1.0
 # Simulated time allowed for a walk: stand-up and balance, the walk at half its
 # speed, turning at TURN_BOUND_DEG_S [deg/s] (the crawl turns ~8 deg per pair).
 STARTUP_S = 6.0
@@ -272,9 +284,9 @@ def _walk_time_bound(distance_m, speed_mps, goal, velocity) -> float:
     if velocity is not None:
         return STARTUP_S + 1.5 * velocity[3] + 10.0
     if goal is None:
-        return STARTUP_S + 1.5 * distance_m / speed_mps
+        return STARTUP_S + 1.5 * distance_m / speed_mps + AFTER_WALK_S
     turn = abs(goal[2]) + 180.0  # facing the goal and back: at most this much turning
-    return STARTUP_S + 2.0 * math.hypot(goal[0], goal[1]) / speed_mps + turn / TURN_BOUND_DEG_S
+    return STARTUP_S + 2.0 * math.hypot(goal[0], goal[1]) / speed_mps + turn / TURN_BOUND_DEG_S + AFTER_WALK_S
 
 
 class WalkSender:

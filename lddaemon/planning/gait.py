@@ -135,14 +135,16 @@ def step_toward(pose, target: Target, cfg: PlannerConfig) -> np.ndarray:
 class StepPlan:
     """Output of :func:`plan_steps`: ``steps`` (StepSequence), ``poses`` (P, 3) the
     pose each pair stepped to, ``step_poses`` (N, 3) the pose of each step's pair,
-    ``blocked`` a reason if a foothold cut the plan short ("" otherwise),
-    ``at_target`` True if the plan ends on the target of its last pair."""
+    ``blocked`` a reason if a missing foothold shortened or cut the plan ("" otherwise),
+    ``at_target`` True if the plan ends on the target of its last pair, ``stopped``
+    True if a missing foothold ended it where the robot stands (no way forward)."""
 
     steps: StepSequence
     poses: np.ndarray
     step_poses: np.ndarray
     blocked: str
     at_target: bool
+    stopped: bool = False
 
 
 def _stance_yaw(p_WF: np.ndarray, cfg: PlannerConfig) -> float:
@@ -154,8 +156,9 @@ def _stance_yaw(p_WF: np.ndarray, cfg: PlannerConfig) -> float:
 def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Target], cfg: PlannerConfig,
                heightmap: HeightMap | None = None, max_pairs: int | None = None,
                yaw0: float | None = None, other_yaw: float | None = None,
-               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD)) -> StepPlan:
-    """Footholds of the next pairs from the measured stance ``p_WF`` (4, 3) [m, W].
+               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD),
+               pair_pose=None) -> StepPlan:
+    """Footholds of the next pairs from the stance ``p_WF`` (4, 3) [m, W].
 
     ``next_leg``: the leg that lifts off first (a front leg: its hind leg has
     already stepped this pair). ``target_of(j)``: the :class:`Target` of pair
@@ -164,7 +167,10 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
     the feet). ``other_yaw``: planned yaw [rad] of the pose the other side
     stepped to (default ``yaw0``; the feet's own direction if both are None).
     ``reached_tol``: (distance [m], yaw [rad]) within which a target counts as
-    reached (the plan closes instead of stepping again).
+    reached (the plan closes instead of stepping again). ``pair_pose`` (3,):
+    for a plan that starts with a front leg, the pose its hind leg stepped to:
+    the front leg follows it (a pair changed half-way, its turn stopped in the
+    0.15 s of one swing, jerked the trunk round and tipped the robot over).
     Without a height map the ground is flat at the stance's mean foot-centre
     height.
     """
@@ -174,7 +180,7 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
     z_flat = float(np.mean(p_WF[:, 2]))
     legs, stances = [], [p_WF.copy()]
     yaws = [_stance_yaw(p_WF, cfg) if yaw0 is None else float(yaw0)]
-    poses, step_poses, blocked, at_target = [], [], "", False
+    poses, step_poses, blocked, at_target, stopped = [], [], "", False, False
     pair = (next_leg,) if robot.IS_FRONT[next_leg] else side_legs(side)
     limit = MAX_PAIRS if max_pairs is None else max_pairs
     nominal_B = nominal_feet_B(cfg)
@@ -190,6 +196,10 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
             break
         closing = reached or j == limit - 1
         y_want = y_prev.copy() if closing else step_toward(y_prev, target, cfg)
+        if j == 0 and len(pair) == 1 and pair_pose is not None:
+            y_want = np.array(pair_pose, dtype=float)
+            d_pair, yaw_pair_err = pose_error(y_prev, y_want)
+            closing = d_pair <= POSE_REACHED_M and yaw_pair_err <= POSE_REACHED_RAD
         step, forced = None, False
         for frac in (1.0,) if closing else (1.0, *SHORTER_STEPS):
             y = y_prev + frac * (y_want - y_prev)
@@ -208,7 +218,9 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
             except NoFootholdError:
                 step = None
         if step is None:
+            stopped = True
             break
+        stopped = stopped or forced
         if not forced and frac == 1.0:
             blocked = ""
         yaw_pair = y_prev[2] + 0.5 * wrap_angle(y[2] - y_prev[2])  # the mean of both sides' poses
@@ -227,7 +239,7 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
             break
     seq = StepSequence(np.array(legs, dtype=int), np.array(stances), _unwrap(np.array(yaws)))
     return StepPlan(seq, np.array(poses).reshape(-1, 3), np.array(step_poses).reshape(-1, 3), blocked,
-                    at_target)
+                    at_target, stopped)
 
 
 def _unwrap(yaws: np.ndarray) -> np.ndarray:
