@@ -66,7 +66,7 @@ GOAL_YAW_TOL_DEG = 5.0
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("controller, goal", [("LG-F/ID", (1.0, 1.0, 90.0)), ("HG-PD", (0.0, 0.0, 180.0))])
+@pytest.mark.parametrize("controller, goal", [("LG-F/ID", (0.0, 0.0, 180.0)), ("HG-PD", (1.0, 1.0, 90.0))])
 def test_walks_to_a_goal_that_needs_a_turn(controller, goal):
     s = run_lockstep_walk(controller, "flat", url="memq://", goal=goal)
     print(json.dumps(s))

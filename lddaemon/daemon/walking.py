@@ -209,12 +209,11 @@ class Walker:
         return self._accept(self._plan_job(self._plan_args(p_WF, start, next_leg, speed, heightmap,
                                                            other_yaw)))
 
-    def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw,
-                   pair_pose=None):
+    def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw):
         """Everything a plan needs, fixed now: the command's targets and the drift in force."""
         hm = None if heightmap is None else heightmap.seen_through(self._view)
         return (np.array(p_WF), start, next_leg, self.target_of(speed), self.cfg, speed, hm,
-                self.cfg.horizon_pairs, other_yaw, self.step_tolerance, pair_pose)
+                self.cfg.horizon_pairs, other_yaw, self.step_tolerance)
 
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
@@ -314,10 +313,8 @@ class Walker:
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
         self._update_drift(plan.sample(self.t).p_WF, p_WF, stood)
-        # A front leg follows the pose its hind leg stepped to in this pair.
-        pair_pose = plan.step_plan.step_poses[ph.step] if robot.IS_FRONT[ph.swing_leg] else None
         args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
-                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg), pair_pose)
+                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
         self._job = (ph.t0, self._pool.submit(self._plan_job, args))
 
     def _update_drift(self, ref_WF: np.ndarray, p_WF: np.ndarray, stood=None, full: bool = False) -> None:
@@ -398,7 +395,7 @@ class Walker:
         est = self.to_reference((p_WB[0], p_WB[1], yaw))
         c = plan.cog.spline(self.t)[0]
         ref_xy = plan.sample(self.t).p_WB[:2]
-        d = float(c[YAW]) - est[2]
+        d = wrap_angle(float(c[YAW]) - est[2])  # the estimate wraps at +-pi, the reference does not
         A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
         b = ref_xy - A @ est[:2]
         p1 = plan.steps.stances[ph.step + 1][ph.swing_leg, :2]

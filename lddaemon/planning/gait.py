@@ -156,8 +156,7 @@ def _stance_yaw(p_WF: np.ndarray, cfg: PlannerConfig) -> float:
 def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Target], cfg: PlannerConfig,
                heightmap: HeightMap | None = None, max_pairs: int | None = None,
                yaw0: float | None = None, other_yaw: float | None = None,
-               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD),
-               pair_pose=None) -> StepPlan:
+               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD)) -> StepPlan:
     """Footholds of the next pairs from the stance ``p_WF`` (4, 3) [m, W].
 
     ``next_leg``: the leg that lifts off first (a front leg: its hind leg has
@@ -167,10 +166,7 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
     the feet). ``other_yaw``: planned yaw [rad] of the pose the other side
     stepped to (default ``yaw0``; the feet's own direction if both are None).
     ``reached_tol``: (distance [m], yaw [rad]) within which a target counts as
-    reached (the plan closes instead of stepping again). ``pair_pose`` (3,):
-    for a plan that starts with a front leg, the pose its hind leg stepped to:
-    the front leg follows it (a pair changed half-way, its turn stopped in the
-    0.15 s of one swing, jerked the trunk round and tipped the robot over).
+    reached (the plan closes instead of stepping again).
     Without a height map the ground is flat at the stance's mean foot-centre
     height.
     """
@@ -196,10 +192,6 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
             break
         closing = reached or j == limit - 1
         y_want = y_prev.copy() if closing else step_toward(y_prev, target, cfg)
-        if j == 0 and len(pair) == 1 and pair_pose is not None:
-            y_want = np.array(pair_pose, dtype=float)
-            d_pair, yaw_pair_err = pose_error(y_prev, y_want)
-            closing = d_pair <= POSE_REACHED_M and yaw_pair_err <= POSE_REACHED_RAD
         step, forced = None, False
         for frac in (1.0,) if closing else (1.0, *SHORTER_STEPS):
             y = y_prev + frac * (y_want - y_prev)

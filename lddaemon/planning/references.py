@@ -408,8 +408,7 @@ def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
 
 def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, config: PlannerConfig, v: float,
               heightmap: HeightMap | None = None, max_pairs: int | None = None,
-              other_yaw: float | None = None, reached_tol: tuple[float, float] | None = None,
-              pair_pose=None) -> WalkPlan:
+              other_yaw: float | None = None, reached_tol: tuple[float, float] | None = None) -> WalkPlan:
     """Plan the next pairs of a crawl from the stance ``p_WF`` (4, 3) [m, W] (API order).
 
     ``start``: the COG state the plan begins in (:meth:`CogStart.at_rest` from
@@ -419,14 +418,12 @@ def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, confi
     speed; ``heightmap`` perceived terrain (None: flat); ``max_pairs`` horizon
     (None: until the target); ``other_yaw`` [rad] planned yaw of the pose the other side stepped to
     (default: the start's trunk yaw); ``reached_tol`` (m, rad): a target this
-    close counts as reached (default: to the millimetre); ``pair_pose``: see
-    :func:`~lddaemon.planning.gait.plan_steps`.
+    close counts as reached (default: to the millimetre).
     A foothold that cannot be found shortens the walk (``step_plan.blocked``).
     """
     p_WF = np.asarray(p_WF, dtype=float).reshape(robot.NUM_LEGS, 3)
     sp = plan_steps(p_WF, next_leg, target_of, config, heightmap, max_pairs, yaw0=float(start.p[YAW]),
-                    other_yaw=other_yaw, pair_pose=pair_pose,
-                    **({} if reached_tol is None else {"reached_tol": reached_tol}))
+                    other_yaw=other_yaw, **({} if reached_tol is None else {"reached_tol": reached_tol}))
     steps = sp.steps
     final = steps.stances[-1]
     cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v)
