@@ -4,7 +4,8 @@ The daemon replans at every lift-off within its 10 ms tick (lddaemon/daemon/walk
 This walks the robot in lockstep over memq:// (sim and daemon in one process, as
 the tests do) to a goal that needs a turn, on flat ground and on the perceived
 rocks (height map: foothold search and terrain profiles), and times every
-replanning with ``time.perf_counter`` around the planner call.
+replanning: the planner thread's CPU time (``time.thread_time``) around the
+planner call (its wall time would count the control loop sharing the GIL).
 
     .venv/bin/python tools/bench_replan.py      (or `make bench`, which merges it)
 

@@ -63,7 +63,8 @@ def draw(monitor: WalkMonitor, summary: dict, goal, out: Path, title: str) -> No
         actual = np.array([f for _, f in tds])
         ax.plot(planned[:, 0], planned[:, 1], "o", mfc="none", mec=COLORS[leg], ms=8,
                 label=f"{robot.LEGS[leg]} planned")
-        ax.plot(actual[:, 0], actual[:, 1], "x", color=COLORS[leg], ms=6, label=f"{robot.LEGS[leg]} touch-down")
+        ax.plot(actual[:, 0], actual[:, 1], "x", color=COLORS[leg], ms=6,
+                label=f"{robot.LEGS[leg]} touch-down")
     gx, gy, gyaw = goal
     ax.plot([gx], [gy], "*", color="gold", mec="k", ms=16, label="goal")
     ax.annotate("", (gx + 0.1 * math.cos(math.radians(gyaw)), gy + 0.1 * math.sin(math.radians(gyaw))),
@@ -72,8 +73,9 @@ def draw(monitor: WalkMonitor, summary: dict, goal, out: Path, title: str) -> No
     ax.set_xlabel("x [m] (W)")
     ax.set_ylabel("y [m] (W)")
     err = summary.get("foothold_error_mm")
-    ax.set_title(f"{title}\nfoothold error {err} mm (mean, W); final {summary.get('final_position_error_m')} m, "
-                 f"{summary.get('final_yaw_error_deg')} deg off; falls {summary['falls']}", fontsize=10)
+    ax.set_title(f"{title}\nfoothold error {err} mm (mean, W); final "
+                 f"{summary.get('final_position_error_m')} m, {summary.get('final_yaw_error_deg')} deg off; "
+                 f"falls {summary['falls']}", fontsize=10)
     ax.legend(loc="best", fontsize=7, ncol=2)
     ax.grid(alpha=0.3)
     fig.tight_layout()

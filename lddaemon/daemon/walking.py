@@ -217,13 +217,17 @@ class Walker:
 
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
-        """``plan_walk(*args)`` and its time [ms]; runs in the planner thread (pure math)."""
-        t0 = time.perf_counter()
+        """``plan_walk(*args)`` and its time [ms]; runs in the planner thread (pure math).
+
+        The time is the thread's CPU time: its wall time would count the control loop,
+        which shares the GIL and keeps running while the plan is made.
+        """
+        t0 = time.thread_time()
         try:
             out: WalkPlan | Exception = plan_walk(*args)
         except ValueError as e:  # UnreachableError, a degenerate stance
             out = e
-        return out, 1e3 * (time.perf_counter() - t0)
+        return out, 1e3 * (time.thread_time() - t0)
 
     def _accept(self, result: tuple[WalkPlan | Exception, float]) -> WalkPlan | None:
         plan, self.replan_ms = result
