@@ -34,6 +34,7 @@ from lddaemon.core import config as configlib
 from lddaemon.core import protocol, robot, transport
 from lddaemon.core.robot import NUM_JOINTS, RobotConfig
 from lddaemon.daemon import rate
+from lddaemon.daemon.operator import SPEED_RANGE, OperatorDesk
 from lddaemon.daemon.realtime import RealtimeConfig, setup_realtime
 from lddaemon.daemon.sdnotify import Notifier
 from lddaemon.daemon.supervisor import Fault, Mode, Requests, Supervisor, fault_names
@@ -54,8 +55,6 @@ LOCKSTEP_STALE_S = 2.0
 # restarted robot whose clock began again.
 REORDER_WINDOW_S = 0.5
 PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
-# Desired walking speed [m/s]: the one bound of the config and the run-time parameter.
-SPEED_RANGE = (0.0, 0.3)
 
 
 @dataclass(frozen=True)
@@ -201,15 +200,10 @@ class Daemon:
         self.heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t,
                                          protocol.validate_heightmap)
         self.requests = Requests()
-        tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
-                     on_message=self._on_operator)
         self.model = RigidBodyModel(cfgs.robot)
         self.estimator = TrunkEstimator(d.estimator)
         self.wbc = WholeBodyController(self.model, cfgs.robot, cfgs.controller)
-        self.spec = ControllerSpec.parse(d.controller)
         self.standup_spec = ControllerSpec.parse(d.standup_controller)
-        self.speed = d.behaviour.speed_mps
-        self.walk_distance = d.behaviour.walk_distance_m
         self.supervisor = Supervisor(auto_stand=d.behaviour.auto_stand, auto_walk=d.behaviour.auto_walk,
                                      sit_after_walk=d.behaviour.sit_after_walk,
                                      balance_s=d.behaviour.balance_s,
@@ -217,15 +211,16 @@ class Daemon:
                                      resume_s=d.safety.resume_within_s)
         self.command = protocol.new_command()
         self.status = ldlcm.daemon_status_t()
-        self.status.controller = self.spec.name
         self.tick_count = 0
         self.command_seq = 0
-        self.reply_seq = 0
         self.heightmap: HeightMap | None = None
         b = d.behaviour
         self.walker = Walker(cfgs.planner, self.period,
                              (b.goal_tolerance_m, math.radians(b.goal_tolerance_deg)))
-        self._pending_walk: WalkCommand | None = None  # a GOTO / VELOCITY to start when balancing
+        self.operator = OperatorDesk(tp, self.requests, self.wbc, self.walker, self.supervisor,
+                                     self.estimator, ControllerSpec.parse(d.controller), b)
+        tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
+                     on_message=self.operator.on_command)
         self.plan_ref = None  # planning Reference of the current tick
         self.distance = 0.0  # path length of the trunk while walking [m]
         self._last_xy: np.ndarray | None = None
@@ -260,123 +255,6 @@ class Daemon:
         self._tilt_limit = math.radians(d.safety.fall_tilt_deg)
         self.stand_q = standing_joint_angles(cfgs.planner)
         self.sit_q = sitting_joint_angles(cfgs.planner, d.behaviour.sit_height_m)
-
-    # --- operator -----------------------------------------------------------------
-
-    def _reply(self, request: ldlcm.operator_command_t, ok: bool, value: float, message: str) -> None:
-        reply = ldlcm.param_reply_t()
-        self.reply_seq += 1
-        reply.utime = time.monotonic_ns() // 1000
-        reply.seq = self.reply_seq
-        reply.request_seq = request.seq
-        reply.ok = 1 if ok else 0
-        reply.name = request.name
-        reply.value = value
-        reply.message = message
-        self.tp.publish(transport.CH_PARAM_REPLY, reply)
-
-    def parameters(self) -> dict[str, tuple]:
-        """Runtime parameters by name: (getter, setter, unit)."""
-
-        def set_speed(v: float) -> None:
-            if not SPEED_RANGE[0] < v <= SPEED_RANGE[1]:
-                raise ValueError(f"speed must be in ({SPEED_RANGE[0]}, {SPEED_RANGE[1]}] m/s")
-            self.speed = v
-
-        def set_distance(v: float) -> None:
-            if not 0.0 <= v <= 50.0:
-                raise ValueError("walk_distance must be in [0, 50] m")
-            self.walk_distance = v
-
-        def set_k_F(v: float) -> None:
-            self.wbc.set_k_F(v)
-
-        return {
-            "speed": (lambda: self.speed, set_speed, "m/s"),
-            "walk_distance": (lambda: self.walk_distance, set_distance, "m"),
-            "k_F": (lambda: self.wbc.k_F, set_k_F, "1"),
-        }
-
-    def _on_operator(self, m: ldlcm.operator_command_t) -> None:
-        C = ldlcm.operator_command_t
-        if m.command == C.START:
-            self.requests.start = True
-        elif m.command == C.STOP:
-            self.requests.stop = True
-        elif m.command == C.ESTOP:
-            self.requests.estop = True
-        elif m.command == C.STAND:
-            self.requests.stand = True
-        elif m.command == C.RESET:
-            self.requests.reset = True
-        elif m.command in (C.GOTO, C.VELOCITY):
-            self._on_walk_command(m)
-            return
-        elif m.command == C.SET_SPEED:
-            self._set_param(m, "speed", m.value)
-            return
-        elif m.command == C.SET_CONTROLLER:
-            try:
-                self.spec = ControllerSpec.parse(m.name)
-            except ValueError as e:
-                self._reply(m, False, 0.0, str(e))
-                return
-            self.status.controller = self.spec.name
-            log.info("controller switched to %s", self.spec.name)
-            self._reply(m, True, 0.0, f"controller {self.spec.name}")
-            return
-        elif m.command in (C.SET_PARAM, C.GET_PARAM):
-            if m.command == C.SET_PARAM:
-                self._set_param(m, m.name, m.value)
-            else:
-                params = self.parameters()
-                if m.name not in params:
-                    self._reply(m, False, 0.0, f"unknown parameter; known: {sorted(params)}")
-                else:
-                    self._reply(m, True, params[m.name][0](), params[m.name][2])
-            return
-        self._reply(m, True, 0.0, f"command {m.command} accepted")
-
-    def _on_walk_command(self, m: ldlcm.operator_command_t) -> None:
-        """GOTO / VELOCITY: walking, the next lift-off plans toward it; balancing (or
-        before standing up), it starts a walk."""
-        est = self.estimator.estimate if self.estimator.has_pose else None
-        if est is None:
-            self._reply(m, False, 0.0, "no trunk pose yet")
-            return
-        if m.command == ldlcm.operator_command_t.GOTO:
-            cmd = WalkCommand(goal=tuple(float(a) for a in m.pose))
-            text = f"goto ({m.pose[0]:.3f}, {m.pose[1]:.3f}) m, {math.degrees(m.pose[2]):.1f} deg"
-        else:
-            origin = (float(est.p_WB[0]), float(est.p_WB[1]), trunk_yaw(est.quat_WB))
-            cmd = WalkCommand(twist=tuple(float(a) for a in m.twist), origin=origin,
-                              duration=m.duration if m.duration > 0 else math.inf)
-            text = (f"velocity ({m.twist[0]:.3f}, {m.twist[1]:.3f}) m/s, {m.twist[2]:.3f} rad/s"
-                    + (f" for {m.duration:g} s" if m.duration > 0 else " until stop"))
-        if self.supervisor.mode in (Mode.WALKING, Mode.STOPPING):
-            self.walker.set_command(cmd)
-            text += ": from the next step"
-        elif self.supervisor.mode == Mode.SAFE:
-            self._reply(m, False, 0.0, f"refused: SAFE ({fault_names(self.supervisor.faults.active)})")
-            return
-        else:
-            self._pending_walk = cmd
-            self.requests.start = True
-        log.info("operator: %s", text)
-        self._reply(m, True, 0.0, text)
-
-    def _set_param(self, m: ldlcm.operator_command_t, name: str, value: float) -> None:
-        params = self.parameters()
-        if name not in params:
-            self._reply(m, False, 0.0, f"unknown parameter {name!r}; known: {sorted(params)}")
-            return
-        try:
-            params[name][1](value)
-        except ValueError as e:
-            self._reply(m, False, params[name][0](), str(e))
-            return
-        log.info("parameter %s = %g", name, value)
-        self._reply(m, True, params[name][0](), params[name][2])
 
     def reload(self, cfgs: Configs) -> None:
         """SIGHUP: new gains and planner parameters; takes effect at the next plan."""
@@ -521,13 +399,14 @@ class Daemon:
         sv = self.supervisor
         was = sv.mode
         w = self.walker
-        if self._pending_walk is not None and was == Mode.BALANCING:
+        if self.operator.pending_walk is not None and was == Mode.BALANCING:
             self.requests.start = True  # a GOTO / VELOCITY sent before the robot stood
         standup_done = self.joint_traj is not None and was == Mode.STANDING_UP and self.joint_traj.done
         sit_done = self.joint_traj is not None and was == Mode.SITTING and self.joint_traj.done
         walk_done = w.plan is not None and was in (Mode.WALKING, Mode.STOPPING) and w.done
+        speed = self.operator.speed
         if walk_done and was == Mode.WALKING and est is not None and robot_seen and w.arrive(
-                self.model.p_WF.copy(), est.p_WB, trunk_yaw(est.quat_WB), self.speed, self.heightmap):
+                self.model.p_WF.copy(), est.p_WB, trunk_yaw(est.quat_WB), speed, self.heightmap):
             walk_done = False  # one more walk to correct the arrival
         stop_point = w.plan is not None and was == Mode.STOPPING and w.four_leg()
         mode = sv.step(self.period, observed, self.requests, robot_seen=robot_seen,
@@ -546,7 +425,7 @@ class Daemon:
         self.q_pin[:], self.v_pin[:] = robot.pinocchio_state(est.p_WB, est.quat_WB, est.v_WB_W, est.w_WB_B,
                                                              est.q, est.qd, self.model.ordering)
         self.model.update(self.q_pin, self.v_pin)
-        spec = self.spec
+        spec = self.operator.spec
         ref = self._ref
         if mode in (Mode.STANDING_UP, Mode.SITTING):
             if sv.entered:
@@ -588,16 +467,16 @@ class Daemon:
         sv, w = self.supervisor, self.walker
         yaw = trunk_yaw(est.quat_WB)
         if mode == Mode.WALKING and sv.entered:
-            cmd, self._pending_walk = self._pending_walk, None
+            cmd, self.operator.pending_walk = self.operator.pending_walk, None
             if cmd is None:  # START or the automatic walk: the course straight ahead
-                dist = self.walk_distance
+                dist = self.operator.walk_distance
                 cmd = WalkCommand(goal=(float(est.p_WB[0] + dist * math.cos(yaw)),
                                         float(est.p_WB[1] + dist * math.sin(yaw)), yaw))
             w.set_command(cmd)
             self.distance = 0.0
             self._last_xy = est.p_WB[:2].copy()
             self._swing_leg = -1
-            if not w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.speed, self.heightmap):
+            if not w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.operator.speed, self.heightmap):
                 sv.force(Mode.BALANCING)  # nothing to walk: balance (reason in the status, logged)
                 mode = Mode.BALANCING
         elif mode == Mode.BALANCING and was in (Mode.WALKING, Mode.STOPPING):
@@ -610,7 +489,8 @@ class Daemon:
         # the references do not jump ahead when the robot is re-enabled.
         advance = not observed & Fault.ROBOT_FROZEN
         if advance and (mode == Mode.WALKING or (mode == Mode.STOPPING and not w.four_leg())):
-            w.advance(self.model.p_WF.copy(), self.speed, self.heightmap, replan=mode == Mode.WALKING)
+            w.advance(self.model.p_WF.copy(), self.operator.speed, self.heightmap,
+                      replan=mode == Mode.WALKING)
         self._track_touchdown(w.plan.phase_at(w.t).swing_leg)
         if mode in (Mode.WALKING, Mode.STOPPING):  # a swing foot on unperceived terrain stops there
             w.plan.touch_down_early(w.t, est.contact, self.model.p_WF)
@@ -707,7 +587,8 @@ class Daemon:
             st.step_progress = min(1.0, max(0.0, (w.t - ph.t0) / max(ph.t1 - ph.t0, 1e-9)))
         else:
             st.phase, st.swing_leg, st.step_progress = sv.mode.name.lower(), -1, 0.0
-        st.speed = self.speed
+        st.speed = self.operator.speed
+        st.controller = self.operator.spec.name
         st.distance = self.distance
         st.touchdown_target = self._swing_target if self._swing_leg >= 0 else self._zeros[:3]
         st.trunk_target = self._zeros[:3] if self.plan_ref is None else w.to_world(self.plan_ref.p_WB)
@@ -791,7 +672,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     pacer = (rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=max(0.1, 10 * d.period_s))
              if lockstep else rate.RateKeeper(period_ns))
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
-             "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.spec.name,
+             "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.operator.spec.name,
              "auto-walk" if d.behaviour.auto_walk else "waiting for START")
     # The planner thread holds the GIL while it plans; a short switch interval lets
     # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
@@ -826,7 +707,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
             if daemon.healthy:
                 notifier.watchdog()
             if daemon.tick_count % 100 == 0:
-                notifier.status(f"{daemon.supervisor.mode.name} {daemon.spec.name} "
+                notifier.status(f"{daemon.supervisor.mode.name} {daemon.operator.spec.name} "
                                 f"faults={fault_names(daemon.supervisor.faults.active) or '-'} "
                                 f"compute_p99={pacer.compute.p99():.2f}ms")
             pacer.tick_done()

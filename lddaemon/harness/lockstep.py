@@ -60,7 +60,7 @@ class LockstepPair:
             "sim_robot + lddaemon in one process over %s (lockstep): scenario %s, controller %s",
             tp.url,
             scen.name,
-            self.daemon.spec.name,
+            self.daemon.operator.spec.name,
         )
         self.runner.start_lockstep()
 
