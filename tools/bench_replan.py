@@ -21,10 +21,8 @@ import sys
 
 import numpy as np
 
-from lddaemon.core import transport
 from lddaemon.daemon import app
-from lddaemon.harness.experiment import WalkMonitor, WalkSender
-from lddaemon.harness.lockstep import LockstepPair
+from lddaemon.harness.experiment import goal_walk_in_process
 
 WALKS = (("flat", (1.0, 1.0, 90.0)), ("rocks", (1.2, 0.0, 0.0)))
 MAX_SIM_S = 60.0
@@ -32,17 +30,8 @@ MAX_SIM_S = 60.0
 
 def replan_times(scenario: str, goal) -> list[float]:
     cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False})
-    tp = transport.Transport("memq://")
-    monitor = WalkMonitor(tp)
-    sender = WalkSender(tp, monitor, goal, None, balance_s=1.0)
-    pair = LockstepPair(tp, cfgs, scenario, seed=0)
-    try:
-        while pair.runner.sim.t < MAX_SIM_S and not monitor.walked and not monitor.falls:
-            pair.period()
-            sender.poll()
-    finally:
-        tp.close()
-    return list(pair.daemon.walker.replan_times_ms)
+    daemon, _ = goal_walk_in_process(cfgs, scenario, goal, seed=0, max_sim_s=MAX_SIM_S)
+    return list(daemon.walker.replan_times_ms)
 
 
 def stats(times: list[float]) -> dict:

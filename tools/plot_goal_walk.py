@@ -24,10 +24,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from lddaemon.core import robot, transport  # noqa: E402
+from lddaemon.core import robot  # noqa: E402
 from lddaemon.daemon import app  # noqa: E402
-from lddaemon.harness.experiment import WalkMonitor, WalkSender  # noqa: E402
-from lddaemon.harness.lockstep import LockstepPair  # noqa: E402
+from lddaemon.harness.experiment import WalkMonitor, goal_walk_in_process  # noqa: E402
 
 COLORS = {robot.FL: "tab:blue", robot.FR: "tab:orange", robot.HL: "tab:green", robot.HR: "tab:red"}
 MAX_SIM_S = 90.0
@@ -36,17 +35,7 @@ MAX_SIM_S = 90.0
 def walk(controller: str, scenario: str, goal, seed: int, speed: float) -> tuple[WalkMonitor, dict]:
     cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False, "controller": controller,
                                        "behaviour.speed_mps": speed})
-    tp = transport.Transport("memq://")
-    monitor = WalkMonitor(tp)
-    sender = WalkSender(tp, monitor, tuple(goal), None, balance_s=1.0)
-    pair = LockstepPair(tp, cfgs, scenario, seed=seed)
-    try:
-        while pair.runner.sim.t < MAX_SIM_S and not monitor.walked and not monitor.falls:
-            pair.period()
-            sender.poll()
-        pair.finish()
-    finally:
-        tp.close()
+    _, monitor = goal_walk_in_process(cfgs, scenario, goal, seed, MAX_SIM_S)
     return monitor, monitor.summary(controller)
 
 

@@ -28,7 +28,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.core import robot
-from lddaemon.planning.cog import YAW, CogStart
+from lddaemon.planning.cog import CogStart
 from lddaemon.planning.gait import Target, pose_error, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.references import (
@@ -198,7 +198,7 @@ class Walker:
         if plan is None:
             return False
         if plan.steps.num_steps == 0:
-            self._end_reason(plan, p_WB, yaw)
+            self._end_reason(p_WB, yaw)
             return False
         self._take(plan)
         return True
@@ -397,9 +397,9 @@ class Walker:
         if self._frozen_map is not None and self._frozen_map[0] == ph.step:
             return plan.sample(self.t, self._frozen_map[1])
         est = self.to_reference((p_WB[0], p_WB[1], yaw))
-        c = plan.cog.spline(self.t)[0]
-        ref_xy = plan.sample(self.t).p_WB[:2]
-        d = wrap_angle(float(c[YAW]) - est[2])  # the estimate wraps at +-pi, the reference does not
+        rx, ry, ryaw = plan.trunk_pose(self.t)
+        ref_xy = np.array([rx, ry])
+        d = wrap_angle(ryaw - est[2])  # the estimate wraps at +-pi, the reference does not
         A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
         b = ref_xy - A @ est[:2]
         p1 = plan.steps.stances[ph.step + 1][ph.swing_leg, :2]
@@ -425,9 +425,9 @@ class Walker:
 
     def finish(self, p_WB: np.ndarray, yaw: float) -> None:
         """The walk is over (plan done, or stopped): decide reached or abandoned."""
-        self._end_reason(self.plan, p_WB, yaw)
+        self._end_reason(p_WB, yaw)
 
-    def _end_reason(self, plan: WalkPlan | None, p_WB, yaw: float) -> None:
+    def _end_reason(self, p_WB, yaw: float) -> None:
         final = None if self.command is None else self.command.final
         if final is None:
             self.goal_state = _S.GOAL_NONE if self.command is None else _S.GOAL_ABANDONED

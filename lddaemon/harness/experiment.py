@@ -39,6 +39,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.core import robot, transport
+from lddaemon.daemon.walking import integrate_twist
 
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
 WALK_OVER_MODES = (ldlcm.daemon_status_t.BALANCING, ldlcm.daemon_status_t.SITTING,
@@ -310,8 +311,6 @@ class WalkSender:
             self._balancing_since = m.t
         if m.t - self._balancing_since < self.balance_s:
             return
-        from lddaemon.daemon.walking import integrate_twist
-
         c = ldlcm.operator_command_t()
         c.seq, c.utime = 1, 0
         c.twist, c.pose = [0.0] * 3, [0.0] * 3
@@ -326,3 +325,25 @@ class WalkSender:
             m.goal = integrate_twist(start, c.twist, duration)
         self.tp.publish(transport.CH_OPERATOR, c)
         self.sent = True
+
+
+def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: float = 90.0):
+    """A walk to ``goal`` (x [m], y [m], yaw [deg]) in lockstep over memq://, simulator and
+    daemon in this process (``cfgs``: ``app.Configs``, auto-walk off): the GOTO is sent
+    once the robot has balanced for a second. Returns ``(daemon, monitor)`` once the walk
+    ended, the robot fell or ``max_sim_s`` of simulated time passed, for tools that look
+    into the daemon (replanning times) or the monitor (touch-downs, trunk path)."""
+    from lddaemon.harness.lockstep import LockstepPair
+
+    tp = transport.Transport("memq://")
+    monitor = WalkMonitor(tp)
+    sender = WalkSender(tp, monitor, tuple(goal), None, balance_s=1.0)
+    pair = LockstepPair(tp, cfgs, scenario, seed=seed)
+    try:
+        while pair.runner.sim.t < max_sim_s and not monitor.walked and not monitor.falls:
+            pair.period()
+            sender.poll()
+        pair.finish()
+    finally:
+        tp.close()
+    return pair.daemon, monitor

@@ -215,19 +215,12 @@ class WalkPlan:
         """
         t = min(max(float(t), 0.0), self.duration)
         ph = self.phase_at(t)
-        feet = self.steps.stances[ph.stance_index].copy()
-        v_f = np.zeros((robot.NUM_LEGS, 3))
-        a_f = np.zeros((robot.NUM_LEGS, 3))
+        feet, v_f, a_f = self._feet(t, ph, swing_map)
         stance = np.ones(robot.NUM_LEGS, dtype=bool)
         touchdown = np.full(3, np.nan)
         if ph.swing_leg >= 0:
-            leg = ph.swing_leg
-            feet[leg], v_f[leg], a_f[leg] = self.swing(ph.step)(t)
-            stance[leg] = False
-            touchdown = self.steps.stances[ph.step + 1][leg].copy()
-            if swing_map is not None:
-                _map_swing(swing_map, (t - ph.t0) / (ph.t1 - ph.t0), 1.0 / (ph.t1 - ph.t0),
-                           feet[leg], v_f[leg], a_f[leg])
+            stance[ph.swing_leg] = False
+            touchdown = self.steps.stances[ph.step + 1][ph.swing_leg].copy()
         c, cd, cdd = self.cog.spline(t)
         # Scalar float math from here on: a dozen 3-vector numpy ops per leg would
         # cost more than the arithmetic (this runs every tick).
@@ -249,6 +242,28 @@ class WalkPlan:
         return Reference(t, np.array(p_B), R, np.array(v_B), np.array([0.0, 0.0, w]), np.array(a_B),
                          np.array([0.0, 0.0, dw]), np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
                          ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd))
+
+    def _feet(self, t: float, ph, swing_map=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Feet positions, velocities, accelerations (4, 3) each at ``t`` in phase ``ph``."""
+        feet = self.steps.stances[ph.stance_index].copy()
+        v_f = np.zeros((robot.NUM_LEGS, 3))
+        a_f = np.zeros((robot.NUM_LEGS, 3))
+        if ph.swing_leg >= 0:
+            leg = ph.swing_leg
+            feet[leg], v_f[leg], a_f[leg] = self.swing(ph.step)(t)
+            if swing_map is not None:
+                _map_swing(swing_map, (t - ph.t0) / (ph.t1 - ph.t0), 1.0 / (ph.t1 - ph.t0),
+                           feet[leg], v_f[leg], a_f[leg])
+        return feet, v_f, a_f
+
+    def trunk_pose(self, t: float) -> tuple[float, float, float]:
+        """The reference trunk's planar pose (x, y [m], yaw [rad]) at ``t`` [s], without the
+        joint references :meth:`sample` also solves for."""
+        t = min(max(float(t), 0.0), self.duration)
+        feet, _, _ = self._feet(t, self.phase_at(t))
+        c = self.cog.spline(t)[0]
+        x, y, _ = _trunk(c, feet.tolist())
+        return x, y, float(c[YAW])
 
     def touch_down_early(self, t: float, contact, p_WF) -> bool:
         """Adapt the plan to a swing foot that met the ground early (unperceived terrain).
