@@ -31,7 +31,16 @@ from lddaemon.core.robot import (
     RobotConfig,
 )
 
-from .scenarios import BoxFeature, CylinderFeature, RocksFeature, ScatterFeature, Scenario
+from .scenarios import (
+    BlocksFeature,
+    BoxFeature,
+    CylinderFeature,
+    GapFeature,
+    RampFeature,
+    RocksFeature,
+    ScatterFeature,
+    Scenario,
+)
 from .sim_config import PhysicsConfig
 
 ROOT_JOINT = "root"
@@ -46,6 +55,7 @@ GROUP_PERCEIVED, GROUP_UNPERCEIVED, GROUP_ROBOT = 0, 1, 2
 _ROBOT_BITS = (1, 2)
 _TERRAIN_BITS = (2, 1)
 FLOOR_HALF_SIZE = 20.0  # [m]
+RAMP_THICKNESS = 0.04  # [m] of a ramp's plank, perpendicular to its incline
 
 
 def foot_geom_name(leg: int) -> str:
@@ -131,6 +141,53 @@ def scatter_boxes(f: ScatterFeature) -> list[BoxFeature]:
     return boxes
 
 
+def blocks_heights(f: BlocksFeature) -> np.ndarray:
+    """Heights above ``base`` (nx along x, ny along y) [m] of a blocks board, seeded."""
+    lo, hi = f.height_range
+    return np.random.default_rng(f.seed).uniform(lo, hi, size=f.shape)
+
+
+def blocks_boxes(f: BlocksFeature) -> list[BoxFeature]:
+    """The blocks of a board as boxes, block (i, j) centred at
+    (x + (i + 1/2) cell, y - width/2 + (j + 1/2) cell)."""
+    h = blocks_heights(f)
+    nx, ny = f.shape
+    return [
+        BoxFeature(
+            type="box",
+            x=f.x + (i + 0.5) * f.cell,
+            y=f.y - f.width / 2 + (j + 0.5) * f.cell,
+            length=f.cell,
+            width=f.cell,
+            height=float(h[i, j]),
+            base=f.base,
+            yaw_deg=0.0,
+            perceived=f.perceived,
+        )
+        for i in range(nx)
+        for j in range(ny)
+    ]
+
+
+def gap_boxes(f: GapFeature, floor_z: float) -> list[BoxFeature]:
+    """The near and far platforms of a gap, from the floor (the pit's bottom) to ``top``."""
+    near, far = (f.x_from, f.x), (f.x + f.width, f.x_to)
+    return [
+        BoxFeature(
+            type="box",
+            x=(a + b) / 2,
+            y=f.y,
+            length=b - a,
+            width=f.across,
+            height=f.top - floor_z,
+            base=floor_z,
+            yaw_deg=0.0,
+            perceived=f.perceived,
+        )
+        for a, b in (near, far)
+    ]
+
+
 def _add_terrain_geom(spec: mujoco.MjSpec, physics: PhysicsConfig, perceived: bool, **kw):
     return spec.worldbody.add_geom(
         group=GROUP_PERCEIVED if perceived else GROUP_UNPERCEIVED,
@@ -178,6 +235,29 @@ def add_terrain(spec: mujoco.MjSpec, scenario: Scenario, physics: PhysicsConfig)
         elif isinstance(f, ScatterFeature):
             for i, box in enumerate(scatter_boxes(f)):
                 _add_box(spec, physics, f"{gname}_{i}", box)
+        elif isinstance(f, BlocksFeature):
+            for i, box in enumerate(blocks_boxes(f)):
+                _add_box(spec, physics, f"{gname}_{i}", box)
+        elif isinstance(f, GapFeature):
+            near, far = gap_boxes(f, floor.z)
+            _add_box(spec, physics, f"{gname}_near", near)
+            _add_box(spec, physics, f"{gname}_far", far)
+        elif isinstance(f, RampFeature):
+            # A plank pitched by the slope (rotation about y by -slope lifts +x); its top
+            # face's centre is the run's midpoint on the incline.
+            th = np.radians(f.slope_deg)
+            top_mid = np.array([f.x + f.length / 2, f.y, (f.z + f.z_end) / 2])
+            n = np.array([-np.sin(th), 0.0, np.cos(th)])  # the top face's normal
+            _add_terrain_geom(
+                spec,
+                physics,
+                f.perceived,
+                name=gname,
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[f.length / (2 * np.cos(th)), f.width / 2, RAMP_THICKNESS / 2],
+                pos=(top_mid - n * RAMP_THICKNESS / 2).tolist(),
+                quat=_quat_about("y", -th),
+            )
         elif isinstance(f, CylinderFeature):
             # MuJoCo cylinders lie along their local z: rotate z onto y, then yaw.
             q_axis = _quat_about("x", np.pi / 2)

@@ -8,4 +8,5 @@ features:
   obstacle: {type: box, x: 0.35, y: 0.0, length: 0.10, width: 1.0, height: 0.03,
              base: 0.0, yaw_deg: 0.0, perceived: false}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
+goal: null   # computed: 0.3 m beyond the far end of the last feature (sim_robot/scenarios.py)
 heightmap: {x_min: -0.5, x_max: 2.5, y_min: -0.5, y_max: 0.5, resolution: 0.02}

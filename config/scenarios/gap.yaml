@@ -1,12 +1,13 @@
 name: gap
 description: >
-  Two perceived platforms (top at z = 0) with a 10 cm gap between x = 0.35 and
-  0.45; the pit floor is 20 cm below.
+  A 10 cm gap between two perceived platforms (top at z = 0): the near one, on which
+  the robot starts, ends at x = 0.35, the far one begins at 0.45; the pit floor is
+  20 cm below, deeper than a leg reaches (a foot in it is a fall). Gap width
+  parameter: features.gap.width (the goal follows the far edge).
 floor: {z: -0.2, slope_deg: 0.0, perceived: true}
 features:
-  near: {type: box, x: -0.4, y: 0.0, length: 1.5, width: 1.0, height: 0.2,
-         base: -0.2, yaw_deg: 0.0, perceived: true}
-  far: {type: box, x: 1.45, y: 0.0, length: 2.0, width: 1.0, height: 0.2,
-        base: -0.2, yaw_deg: 0.0, perceived: true}
+  gap: {type: gap, x: 0.35, width: 0.10, top: 0.0, y: 0.0, across: 1.2,
+        x_from: -1.0, x_to: 3.0, perceived: true}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
+goal: null   # computed: 0.3 m beyond the far edge of the gap (sim_robot/scenarios.py)
 heightmap: {x_min: -0.5, x_max: 2.5, y_min: -0.5, y_max: 0.5, resolution: 0.02}

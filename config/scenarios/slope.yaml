@@ -3,4 +3,5 @@ description: The whole floor is a perceived 10 degree incline, uphill towards +x
 floor: {z: 0.0, slope_deg: 10.0, perceived: true}
 features: {}
 start: {x: 0.0, y: 0.0, yaw_deg: 0.0}
+goal: {x: 1.6, y: 0.0, yaw_deg: 0.0}  # no feature (the floor is the incline): 1.6 m up it
 heightmap: {x_min: -0.5, x_max: 2.5, y_min: -0.5, y_max: 0.5, resolution: 0.02}
