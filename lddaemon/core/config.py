@@ -105,6 +105,12 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
+        tagged = _tagged_members(args, value)
+        if tagged is not None:  # a tagged union: convert to the one member the tag names
+            if value["type"] not in tagged:
+                raise ConfigError(f"{_where(source, key + '.type' if key else 'type')}: "
+                                  f"{value['type']!r} is not one of {sorted(tagged)}")
+            return _convert(tagged[value["type"]], value, source, key)
         errors = []
         for arg in args:
             if arg is type(None):
@@ -151,6 +157,21 @@ def _convert(tp: Any, value: Any, source: str, key: str) -> Any:
     if tp is Any:
         return value
     raise ConfigError(f"{_where(source, key)}: unsupported config type {tp!r}")
+
+
+def _tagged_members(args: tuple, value: Any) -> dict[str, Any] | None:
+    """For a mapping with a ``type`` key and a union of dataclasses that each have a
+    ``type: Literal[...]`` field: {tag: member}, so that an error names the fields of the
+    member the tag picks, not of every alternative. None otherwise."""
+    if not isinstance(value, dict) or "type" not in value:
+        return None
+    members = [a for a in args if a is not type(None)]
+    if not all(dataclasses.is_dataclass(a) for a in members):
+        return None
+    tags = [typing.get_type_hints(a).get("type") for a in members]
+    if not all(typing.get_origin(t) is typing.Literal for t in tags):
+        return None
+    return {tag: a for a, t in zip(members, tags, strict=True) for tag in typing.get_args(t)}
 
 
 def _convert_dataclass(cls: Any, value: Any, source: str, key: str) -> Any:

@@ -82,3 +82,14 @@ def test_a_bare_name_is_config_dir_whatever_the_working_directory(tmp_path, monk
     default = config.load(RobotConfig, "robot")
     local = config.load(RobotConfig, "./robot.yaml")
     assert default != local and config.load(RobotConfig, str(tmp_path / "robot.yaml")) == local
+
+
+def test_a_tagged_union_reports_the_member_its_type_names():
+    # Scenario features are a union of dataclasses with a `type: Literal[...]` tag: an error
+    # names that member's fields only, and an unknown tag lists the known ones.
+    from sim_robot.scenarios import Scenario
+
+    with pytest.raises(config.ConfigError, match=r"key 'features.gap': gap width and across must be > 0"):
+        config.load(Scenario, CONFIG_DIR / "scenarios" / "gap.yaml", {"features.gap.width": 0.0})
+    with pytest.raises(config.ConfigError, match=r"key 'features.gap.type': 'wall' is not one of \['blocks'"):
+        config.load(Scenario, CONFIG_DIR / "scenarios" / "gap.yaml", {"features.gap.type": "wall"})
