@@ -34,7 +34,26 @@ GOAL_COLUMNS = ("reached", "final_position_error_m", "final_yaw_error_deg")
 
 
 def _walk(run: dict) -> dict:
-    return run_lockstep_walk(**run)
+    """One run_lockstep_walk; an exception becomes a row with ``error`` (the other runs go on)."""
+    try:
+        return run_lockstep_walk(**run)
+    except Exception as e:  # noqa: BLE001 - reported in the row, a report must not die of one run
+        return {"controller": run.get("controller"), "error": f"{type(e).__name__}: {e}"}
+
+
+def run_walks(runs: list[dict], jobs: int = 1):
+    """``run_lockstep_walk(**run)`` for each run, ``jobs`` in parallel (processes; use
+    ``jobs`` > 1 with memq:// runs only: udpm runs share the namespace's multicast).
+    Yields ``(run, summary)`` in the order of ``runs`` as they complete."""
+    with ProcessPoolExecutor(max(1, jobs)) as pool:
+        yield from zip(runs, pool.map(_walk, runs), strict=True)
+
+
+def markdown_table(rows: list[dict], columns: tuple[str, ...]) -> str:
+    """A Markdown table of ``rows`` (dicts) with these columns (missing values blank)."""
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join("" if r.get(k) is None else str(r[k]) for k in columns) + " |" for r in rows]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,16 +83,13 @@ def main(argv: list[str] | None = None) -> int:
                  goal=args.goal and tuple(args.goal), velocity=args.velocity and tuple(args.velocity))
             for c, seed in itertools.product(args.controllers, args.seeds)]
     rows = []
-    with ProcessPoolExecutor(max(1, args.jobs) if args.memq else 1) as pool:
-        for run, s in zip(runs, pool.map(_walk, runs), strict=True):
-            s["scenario"], s["seed"] = args.scenario, run["seed"]
-            rows.append(s)
-            print(json.dumps({k: s[k] for k in columns}), flush=True)
+    for run, s in run_walks(runs, args.jobs if args.memq else 1):
+        s["scenario"], s["seed"] = args.scenario, run["seed"]
+        rows.append(s)
+        print(json.dumps({k: s.get(k) for k in columns}), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")
-    print("\n| " + " | ".join(columns) + " |\n|" + "---|" * len(columns))
-    for s in rows:
-        print("| " + " | ".join(str(s[k]) for k in columns) + " |")
+    print("\n" + markdown_table(rows, columns))
     return 0
 
 
