@@ -1,0 +1,110 @@
+"""tools/terrain_report.py and tools/terrain_sweep.py: the pass test and the tables on synthetic
+rows, and one short real run of each (lockstep over memq://, a few seconds).
+
+Smoke tests of the tools: what the walking achieves on each terrain is their output, not
+asserted here; the walks themselves are tested in tests/test_walking.py.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+
+import pytest
+
+from lddaemon.core import robot
+from sim_robot.scenarios import GOAL_PAST_M, load_scenario, scenario_names
+
+
+def _load(name: str):
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, robot.REPO_ROOT / "tools" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+report = _load("terrain_report")
+sweep = _load("terrain_sweep")
+
+
+def row(passed=True, **kw) -> dict:
+    base = {"falls": 0, "reached": True, "final_position_error_m": 0.01, "mean_speed_mps": 0.08,
+            "foothold_error_mm": 10.0}
+    if not passed:
+        base.update(falls=1, reached=False)
+    return {**base, **kw}
+
+
+def test_a_pass_needs_no_fall_the_goal_reached_and_truth_near_it():
+    assert report.judge(row())
+    assert not report.judge(row(falls=1))
+    assert not report.judge(row(reached=False))
+    assert not report.judge(row(final_position_error_m=report.PASS_POSITION_TOL_M + 0.001))
+    assert not report.judge(row(final_position_error_m=None))
+    assert not report.judge({"controller": "HG-PD", "error": "RuntimeError: boom"})
+
+
+def test_summary_counts_passes_and_averages_per_scenario_and_controller():
+    rows = [dict(row(), scenario="step", controller="LG-F/ID", passed=True),
+            dict(row(mean_speed_mps=0.04, foothold_error_mm=None), scenario="step", controller="LG-F/ID",
+                 passed=False),
+            dict(row(), scenario="gap", controller="HG-PD", passed=True)]
+    s = report.summarise(rows)
+    assert [(x["scenario"], x["controller"], x["passes"]) for x in s] == [
+        ("step", "LG-F/ID", "1/2"), ("gap", "HG-PD", "1/1")]
+    assert s[0]["mean_speed_mps"] == pytest.approx(0.06) and s[0]["foothold_error_mm"] == 10.0
+
+
+def test_the_runs_go_to_every_scenarios_goal_with_the_overrides():
+    runs = report.plan_runs(scenario_names(), report.DEFAULT_CONTROLLERS, report.DEFAULT_SEEDS, memq=True)
+    assert len(runs) == len(scenario_names()) * 2 * 5
+    assert {r["scenario"] for r in runs} == set(scenario_names())
+    assert all(r["goal"] == load_scenario(r["scenario"]).goal_pose for r in runs)
+    (gap,) = report.plan_runs(["gap"], ["HG-PD"], [0], True, {"features.gap.width": 0.2})
+    assert gap["goal"][0] == pytest.approx(0.35 + 0.2 + GOAL_PAST_M)
+    assert gap["scenario_overrides"] == {"features.gap.width": 0.2}
+
+
+def test_sweep_findings_largest_passing_and_largest_with_all_below():
+    rows = []
+    for v, k in ((0.03, 2), (0.05, 2), (0.07, 1), (0.09, 2), (0.11, 0)):
+        rows += [dict(sweep="step", controller="LG-F/ID", key="k", value=v, passed=i < k) for i in range(2)]
+    (f,) = sweep.findings(rows)
+    assert f["largest_passing"] == 0.09 and f["largest_all_below"] == 0.05
+    assert f["passes"] == "0.03: 2/2, 0.05: 2/2, 0.07: 1/2, 0.09: 2/2, 0.11: 0/2"
+    (none,) = sweep.findings([dict(sweep="gap", controller="HG-PD", key="k", value=0.1, passed=False)])
+    assert none["largest_passing"] is None and none["largest_all_below"] is None
+
+
+def test_sweeps_name_real_scenario_keys():
+    for scenario, key, values in sweep.SWEEPS.values():
+        for v in values:
+            load_scenario(scenario, {key: v})  # the key exists and every value is valid geometry
+
+
+def test_one_short_report_run(tmp_path):
+    out = tmp_path / "report.json"
+    assert report.main(["--memq", "--scenarios", "flat", "--controllers", "LG-F/ID", "--seeds", "0",
+                        "--set", "goal.x=0.25", "--out", str(out)]) == 0
+    (r,) = json.loads(out.read_text())
+    assert "error" not in r, r["error"]
+    assert r["scenario"] == "flat" and r["goal"] == [0.25, 0.0, 0.0] and r["passed"] == report.judge(r)
+    table = out.with_suffix(".md").read_text()
+    assert f"| flat | LG-F/ID | {int(r['passed'])}/1 |" in table
+
+
+def test_one_short_sweep_run_reports_what_happened(tmp_path):
+    # Cut at 4 s of simulated time: the robot has only stood up, so the run honestly fails.
+    out = tmp_path / "sweep.json"
+    assert sweep.main(["--memq", "--sweep", "gap", "--values", "0.12", "--controllers", "HG-PD",
+                       "--seeds", "0", "--max-sim-s", "4", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    (r,) = data["runs"]
+    assert "error" not in r, r["error"]
+    assert r["value"] == 0.12 and r["goal"][0] == pytest.approx(0.35 + 0.12 + GOAL_PAST_M)
+    assert r["passed"] is False and r["sim_time_s"] <= 4.0 + 1e-6
+    (f,) = data["findings"]
+    assert f["passes"] == "0.12: 0/1" and f["largest_passing"] is None
