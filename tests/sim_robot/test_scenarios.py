@@ -286,3 +286,12 @@ def test_strict_loading(tmp_path):
 def test_bad_geometry_is_refused_with_a_clear_error(name, overrides, message):
     with pytest.raises(config.ConfigError, match=message):
         load_scenario(name, overrides)
+
+
+def test_the_readme_lists_every_shipped_scenario():
+    from lddaemon.core.robot import REPO_ROOT
+
+    readme = (REPO_ROOT / "README.md").read_text()
+    table = readme[readme.index("## Scenarios"):readme.index("## Measured")]
+    for name in scenario_names():
+        assert f"| `{name}` |" in table, name
