@@ -27,6 +27,7 @@ from lddaemon.core.robot import (
     SHANK_CENTRE_Z,
     SHANK_LENGTH,
     SHANK_RADIUS,
+    TRUNK_HALF_SIZE,
     URDF_PATH,
     RobotConfig,
 )
@@ -38,9 +39,6 @@ ROOT_JOINT = "root"
 TRUNK_BODY = "trunk"
 TRUNK_GEOM = "trunk_box"
 IMU_SITE = "imu"
-# Trunk collision box half-sizes [m] (estimate: the body between the hips; the
-# hip_rx joints sit at x = +-0.101, y = +-0.036).
-TRUNK_HALF_SIZE = (0.12, 0.045, 0.03)
 GROUP_PERCEIVED, GROUP_UNPERCEIVED, GROUP_ROBOT = 0, 1, 2
 # contype/conaffinity bits: robot (1) touches terrain (2) and nothing else.
 _ROBOT_BITS = (1, 2)

@@ -105,6 +105,10 @@ FOOT_RADIUS = 0.0103
 SHANK_RADIUS = 0.012
 SHANK_LENGTH = 0.09
 SHANK_CENTRE_Z = 0.048  # below the knee; x offset as the foot
+# Trunk collision box half-sizes (x, y, z) in B, centred on the trunk origin
+# (estimate: the body between the hips; the hip_rx joints sit at x = +-0.101,
+# y = +-0.036). The simulator's collision box and the daemon's fall check use it.
+TRUNK_HALF_SIZE = (0.12, 0.045, 0.03)
 
 # Per-leg offsets in the trunk frame B, shape (4, 3).
 P_B_HIPRX = np.stack([FORE * HIP_RX_X, SIDE * HIP_RX_Y, np.zeros(NUM_LEGS)], axis=1)

@@ -43,6 +43,7 @@ class RigidBodyModel:
       zero ``vdot``: ``a_WF = J_WF vdot + Jdot_v_WF``.
     * ``p_WCoM`` (3,) [m], ``J_CoM`` (3, 18): centre of mass and its Jacobian.
     * ``R_WL`` (4, 3, 3): orientation of each lower-leg link (force sensor frame).
+    * ``p_WK`` (4, 3) [m]: knee joint positions (the lower-leg frames' origins).
     * ``R_WB`` (3, 3): trunk orientation.
 
     ``robot_config``: if given, its per-joint ``rotor_inertia`` [kg m^2]
@@ -91,6 +92,7 @@ class RigidBodyModel:
         self.p_WCoM = np.zeros(3)
         self.J_CoM = np.zeros((3, nv))
         self.R_WL = np.zeros((robot.NUM_LEGS, 3, 3))
+        self.p_WK = np.zeros((robot.NUM_LEGS, 3))
         self.R_WB = np.eye(3)
         self._lower = np.tri(nv, k=-1, dtype=bool)  # strictly lower triangle of M
         self._leg_frames = tuple(zip(self.foot_frame_ids, self.lower_leg_frame_ids, strict=True))
@@ -133,6 +135,7 @@ class RigidBodyModel:
             # vdot = 0; the classical (not spatial) acceleration is d/dt v_WF.
             self.Jdot_v_WF[i] = pin.getFrameClassicalAcceleration(model, data, fid, _LWA).linear
             self.R_WL[i] = oMf[lid].rotation
+            self.p_WK[i] = oMf[lid].translation
         np.matmul(self.J_WF, self.v, out=self.v_WF)
 
     def stance_jacobian(self, stance_mask: np.ndarray,

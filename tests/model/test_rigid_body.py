@@ -121,6 +121,8 @@ def test_dynamics_and_kinematics_match_mujoco(model, mj):
             lower = m.body(f"{robot.LEGS[leg].lower()}_lower_leg").id
             np.testing.assert_allclose(model.R_WL[leg], d.xmat[lower].reshape(3, 3),
                                        atol=ROTATION_TOL)
+            # the knee joint: the lower leg's body frame origin in both engines
+            np.testing.assert_allclose(model.p_WK[leg], d.xpos[lower], atol=FOOT_POSITION_TOL)
         np.testing.assert_allclose(model.p_WCoM, d.subtree_com[m.body("trunk").id],
                                    atol=FOOT_POSITION_TOL)
 
@@ -206,11 +208,11 @@ def test_stance_jacobian_stacks_stance_legs_in_order(model):
 
 def test_update_reuses_buffers(model):
     buffers = [model.M, model.h, model.p_WF, model.v_WF, model.J_WF, model.Jdot_v_WF,
-               model.p_WCoM, model.J_CoM, model.R_WL, model.R_WB]
+               model.p_WCoM, model.J_CoM, model.R_WL, model.R_WB, model.p_WK]
     q, v = random_state(np.random.default_rng(SEED + 3), model.ordering)
     model.update(q, v)
     after = [model.M, model.h, model.p_WF, model.v_WF, model.J_WF, model.Jdot_v_WF,
-             model.p_WCoM, model.J_CoM, model.R_WL, model.R_WB]
+             model.p_WCoM, model.J_CoM, model.R_WL, model.R_WB, model.p_WK]
     assert all(a is b for a, b in zip(buffers, after, strict=True))
 
 
