@@ -10,11 +10,43 @@ standup_controller: "HG-ID"
 safety:
   state_timeout_ms: 30.0       # robot state older than this -> SAFE (3 ticks)
   mocap_timeout_ms: 100.0      # trunk pose older than this while standing/walking -> SAFE
-  fall_tilt_deg: 35.0          # |roll| or |pitch| beyond this -> FALL (latched)
   hold_kp: 4.0                 # [N m/rad] damped posture hold of SAFE and of the exit command
   hold_kd: 0.05                # [N m s/rad]
   limp_after_s: 3.0            # SAFE after a fall / e-stop -> LIMP after this long
   resume_within_s: 0.5         # stale state recovered within this -> carry on (stalls of 40-120 ms)
+
+# Fall detection (lddaemon/estimation/falls.py; FallConfig). A criterion that fires latches
+# FALL: SAFE, then LIMP after safety.limp_after_s; one log line names it and its value.
+# Only what the real robot reports is used (VICON pose, joint encoders, foot force
+# sensors, IMU), never the simulator's truth. Tilt is checked in every mode, the other
+# criteria only in BALANCING, WALKING and STOPPING (standing up starts sitting or lying).
+# Margins measured in the walks are in README "Safety".
+fall:
+  # |roll| or |pitch| beyond this -> FALL, immediately. Absolute, not relative to the plan
+  # (the plan keeps the trunk level today): the course's unperceived 2-4 cm blocks rock the
+  # trunk to 27 deg and it recovers (measured, LG-F/ID seed 0), so a tighter limit would
+  # stop good walks; the falls that do not tilt this far are left to the criteria below.
+  # A 15 deg slope walked with the trunk parallel to it keeps 20 deg of this margin.
+  tilt_deg: 35.0
+  # [m] trunk origin above the ground under it. Standing: ~0.13 (planner trunk_height
+  # 0.12 above the foot centres + the foot radius; the least seen walking flat, course,
+  # box_3cm, rocks, slope: 0.111). Belly on the ground: 0.03-0.035 (the trunk box's half
+  # height). 0.06: half the standing height, 5 cm below the least seen walking.
+  trunk_min_height_m: 0.06
+  # [m] lowest trunk-box corner or knee (joint less the shank radius) above the ground.
+  # Walking, the least seen is 0.045 (a knee, course); lying on the belly 0.000-0.012
+  # (the pose and the map are a few mm off). 0.02: between the two.
+  body_clearance_m: 0.02
+  # [s] trunk_low and body_contact must hold this long: longer than the trunk's dip
+  # when a foot lands on an unperceived block (tens of ms), short of a crawl step.
+  contact_debounce_s: 0.2
+  # [1] part of m g not carried by the feet (IMU vertical specific force x mass minus
+  # the feet's vertical forces). Crawling: three feet carry all of it (about 0); a shank
+  # resting on the edge of an unperceived block carries up to 0.35 of it for 0.2 s, 0.24
+  # for 0.5 s (measured on box_3cm and course); high-centred or on the knees: most of it.
+  unsupported_fraction: 0.6
+  # [s] the weight criterion's debounce: longer, as a shank on an edge is no fall.
+  unsupported_debounce_s: 0.5
 
 behaviour:
   auto_stand: true             # stand up as soon as the robot and its pose are seen

@@ -33,6 +33,9 @@ def walk(url: str, controller: str, scenario: str, distance: float, **kw) -> dic
 @pytest.mark.slow
 def test_lg_f_id_walks_2m_on_flat_ground(udpm_url):
     s = walk(udpm_url, "LG-F/ID", "flat", FLAT_COURSE_M)
+    # falls counts the simulator's falls and the daemon's FALL latches; a false FALL (the
+    # fall criteria of config/daemon.yaml ``fall`` firing on a good walk) named as such:
+    assert "FALL" not in s["final_faults"]
     assert s["falls"] == 0
     assert s["distance_m"] >= FLAT_BAR_M
     assert s["mean_speed_mps"] >= MIN_SPEED_MPS

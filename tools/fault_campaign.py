@@ -1193,12 +1193,12 @@ def f_weak_motors(c: Campaign, workdir: Path) -> Result:
 
 def f_config_startup(c: Campaign, workdir: Path) -> list[Result]:
     bad = workdir / "bad_daemon.yaml"
-    bad.write_text((CONFIG_DIR / "daemon.yaml").read_text().replace("  fall_tilt_deg: 35.0",
-                                                                     "  fall_tilt_deg: 35.0\n  fall_tilt: 3"))
+    bad.write_text((CONFIG_DIR / "daemon.yaml").read_text().replace("  tilt_deg: 35.0",
+                                                                     "  tilt_deg: 35.0\n  tilt: 3"))
     url = "memq://"
     cases = [
         ("9a", "daemon: unknown key in the file", ["-m", "lddaemon", "--url", url, "--config", str(bad)],
-         ("bad_daemon.yaml", "safety.fall_tilt")),
+         ("bad_daemon.yaml", "fall.tilt")),
         ("9b", "daemon: unknown key on the command line (--set safety.nosuch=1)",
          ["-m", "lddaemon", "--url", url, "--set", "safety.nosuch=1"], ("daemon.yaml", "safety.nosuch")),
         ("9c", "daemon: wrong type (--set period_s=fast)",

@@ -40,6 +40,7 @@ from lddaemon.daemon.sdnotify import Notifier
 from lddaemon.daemon.supervisor import Fault, Mode, Requests, Supervisor, fault_names
 from lddaemon.daemon.walking import WalkCommand, Walker, trunk_yaw
 from lddaemon.estimation.estimator import EstimatorConfig, TrunkEstimator
+from lddaemon.estimation.falls import FallConfig, FallDetector
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.posture import JointTrajectory, sitting_joint_angles, standing_joint_angles
@@ -55,6 +56,9 @@ LOCKSTEP_STALE_S = 2.0
 # restarted robot whose clock began again.
 REORDER_WINDOW_S = 0.5
 PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
+# Modes in which the robot should be standing: the fall criteria beyond tilt are armed
+# (standing up starts sitting or lying; sitting down ends low by design).
+FALL_ARMED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
 
 
 @dataclass(frozen=True)
@@ -63,8 +67,7 @@ class SafetyConfig:
 
     state_timeout_ms: robot state older than this -> SAFE (issue default 30 ms);
     mocap_timeout_ms: trunk pose older than this while standing or walking ->
-    SAFE; fall_tilt_deg: |roll| or |pitch| beyond this -> FALL (latched);
-    hold_kp [N m/rad] / hold_kd [N m s/rad]: the damped posture hold of SAFE
+    SAFE; hold_kp [N m/rad] / hold_kd [N m s/rad]: the damped posture hold of SAFE
     and of the command sent at exit; limp_after_s: time in SAFE after a fall
     or e-stop before the joints go limp; resume_within_s: a stale state that
     recovers within this time returns to the interrupted mode (stall tolerance).
@@ -72,15 +75,13 @@ class SafetyConfig:
 
     state_timeout_ms: float
     mocap_timeout_ms: float
-    fall_tilt_deg: float
     hold_kp: float
     hold_kd: float
     limp_after_s: float
     resume_within_s: float
 
     def __post_init__(self):
-        for name in ("state_timeout_ms", "mocap_timeout_ms", "fall_tilt_deg", "limp_after_s",
-                     "resume_within_s"):
+        for name in ("state_timeout_ms", "mocap_timeout_ms", "limp_after_s", "resume_within_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
         if self.hold_kp < 0 or self.hold_kd < 0:
@@ -133,6 +134,7 @@ class DaemonConfig:
     controller: str
     standup_controller: str
     safety: SafetyConfig
+    fall: FallConfig
     behaviour: BehaviourConfig
     estimator: EstimatorConfig
     realtime: RealtimeConfig
@@ -252,7 +254,9 @@ class Daemon:
         self._zero_f_d = np.zeros((robot.NUM_LEGS, 3))
         self._ref_qv = (np.zeros(robot.NQ), np.zeros(robot.NV))  # generalized_reference's q, v
         self._status_faults: Fault | None = None  # faults whose names the status holds
-        self._tilt_limit = math.radians(d.safety.fall_tilt_deg)
+        self.falls = FallDetector(d.fall, self.model.total_mass)
+        self._p_BK = np.zeros((robot.NUM_LEGS, 3))  # knees and feet in B (kinematics of the last tick)
+        self._p_BF = np.zeros((robot.NUM_LEGS, 3))
         self.stand_q = standing_joint_angles(cfgs.planner)
         self.sit_q = sitting_joint_angles(cfgs.planner, d.behaviour.sit_height_m)
 
@@ -357,9 +361,7 @@ class Daemon:
                                                  Mode.STOPPING, Mode.SAFE):
                 observed |= Fault.STALE_MOCAP
             if self.estimator.has_pose:
-                roll, pitch = est.roll_pitch()
-                if max(abs(roll), abs(pitch)) > self._tilt_limit:
-                    observed |= Fault.FALL
+                observed |= self._check_fall(est, s)
         robot_seen = self.last_state is not None and not (observed & Fault.STALE_STATE) \
             and self.estimator.has_pose
 
@@ -385,6 +387,28 @@ class Daemon:
             self.ready_sent = True
             self.notifier.ready("first robot state received")
             log.info("robot state received: ready")
+
+    def _check_fall(self, est, s: ldlcm.robot_state_t) -> Fault:
+        """Fault.FALL if a fall criterion fires (lddaemon/estimation/falls.py); logs the
+        criterion and its measured value once, when the fall is first seen.
+
+        Knees and feet come from the forward kinematics of the last tick's model update
+        (taken into B, so the pose of this tick places them); the model is updated every
+        tick of the armed modes, so they are one tick (10 ms) old at most.
+        """
+        m = self.model
+        armed = self.supervisor.mode in FALL_ARMED_MODES
+        if armed:
+            p_WB_model = self.q_pin[:3]
+            np.matmul(m.p_WK - p_WB_model, m.R_WB, out=self._p_BK)  # R_WB^T (p_WK - p_WB), row-wise
+            np.matmul(m.p_WF - p_WB_model, m.R_WB, out=self._p_BF)
+        verdict = self.falls.update(est.t, armed, est.p_WB, est.R_WB, self._p_BK, self._p_BF,
+                                    est.contact, est.foot_force_W, np.asarray(s.imu_acc), self.heightmap)
+        if verdict is None:
+            return Fault(0)
+        if not self.supervisor.faults.active & Fault.FALL:
+            log.warning("fall detected in %s: %s", self.supervisor.mode.name, verdict.describe())
+        return Fault.FALL
 
     def _log_ignored_requests(self) -> None:
         """An operator START / STAND / STOP that arrives in SAFE is not acted on (nor kept for
