@@ -14,6 +14,8 @@ drift_step_m: 0.01   # [m] most by which the drift correction moves per replanni
 drift_turn_deg: 1.0  # [deg] most by which it turns per replanning
 swing_aim_max_m: 0.005  # [m] most a swing foot's target moves to aim it from the estimated trunk (8: 6 mm error, 15: a fall in 1 of 4)
 trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
+trunk_tilt_gain: 1.0  # the trunk's pitch and roll follow the plane of the stance feet (0: level)
+max_trunk_tilt_deg: 25.0  # [deg] at most (an 8 cm barrier under the front feet: 22 deg)
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment
@@ -24,9 +26,11 @@ swing_step_height: 0.0        # [m] least swing top above the higher end, for un
 terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
 foothold_search_step: 0.005   # [m] candidate grid spacing
+foothold_search_along: 0.10   # [m] a band of candidates (spacing 1 cm) this far ahead and behind: past a 15 cm gap, off an edge
 foot_patch_radius: 0.015      # [m] patch for roughness and edge measures
 w_slope: 1.0         # cost per unit slope [1/(m/m)]
 w_roughness: 200.0   # cost per metre of roughness (1 mm -> 0.2)
 w_edge: 100.0        # cost per metre of height change in the patch (1 cm -> 1)
 w_distance: 20.0     # cost per metre from the nominal foothold (1 cm -> 0.2)
 max_foothold_cost: 3.0  # candidates costing more are rejected
+shank_clearance: 0.005  # [m] a stance leg's lower leg at least this far above the height map (off step edges)

@@ -90,10 +90,12 @@ def test_velocity_walk_ends_where_the_twist_leads():
 
 @pytest.mark.slow
 def test_an_unplannable_foothold_stops_the_walk_before_it():
-    """The gap scenario's perceived 8 cm platform is out of reach: the robot stops in front
-    of it, balancing, and says why; no stand-up loop."""
-    s = run_lockstep_walk("LG-F/ID", "gap", url="memq://", goal=(1.5, 0.0, 0.0))
+    """A perceived gap of 40 cm (the gap scenario widened) has no foothold within a leg's
+    reach beyond it: the robot stops in front of it, balancing, and says why; no stand-up
+    loop."""
+    s = run_lockstep_walk("LG-F/ID", "gap", url="memq://", goal=(1.5, 0.0, 0.0),
+                          scenario_overrides={"features.gap.width": 0.4})
     print(json.dumps(s))
     assert s["falls"] == 0 and s["walk_ended"] and s["final_mode"] == "BALANCING"
     assert not s["reached"] and s["walk_reason"].startswith("blocked: ")
-    assert s["final_trunk_x_m"] < 0.5  # before the platform
+    assert s["final_trunk_x_m"] < 0.35  # on the near platform

@@ -28,6 +28,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.core import robot
+from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.cog import CogStart
 from lddaemon.planning.gait import Target, pose_error, wrap_angle
 from lddaemon.planning.params import PlannerConfig
@@ -187,13 +188,13 @@ class Walker:
         self.walk_t = 0.0
         if self.plan is not None:
             held = self.plan.cog_state(self.t)
-            start = CogStart(held.p, np.zeros(4), np.zeros(4))
+            start = CogStart(held.p, np.zeros_like(held.p), np.zeros_like(held.p))
             p_WF = self.plan.sample(self.t).p_WF
         else:
             self._view = (np.zeros(2), np.zeros(2), 0.0)
             self.drift = np.zeros(3)
             c0 = com_from_trunk(np.asarray(p_WB[:2], dtype=float), np.asarray(p_WF)[:, :2].sum(axis=0))
-            start = CogStart.at_rest(c0, float(p_WB[2]), yaw)
+            start = CogStart.at_rest(c0, float(p_WB[2]), yaw, *trunk_attitude(p_WF, yaw, self.cfg))
         plan = self._plan(p_WF, start, robot.CRAWL_SWING_ORDER[0], speed, heightmap)
         if plan is None:
             return False

@@ -179,6 +179,35 @@ def leg_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
     return np.array([hx + x, hy + c * d - s * z, hz + s * d + c * z])
 
 
+def knee_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
+    """Knee (KNEE_RY joint) position ``p_BK_B`` (3,) [m] in the trunk frame B."""
+    return _lower_leg_point(leg, q_leg, 0.0, 0.0)
+
+
+# Upper end of the shank capsule's axis below the knee [m] (the capsule, caps included,
+# spans SHANK_LENGTH about SHANK_CENTRE_Z, on the foot's x offset; littledog.md).
+SHANK_TOP_Z = robot.SHANK_CENTRE_Z - (0.5 * robot.SHANK_LENGTH - robot.SHANK_RADIUS)
+
+
+def shank_top_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
+    """Upper end of the shank capsule's axis ``p_BS_B`` (3,) [m] in B: its axis runs from
+    there to just above the foot centre, radius ``robot.SHANK_RADIUS`` (a hind shank
+    reaches that far ahead of its knee, a front one behind)."""
+    return _lower_leg_point(leg, q_leg, -robot.FORE[leg] * robot.FOOT_X, -SHANK_TOP_Z)
+
+
+def _lower_leg_point(leg: int, q_leg, px: float, pz: float) -> np.ndarray:
+    """The point (px, 0, pz) [m] of the lower leg's frame (origin at the knee) in B."""
+    hx, hy, hz, d, _, _ = _CONST[leg]
+    q_rx, q_ry, q_kn = _floats3(q_leg)
+    x, z, fx, fz = _plane(leg, q_ry, q_kn)
+    s = q_ry + q_kn
+    cs, ss = math.cos(s), math.sin(s)
+    x, z = x - fx + px * cs + pz * ss, z - fz - px * ss + pz * cs  # knee + Ry(s) (px, 0, pz)
+    c, sn = math.cos(q_rx), math.sin(q_rx)
+    return np.array([hx + x, hy + c * d - sn * z, hz + sn * d + c * z])
+
+
 def _jacobian(leg: int, q_rx: float, q_ry: float, q_kn: float) -> tuple[tuple[float, float, float], ...]:
     """Rows of :func:`leg_jacobian` as float triples."""
     _, _, _, d, _, _ = _CONST[leg]

@@ -54,10 +54,14 @@ lift-off (the hind leg has stepped) the rest of it, with the front swing only.
 Stop: the walk ends at rest over the centroid of the final stance, DCO(P-1)
 being the projection of that point onto D(P-1).
 
-The spline is 4-D: ``(x, y)`` of the COG in W, ``z`` the *trunk origin*
+The spline is 6-D: ``(x, y)`` of the COG in W, ``z`` the *trunk origin*
 height, ``trunk_height`` above the mean foot height of the stance at each
-knot, and the trunk yaw [rad], the stance's planned yaw at each knot with a
-central-difference rate.
+knot, and the trunk's Z-Y-X angles [rad]: yaw, the stance's planned yaw, and
+pitch and roll, the plane of the stance's feet
+(:func:`~lddaemon.planning.attitude.stance_attitude`: on a slope, a step or a
+barrier the trunk tilts with the ground under its support), each at every
+knot with a central-difference rate. The support triangles and margins stay
+in the xy plane of W: the COM is projected along gravity, on a slope too.
 """
 
 from __future__ import annotations
@@ -68,9 +72,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from lddaemon.core import robot
+from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.footholds import StepSequence, side_legs
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import PiecewiseQuintic
+from lddaemon.planning.terrain import HeightMap
 
 # Smallest accepted cos of the angle between the crossing direction and the
 # diagonal's normal: below it (path nearly along the line) h = m / cos blows up.
@@ -87,7 +93,9 @@ REST_ACC = 1e-6
 FOUR_LEG = "four_leg"
 
 # Spline components.
-X, Y, Z, YAW = 0, 1, 2, 3
+X, Y, Z, YAW, PITCH, ROLL = range(6)
+DIM = 6
+ANGLES = (YAW, PITCH, ROLL)
 
 
 @dataclass(frozen=True)
@@ -107,16 +115,17 @@ class Phase:
 
 @dataclass(frozen=True)
 class CogStart:
-    """State a COG plan starts from: ``p``, ``v``, ``a`` (4,) each of
-    (x_COG, y_COG, z_trunk, yaw) [m, rad] in W and their rates."""
+    """State a COG plan starts from: ``p``, ``v``, ``a`` (6,) each of
+    (x_COG, y_COG, z_trunk, yaw, pitch, roll) [m, rad] in W and their rates."""
 
     p: np.ndarray
     v: np.ndarray
     a: np.ndarray
 
     @staticmethod
-    def at_rest(c_xy, z_trunk: float, yaw: float) -> CogStart:
-        return CogStart(np.array([c_xy[0], c_xy[1], z_trunk, yaw], dtype=float), np.zeros(4), np.zeros(4))
+    def at_rest(c_xy, z_trunk: float, yaw: float, pitch: float = 0.0, roll: float = 0.0) -> CogStart:
+        return CogStart(np.array([c_xy[0], c_xy[1], z_trunk, yaw, pitch, roll], dtype=float),
+                        np.zeros(DIM), np.zeros(DIM))
 
     @property
     def resting(self) -> bool:
@@ -127,7 +136,7 @@ class CogStart:
 class CogPlan:
     """Output of :func:`plan_cog`.
 
-    ``spline``: PiecewiseQuintic of ``(x_COG, y_COG, z_trunk, yaw)`` [m, rad] in W.
+    ``spline``: PiecewiseQuintic of ``(x_COG, y_COG, z_trunk, yaw, pitch, roll)`` [m, rad] in W.
     ``phases``: tuple of :class:`Phase` covering ``[0, duration]``.
     Per pair n (P pairs): ``dco``, ``so`` (P, 2); ``si`` (P, 2) (SI(n) starts
     pair n; NaN for a pair the plan starts inside); ``diagonals`` (P + 1, 2, 2):
@@ -228,27 +237,31 @@ def diagonals(seq: StepSequence) -> np.ndarray:
 
 
 def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: PlannerConfig,
-             v: float) -> CogPlan:
+             v: float, heightmap: HeightMap | None = None) -> CogPlan:
     """Plan the COG path of ``seq`` (the seven steps; see the module docstring).
 
     ``start``: the state the plan begins in (:meth:`CogStart.at_rest` before a
     walk), ``c_final_xy`` (2,) [m] COG at the end (at rest), ``v`` [m/s] the
-    desired speed.
+    desired speed, ``heightmap`` the ground the trunk's pitch and roll follow (None: the
+    stance feet's plane; :func:`~lddaemon.planning.attitude.trunk_attitude`).
     """
     v = float(v)
     if not v > 0.0:
         raise ValueError(f"speed must be > 0, got {v}")
     cf_xy = np.asarray(c_final_xy, dtype=float)
     stances = seq.stances
-    z_of = [float(np.mean(s[:, 2])) + cfg.trunk_height for s in stances]
+    # Knot values of z, yaw, pitch, roll per stance row.
+    zap = [(float(np.mean(s[:, 2])) + cfg.trunk_height, float(yaw),
+            *trunk_attitude(s, float(yaw), cfg, heightmap)) for s, yaw in zip(stances, seq.yaws, strict=True)]
     groups = seq.groups()
     P = len(groups)
     c0 = start.p[:2]
     if P == 0:  # no step: come to rest over the final point
         d = float(np.hypot(*(cf_xy - c0)))
         T = max(cfg.start_stop_min_duration, 2.0 * d / v)
-        end = [cf_xy[0], cf_xy[1], z_of[0], seq.yaws[0]]
-        spline = PiecewiseQuintic([0.0, T], [start.p, end], [start.v, np.zeros(4)], [start.a, np.zeros(4)])
+        end = [cf_xy[0], cf_xy[1], *zap[0]]
+        rest = np.zeros(DIM)
+        spline = PiecewiseQuintic([0.0, T], [start.p, end], [start.v, rest], [start.a, rest])
         empty = np.zeros((0, 2))
         return CogPlan(spline, (Phase(0.0, T, FOUR_LEG, -1, -1, 0),), empty, empty, empty,
                        np.zeros((0, 2, 2)), np.zeros((0, 2)), cfg.margin(v), v, cfg.sway_speed(v))
@@ -307,13 +320,13 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
     phases: list[Phase] = []
     t = 0.0
 
-    def knot(dt, xy, vxy, z, yaw):
+    def knot(dt, xy, vxy, row):
         nonlocal t
         t += dt
         T_.append(t)
-        Pk.append(np.array([xy[0], xy[1], z, yaw]))
-        Vk.append(np.array([vxy[0], vxy[1], 0.0, 0.0]))
-        Ak.append(np.zeros(4))
+        Pk.append(np.array([xy[0], xy[1], *zap[row]]))
+        Vk.append(np.array([vxy[0], vxy[1], 0.0, 0.0, 0.0, 0.0]))
+        Ak.append(np.zeros(DIM))
 
     resting = start.resting and len(groups[0]) == 2
     if resting:
@@ -321,7 +334,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         dt = _rest_segment_duration(d, v, float((si_all[0] - c0) @ fwd[0]), float(vel[0] @ fwd[0]),
                                     cfg.start_stop_min_duration)
         phases.append(Phase(0.0, dt, FOUR_LEG, -1, -1, 0))
-        knot(dt, si_all[0], vel[0], z_of[0], seq.yaws[0])
+        knot(dt, si_all[0], vel[0], 0)
     pair_segments = []  # (t_SI, t_SO, steps) per pair
     for n, steps in enumerate(groups):
         a_xy = Pk[-1][:2]
@@ -331,16 +344,16 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         t_min = cfg.swing_min_duration * len(steps)
         ts = _segment_duration(a_xy, so, f_mean, alpha[n] * v, v, t_min)
         pair_segments.append((t, t + ts, steps))
-        knot(ts, so, vel[n + 1], z_of[last[n]], yaw_x[n + 1])
+        knot(ts, so, vel[n + 1], last[n])
         if n < P - 1:
             t4 = _segment_duration(so, si_all[n + 1], fwd[n + 1], alpha_x[n + 1] * v, v,
                                    cfg.four_leg_min_duration)
-            knot(t4, si_all[n + 1], vel[n + 1], z_of[last[n]], yaw_x[n + 1])
+            knot(t4, si_all[n + 1], vel[n + 1], last[n])
     d = float(np.hypot(*(cf_xy - so_all[P])))
     knot(_rest_segment_duration(d, v, float((cf_xy - so_all[P]) @ fwd[P]), float(vel[P] @ fwd[P]),
                                 cfg.start_stop_min_duration),
-         cf_xy, (0.0, 0.0), z_of[-1], yaw_x[P])
-    _yaw_rates(T_, Pk, Vk)
+         cf_xy, (0.0, 0.0), last[P - 1])
+    _angle_rates(T_, Pk, Vk)
     spline = PiecewiseQuintic(T_, Pk, Vk, Ak)
 
     # Step 7: split each three-leg segment at t_s / 2, checked against both triangles.
@@ -369,11 +382,13 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
                    cfg.sway_speed(alpha[0] * v))
 
 
-def _yaw_rates(T_, Pk, Vk) -> None:
-    """Yaw rate at the inner knots: the central difference of the knot yaws (C2 with the
-    knots' zero yaw acceleration); the ends keep theirs (start state, rest)."""
+def _angle_rates(T_, Pk, Vk) -> None:
+    """Yaw, pitch and roll rates at the inner knots: the central differences of the knot
+    angles (C2 with the knots' zero angular accelerations); the ends keep theirs (start
+    state, rest)."""
     for k in range(1, len(T_) - 1):
-        Vk[k][YAW] = (Pk[k + 1][YAW] - Pk[k - 1][YAW]) / (T_[k + 1] - T_[k - 1])
+        for i in ANGLES:
+            Vk[k][i] = (Pk[k + 1][i] - Pk[k - 1][i]) / (T_[k + 1] - T_[k - 1])
 
 
 # Time step [s] of the feasibility scan in :func:`split_times`.

@@ -9,7 +9,9 @@ this module holds the step sequence type and the foothold search.
 Foothold selection (height map)
 -------------------------------
 Around each nominal foothold, candidates on a grid of ``foothold_search_step``
-within ``foothold_search_radius`` get the cost::
+within ``foothold_search_radius``, and beyond it a band along the heading up to
+``foothold_search_along`` ahead and behind (a step shortened or lengthened
+over a gap, onto a barrier, off an edge), get the cost::
 
     J = w_slope * slope + w_roughness * roughness + w_edge * edge + w_distance * |p - p_nominal|
 
@@ -18,7 +20,10 @@ within ``foothold_search_radius`` get the cost::
 rejected, and so are the unreachable ones: the leg must reach the foothold by
 IK from the planned trunk poses at both ends of the foot's stance, the trunk
 ``trunk_height`` above the mean foot height of the stance with the candidate
-(as the COG plan puts it). The cheapest candidate wins.
+and tilted with its feet (as the COG plan puts it,
+:func:`~lddaemon.planning.attitude.trunk_attitude`), and its lower leg must
+stay ``shank_clearance`` above the height map (:func:`leg_fits`). The cheapest
+candidate wins.
 """
 
 from __future__ import annotations
@@ -30,7 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from lddaemon.core import robot
-from lddaemon.model.leg_ik import UnreachableError, leg_ik
+from lddaemon.model.leg_ik import UnreachableError, leg_ik, shank_top_fk
+from lddaemon.planning.attitude import rotation_zyx, trunk_attitude
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.terrain import HeightMap
 
@@ -107,49 +113,96 @@ def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray,
             + cfg.w_distance * np.linalg.norm(xy - xy_nominal, axis=1)), z
 
 
-def reachable(leg: int, p_WF: np.ndarray, trunk_poses) -> bool:
+# Points along the shank capsule's axis, foot centre (0) to its upper end (1), kept above
+# the ground.
+SHANK_SAMPLES = (0.3, 0.5, 0.75, 1.0)
+
+
+def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = None,
+             clearance: float = 0.0) -> bool:
     """True if ``leg`` reaches foot centre ``p_WF`` (3,) [m, W] from each trunk pose
-    ``(x, y, z, yaw)`` [m, rad] (level trunk)."""
+    ``(x, y, z, yaw, pitch, roll)`` [m, rad] (Z-Y-X angles) and, with a height map
+    ``hm``, its lower leg (the shank capsule, radius ``robot.SHANK_RADIUS``) stays
+    ``clearance`` [m] above the ground: a hind foot close to the face of a step up,
+    or a front foot just past the edge of a step down, would rest its shank on the edge."""
     try:
-        for x, y, z, yaw in trunk_poses:
-            c, s = math.cos(yaw), math.sin(yaw)
-            dx, dy, dz = p_WF[0] - x, p_WF[1] - y, p_WF[2] - z
-            leg_ik(leg, np.array([c * dx + s * dy, -s * dx + c * dy, dz]))
+        for x, y, z, yaw, pitch, roll in trunk_poses:
+            R = rotation_zyx(yaw, pitch, roll)
+            d = (p_WF[0] - x, p_WF[1] - y, p_WF[2] - z)
+            q = leg_ik(leg, np.array([R[0][i] * d[0] + R[1][i] * d[1] + R[2][i] * d[2] for i in range(3)]))
+            if hm is None:
+                continue
+            k = np.asarray(R) @ shank_top_fk(leg, q) + (x, y, z)
+            pts = p_WF + np.outer(SHANK_SAMPLES, k - p_WF)
+            if np.any(hm.height_at(pts[:, :2]) > pts[:, 2] - robot.SHANK_RADIUS - clearance):
+                return False
     except UnreachableError:
         return False
     return True
 
 
+# A candidate must advance the foot by this fraction of its nominal step (if that step is
+# longer than MIN_ADVANCE_STEP [m]; a turn in place moves the feet less).
+MIN_ADVANCE = 0.25
+MIN_ADVANCE_STEP = 0.01
+
+
 @functools.lru_cache(maxsize=4)
-def _search_grid(radius: float, step: float) -> np.ndarray:
-    """Candidate offsets (K, 2) [m]: a grid of ``step`` within ``radius`` of the nominal foothold."""
+def _search_grid(radius: float, step: float, along: float) -> np.ndarray:
+    """Candidate offsets (K, 2) [m] in the heading frame (x forward): a grid of ``step``
+    within ``radius`` of the nominal foothold, then a band of ``2 step`` spacing up to
+    ``along`` ahead and behind, ``radius`` wide."""
     n = int(math.floor(radius / step))
-    return np.array([(i * step, j * step) for i in range(-n, n + 1) for j in range(-n, n + 1)
-                     if (i * step) ** 2 + (j * step) ** 2 <= radius * radius + 1e-12])
+    disc = [(i * step, j * step) for i in range(-n, n + 1) for j in range(-n, n + 1)
+            if (i * step) ** 2 + (j * step) ** 2 <= radius * radius + 1e-12]
+    coarse = 2.0 * step
+    m, w = int(math.floor(along / coarse)), int(math.floor(radius / coarse))
+    band = [(i * coarse, j * coarse) for i in range(-m, m + 1) for j in range(-w, w + 1)
+            if abs(i * coarse) > radius + 1e-12]
+    return np.array(disc + band)
 
 
 def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_yaw, z_trunk_above: float,
-                    cfg: PlannerConfig, z_other_feet=None) -> np.ndarray:
+                    cfg: PlannerConfig, other_feet=None, p_from=None) -> np.ndarray:
     """Best foot centre (3,) [m] in W near ``xy_nominal`` (see the module docstring).
 
     ``trunk_xy_yaw``: trunk poses (k, 3) ``(x, y, yaw)`` [m, rad] from which the
-    foothold must be reachable, the trunk ``z_trunk_above`` [m] above the foot centre, or, with
-    ``z_other_feet`` (the other three foot-centre heights [m]), above the mean
-    foot height with the candidate, as the COG plan puts the trunk (a foot in
-    a valley then needs a longer leg).
+    foothold must be reachable (the search band runs along the last one's yaw), the
+    trunk ``z_trunk_above`` [m] above the foot centre and level, or, with
+    ``other_feet`` (3, 3) [m, W] (the other three foot centres), above the mean foot
+    height with the candidate and tilted with those four feet, as the COG plan puts
+    the trunk (a foot in a valley then needs a longer leg). ``p_from`` (3,) [m, W]: where
+    the foot stands now; a candidate must then advance it by at least MIN_ADVANCE of the
+    nominal step (a band candidate behind it would only mark time).
     """
-    xy = xy_nominal + _search_grid(cfg.foothold_search_radius, cfg.foothold_search_step)
+    c, s = math.cos(trunk_xy_yaw[-1][2]), math.sin(trunk_xy_yaw[-1][2])
+    grid = _search_grid(cfg.foothold_search_radius, cfg.foothold_search_step, cfg.foothold_search_along)
+    xy = xy_nominal + grid @ np.array([[c, s], [-s, c]])
     cost, z = foothold_cost(hm, xy, xy_nominal, cfg)
     z = z + robot.FOOT_RADIUS
+    if p_from is not None:
+        d = xy_nominal - np.asarray(p_from, dtype=float)[:2]
+        n = float(np.hypot(*d))
+        if n > MIN_ADVANCE_STEP:
+            cost = np.where((xy - p_from[:2]) @ (d / n) >= MIN_ADVANCE * n, cost, np.inf)
     reason = "every candidate costs more than max_foothold_cost"
+    others = None if other_feet is None else np.asarray(other_feet, dtype=float).reshape(3, 3)
+    if others is not None:  # the trunk's tilt over the stance with the nominal foothold
+        # (a candidate moves the stance's centre by a quarter of its offset at most)
+        nominal = np.vstack([others, [*xy_nominal, float(others[:, 2].mean())]])
+        attitudes = [trunk_attitude(nominal, t[2], cfg, hm) for t in trunk_xy_yaw]
     # Cheapest first (a stable sort keeps the grid order among equal costs); the
     # first reachable one is the best.
     for k in np.argsort(cost, kind="stable"):
         if cost[k] > cfg.max_foothold_cost:
             break
         p = np.array([xy[k, 0], xy[k, 1], z[k]])
-        z_feet = z[k] if z_other_feet is None else (float(np.sum(z_other_feet)) + z[k]) / robot.NUM_LEGS
-        if reachable(leg, p, [(t[0], t[1], z_feet + z_trunk_above, t[2]) for t in trunk_xy_yaw]):
+        if others is None:
+            poses = [(t[0], t[1], z[k] + z_trunk_above, t[2], 0.0, 0.0) for t in trunk_xy_yaw]
+        else:
+            z_trunk = (float(others[:, 2].sum()) + z[k]) / robot.NUM_LEGS + z_trunk_above
+            poses = [(t[0], t[1], z_trunk, t[2], *a) for t, a in zip(trunk_xy_yaw, attitudes, strict=True)]
+        if leg_fits(leg, p, poses, hm, cfg.shank_clearance):
             return p
-        reason = "acceptable candidates are out of reach"
+        reason = "acceptable candidates are out of reach or put the lower leg on the ground"
     raise NoFootholdError(leg, np.array([*xy_nominal, 0.0]), reason)

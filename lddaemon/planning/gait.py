@@ -253,13 +253,14 @@ def _pair_footholds(pair, y, y_prev, stance, nominal_B, z_flat, cfg, heightmap):
     R = rot2(y[2])
     ahead = y + (y - y_prev)
     trunk = [(y_prev[0], y_prev[1], y_prev[2]), (ahead[0], ahead[1], ahead[2])]
-    z_feet = stance[:, 2].copy()
+    feet = stance.copy()
     for leg in pair:
         xy = y[:2] + R @ nominal_B[leg, :2]
         if heightmap is None:
             p = np.array([xy[0], xy[1], z_flat])
         else:
-            p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg, np.delete(z_feet, leg))
-        z_feet[leg] = p[2]
+            others = np.delete(feet, leg, axis=0)
+            p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg, others, stance[leg])
+        feet[leg] = p
         out.append((leg, p))
     return out

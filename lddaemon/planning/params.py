@@ -21,7 +21,10 @@ class PlannerConfig:
     Step sequence: ``step_length`` [m] forward advance of each foot per crawl
     cycle; nominal foot rectangle relative to the trunk origin, ``stance_length``
     [m] (front-hind foot distance) and ``stance_width`` [m] (left-right);
-    ``trunk_height`` [m] trunk origin above the mean foot-centre height.
+    ``trunk_height`` [m] trunk origin above the mean foot-centre height;
+    ``trunk_tilt_gain`` fraction of the stance feet's plane slope the trunk's
+    pitch and roll follow (:mod:`lddaemon.planning.attitude`; 0: level trunk),
+    at most ``max_trunk_tilt_deg`` [deg].
 
     Stepping (:mod:`lddaemon.planning.gait`): ``lateral_step_length`` [m]
     sideways advance per crawl cycle; ``turn_step_deg`` [deg] yaw per crawl
@@ -51,10 +54,12 @@ class PlannerConfig:
     ``terrain_profile_samples`` samples of the profile.
 
     Foothold search (only with a height map): ``foothold_search_radius`` [m],
-    ``foothold_search_step`` [m] candidate grid spacing, ``foot_patch_radius``
+    ``foothold_search_step`` [m] candidate grid spacing, ``foothold_search_along``
+    [m] reach of the coarser band of candidates ahead and behind, ``foot_patch_radius``
     [m] patch for roughness and edges; cost weights ``w_slope`` [1/(m/m)],
     ``w_roughness`` [1/m], ``w_edge`` [1/m], ``w_distance`` [1/m];
-    ``max_foothold_cost`` candidates above it are rejected.
+    ``max_foothold_cost`` candidates above it are rejected; ``shank_clearance`` [m]
+    least height of a stance leg's lower leg above the ground.
     """
 
     m_s: float
@@ -63,6 +68,8 @@ class PlannerConfig:
     stance_length: float
     stance_width: float
     trunk_height: float
+    trunk_tilt_gain: float
+    max_trunk_tilt_deg: float
     lateral_step_length: float
     turn_step_deg: float
     turn_toward_goal_m: float
@@ -80,12 +87,14 @@ class PlannerConfig:
     terrain_profile_samples: int
     foothold_search_radius: float
     foothold_search_step: float
+    foothold_search_along: float
     foot_patch_radius: float
     w_slope: float
     w_roughness: float
     w_edge: float
     w_distance: float
     max_foothold_cost: float
+    shank_clearance: float
 
     def __post_init__(self):
         for f in fields(self):
@@ -100,12 +109,17 @@ class PlannerConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "m_s", "g",
-                     "swing_clearance", "swing_step_height", "foothold_search_radius", "w_slope",
-                     "w_roughness", "w_edge", "w_distance", "max_foothold_cost"):
+                     "swing_clearance", "swing_step_height", "foothold_search_radius",
+                     "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",
+                     "max_foothold_cost", "shank_clearance"):
             if getattr(self, name) < 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if self.m_s == 0.0 and self.g != 0.0:
             raise ValueError("m_s must be > 0 when g != 0 (sway boundary condition divides by m_s)")
+        if not 0.0 <= self.trunk_tilt_gain <= 1.0:
+            raise ValueError(f"trunk_tilt_gain must be in [0, 1], got {self.trunk_tilt_gain}")
+        if not 0.0 <= self.max_trunk_tilt_deg < 90.0:
+            raise ValueError(f"max_trunk_tilt_deg must be in [0, 90), got {self.max_trunk_tilt_deg}")
         if not 0.0 < self.swing_lift_fraction < 0.5:
             raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
         if not 0.5 <= self.swing_move_delay <= 1.0:

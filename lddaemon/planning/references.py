@@ -24,14 +24,15 @@ leg pulls the trunk back as it moves forward. The trunk height is the COG
 spline's z component (trunk origin height). ``tests/planning`` measures the
 remaining error against Pinocchio's COM.
 
-Orientation: the trunk stays level and turns about z of W by the spline's
-yaw psi: ``R_WB = Rz(psi)``, ``w_WB = (0, 0, psi')``, ``dw_WB = (0, 0, psi'')``
-(equal in W and B).
+Orientation: the spline's Z-Y-X angles, ``R_WB = Rz(yaw) Ry(pitch) Rx(roll)``
+(:mod:`.attitude`: yaw as planned, pitch and roll with the plane of the stance
+feet), ``w_WB`` and ``dw_WB`` from the angles' rates
+(:func:`~lddaemon.planning.attitude.body_rates_zyx`).
 
 Joint references are exact IK of the planned feet in B
 (:mod:`lddaemon.model.leg_ik`), their rates and accelerations from the leg
 Jacobians: ``qd = J^-1 v_BF_B``, ``qdd = J^-1 (a_BF_B - Jdot qd)``, with
-``r = R^T (p_WF - p_WB)``::
+``r = R^T (p_WF - p_WB)`` and ``w``, ``dw`` in B::
 
     v_BF_B = R^T (v_WF - v_WB) - w x r
     a_BF_B = R^T (a_WF - a_WB) - 2 w x v_BF_B - w x (w x r) - dw x r
@@ -67,12 +68,13 @@ import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik_motion_clamped
-from lddaemon.planning.cog import FOUR_LEG, YAW, CogPlan, CogStart, plan_cog
+from lddaemon.planning.attitude import body_rates_zyx, rotation_zyx, trunk_attitude
+from lddaemon.planning.cog import FOUR_LEG, PITCH, ROLL, YAW, CogPlan, CogStart, plan_cog
 from lddaemon.planning.footholds import StepSequence, nominal_feet_B
 from lddaemon.planning.gait import StepPlan, Target, plan_steps
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
-from lddaemon.planning.swing import SwingTrajectory
+from lddaemon.planning.swing import SwingTrajectory, shank_offset
 from lddaemon.planning.terrain import HeightMap
 
 
@@ -189,7 +191,8 @@ class WalkPlan:
             ph = next(p for p in self.cog.phases if p.step == step and p.swing_leg >= 0)
             leg = ph.swing_leg
             sw = SwingTrajectory(self.steps.stances[step][leg], self.steps.stances[step + 1][leg],
-                                 ph.t0, ph.t1 - ph.t0, self.config, self.heightmap)
+                                 ph.t0, ph.t1 - ph.t0, self.config, self.heightmap,
+                                 shank_offset(leg, float(self.steps.yaws[step + 1]), self.config))
             self._swings[step] = sw
         return sw
 
@@ -226,11 +229,13 @@ class WalkPlan:
         # cost more than the arithmetic (this runs every tick).
         feet_l, v_l, a_l = feet.tolist(), v_f.tolist(), a_f.tolist()
         p_B, v_B, a_B = _trunk(c, feet_l), _trunk(cd, v_l), _trunk(cdd, a_l)
-        yaw, w, dw = float(c[YAW]), float(cd[YAW]), float(cdd[YAW])
-        cy, sy = math.cos(yaw), math.sin(yaw)
+        angles = (float(c[YAW]), float(c[PITCH]), float(c[ROLL]))
+        R = rotation_zyx(*angles)
+        w_B, dw_B = body_rates_zyx(angles, (float(cd[YAW]), float(cd[PITCH]), float(cd[ROLL])),
+                                   (float(cdd[YAW]), float(cdd[PITCH]), float(cdd[ROLL])))
         q, qd, qdd = [], [], []
         for leg in range(robot.NUM_LEGS):
-            r, vr, ar = _in_trunk(cy, sy, w, dw, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
+            r, vr, ar = _in_trunk(R, w_B, dw_B, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
                                   _minus(a_l[leg], a_B))
             # A foothold out of reach (terrain lower than planned) stretches the leg
             # towards it instead of failing the tick.
@@ -238,9 +243,9 @@ class WalkPlan:
             q += ql
             qd += qdl
             qdd += qddl
-        R = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-        return Reference(t, np.array(p_B), R, np.array(v_B), np.array([0.0, 0.0, w]), np.array(a_B),
-                         np.array([0.0, 0.0, dw]), np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
+        Rm = np.array(R)
+        return Reference(t, np.array(p_B), Rm, np.array(v_B), Rm @ w_B, np.array(a_B),
+                         Rm @ dw_B, np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
                          ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd))
 
     def _feet(self, t: float, ph, swing_map=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -330,16 +335,30 @@ def _map_swing(swing_map, s: float, ds: float, p, v, a) -> None:
     v[:2] += W * dv + dW * d
 
 
-def _in_trunk(c: float, s: float, w: float, dw: float, x, xd, xdd):
-    """``r = R^T x`` and its first two derivatives in B for ``R = Rz(yaw)`` (``c, s`` its
-    cos and sin) turning at ``w`` [rad/s] with ``dw`` [rad/s^2] (see the module docstring)."""
-    rx, ry = c * x[0] + s * x[1], -s * x[0] + c * x[1]
-    ux, uy = c * xd[0] + s * xd[1], -s * xd[0] + c * xd[1]  # R^T xd
-    vx, vy = ux + w * ry, uy - w * rx  # - w x r, w = (0, 0, w)
-    gx, gy = c * xdd[0] + s * xdd[1], -s * xdd[0] + c * xdd[1]
-    ax = gx + 2.0 * w * vy + w * w * rx + dw * ry
-    ay = gy - 2.0 * w * vx + w * w * ry - dw * rx
-    return (rx, ry, x[2]), (vx, vy, xd[2]), (ax, ay, xdd[2])
+def _in_trunk(R: list, w, dw, x, xd, xdd):
+    """``r = R^T x`` and its first two derivatives in B for a trunk ``R`` (rows, nested
+    lists) turning at ``w`` [rad/s] with ``dw`` [rad/s^2] (both in B; see the module
+    docstring)."""
+    rx, ry, rz = _transpose_times3(R, x)
+    ux, uy, uz = _transpose_times3(R, xd)
+    gx, gy, gz = _transpose_times3(R, xdd)
+    wx, wy, wz = w
+    # v = R^T xd - w x r
+    vx, vy, vz = ux - (wy * rz - wz * ry), uy - (wz * rx - wx * rz), uz - (wx * ry - wy * rx)
+    # a = R^T xdd - 2 w x v - w x (w x r) - dw x r
+    cx, cy, cz = wy * rz - wz * ry, wz * rx - wx * rz, wx * ry - wy * rx  # w x r
+    ax = gx - 2.0 * (wy * vz - wz * vy) - (wy * cz - wz * cy) - (dw[1] * rz - dw[2] * ry)
+    ay = gy - 2.0 * (wz * vx - wx * vz) - (wz * cx - wx * cz) - (dw[2] * rx - dw[0] * rz)
+    az = gz - 2.0 * (wx * vy - wy * vx) - (wx * cy - wy * cx) - (dw[0] * ry - dw[1] * rx)
+    return (rx, ry, rz), (vx, vy, vz), (ax, ay, az)
+
+
+def _transpose_times3(R: list, x) -> tuple[float, float, float]:
+    """``R^T x`` for ``R`` as rows (nested lists) and ``x`` three floats."""
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    x0, x1, x2 = x
+    return (r00 * x0 + r10 * x1 + r20 * x2, r01 * x0 + r11 * x1 + r21 * x2,
+            r02 * x0 + r12 * x1 + r22 * x2)
 
 
 def _trunk(c: np.ndarray, feet: list) -> tuple[float, float, float]:
@@ -389,10 +408,7 @@ def generalized_reference(ref: Reference, ordering: robot.JointOrdering,
 
 def _transpose_times(R: list, x: np.ndarray) -> tuple[float, float, float]:
     """``R^T x`` for ``R`` given as rows (nested lists) and ``x`` (3,), in floats."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
-    x0, x1, x2 = x.tolist()
-    return (r00 * x0 + r10 * x1 + r20 * x2, r01 * x0 + r11 * x1 + r21 * x2,
-            r02 * x0 + r12 * x1 + r22 * x2)
+    return _transpose_times3(R, x.tolist())
 
 
 def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
@@ -441,7 +457,7 @@ def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, confi
                     other_yaw=other_yaw, **({} if reached_tol is None else {"reached_tol": reached_tol}))
     steps = sp.steps
     final = steps.stances[-1]
-    cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v)
+    cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap)
     return WalkPlan(steps, cog, config, heightmap, sp)
 
 
@@ -452,7 +468,8 @@ def plan_to_goal(p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, goal, config: P
     p_WF = np.asarray(p_WF, dtype=float).reshape(robot.NUM_LEGS, 3)
     c0 = com_from_trunk(np.asarray(p_WB[:2], dtype=float), p_WF[:, :2].sum(axis=0))
     target = Target(tuple(float(g) for g in goal))
-    return plan_walk(p_WF, CogStart.at_rest(c0, float(p_WB[2]), yaw), robot.CRAWL_SWING_ORDER[0],
+    start = CogStart.at_rest(c0, float(p_WB[2]), yaw, *trunk_attitude(p_WF, yaw, config))
+    return plan_walk(p_WF, start, robot.CRAWL_SWING_ORDER[0],
                      lambda _j: target, config, v, heightmap, max_pairs)
 
 

@@ -18,7 +18,13 @@ acceleration, so the trajectory is C2, and the foot is at rest (zero velocity
 
 Clearance: the terrain profile under the straight line p0 -> p1 (sampled from
 the height map, or the straight ground line on flat ground) is replaced by its
-upper convex hull ``H(u)``. The top height ``Z`` is the smallest value with
+upper convex hull ``H(u)``. With a height map the profile first takes in the
+lower leg: the shank rises from the foot at an angle (ahead of a hind foot, its
+knee forward; behind a front foot), and would meet the edge of a step or a log
+that the foot sphere clears. Each inner sample is raised so that the shank's
+axis, placed as in the nominal stance (:func:`shank_offset`) and thickened by
+its radius, clears the ground under it as the foot clears its own.
+The top height ``Z`` is the smallest value with
 ``z(s) >= H(u(s)) + FOOT_RADIUS + swing_clearance`` for every s at which the
 foot moves horizontally (``0 < u < 1``), checked on a dense grid of s, and
 at least ``swing_step_height`` above the higher end (the margin for
@@ -32,15 +38,36 @@ of being pushed down through the obstacle.
 
 from __future__ import annotations
 
+import functools
+import math
+
 import numpy as np
 
 from lddaemon.core import robot
+from lddaemon.model.leg_ik import leg_ik, shank_top_fk
+from lddaemon.planning.footholds import nominal_feet_B
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
 from lddaemon.planning.terrain import HeightMap
 
 # Samples of s on which the clearance is imposed (denser than the hull's kinks).
 CLEARANCE_SAMPLES = 401
+
+
+@functools.lru_cache(maxsize=16)
+def _shank_offset_B(leg: int, cfg: PlannerConfig) -> tuple[float, float, float]:
+    """Upper end of the shank's axis minus the foot centre (3,) [m] in B, in the nominal stance."""
+    foot = nominal_feet_B(cfg)[leg]
+    return tuple(float(v) for v in shank_top_fk(leg, leg_ik(leg, foot)) - foot)
+
+
+def shank_offset(leg: int, yaw: float, cfg: PlannerConfig) -> np.ndarray:
+    """Upper end of ``leg``'s shank axis relative to its foot centre (3,) [m] in W, for a
+    level trunk with yaw ``yaw`` [rad] in the nominal stance (about 6.6 cm along the
+    heading, ahead for a hind leg and behind for a front one, and 5 cm up)."""
+    x, y, z = _shank_offset_B(leg, cfg)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([c * x - s * y, s * x + c * y, z])
 
 
 def upper_hull(u: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -58,12 +85,17 @@ def upper_hull(u: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return u[hull], z[hull]
 
 
-def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap | None):
+def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap | None,
+                    shank: np.ndarray | None = None):
     """(u (n',), ground z (n',)) under the line p0 -> p1; the ends are the feet's ground points.
 
     With a height map the profile is sampled at least every half cell, so that
     the hull of the samples bounds the bilinear surface (up to its curvature
-    inside a cell).
+    inside a cell). ``shank`` (3,) [m, W]: the upper end of the shank's axis
+    relative to the foot centre (:func:`shank_offset`); each sample, the ends
+    included (the foot starts and ends moving across there), is then at least
+    the foot-ground height at which that axis, thickened by the shank's radius,
+    clears the ground under it (see the module docstring).
     """
     if heightmap is not None:
         length = float(np.linalg.norm(p1[:2] - p0[:2]))
@@ -76,18 +108,38 @@ def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap
         xy = p0[:2] + (p1[:2] - p0[:2]) * u[:, None]
         z = np.asarray(heightmap.height_at(xy), dtype=float)
         z[0], z[-1] = max(z[0], ground0), max(z[-1], ground1)
+        if shank is not None:  # the ends too: the foot starts across where its shank is
+            z = np.maximum(z, _shank_floor(xy, shank, heightmap))
     return u, z
+
+
+# Points along the shank's axis at which the ground is compared (fractions of its length).
+SHANK_PROFILE_SAMPLES = np.linspace(0.25, 1.0, 4)
+
+
+def _shank_floor(xy: np.ndarray, shank: np.ndarray, hm: HeightMap) -> np.ndarray:
+    """(N,) [m] the least ground height under feet at ``xy`` (N, 2) for which their shanks
+    (offset ``shank`` (3,), radius robot.SHANK_RADIUS, vertically thicker by the axis'
+    slope) clear the ground by as much as the foot sphere does."""
+    f = SHANK_PROFILE_SAMPLES
+    horizontal = float(np.hypot(shank[0], shank[1]))
+    thick = robot.SHANK_RADIUS * math.hypot(1.0, shank[2] / horizontal) if horizontal > 0 else 0.0
+    pts = xy[:, None, :] + f[None, :, None] * shank[None, None, :2]
+    ground = np.asarray(hm.height_at(pts.reshape(-1, 2))).reshape(len(xy), len(f))
+    # foot ground z_g: axis at z_g + FOOT_RADIUS + f dz must stay thick above the ground.
+    return np.max(ground - f[None, :] * shank[2] + thick - robot.FOOT_RADIUS, axis=1)
 
 
 class SwingTrajectory:
     """Foot centre trajectory of one swing (see the module docstring).
 
     ``p0``, ``p1`` (3,) [m] lift-off and touch-down foot centres in W; ``t0``
-    [s] lift-off time, ``T`` [s] duration.
+    [s] lift-off time, ``T`` [s] duration; ``shank`` (3,) [m, W] the leg's
+    :func:`shank_offset` (None: the foot sphere alone clears the terrain).
     """
 
     def __init__(self, p0, p1, t0: float, T: float, cfg: PlannerConfig,
-                 heightmap: HeightMap | None = None):
+                 heightmap: HeightMap | None = None, shank: np.ndarray | None = None):
         self.p0 = np.asarray(p0, dtype=float).copy()
         self.p1 = np.asarray(p1, dtype=float).copy()
         self.t0, self.T = float(t0), float(T)
@@ -96,7 +148,7 @@ class SwingTrajectory:
         self.clearance = cfg.swing_clearance
         self.step_height = cfg.swing_step_height
         self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
-        u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
+        u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
         self.Z = self._top_height()
 

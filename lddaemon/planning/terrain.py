@@ -75,6 +75,17 @@ class HeightMap:
              + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
         return float(z) if np.ndim(z) == 0 else z
 
+    def normal_at(self, xy) -> np.ndarray:
+        """Unit ground normals (N, 3) in W at points ``xy`` (N, 2) [m], from central
+        differences of the height over one cell."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        d = self.resolution
+        h = self.height_at(np.concatenate([xy + (d, 0.0), xy - (d, 0.0), xy + (0.0, d), xy - (0.0, d)]))
+        n = len(xy)
+        gx, gy = (h[:n] - h[n:2 * n]) / (2.0 * d), (h[2 * n:3 * n] - h[3 * n:]) / (2.0 * d)
+        normal = np.stack([-gx, -gy, np.ones(n)], axis=1)
+        return normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
     def measures(self, xy, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Ground measures at points ``xy`` (N, 2) [m], from one batched lookup (the foothold
         search's cost, evaluated for every candidate at every replanning):

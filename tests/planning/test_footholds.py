@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from lddaemon.core import robot
+from lddaemon.model.leg_ik import leg_ik, shank_top_fk
 from lddaemon.planning.footholds import NoFootholdError, select_foothold
 from lddaemon.planning.terrain import HeightMap
 
@@ -48,3 +49,49 @@ def test_walk_on_a_height_map_reaches_the_goal(cfg):
     assert np.all(np.linalg.norm(final[:, :2] - (p_WF[:, :2] + [0.24, 0]), axis=1)
                   <= cfg.foothold_search_radius)
     np.testing.assert_allclose(final[:, 2], hm.height_at(final[:, :2]) + robot.FOOT_RADIUS, atol=1e-12)
+
+
+def terrain(fill) -> HeightMap:
+    """A 1.2 m square height map (5 mm cells) with heights ``fill(xs)`` along x."""
+    hm = HeightMap.flat(0.0, center=(0.4, 0.0), size=1.2, resolution=0.005)
+    xs = hm.origin[0] + np.arange(hm.heights.shape[1]) * hm.resolution
+    return HeightMap(hm.origin, hm.resolution, np.tile(fill(xs), (hm.heights.shape[0], 1)))
+
+
+def shank_height_above_ground(leg, p, trunk, hm) -> float:
+    """Least height [m] of the shank capsule's surface (its axis, 50 points) above the
+    ground, the leg placed by IK from a level trunk at ``trunk`` (x, y, z, yaw = 0)."""
+    q = leg_ik(leg, p - np.asarray(trunk))
+    k = shank_top_fk(leg, q) + trunk
+    pts = p + np.outer(np.linspace(0.2, 1.0, 50), k - p)
+    return float(np.min(pts[:, 2] - robot.SHANK_RADIUS - hm.height_at(pts[:, :2])))
+
+
+def test_a_hind_foot_keeps_its_shank_off_the_face_of_a_step_up(cfg):
+    """The hind knee points forward: a foot 2 cm before a 5 cm step would rest its shank
+    on the edge (its foot patch is flat: the edge measure alone accepts it)."""
+    hm = terrain(lambda xs: np.where(xs >= 0.45, 0.05, 0.0))
+    nominal, trunk_xy = np.array([0.43, 0.075]), (0.53, 0.0, 0.0)
+    trunk = np.array([0.53, 0.0, robot.FOOT_RADIUS + cfg.trunk_height])
+    assert shank_height_above_ground(robot.HL, np.array([0.43, 0.075, robot.FOOT_RADIUS]), trunk, hm) < 0.0
+    p = select_foothold(robot.HL, nominal, hm, [trunk_xy], cfg.trunk_height, cfg)
+    trunk[2] = p[2] + cfg.trunk_height
+    clear = shank_height_above_ground(robot.HL, p, trunk, hm)
+    print(f"foothold x = {p[0]:.3f} m, z = {p[2]:.3f} m; lower leg {1e3 * clear:.1f} mm above the ground")
+    # The planner samples the shank at 4 points against a 5 mm clearance; 50 points here
+    # see at most the ground between them, on a 5 mm grid.
+    assert clear >= 0.0
+
+
+def test_a_foothold_in_a_gap_moves_along_the_heading(cfg):
+    """A nominal foothold in the middle of a 15 cm gap, 20 cm deep (out of reach with the
+    other feet on the platform): the candidates of the search band ahead or behind,
+    beyond the search radius, find ground."""
+    hm = terrain(lambda xs: np.where((xs > 0.35) & (xs < 0.50), -0.2, 0.0))
+    nominal = np.array([0.425, 0.075])
+    others = np.delete(standing(cfg, 0.33)[0], robot.FL, axis=0)
+    p = select_foothold(robot.FL, nominal, hm, [(0.33, 0.0, 0.0)], cfg.trunk_height, cfg, others)
+    assert p[0] <= 0.35 - cfg.foot_patch_radius + 1e-9 or p[0] >= 0.50 + cfg.foot_patch_radius - 1e-9
+    assert p[2] == pytest.approx(robot.FOOT_RADIUS)
+    assert abs(p[1] - nominal[1]) <= cfg.foothold_search_radius + 1e-12
+    assert abs(p[0] - nominal[0]) <= cfg.foothold_search_along + 1e-12

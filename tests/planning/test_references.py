@@ -12,6 +12,7 @@ from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk
 from lddaemon.planning.gait import Target
+from lddaemon.planning.terrain import HeightMap
 
 from .conftest import SPEED, course, standing
 
@@ -30,14 +31,45 @@ FD_TOL_QDD = 1e-2  # [rad/s^2]
 DISTANCE = 0.24
 
 
-# A walk straight ahead, and one that turns and side-steps onto a goal.
-PLANS = {"straight": (DISTANCE, 0.0, 0.0), "turning": (0.3, 0.2, math.radians(60.0))}
+
+
+def ramp() -> HeightMap:
+    """A ramp rising along x from x = 0.05 (0.15 m/m) whose side slope grows with x (up to
+    0.1 m/m): the stance plane changes with every step, so the trunk pitches and rolls."""
+    hm = HeightMap.flat(0.0, center=(0.5, 0.0), size=2.0, resolution=0.01)
+    n = hm.heights.shape[0]
+    x = hm.origin[0] + hm.resolution * np.arange(n)
+    y = hm.origin[1] + hm.resolution * np.arange(n)
+    X, Y = np.meshgrid(x, y)
+    return HeightMap(hm.origin, hm.resolution,
+                     0.15 * np.maximum(0.0, X - 0.05) + 0.1 * Y * np.clip(X / 0.2, 0.0, 1.0))
+
+
+# A walk straight ahead, one that turns and side-steps onto a goal, and one up a ramp
+# (the trunk tilted with the stance feet).
+PLANS = {"straight": ((DISTANCE, 0.0, 0.0), None), "turning": ((0.3, 0.2, math.radians(60.0)), None),
+         "ramp": ((0.3, 0.0, 0.0), ramp)}
 
 
 @pytest.fixture(scope="module", params=sorted(PLANS))
 def plan(cfg, request):
     p_WF, p_WB = standing(cfg)
-    return plan_to_goal(p_WF, p_WB, 0.0, PLANS[request.param], cfg, SPEED)
+    goal, terrain = PLANS[request.param]
+    return plan_to_goal(p_WF, p_WB, 0.0, goal, cfg, SPEED, None if terrain is None else terrain())
+
+
+def test_the_trunk_tilts_with_the_stance_feet_on_a_ramp(cfg):
+    p_WF, p_WB = standing(cfg)
+    plan = plan_to_goal(p_WF, p_WB, 0.0, PLANS["ramp"][0], cfg, SPEED, ramp())
+    end = plan.sample(plan.duration)
+    pitch = -math.asin(end.R_WB[2, 0])
+    roll = math.atan2(end.R_WB[2, 1], end.R_WB[2, 2])
+    # On the ramp the stance plane rises 0.15 m/m forward (-8.5 deg of pitch, nose up) and
+    # 0.1 m/m to the left (+5.7 deg); the feet on either side of x = 0.2 and 0.05 see
+    # less of both, so the angles lie between 0 and those slopes.
+    print(f"trunk at the end: pitch {math.degrees(pitch):+.2f} deg, roll {math.degrees(roll):+.2f} deg")
+    assert -math.atan(0.15) - 1e-3 <= pitch < -math.radians(3.0)
+    assert math.radians(1.0) < roll <= math.atan(0.1) + 1e-3
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +153,7 @@ def test_starts_and_ends_at_rest(plan):
 
 def test_ends_on_the_goal(plan):
     """The final square stance is the goal's nominal stance (the trunk on the goal)."""
-    goal = next(g for g in PLANS.values() if np.allclose(plan.step_plan.poses[-1], g, atol=1e-3))
+    goal = next(g for g, _ in PLANS.values() if np.allclose(plan.step_plan.poses[-1], g, atol=1e-3))
     ref = plan.sample(plan.duration)
     np.testing.assert_allclose(ref.p_WB[:2], goal[:2], atol=1e-9 + 1e-3)
     assert math.atan2(ref.R_WB[1, 0], ref.R_WB[0, 0]) == pytest.approx(goal[2], abs=1e-3)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from lddaemon.core import robot
-from lddaemon.planning.swing import SwingTrajectory, upper_hull
+from lddaemon.planning.swing import SwingTrajectory, shank_offset, upper_hull
 from lddaemon.planning.terrain import HeightMap
 
 # Clearance is imposed on a 401-point grid of s; between grid points the foot
@@ -105,3 +105,37 @@ def test_early_touch_down_holds_the_foot_on_the_contact(cfg):
         assert p[2] >= z_contact - 1e-12
     p, v, a = sw(sw.T)
     assert p[2] == z_contact and v[2] == 0.0 and np.allclose(p[:2], p1[:2])
+
+
+def shank_clearance(sw: SwingTrajectory, hm: HeightMap, shank: np.ndarray) -> float:
+    """Least height [m] of the shank's surface (its axis from the foot centre to ``shank``
+    above it, 30 points from a quarter of the way, vertical thickness of a tilted capsule)
+    above the ground while the foot moves across, beyond the clearance."""
+    f = np.linspace(0.25, 1.0, 30)
+    thick = robot.SHANK_RADIUS * np.hypot(1.0, shank[2] / np.hypot(*shank[:2]))
+    worst = np.inf
+    for t in np.linspace(sw.t0, sw.t0 + sw.T, 1001):
+        p, v, _ = sw(t)
+        if np.hypot(*v[:2]) < 1e-9:  # lifting or lowering at an end: not moving across
+            continue
+        pts = p[None, :] + f[:, None] * shank[None, :]
+        ground = hm.height_at(pts[:, :2])
+        worst = min(worst, float(np.min(pts[:, 2] - thick - ground)) - sw.clearance)
+    return worst
+
+
+def test_a_hind_shank_clears_the_step_its_foot_swings_onto(cfg):
+    """A hind leg's swing onto a 5 cm step whose face is 3 cm ahead of lift-off: its shank
+    rises 6.6 cm ahead of the foot and would meet the edge; the swing keeps it clear."""
+    hm = box_terrain(0.05, 0.03, 1.0)
+    p0 = np.array([0.0, 0.0, robot.FOOT_RADIUS])
+    p1 = np.array([0.08, 0.0, 0.05 + robot.FOOT_RADIUS])
+    shank = shank_offset(robot.HL, 0.0, cfg)
+    with_shank = shank_clearance(SwingTrajectory(p0, p1, 0.0, 0.2, cfg, hm, shank), hm, shank)
+    foot_only = shank_clearance(SwingTrajectory(p0, p1, 0.0, 0.2, cfg, hm), hm, shank)
+    print(f"shank clearance beyond the required: {1e3 * with_shank:.2f} mm "
+          f"({1e3 * foot_only:.2f} mm planned for the foot alone)")
+    assert foot_only < -0.005  # the case needs the shank: the foot alone would hit the edge
+    # The profile samples the shank at 4 points and every half cell (2.5 mm) along the
+    # path: between them the axis may dip by about a sample spacing times its slope.
+    assert with_shank >= -0.003
