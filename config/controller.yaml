@@ -36,3 +36,7 @@ high_gains:
 # (0.03 m/s over flat ground); 0.1 walks at 0.075 m/s, like LG-ID.
 # `lddaemon ctl set k_F VALUE` changes it at run time, within the same bound.
 k_F: 0.1
+
+# The friction the controller counts on (rubber feet on boards; the simulator has 1.0):
+# eq. 7's predicted forces needing more at a stance foot raise the FRICTION flag.
+friction_coefficient: 0.6

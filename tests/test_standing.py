@@ -15,7 +15,8 @@ import ldlcm
 import numpy as np
 import pytest
 
-from lddaemon.core import config, transport
+from lddaemon.control.controllers import ControllerConfig
+from lddaemon.core import config, robot, transport
 from lddaemon.daemon import app
 from lddaemon.harness.experiment import WalkMonitor
 from lddaemon.harness.lockstep import LockstepPair
@@ -61,6 +62,9 @@ def stand(scenario: str, controller: str) -> dict:
                     if xy_at_balance is not None else None),
         "roll_deg": math.degrees(math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))),
         "pitch_deg": math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))),
+        "friction_ratio": monitor.status.friction_ratio,
+        "faults": monitor.status.fault_names,
+        "lam_W": pair.daemon.wbc.lam_W.copy(),  # eq. 7's forces of the last command [N]
     }
 
 
@@ -76,3 +80,23 @@ def test_stands_up_and_balances_on_every_scenario(scenario, controller):
     assert abs(s["height_m"] - trunk_height) <= HEIGHT_TOL_M, s
     assert s["drift_m"] <= DRIFT_TOL_M, s
     assert abs(s["roll_deg"]) <= TILT_TOL_DEG and abs(s["pitch_deg"]) <= slope_deg + TILT_TOL_DEG, s
+
+
+@pytest.mark.parametrize("scenario", ["flat", "slope"])
+def test_the_friction_the_stance_needs_is_reported(scenario):
+    """The status' friction_ratio is eq. 7's last forces against the incline's normal,
+    computed here from the scenario's geometry (not the height map the daemon uses); the
+    forces carry the weight; no FRICTION flag below the configured coefficient."""
+    s = stand(scenario, "LG-F/ID")
+    lam = s.pop("lam_W")
+    print(scenario, s, "\n", np.round(lam, 2))
+    theta = math.radians(load_scenario(scenario).floor.slope_deg)
+    n = np.array([-math.sin(theta), 0.0, math.cos(theta)])  # uphill towards +x
+    fn = lam @ n
+    ratio = float(np.max(np.linalg.norm(lam - fn[:, None] * n, axis=1) / fn))
+    # The height map's normals come from central differences of a plane: exact to rounding
+    # of its float32 heights.
+    assert s["friction_ratio"] == pytest.approx(ratio, abs=1e-4), s
+    assert lam[:, 2].sum() == pytest.approx(robot.TOTAL_MASS * robot.GRAVITY, rel=0.05)  # at rest
+    controller = config.load(ControllerConfig, "controller")
+    assert (s["friction_ratio"] > controller.friction_coefficient) == ("FRICTION" in s["faults"]), s

@@ -54,16 +54,19 @@ def judge(row: dict) -> bool:
 
 
 def plan_runs(scenarios, controllers, seeds, memq: bool, overrides: dict | None = None,
-              speed_mps: float = 0.08, max_sim_s: float | None = None) -> list[dict]:
+              speed_mps: float = 0.08, max_sim_s: float | None = None,
+              planner_overrides: dict | None = None) -> list[dict]:
     """run_lockstep_walk keyword sets: every scenario x controller x seed, to the scenario's
-    goal (with ``overrides``, dotted scenario keys, applied to the scenario first)."""
+    goal (with ``overrides``, dotted scenario keys, applied to the scenario first;
+    ``planner_overrides``, keys of config/planner.yaml, to the daemon's planner)."""
     ports = itertools.count(7950)
     runs = []
     for name, controller, seed in itertools.product(scenarios, controllers, seeds):
         goal = load_scenario(name, overrides).goal_pose
         runs.append(dict(controller=controller, scenario=name, speed_mps=speed_mps, seed=seed, goal=goal,
                          url="memq://" if memq else udpm_url(next(ports)),
-                         scenario_overrides=dict(overrides) if overrides else None, max_sim_s=max_sim_s))
+                         scenario_overrides=dict(overrides) if overrides else None, max_sim_s=max_sim_s,
+                         planner_overrides=dict(planner_overrides) if planner_overrides else None))
     return runs
 
 
@@ -73,7 +76,8 @@ def walk_all(runs: list[dict], jobs: int = 1, echo: bool = True) -> list[dict]:
     rows = []
     for run, s in run_walks(runs, jobs):
         s = dict(s, scenario=run["scenario"], seed=run["seed"], controller=run["controller"],
-                 goal=list(run["goal"]), scenario_overrides=run["scenario_overrides"])
+                 goal=list(run["goal"]), scenario_overrides=run["scenario_overrides"],
+                 planner_overrides=run.get("planner_overrides"))
         s["passed"] = judge(s)
         rows.append(s)
         if echo:
@@ -120,6 +124,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--memq", action="store_true",
                    help="simulator and daemon in one process over memq:// (bit-reproducible, no netns)")
     p.add_argument("--jobs", type=int, default=1, help="runs in parallel (with --memq)")
+    p.add_argument("--planner", dest="planner_overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="config/planner.yaml override for the daemon, e.g. m_s=0.02")
 
 
 def check_transport(args) -> bool:
@@ -141,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     overrides = configlib.parse_overrides(args.overrides)
     runs = plan_runs(args.scenarios, args.controllers, args.seeds, args.memq, overrides, args.speed,
-                     args.max_sim_s)
+                     args.max_sim_s, configlib.parse_overrides(args.planner_overrides))
     rows = walk_all(runs, args.jobs if args.memq else 1)
     table = markdown_table(summarise(rows), TABLE_COLUMNS)
     write(args.out, rows, table)

@@ -23,9 +23,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/terrain_report.py
 
-import terrain_report  # noqa: E402
+import terrain_report
 from walk_report import markdown_table  # noqa: E402
 
+from lddaemon.core import config as configlib  # noqa: E402
 from lddaemon.core.robot import REPO_ROOT  # noqa: E402
 
 # name: (scenario, override key, default values [m])
@@ -43,7 +44,8 @@ def run_sweep(name: str, values, args) -> list[dict]:
     runs = []
     for v in values:
         runs += terrain_report.plan_runs([scenario], args.controllers, args.seeds, args.memq, {key: v},
-                                         args.speed, args.max_sim_s)
+                                         args.speed, args.max_sim_s,
+                                         configlib.parse_overrides(args.planner_overrides))
     rows = terrain_report.walk_all(runs, args.jobs if args.memq else 1)
     for r in rows:
         r["sweep"], r["key"], r["value"] = name, key, r["scenario_overrides"][key]

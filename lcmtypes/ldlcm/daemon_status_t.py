@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms"]
+    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -62,6 +62,11 @@ class daemon_status_t(object):
     """ The robot refused the last command (a daemon bug: reported and logged). """
     FOREIGN_COMMAND = 2048
     """ The robot applies a command this daemon did not send (another host commands it). """
+    FRICTION = 4096
+    """
+    Eq. 7's predicted contact forces need more friction than the controller's
+    friction_coefficient at a stance foot (`friction_ratio`; reported, the walk goes on).
+    """
     GOAL_NONE = 0
     """ Where the walk goes. No goal (balancing, or never sent one). """
     GOAL_ACTIVE = 1
@@ -72,6 +77,12 @@ class daemon_status_t(object):
     """ The walk ended elsewhere (stopped, blocked): `walk_reason` says why. """
     GOAL_VELOCITY = 4
     """ Walking at a velocity (VELOCITY without a duration): `goal` is its target now. """
+    FRICTION_RATIO_PULL = 100.0
+    """
+    Friction the predicted contact forces of eq. 7 need: the largest |f_t| / f_n over
+    the stance feet against the perceived ground's normals; FRICTION_RATIO_PULL when
+    a stance foot would have to pull; 0 without feedforward forces.
+    """
 
     def __init__(self):
         self.utime = 0
@@ -268,6 +279,8 @@ class daemon_status_t(object):
         LCM Type: double
         """
 
+        self.friction_ratio = 0.0
+        """ LCM Type: double """
 
     def encode(self):
         buf = BytesIO()
@@ -305,7 +318,7 @@ class daemon_status_t(object):
         buf.write(struct.pack('>I', len(__walk_reason_encoded)+1))
         buf.write(__walk_reason_encoded)
         buf.write(b"\0")
-        buf.write(struct.pack(">d", self.replan_ms))
+        buf.write(struct.pack(">dd", self.replan_ms, self.friction_ratio))
 
     @staticmethod
     def decode(data: bytes):
@@ -339,13 +352,13 @@ class daemon_status_t(object):
         self.goal_distance, self.goal_yaw_error = struct.unpack(">dd", buf.read(16))
         __walk_reason_len = struct.unpack('>I', buf.read(4))[0]
         self.walk_reason = buf.read(__walk_reason_len)[:-1].decode('utf-8', 'replace')
-        self.replan_ms = struct.unpack(">d", buf.read(8))[0]
+        self.replan_ms, self.friction_ratio = struct.unpack(">dd", buf.read(16))
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0x868d7e0510033f8) & 0xffffffffffffffff
+        tmphash = (0xc2fc06d1fea99de2) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -150,6 +150,9 @@ class ControllerConfig:
     * ``high_gains``: HG gains per joint type (MG and LG are derived).
     * ``k_F`` [dimensionless]: the scalar force gain of eq. 9 (scale of ``J^T``), in
       ``[0, K_F_MAX]``; the wire carries the matrices ``force_gain[leg] = k_F J^T R_WL``.
+    * ``friction_coefficient`` (> 0): the friction the controller counts on; eq. 7's
+      predicted forces needing more at a stance foot raise the FRICTION status flag
+      (:mod:`lddaemon.control.friction`).
 
     The bound is checked here only; the run-time setter
     (:meth:`~lddaemon.control.whole_body.WholeBodyController.set_k_F`) builds a
@@ -159,6 +162,7 @@ class ControllerConfig:
     controller: str
     high_gains: HighGains
     k_F: float
+    friction_coefficient: float
 
     def __post_init__(self):
         if self.controller not in CONTROLLER_NAMES:
@@ -166,6 +170,8 @@ class ControllerConfig:
                              f"valid controllers: {', '.join(CONTROLLER_NAMES)}")
         if not 0.0 <= self.k_F <= K_F_MAX:  # False for NaN too
             raise ValueError(f"k_F must be in [0, {K_F_MAX:g}], got {self.k_F}")
+        if not self.friction_coefficient > 0.0:
+            raise ValueError(f"friction_coefficient must be > 0, got {self.friction_coefficient}")
 
     @property
     def spec(self) -> ControllerSpec:

@@ -29,6 +29,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
+from lddaemon.control.friction import friction_ratio
 from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
 from lddaemon.core import config as configlib
 from lddaemon.core import protocol, robot, transport
@@ -241,6 +242,8 @@ class Daemon:
         self.healthy = False
         self.steps = 0
         self.foothold_error = -1.0
+        self.friction_ratio = 0.0  # eq. 7's forces against the ground's normals (friction.py)
+        self._friction_exceeded = False
         self._swing_leg = -1
         self._swing_target = np.zeros(3)
         self.q_pin = np.zeros(robot.NQ)
@@ -367,6 +370,8 @@ class Daemon:
 
         if self._control_failed:
             observed |= Fault.CONTROL_ERROR  # raised in the previous tick (see below)
+        if self._friction_exceeded and self.supervisor.mode in (Mode.BALANCING, Mode.WALKING, Mode.STOPPING):
+            observed |= Fault.FRICTION  # measured in the previous tick's command
         try:
             self._control(est, observed, robot_seen)
             self._control_failed = False
@@ -470,9 +475,20 @@ class Daemon:
     def _finish_command(self, ref: WholeBodyReference, spec: ControllerSpec) -> None:
         """Eqs. 4, 6, 7, 9 for ``ref`` under ``spec``, written into the command."""
         out = self.wbc.compute(ref, spec)
+        self._check_friction(ref.stance)
         protocol.fill_command(self.command, servo_type=ldlcm.robot_command_t.PD, q_d=out.q_d,
                               qd_d=out.qd_d, k=out.k, b=out.b, ff_d=out.ff_d, force_gain=out.force_gain,
                               f_d=out.f_d, tau_min=-self.wbc.tau_limit, tau_max=self.wbc.tau_limit)
+
+    def _check_friction(self, stance: np.ndarray) -> None:
+        """The friction eq. 7's forces need at the stance feet (measured positions) against
+        the perceived ground's normals (flat without a height map); FRICTION from the next
+        tick while it exceeds the configured coefficient."""
+        p = self.model.p_WF
+        normals = _UP if self.heightmap is None else self.heightmap.normal_at(p[:, :2])
+        self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
+                                  ldlcm.daemon_status_t.FRICTION_RATIO_PULL)
+        self._friction_exceeded = self.friction_ratio > self.wbc.config.friction_coefficient
 
     def _track_touchdown(self, swing_leg: int) -> None:
         """At a planned touch-down: count it and measure the foothold error (Table I).
@@ -627,6 +643,7 @@ class Daemon:
             st.goal, st.goal_distance, st.goal_yaw_error = self._zeros[:3], 0.0, 0.0
         st.walk_reason = w.reason
         st.replan_ms = w.replan_ms
+        st.friction_ratio = self.friction_ratio
         self.tp.publish(transport.CH_STATUS, st)
 
     def _log_fault_edges(self) -> None:
@@ -656,6 +673,9 @@ class Daemon:
             if not self._control_failed:
                 log.exception("status report failed")
             self._control_failed = True
+
+
+_UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 
 
 class _Signals:

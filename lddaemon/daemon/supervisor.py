@@ -48,6 +48,7 @@ class Fault(enum.IntFlag):
     ROBOT_KILLSWITCH = _S.ROBOT_KILLSWITCH
     ROBOT_REFUSED = _S.ROBOT_REFUSED
     FOREIGN_COMMAND = _S.FOREIGN_COMMAND
+    FRICTION = _S.FRICTION
 
 
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
