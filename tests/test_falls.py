@@ -84,7 +84,8 @@ def test_motors_giving_way_mid_walk_latch_a_fall_the_tilt_check_misses(caplog):
 
 @pytest.mark.slow
 def test_the_demo_walk_on_the_course_raises_no_fall():
-    """The demo's goal across the unperceived 2-4 cm blocks: no FALL, and the margins."""
+    """A goal that turns, across the course's unperceived 2-4 cm blocks (the demo's goal
+    before it took the scenario's own): no FALL, and the margins."""
     cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False, "controller": "LG-F/ID"})
     daemon, monitor = goal_walk_in_process(cfgs, "course", (1.2, 0.25, 45.0))
     s = monitor.summary("LG-F/ID")

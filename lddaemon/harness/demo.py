@@ -4,18 +4,28 @@ Starts two processes that talk LCM (udpm, inside the private network
 namespace `make demo` runs this in): ``sim-robot`` in real time on the chosen
 scenario, and ``lddaemon`` with the chosen controller, which stands the robot
 up. Once it balances, this process sends it a goal on LD_OPERATOR (as
-``lddaemon ctl goto`` does; default (1.2, 0.25) m at 45 deg, which needs a
-turn, across the course's unperceived blocks), records the traffic to a rerun
-file and measures the walk from the simulator's truth channel:
+``lddaemon ctl goto`` does): by default the scenario's own goal
+(``sim_robot.scenarios.load_scenario(name).goal_pose``: 0.3 m past its last
+feature, or as its YAML writes it), or ``--goal X Y YAW_DEG``. It records the
+traffic to a rerun file and measures the walk from the simulator's truth
+channel and the daemon's status:
 
     out/demo/demo.rrd       rerun recording (open with `rerun out/demo/demo.rrd`)
-    out/demo/summary.json   controller, distance_m, mean_speed_mps, falls, cycles, ...
+    out/demo/summary.json   controller, goal, reached, final_position_error_m, falls, ...
     out/demo/sim.log, out/demo/daemon.log   the two processes' logs
 
-Exit code 0 when the walk succeeded (no fall, at least --min-distance metres;
-whether the goal was reached, and how closely, is in the summary), 1
-otherwise. With --memq (no network namespaces available) the simulator and the
-daemon run in this one process over memq://, in lockstep.
+The run is bounded in simulated time by the goal's distance and turn
+(``experiment.walk_time_bound``: the walk at half the speed), and goes on for
+``experiment.AFTER_WALK_S`` after the walk ended so that a fall at the very end
+counts. Exit code 0 when the walk succeeded: both processes behaved, no fall
+(the simulator saw none and the daemon latched no FALL) and the daemon reported
+the goal reached (its arrival tolerances, config/daemon.yaml
+``goal_tolerance_m`` / ``goal_tolerance_deg``); 1 otherwise.
+``reached`` is the daemon's own judgement from its estimate; the truth trunk's
+distance from the goal is ``final_position_error_m`` / ``final_yaw_error_deg``
+in the summary, reported but not part of the exit code. With --memq (no
+network namespaces available) the simulator and the daemon run in this one
+process over memq://, in lockstep (deterministic for a seed).
 """
 
 from __future__ import annotations
@@ -31,10 +41,17 @@ from pathlib import Path
 
 from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT
-from lddaemon.harness.experiment import WalkMonitor, WalkSender
+from lddaemon.harness.experiment import AFTER_WALK_S, WalkMonitor, WalkSender, walk_time_bound
 from lddaemon.telemetry.recorder import TelemetryRecorder
+from sim_robot.scenarios import load_scenario
 
-STARTUP_S = 3.5  # [s] stand up (2 s) + balance (1 s) before walking, with margin
+# [s] of wall time the two processes get to start (imports, model compilation) before
+# the simulated clock runs, on this shared 2-core machine with margin; only a safety
+# net for a process that never publishes: the run is bounded in simulated time.
+PROCESS_START_S = 20.0
+# [s] a fallen robot is still recorded before the run stops (no point in waiting for
+# the walk to end).
+AFTER_FALL_S = 3.0
 
 
 def parse_args(argv):
@@ -42,12 +59,11 @@ def parse_args(argv):
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controller", default="LG-F/ID", help='one of the twelve, e.g. "HG-PD"')
     p.add_argument("--scenario", default="course", help="sim_robot scenario (config/scenarios)")
-    p.add_argument("--goal", nargs=3, type=float, default=(1.2, 0.25, 45.0), metavar=("X", "Y", "YAW_DEG"),
-                   help="where to walk in W [m, m, deg] (default: %(default)s)")
-    p.add_argument("--walk-time", type=float, default=30.0, help="most seconds of walking")
+    p.add_argument("--goal", nargs=3, type=float, default=None, metavar=("X", "Y", "YAW_DEG"),
+                   help="where to walk in W [m, m, deg] (default: the scenario's goal)")
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s] (the configured one)")
+    p.add_argument("--seed", type=int, default=0, help="the simulator's seed (sensor noise, link)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "demo")
-    p.add_argument("--min-distance", type=float, default=0.6, help="success threshold [m]")
     p.add_argument("--memq", action="store_true", help="one process over memq:// (lockstep)")
     p.add_argument("--viewer", action="store_true", help="also stream to a rerun viewer")
     return p.parse_args(argv)
@@ -62,31 +78,45 @@ def goal_sender(args, tp: transport.Transport, monitor: WalkMonitor) -> WalkSend
     return WalkSender(tp, monitor, tuple(args.goal), None, balance_s=1.0)
 
 
+def sim_time_bound(args) -> float:
+    """Simulated time [s] the run may take: stand-up, the walk to the goal, standing after."""
+    return walk_time_bound(0.0, args.speed, tuple(args.goal), None)
+
+
+def run_over(monitor: WalkMonitor) -> bool:
+    """The walk ended and the robot stood on for AFTER_WALK_S (a fall at the end counts),
+    or it fell, once AFTER_FALL_S passed since the walk started (so the recording shows it)."""
+    if monitor.walked and monitor.t >= monitor.walk_t1 + AFTER_WALK_S:
+        return True
+    return bool(monitor.falls) and monitor.t > (monitor.walk_t0 or 0.0) + AFTER_FALL_S
+
+
 def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> int:
     """Two real processes over udpm; returns 0 if both behaved."""
     sender = goal_sender(args, tp, monitor)
     args.out.mkdir(parents=True, exist_ok=True)
     py = sys.executable
-    sim_cmd = [py, "-m", "sim_robot", "--clock", "realtime", "--scenario", args.scenario]
+    sim_cmd = [py, "-m", "sim_robot", "--clock", "realtime", "--scenario", args.scenario,
+               "--seed", str(args.seed)]
     sets = [f"--set={k}={v}" for k, v in daemon_overrides(args).items() if k != "controller"]
     daemon_cmd = [py, "-m", "lddaemon", "--controller", args.controller, *sets]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     with open(args.out / "sim.log", "w") as sim_log, open(args.out / "daemon.log", "w") as daemon_log:
         sim = subprocess.Popen(sim_cmd, stdout=sim_log, stderr=subprocess.STDOUT, env=env)
         daemon = subprocess.Popen(daemon_cmd, stdout=daemon_log, stderr=subprocess.STDOUT, env=env)
-        deadline = time.monotonic() + STARTUP_S + 1.6 * args.walk_time + 10.0
+        bound = sim_time_bound(args)
+        # The simulated clock bounds the run; the wall clock only catches a process that
+        # hangs before it publishes (real time: simulated and wall time advance alike).
+        deadline = time.monotonic() + PROCESS_START_S + bound
         rc = 0
         try:
-            while time.monotonic() < deadline and not monitor.walked:
+            while time.monotonic() < deadline and monitor.t < bound and not run_over(monitor):
                 recorder.poll(0.05)
                 sender.poll()
                 if sim.poll() is not None or daemon.poll() is not None:
-                    print("demo: a process exited early; see out/demo/*.log", file=sys.stderr)
+                    print(f"demo: a process exited early; see {args.out}/*.log", file=sys.stderr)
                     rc = 1
                     break
-                if monitor.falls and monitor.t > (monitor.walk_t0 or 0) + 3.0:
-                    break  # fallen: no point in waiting for the course to end
-            time.sleep(0.2)
             recorder.poll(0.05)
         finally:
             for proc in (daemon, sim):
@@ -110,17 +140,19 @@ def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> i
 
     cfgs = app.load_configs("daemon", daemon_overrides(args))
     sender = goal_sender(args, tp, monitor)
-    duration = STARTUP_S + 1.6 * args.walk_time + 5.0
-    for _ in lockstep_pair(tp, cfgs, scenario=args.scenario, duration_s=duration):
+    for _ in lockstep_pair(tp, cfgs, scenario=args.scenario, duration_s=sim_time_bound(args),
+                           seed=args.seed):
         recorder.poll(0.0)
         sender.poll()
-        if monitor.walked or (monitor.falls and monitor.t > (monitor.walk_t0 or 0) + 3.0):
+        if run_over(monitor):
             break
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.goal is None:
+        args.goal = load_scenario(args.scenario).goal_pose
     args.out.mkdir(parents=True, exist_ok=True)
     if args.memq:
         print("demo: network namespaces unavailable: one process over memq:// (lockstep)")
@@ -131,17 +163,31 @@ def main(argv: list[str] | None = None) -> int:
     monitor = WalkMonitor(tp)
     recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer, dashboard="overview")
     x, y, yaw = args.goal
-    print(f"demo: {args.controller} on '{args.scenario}' to ({x:g}, {y:g}) m, {yaw:g} deg at "
+    print(f"demo: {args.controller} on '{args.scenario}' to ({x:.3g}, {y:.3g}) m, {yaw:.3g} deg at "
           f"{args.speed:.2f} m/s ({'lockstep, memq' if args.memq else 'real time, two processes'})")
     started = time.monotonic()
     rc = (run_memq if args.memq else run_processes)(args, tp, monitor, recorder)
     recorder.close()
     summary = monitor.summary(args.controller)
-    summary.update(scenario=args.scenario, transport=url, wall_time_s=round(time.monotonic() - started, 1))
+    # "reached" is absent when the goal was never sent (the robot never balanced).
+    ok = rc == 0 and summary["falls"] == 0 and summary.get("reached", False)
+    summary.update(scenario=args.scenario, seed=args.seed, transport=url, processes_ok=rc == 0,
+                   success=bool(ok), wall_time_s=round(time.monotonic() - started, 1))
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
-    ok = rc == 0 and summary["falls"] == 0 and summary["distance_m"] >= args.min_distance
-    print(f"demo: {'walked' if ok else 'FAILED'}; wrote {args.out / 'demo.rrd'} and summary.json")
+    if ok:
+        verdict = "goal reached"
+    elif summary["falls"]:
+        verdict = "FAILED: the robot fell"
+    elif rc != 0:
+        verdict = "FAILED: a process misbehaved"
+    elif "reached" not in summary:
+        verdict = "FAILED: the goal was never sent (the robot did not balance)"
+    elif not summary["walk_ended"]:
+        verdict = "FAILED: the walk did not end within the time bound"
+    else:
+        verdict = f"FAILED: goal not reached ({summary['walk_reason'] or 'no reason given'})"
+    print(f"demo: {verdict}; wrote {args.out / 'demo.rrd'} and summary.json")
     return 0 if ok else 1
 
 

@@ -228,7 +228,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
     if max_sim_s is None:
-        max_sim_s = _walk_time_bound(distance_m, speed_mps, goal, velocity)
+        max_sim_s = walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
     sender = WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
@@ -281,7 +281,11 @@ STARTUP_S = 6.0
 TURN_BOUND_DEG_S = 5.0
 
 
-def _walk_time_bound(distance_m, speed_mps, goal, velocity) -> float:
+def walk_time_bound(distance_m: float, speed_mps: float, goal, velocity) -> float:
+    """Simulated time [s] a run is allowed, from stand-up to AFTER_WALK_S after the walk:
+    for ``distance_m`` straight ahead, a ``goal`` (x [m], y [m], yaw [deg]) in W reached
+    from near the origin (every shipped scenario starts there), or a ``velocity``
+    (vx, vy, wz, duration [s]); the walk at half ``speed_mps``, turns at TURN_BOUND_DEG_S."""
     if velocity is not None:
         return STARTUP_S + 1.5 * velocity[3] + 10.0
     if goal is None:
