@@ -62,7 +62,7 @@ def parse_args(argv):
     p.add_argument("--goal", nargs=3, type=float, default=None, metavar=("X", "Y", "YAW_DEG"),
                    help="where to walk in W [m, m, deg] (default: the scenario's goal)")
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s] (the configured one)")
-    p.add_argument("--seed", type=int, default=0, help="the simulator's seed (sensor noise, link)")
+    p.add_argument("--seed", type=int, default=0, help="the simulator's random seed (sim-robot --seed)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "demo")
     p.add_argument("--memq", action="store_true", help="one process over memq:// (lockstep)")
     p.add_argument("--viewer", action="store_true", help="also stream to a rerun viewer")
