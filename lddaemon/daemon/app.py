@@ -243,6 +243,7 @@ class Daemon:
         self.steps = 0
         self.foothold_error = -1.0
         self.friction_ratio = 0.0  # eq. 7's forces against the ground's normals (friction.py)
+        self._fault_log: dict[Fault, tuple[int, int]] = {}  # fault -> (last logged start [ns], unlogged)
         self._friction_exceeded = False
         self._swing_leg = -1
         self._swing_target = np.zeros(3)
@@ -385,7 +386,7 @@ class Daemon:
             self.fill_safe_command()
         self._log_ignored_requests()
         self.requests.clear()
-        self._log_fault_edges()
+        self._log_fault_edges(now_ns)
         self.healthy = not (self.supervisor.faults.active & (Fault.STALE_STATE | Fault.CONTROL_ERROR))
         self._publish_command(now_ns)
         if not self.ready_sent and state is not None:
@@ -646,12 +647,26 @@ class Daemon:
         st.friction_ratio = self.friction_ratio
         self.tp.publish(transport.CH_STATUS, st)
 
-    def _log_fault_edges(self) -> None:
-        f = self.supervisor.faults
-        if f.started:
-            log.warning("fault started: %s", fault_names(f.started))
-        if f.cleared:
-            log.info("fault cleared: %s", fault_names(f.cleared))
+    def _log_fault_edges(self, now_ns: int) -> None:
+        """Log the faults that started and cleared this tick. A fault that starts again
+        within FAULT_LOG_REPEAT_S of its last logged start (DEADLINE on a loaded machine,
+        FRICTION through a walk) is counted instead, its clear not logged either; the count
+        goes with its next logged start."""
+        f, quiet = self.supervisor.faults, self._fault_log
+        started = []
+        for bit in Fault:
+            if f.started & bit:
+                last, skipped = quiet.get(bit, (None, 0))
+                if last is not None and now_ns - last < FAULT_LOG_REPEAT_S * rate.NS_PER_S:
+                    quiet[bit] = (last, skipped + 1)
+                    continue
+                quiet[bit] = (now_ns, 0)
+                started.append(bit.name + (f" (started {skipped} more times unlogged)" if skipped else ""))
+        if started:
+            log.warning("fault started: %s", ",".join(started))
+        cleared = [bit.name for bit in Fault if f.cleared & bit and quiet.get(bit, (None, 0))[1] == 0]
+        if cleared:
+            log.info("fault cleared: %s", ",".join(cleared))
 
     def step(self, pacer: rate.Pacer, wait_fn: rate.WaitFn) -> None:
         """One loop iteration without the process shell (signals, reload, sd_notify, GC):
@@ -676,6 +691,7 @@ class Daemon:
 
 
 _UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
+FAULT_LOG_REPEAT_S = 10.0  # [s] a fault's start is logged at most once in this long
 
 
 class _Signals:
