@@ -22,11 +22,12 @@ safety:
 # criteria only in BALANCING, WALKING and STOPPING (standing up starts sitting or lying).
 # Margins measured in the walks are in README "Safety".
 fall:
-  # |roll| or |pitch| beyond this -> FALL, immediately. Absolute, not relative to the plan
-  # (the plan keeps the trunk level today): the course's unperceived 2-4 cm blocks rock the
-  # trunk to 27 deg and it recovers (measured, LG-F/ID seed 0), so a tighter limit would
-  # stop good walks; the falls that do not tilt this far are left to the criteria below.
-  # A 15 deg slope walked with the trunk parallel to it keeps 20 deg of this margin.
+  # |roll| or |pitch| beyond this -> FALL, immediately; relative to the planned trunk while a
+  # walk's plan is in force (it tilts the trunk with the terrain, up to planner.yaml
+  # max_trunk_tilt_deg: a barrier's 25 deg nose-up tripped an absolute 35 deg limit on
+  # a robot that stood), else against level. The course's unperceived 2-4 cm blocks rock
+  # the trunk to 27 deg and it recovers (measured, LG-F/ID seed 0), so a tighter limit
+  # would stop good walks; the falls that do not tilt this far are left to the criteria below.
   tilt_deg: 35.0
   # [m] trunk origin above the ground under it. Standing: ~0.13 (planner trunk_height
   # 0.12 above the foot centres + the foot radius; the least seen walking flat, course,

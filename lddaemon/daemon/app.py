@@ -408,8 +408,11 @@ class Daemon:
             p_WB_model = self.q_pin[:3]
             np.matmul(m.p_WK - p_WB_model, m.R_WB, out=self._p_BK)  # R_WB^T (p_WK - p_WB), row-wise
             np.matmul(m.p_WF - p_WB_model, m.R_WB, out=self._p_BF)
+        # Tilt against the plan's trunk (tilted with the terrain) while one is in force.
+        R_ref = self.plan_ref.R_WB if armed and self.plan_ref is not None else None
         verdict = self.falls.update(est.t, armed, est.p_WB, est.R_WB, self._p_BK, self._p_BF,
-                                    est.contact, est.foot_force_W, np.asarray(s.imu_acc), self.heightmap)
+                                    est.contact, est.foot_force_W, np.asarray(s.imu_acc), self.heightmap,
+                                    R_ref)
         if verdict is None:
             return Fault(0)
         if not self.supervisor.faults.active & Fault.FALL:

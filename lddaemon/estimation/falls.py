@@ -4,8 +4,10 @@ LittleDog has no knee or trunk contact sensors: only foot force sensors, an
 IMU, joint encoders and VICON. A fall is inferred from them by four criteria
 (thresholds in config/daemon.yaml ``fall``, with their reasons):
 
-* ``tilt``: |roll| or |pitch| of the trunk beyond ``tilt_deg``; immediate,
-  and armed in every mode (a robot on its side or back).
+* ``tilt``: |roll| or |pitch| of the trunk beyond ``tilt_deg``, relative to the
+  trunk orientation the plan asks for when there is one (the trunk tilts with
+  the terrain: up to 25 deg nose-up on a barrier); immediate, and armed in
+  every mode (a robot on its side or back).
 * ``trunk_low``: the trunk origin less than ``trunk_min_height_m`` above the
   ground under it, for ``contact_debounce_s``.
 * ``body_contact``: the lowest point of the trunk box (its four bottom corners)
@@ -171,7 +173,7 @@ class FallDetector:
 
     def update(self, t: float, armed: bool, p_WB: np.ndarray, R_WB: np.ndarray, p_BK: np.ndarray,
                p_BF: np.ndarray, contact: np.ndarray, foot_force_W: np.ndarray, acc_B: np.ndarray,
-               heightmap=None) -> FallVerdict | None:
+               heightmap=None, R_ref: np.ndarray | None = None) -> FallVerdict | None:
         """Evaluate the criteria at time ``t`` [s]; the first that fires, else None.
 
         ``armed``: the robot should be standing (else only tilt is checked and
@@ -181,10 +183,11 @@ class FallDetector:
         ``contact`` (4,) bool; ``foot_force_W`` (4, 3) [N] ground force on
         each foot in W; ``acc_B`` (3,) [m/s^2] IMU specific force in B (about
         (0, 0, g) at rest); ``heightmap``: anything with ``height_at(xy (N, 2))
-        -> (N,)`` in W (the perceived terrain), or None.
+        -> (N,)`` in W (the perceived terrain), or None. ``R_ref`` (3, 3): the planned
+        trunk orientation, against which the tilt is measured (None: against level).
         """
         cfg, sig = self.config, self.signals
-        sig.tilt_deg = tilt_deg(R_WB)
+        sig.tilt_deg = tilt_deg(R_WB if R_ref is None else R_ref.T @ R_WB)
         if sig.tilt_deg > cfg.tilt_deg:
             return FallVerdict("tilt", sig.tilt_deg, cfg.tilt_deg)
         if not armed:

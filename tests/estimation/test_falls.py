@@ -51,11 +51,12 @@ def standing(z: float = STAND_Z, R=None, stance=(True,) * 4, share=None):
                 foot_force_W=force, acc_B=R.T @ np.array([0.0, 0.0, GRAVITY]))
 
 
-def run(det: FallDetector, inputs, seconds: float, t0: float = 0.0, armed: bool = True, heightmap=None):
+def run(det: FallDetector, inputs, seconds: float, t0: float = 0.0, armed: bool = True, heightmap=None,
+        R_ref=None):
     """Feed the same inputs every tick for ``seconds``; the first verdict and its time."""
     for k in range(round(seconds / DT)):
         t = t0 + k * DT
-        v = det.update(t, armed, heightmap=heightmap, **inputs)
+        v = det.update(t, armed, heightmap=heightmap, R_ref=R_ref, **inputs)
         if v is not None:
             return v, t - t0
     return None, None
@@ -71,6 +72,15 @@ def test_tilt_fires_at_once_and_in_every_mode(det):
     assert v.criterion == "tilt" and after == 0.0 and v.value == pytest.approx(36.0)
     assert run(det, standing(R=rot_y(math.radians(34.0))), 1.0)[0] is None
     assert tilt_deg(rot_y(math.radians(-20.0))) == pytest.approx(20.0)
+
+
+def test_tilt_is_measured_against_the_planned_trunk(det):
+    """The plan tilts the trunk with the terrain (25 deg nose-up on a barrier): 40 deg of
+    pitch is a fall against a level plan, 15 deg of error against that one is not."""
+    pitched = standing(R=rot_y(math.radians(-40.0)))
+    assert run(det, pitched, 0.05, R_ref=rot_y(math.radians(-25.0)))[0] is None
+    v, _ = run(det, pitched, 0.05, R_ref=np.eye(3))
+    assert v.criterion == "tilt" and v.value == pytest.approx(40.0)
 
 
 def test_trunk_low_fires_after_its_debounce_and_only_armed(det):
