@@ -15,7 +15,7 @@ drift_turn_deg: 1.0  # [deg] most by which it turns per replanning
 swing_aim_max_m: 0.005  # [m] most a swing foot's target moves to aim it from the estimated trunk (8: 6 mm error, 15: a fall in 1 of 4)
 trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
 trunk_tilt_gain: 1.0  # the trunk's pitch and roll follow the plane of the stance feet (0: level)
-max_trunk_tilt_deg: 25.0  # [deg] at most (an 8 cm barrier under the front feet: 22 deg)
+max_trunk_tilt_deg: 15.0  # [deg] at most: front and hind legs within 1.5 cm of their flat length over an 8 cm barrier; at 25 deg the hind hips sank 4 cm and a hind shank met the floor
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment

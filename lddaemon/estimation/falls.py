@@ -6,7 +6,7 @@ IMU, joint encoders and VICON. A fall is inferred from them by four criteria
 
 * ``tilt``: |roll| or |pitch| of the trunk beyond ``tilt_deg``, relative to the
   trunk orientation the plan asks for when there is one (the trunk tilts with
-  the terrain: up to 25 deg nose-up on a barrier); immediate, and armed in
+  the terrain, up to planner.yaml max_trunk_tilt_deg); immediate, and armed in
   every mode (a robot on its side or back).
 * ``trunk_low``: the trunk origin less than ``trunk_min_height_m`` above the
   ground under it, for ``contact_debounce_s``.
