@@ -10,11 +10,13 @@ level leaves the front legs 7 cm and the hind legs 15 cm between hip and foot;
 tilted with the ground, both about 11 cm).
 
 The ground is the least-squares plane of the perceived height map over the
-nominal stance rectangle at the stance's centre (:func:`ground_attitude`), or,
-without a height map, the plane of the four feet (:func:`stance_attitude`). The
-map's fit changes smoothly as the support moves over a step; the feet's plane
-jumps with every foot that steps up (a hind foot on a step and the other still
-below roll the feet's plane by 9 deg, back and forth with each pair).
+nominal stance rectangle at the stance's centre (:func:`ground_attitude`),
+corrected by the plane of the feet's heights above the map (what the map does
+not show: a foot on an unperceived block), or, without a height map, the plane
+of the four feet (:func:`stance_attitude`). The map's fit changes smoothly as
+the support moves over a step; the feet's plane jumps with every foot that
+steps up (a hind foot on a step and the other still below roll the feet's plane
+by 9 deg, back and forth with each pair).
 
 Sign conventions: positive pitch turns the trunk's nose down (a rotation about
 +y of B), so walking uphill along the heading the trunk pitches negative;
@@ -27,6 +29,7 @@ import math
 
 import numpy as np
 
+from lddaemon.core import robot
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.terrain import HeightMap
 
@@ -90,26 +93,35 @@ def body_rates_zyx(angles, rates, accels) -> tuple[tuple[float, float, float], t
     return w, dw
 
 
-def ground_attitude(center, yaw: float, hm: HeightMap, cfg: PlannerConfig) -> tuple[float, float]:
-    """(pitch, roll) [rad] of the height map's ground over the nominal stance rectangle
-    (``stance_length`` x ``stance_width``) centred at ``center`` (2,) [m, W] with yaw
-    ``yaw`` [rad] (:func:`stance_attitude` of GROUND_SAMPLES^2 ground points)."""
-    f = np.linspace(-0.5 * cfg.stance_length, 0.5 * cfg.stance_length, GROUND_SAMPLES)
-    lat = np.linspace(-0.5 * cfg.stance_width, 0.5 * cfg.stance_width, GROUND_SAMPLES)
+def ground_attitude(center, yaw: float, hm: HeightMap, length: float, width: float) -> tuple[float, float]:
+    """(pitch, roll) [rad] of the height map's ground over a rectangle ``length`` x
+    ``width`` [m] centred at ``center`` (2,) [m, W] with yaw ``yaw`` [rad]: the plane of
+    GROUND_SAMPLES^2 ground points (:func:`stance_attitude`, unscaled)."""
+    f = np.linspace(-0.5 * length, 0.5 * length, GROUND_SAMPLES)
+    lat = np.linspace(-0.5 * width, 0.5 * width, GROUND_SAMPLES)
     F, L = (a.ravel() for a in np.meshgrid(f, lat))
     c, s = math.cos(yaw), math.sin(yaw)
     xy = np.stack([center[0] + c * F - s * L, center[1] + s * F + c * L], axis=1)
-    pts = np.column_stack([xy, hm.height_at(xy)])
-    return stance_attitude(pts, yaw, cfg.trunk_tilt_gain, math.radians(cfg.max_trunk_tilt_deg))
+    return stance_attitude(np.column_stack([xy, hm.height_at(xy)]), yaw, 1.0, math.pi / 2)
 
 
 def trunk_attitude(p_WF: np.ndarray, yaw: float, cfg: PlannerConfig,
                    hm: HeightMap | None = None) -> tuple[float, float]:
     """(pitch, roll) [rad] the plan gives a trunk with yaw ``yaw`` [rad] over the stance
-    ``p_WF`` (4, 3) [m, W]: the ground of ``hm`` under the stance's centre
-    (:func:`ground_attitude`), or without a map the plane of the feet
-    (:func:`stance_attitude`); scaled by ``trunk_tilt_gain``, at most
-    ``max_trunk_tilt_deg``."""
-    if hm is not None:
-        return ground_attitude(np.asarray(p_WF)[:, :2].mean(axis=0), yaw, hm, cfg)
-    return stance_attitude(p_WF, yaw, cfg.trunk_tilt_gain, math.radians(cfg.max_trunk_tilt_deg))
+    ``p_WF`` (4, 3) [m, W], scaled by ``trunk_tilt_gain``, at most ``max_trunk_tilt_deg``.
+
+    With a height map: the ground of ``hm`` over the nominal stance rectangle at the
+    stance's centre (:func:`ground_attitude`), corrected by where the feet stand: plus
+    the plane of the feet's heights above the map (zero on perceived terrain; a foot
+    on an unperceived block tilts the trunk as the feet's own plane would). Without
+    one: the plane of the feet (:func:`stance_attitude`).
+    """
+    tilt = math.radians(cfg.max_trunk_tilt_deg)
+    p = np.asarray(p_WF, dtype=float)
+    if hm is None:
+        return stance_attitude(p, yaw, cfg.trunk_tilt_gain, tilt)
+    pitch, roll = ground_attitude(p[:, :2].mean(axis=0), yaw, hm, cfg.stance_length, cfg.stance_width)
+    residual = np.column_stack([p[:, :2], p[:, 2] - robot.FOOT_RADIUS - hm.height_at(p[:, :2])])
+    d_pitch, d_roll = stance_attitude(residual, yaw, 1.0, math.pi / 2)
+    g = cfg.trunk_tilt_gain
+    return (min(max(g * (pitch + d_pitch), -tilt), tilt), min(max(g * (roll + d_roll), -tilt), tilt))

@@ -189,7 +189,7 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_ya
     others = None if other_feet is None else np.asarray(other_feet, dtype=float).reshape(3, 3)
     if others is not None:  # the trunk's tilt over the stance with the nominal foothold
         # (a candidate moves the stance's centre by a quarter of its offset at most)
-        nominal = np.vstack([others, [*xy_nominal, float(others[:, 2].mean())]])
+        nominal = np.vstack([others, [*xy_nominal, float(hm.height_at(xy_nominal)) + robot.FOOT_RADIUS]])
         attitudes = [trunk_attitude(nominal, t[2], cfg, hm) for t in trunk_xy_yaw]
     # Cheapest first (a stable sort keeps the grid order among equal costs); the
     # first reachable one is the best.
