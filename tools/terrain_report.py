@@ -41,7 +41,7 @@ DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 # [m] truth trunk to goal for a pass: the daemon's own arrival test is 3 cm on its estimate
 # (config/daemon.yaml goal_tolerance_m); 2 cm more for the estimate's error against truth.
 PASS_POSITION_TOL_M = 0.05
-TABLE_COLUMNS = ("scenario", "controller", "passes", "mean_speed_mps", "foothold_error_mm")
+TABLE_COLUMNS = ("scenario", "controller", "passes", "fell", "blocked", "mean_speed_mps", "foothold_error_mm")
 RUN_COLUMNS = ("scenario", "controller", "seed", "passed", "falls", "reached", "final_position_error_m",
                "final_trunk_x_m", "distance_m", "mean_speed_mps", "foothold_error_mm", "walk_reason")
 
@@ -91,8 +91,10 @@ def _mean(values) -> float | None:
 
 
 def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
-    """One line per distinct ``key`` (in first-seen order): passes "k/N", mean speed [m/s]
-    and mean foothold error in W [mm] over its runs (None where no run measured it)."""
+    """One line per distinct ``key`` (in first-seen order): passes "k/N", the runs that fell
+    and those that stopped safely in front of terrain they found no footholds on
+    ("blocked"), mean speed [m/s] and mean foothold error in W [mm] over its runs (None
+    where no run measured it)."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(k) for k in key), []).append(r)
@@ -102,6 +104,8 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
         fh = _mean(r.get("foothold_error_mm") for r in rs)
         out.append({**dict(zip(key, k, strict=True)), "passed": n_pass, "runs": len(rs),
                     "passes": f"{n_pass}/{len(rs)}",
+                    "fell": sum(bool(r.get("falls")) for r in rs),
+                    "blocked": sum(str(r.get("walk_reason", "")).startswith("blocked") for r in rs),
                     "mean_speed_mps": _mean(r.get("mean_speed_mps") for r in rs if "error" not in r),
                     "foothold_error_mm": None if fh is None else round(fh, 1)})
     return out
@@ -142,7 +146,12 @@ def main(argv: list[str] | None = None) -> int:
                    help="scenario override for every scenario, e.g. goal.x=0.5 or features.gap.width=0.12")
     add_run_arguments(p)
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "terrain_report.json")
+    p.add_argument("--table-from", type=Path, metavar="JSON",
+                   help="only tabulate the runs of an earlier report's JSON (nothing is run)")
     args = p.parse_args(argv)
+    if args.table_from is not None:
+        print(markdown_table(summarise(json.loads(args.table_from.read_text())), TABLE_COLUMNS))
+        return 0
     if not check_transport(args):
         return 2
     overrides = configlib.parse_overrides(args.overrides)

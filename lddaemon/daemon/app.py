@@ -651,16 +651,17 @@ class Daemon:
         self.tp.publish(transport.CH_STATUS, st)
 
     def _log_fault_edges(self, now_ns: int) -> None:
-        """Log the faults that started and cleared this tick. A fault that starts again
-        within FAULT_LOG_REPEAT_S of its last logged start (DEADLINE on a loaded machine,
-        FRICTION through a walk) is counted instead, its clear not logged either; the count
-        goes with its next logged start."""
+        """Log the faults that started and cleared this tick. One of QUIET_FAULTS (they come
+        and go with the load or the terrain: DEADLINE, FRICTION) that starts again within
+        FAULT_LOG_REPEAT_S of its last logged start is counted instead, its clear not logged
+        either; the count goes with its next logged start. Every other edge is logged."""
         f, quiet = self.supervisor.faults, self._fault_log
         started = []
         for bit in Fault:
             if f.started & bit:
                 last, skipped = quiet.get(bit, (None, 0))
-                if last is not None and now_ns - last < FAULT_LOG_REPEAT_S * rate.NS_PER_S:
+                if bit & QUIET_FAULTS and last is not None and \
+                        now_ns - last < FAULT_LOG_REPEAT_S * rate.NS_PER_S:
                     quiet[bit] = (last, skipped + 1)
                     continue
                 quiet[bit] = (now_ns, 0)
@@ -694,7 +695,8 @@ class Daemon:
 
 
 _UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
-FAULT_LOG_REPEAT_S = 10.0  # [s] a fault's start is logged at most once in this long
+FAULT_LOG_REPEAT_S = 10.0  # [s] a quiet fault's start is logged at most once in this long
+QUIET_FAULTS = Fault.DEADLINE | Fault.FRICTION
 
 
 class _Signals:

@@ -88,6 +88,7 @@ def overview() -> rrb.Container:
         _plot("Forward speed: desired, VICON, truth [m/s]", daemon_path("speed"), TRUNK_SPEED_VICON,
               TRUNK_SPEED_TRUTH),
         _plot("Foothold error at touch-down [m]", daemon_path("foothold_error")),
+        _plot("Friction eq. 7's forces need, |f_t| / f_n at the stance feet", daemon_path("friction_ratio")),
     )
     return rrb.Horizontal(world, side, column_shares=[3, 2], name="Overview")
 

@@ -30,6 +30,7 @@ import time
 from pathlib import Path
 
 from lddaemon.core import protocol, transport
+from lddaemon.daemon.app import QUIET_FAULTS
 from lddaemon.daemon.supervisor import Fault, fault_names
 from lddaemon.harness.rig import (  # noqa: F401 - re-exported for the tests
     MALFORMED_KINDS,
@@ -54,7 +55,8 @@ from lddaemon.harness.rig import (  # noqa: F401 - re-exported for the tests
 
 def assert_fault_edges_logged_once(statuses: list, log: str, logs: str = "") -> dict[str, int]:
     """Every fault start and clear in ``statuses`` ((recv_ns, daemon_status_t) of one daemon
-    run, complete) is logged exactly once in ``log`` (issue 7).
+    run, complete) is logged exactly once in ``log`` (issue 7); the daemon's QUIET_FAULTS
+    at least their first start and at most every one.
 
     Call after the daemon has exited, so that its log and the statuses are
     complete. Returns the number of starts per fault name.
@@ -71,8 +73,11 @@ def assert_fault_edges_logged_once(statuses: list, log: str, logs: str = "") -> 
             edges[f][1] += bool(prev & f and not st.faults & f)
         prev = st.faults
     for f, (started, cleared) in edges.items():
-        assert len(fault_lines(log, "started", f.name)) == started, (f.name, logs)
-        assert len(fault_lines(log, "cleared", f.name)) == cleared, (f.name, logs)
+        if f & QUIET_FAULTS:  # at most one logged start per FAULT_LOG_REPEAT_S, the first always
+            assert min(started, 1) <= len(fault_lines(log, "started", f.name)) <= started, (f.name, logs)
+        else:
+            assert len(fault_lines(log, "started", f.name)) == started, (f.name, logs)
+            assert len(fault_lines(log, "cleared", f.name)) == cleared, (f.name, logs)
         starts[f.name] = started
     return starts
 

@@ -18,7 +18,7 @@ def edges(daemon: app.Daemon, now_s: float, started: Fault, cleared: Fault = NO_
     daemon._log_fault_edges(int(now_s * NS))
 
 
-def test_a_flapping_fault_is_logged_once_per_interval_with_its_count(caplog):
+def test_a_flapping_quiet_fault_is_logged_once_per_interval_with_its_count(caplog):
     tp = transport.Transport("memq://")
     try:
         d = app.Daemon(app.load_configs("daemon"), tp)
@@ -28,9 +28,12 @@ def test_a_flapping_fault_is_logged_once_per_interval_with_its_count(caplog):
             edges(d, k - 0.5, NO_FAULT, Fault.FRICTION)
             edges(d, k, Fault.FRICTION)
         edges(d, app.FAULT_LOG_REPEAT_S + 0.1, Fault.FRICTION)
+        edges(d, 20.0, NO_FAULT, Fault.FALL)  # not quiet: every edge logged
+        edges(d, 20.5, Fault.FALL)
     finally:
         tp.close()
     lines = [r.getMessage() for r in caplog.records if r.getMessage().startswith("fault ")]
     assert lines[0] == "fault started: FALL,FRICTION"
     assert lines[1] == "fault cleared: FRICTION"  # the clear of the logged start
-    assert lines[2:] == ["fault started: FRICTION (started 5 more times unlogged)"], lines
+    assert lines[2:] == ["fault started: FRICTION (started 5 more times unlogged)", "fault cleared: FALL",
+                         "fault started: FALL"], lines

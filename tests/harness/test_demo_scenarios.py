@@ -17,18 +17,17 @@ import pytest
 from lddaemon.harness import demo
 from sim_robot.scenarios import load_scenario, scenario_names
 
-# Scenarios LG-F/ID does not yet cross to their goal, with what happened (seed 0, main at
-# c5a5a6a; the rough-terrain walking of issue 14 is in progress). Move a scenario out
-# when it passes: the xfail is strict.
+# Scenarios LG-F/ID does not yet cross to their goal, with what happened (seed 0; the
+# terrain table in the README has all seeds). Move a scenario out when it passes: the
+# xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
-    "barrier": "falls after 0.30 m, at the 8 cm barrier",
-    "blocks": "falls after 0.13 m, on the first blocks",
-    "gap": "blocked after 0.23 m: no foothold for FL beyond the gap within reach",
-    "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the gap within reach",
-    "logs": "falls after 0.44 m, on the logs",
-    "slope": "crawls up at 0.02 m/s (0.5 m foothold error in W): 1.46 of 1.6 m in the time bound",
-    "slope_15": "falls after 0.29 m, on the ramp up",
-    "step": "falls after 0.38 m, at the platform's edge",
+    "barrier": "falls after 0.29 m, climbing the 8 cm barrier",
+    "blocks": "falls after 0.12 m, on the first blocks",
+    "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
+    "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
+    "logs": "falls after 0.40 m, at the first log",
+    "slope_15": "falls after 0.55 m, on the 15 deg ramp up",
+    "step": "falls after 1.02 m, stepping down off the 5 cm platform",
 }
 
 # [m] truth trunk (x, y) against the goal at the end. The daemon judges arrival from its

@@ -58,6 +58,18 @@ def test_summary_counts_passes_and_averages_per_scenario_and_controller():
     assert s[0]["mean_speed_mps"] == pytest.approx(0.06) and s[0]["foothold_error_mm"] == 10.0
 
 
+def test_the_table_counts_falls_and_safe_stops_and_can_be_made_from_a_saved_report(tmp_path, capsys):
+    rows = [dict(row(falls=1), scenario="gap", controller="LG-F/ID", passed=False),
+            dict(row(walk_reason="blocked: leg FL: no foothold"), scenario="gap", controller="LG-F/ID",
+                 passed=False)]
+    s = report.summarise(rows)[0]
+    assert (s["passes"], s["fell"], s["blocked"]) == ("0/2", 1, 1)
+    saved = tmp_path / "report.json"
+    saved.write_text(json.dumps(rows))
+    assert report.main(["--table-from", str(saved)]) == 0
+    assert "| gap | LG-F/ID | 0/2 | 1 | 1 |" in capsys.readouterr().out
+
+
 def test_the_runs_go_to_every_scenarios_goal_with_the_overrides():
     runs = report.plan_runs(scenario_names(), report.DEFAULT_CONTROLLERS, report.DEFAULT_SEEDS, memq=True)
     assert len(runs) == len(scenario_names()) * 2 * 5
