@@ -49,8 +49,10 @@ class PlannerConfig:
     ``swing_lift_fraction`` (0..0.5) fraction of the swing spent lifting (and
     as much lowering); ``swing_move_delay`` (0.5..1) fraction of the lift
     phase before the foot starts moving horizontally (1: straight up, across,
-    straight down); ``swing_step_height`` [m] least height of the swing top
-    above the higher end, the margin for unperceived obstacles;
+    straight down), ``swing_move_delay_relief`` the same over perceived relief of
+    more than ``swing_relief`` [m] (:meth:`SwingTrajectory.relief`);
+    ``swing_step_height`` [m] least height of the swing top above the higher end,
+    the margin for unperceived obstacles;
     ``terrain_profile_samples`` samples of the profile.
 
     Foothold search (only with a height map): ``foothold_search_radius`` [m],
@@ -83,6 +85,8 @@ class PlannerConfig:
     swing_clearance: float
     swing_lift_fraction: float
     swing_move_delay: float
+    swing_move_delay_relief: float
+    swing_relief: float
     swing_step_height: float
     terrain_profile_samples: int
     foothold_search_radius: float
@@ -109,7 +113,7 @@ class PlannerConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "m_s", "g",
-                     "swing_clearance", "swing_step_height", "foothold_search_radius",
+                     "swing_clearance", "swing_step_height", "swing_relief", "foothold_search_radius",
                      "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",
                      "max_foothold_cost", "shank_clearance"):
             if getattr(self, name) < 0.0:
@@ -122,8 +126,9 @@ class PlannerConfig:
             raise ValueError(f"max_trunk_tilt_deg must be in [0, 90), got {self.max_trunk_tilt_deg}")
         if not 0.0 < self.swing_lift_fraction < 0.5:
             raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
-        if not 0.5 <= self.swing_move_delay <= 1.0:
-            raise ValueError(f"swing_move_delay must be in [0.5, 1], got {self.swing_move_delay}")
+        for name in ("swing_move_delay", "swing_move_delay_relief"):
+            if not 0.5 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0.5, 1], got {getattr(self, name)}")
         if self.turn_toward_goal_m < 0.0:
             raise ValueError(f"turn_toward_goal_m must be >= 0, got {self.turn_toward_goal_m}")
         if self.horizon_pairs < 3:

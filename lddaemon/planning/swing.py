@@ -12,7 +12,11 @@ with ``S`` the quintic smoothstep (:func:`~lddaemon.planning.splines.smoothstep5
 and ``beta = swing_lift_fraction``. With ``swing_move_delay`` = 1 the foot
 lifts straight up, moves at the top height and comes straight down, so it
 does not run into the face of an unperceived step near either end; 0.5
-starts the horizontal motion when the foot is half lifted. Every piece joins with zero velocity and
+starts the horizontal motion when the foot is half lifted. Over perceived
+relief (:meth:`SwingTrajectory.relief` above ``swing_relief``: a step, a ramp,
+a log under the swing) the delay is ``swing_move_delay_relief`` instead: the
+foot comes down more steeply onto ground that rises or falls, where a low-gain
+swing that lags would meet it early and short. Every piece joins with zero velocity and
 acceleration, so the trajectory is C2, and the foot is at rest (zero velocity
 *and* acceleration, like the stance feet) at lift-off and touch-down.
 
@@ -144,13 +148,20 @@ class SwingTrajectory:
         self.p1 = np.asarray(p1, dtype=float).copy()
         self.t0, self.T = float(t0), float(T)
         self.beta = cfg.swing_lift_fraction
-        self.a = cfg.swing_lift_fraction * cfg.swing_move_delay  # horizontal motion on [a, 1 - a]
         self.clearance = cfg.swing_clearance
         self.step_height = cfg.swing_step_height
         self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
+        delay = cfg.swing_move_delay_relief if self.relief() > cfg.swing_relief else cfg.swing_move_delay
+        self.a = cfg.swing_lift_fraction * delay  # horizontal motion on [a, 1 - a]
         self.Z = self._top_height()
+
+    def relief(self) -> float:
+        """[m] how far the perceived ground under the swing departs from flat: the larger of
+        the ends' height difference and the hull's rise above the chord between them."""
+        chord = self.hull_z[0] + (self.hull_z[-1] - self.hull_z[0]) * self.hull_u
+        return float(max(abs(self.p1[2] - self.p0[2]), np.max(self.hull_z - chord)))
 
     def hull(self, u) -> np.ndarray:
         """Convex hull height [m] of the ground at profile parameter ``u`` in [0, 1]."""

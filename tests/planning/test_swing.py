@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
+import pytest
 
 from lddaemon.core import robot
 from lddaemon.planning.swing import SwingTrajectory, shank_offset, upper_hull
@@ -131,6 +134,8 @@ def test_a_hind_shank_clears_the_step_its_foot_swings_onto(cfg):
     p0 = np.array([0.0, 0.0, robot.FOOT_RADIUS])
     p1 = np.array([0.08, 0.0, 0.05 + robot.FOOT_RADIUS])
     shank = shank_offset(robot.HL, 0.0, cfg)
+    # The steeper swing over relief clears this one anyway: compare at the flat delay.
+    cfg = dataclasses.replace(cfg, swing_move_delay_relief=cfg.swing_move_delay)
     with_shank = shank_clearance(SwingTrajectory(p0, p1, 0.0, 0.2, cfg, hm, shank), hm, shank)
     foot_only = shank_clearance(SwingTrajectory(p0, p1, 0.0, 0.2, cfg, hm), hm, shank)
     print(f"shank clearance beyond the required: {1e3 * with_shank:.2f} mm "
@@ -139,3 +144,13 @@ def test_a_hind_shank_clears_the_step_its_foot_swings_onto(cfg):
     # The profile samples the shank at 4 points and every half cell (2.5 mm) along the
     # path: between them the axis may dip by about a sample spacing times its slope.
     assert with_shank >= -0.003
+
+
+def test_a_swing_over_perceived_relief_comes_down_more_steeply(cfg):
+    """Over a 4 cm box (relief) the foot moves across later in the lift than over flat
+    ground (swing_move_delay_relief against swing_move_delay)."""
+    flat = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.0))
+    box = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.04, 0.03, 0.05))
+    assert flat.relief() <= cfg.swing_relief < box.relief()
+    assert flat.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay)
+    assert box.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay_relief)
