@@ -25,6 +25,7 @@ positive roll lifts the left side.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -97,12 +98,19 @@ def ground_attitude(center, yaw: float, hm: HeightMap, length: float, width: flo
     """(pitch, roll) [rad] of the height map's ground over a rectangle ``length`` x
     ``width`` [m] centred at ``center`` (2,) [m, W] with yaw ``yaw`` [rad]: the plane of
     GROUND_SAMPLES^2 ground points (:func:`stance_attitude`, unscaled)."""
-    f = np.linspace(-0.5 * length, 0.5 * length, GROUND_SAMPLES)
-    lat = np.linspace(-0.5 * width, 0.5 * width, GROUND_SAMPLES)
-    F, L = (a.ravel() for a in np.meshgrid(f, lat))
+    F, L = _rectangle(float(length), float(width))
     c, s = math.cos(yaw), math.sin(yaw)
     xy = np.stack([center[0] + c * F - s * L, center[1] + s * F + c * L], axis=1)
     return stance_attitude(np.column_stack([xy, hm.height_at(xy)]), yaw, 1.0, math.pi / 2)
+
+
+@functools.lru_cache(maxsize=4)
+def _rectangle(length: float, width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Forward and left offsets (GROUND_SAMPLES^2,) [m] of the samples of a rectangle."""
+    f = np.linspace(-0.5 * length, 0.5 * length, GROUND_SAMPLES)
+    lat = np.linspace(-0.5 * width, 0.5 * width, GROUND_SAMPLES)
+    F, L = np.meshgrid(f, lat)
+    return F.ravel(), L.ravel()
 
 
 def trunk_attitude(p_WF: np.ndarray, yaw: float, cfg: PlannerConfig,

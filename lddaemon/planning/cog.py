@@ -66,6 +66,7 @@ in the xy plane of W: the COM is projected along gravity, on a slope too.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -250,16 +251,18 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         raise ValueError(f"speed must be > 0, got {v}")
     cf_xy = np.asarray(c_final_xy, dtype=float)
     stances = seq.stances
-    # Knot values of z, yaw, pitch, roll per stance row.
-    zap = [(float(np.mean(s[:, 2])) + cfg.trunk_height, float(yaw),
-            *trunk_attitude(s, float(yaw), cfg, heightmap)) for s, yaw in zip(stances, seq.yaws, strict=True)]
+    # Knot values of z, yaw, pitch, roll of a stance row (the rows knots use, once each).
+    @functools.cache
+    def zap(row: int) -> tuple[float, float, float, float]:
+        s, yaw = stances[row], float(seq.yaws[row])
+        return (float(np.mean(s[:, 2])) + cfg.trunk_height, yaw, *trunk_attitude(s, yaw, cfg, heightmap))
     groups = seq.groups()
     P = len(groups)
     c0 = start.p[:2]
     if P == 0:  # no step: come to rest over the final point
         d = float(np.hypot(*(cf_xy - c0)))
         T = max(cfg.start_stop_min_duration, 2.0 * d / v)
-        end = [cf_xy[0], cf_xy[1], *zap[0]]
+        end = [cf_xy[0], cf_xy[1], *zap(0)]
         rest = np.zeros(DIM)
         spline = PiecewiseQuintic([0.0, T], [start.p, end], [start.v, rest], [start.a, rest])
         empty = np.zeros((0, 2))
@@ -324,7 +327,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         nonlocal t
         t += dt
         T_.append(t)
-        Pk.append(np.array([xy[0], xy[1], *zap[row]]))
+        Pk.append(np.array([xy[0], xy[1], *zap(row)]))
         Vk.append(np.array([vxy[0], vxy[1], 0.0, 0.0, 0.0, 0.0]))
         Ak.append(np.zeros(DIM))
 
