@@ -50,7 +50,7 @@ class PlannerConfig:
     as much lowering); ``swing_move_delay`` (0.5..1) fraction of the lift
     phase before the foot starts moving horizontally (1: straight up, across,
     straight down), ``swing_move_delay_relief`` the same over perceived relief of
-    more than ``swing_relief`` [m] (:meth:`SwingTrajectory.relief`);
+    more than ``swing_relief`` [m] (:func:`~lddaemon.planning.swing.perceived_relief`);
     ``swing_step_height`` [m] least height of the swing top above the higher end,
     the margin for unperceived obstacles;
     ``terrain_profile_samples`` samples of the profile.

@@ -13,8 +13,8 @@ and ``beta = swing_lift_fraction``. With ``swing_move_delay`` = 1 the foot
 lifts straight up, moves at the top height and comes straight down, so it
 does not run into the face of an unperceived step near either end; 0.5
 starts the horizontal motion when the foot is half lifted. Over perceived
-relief (:meth:`SwingTrajectory.relief` above ``swing_relief``: a step, a ramp,
-a log under the swing) the delay is ``swing_move_delay_relief`` instead: the
+relief (:func:`perceived_relief` above ``swing_relief``: a step, a ramp, a log
+in the height map under the swing) the delay is ``swing_move_delay_relief`` instead: the
 foot comes down more steeply onto ground that rises or falls, where a low-gain
 swing that lags would meet it early and short. Every piece joins with zero velocity and
 acceleration, so the trajectory is C2, and the foot is at rest (zero velocity
@@ -117,6 +117,19 @@ def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap
     return u, z
 
 
+def perceived_relief(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap | None) -> float:
+    """[m] how far the perceived ground under the line p0 -> p1 departs from flat: the larger
+    of the height map's height difference between the ends and the rise of its profile's
+    upper hull above their chord (0 without a height map). Heights the feet found that
+    the map does not show (a foot on an unperceived block) do not count."""
+    if heightmap is None:
+        return 0.0
+    u = np.linspace(0.0, 1.0, n)
+    z = np.asarray(heightmap.height_at(p0[:2] + (p1[:2] - p0[:2]) * u[:, None]), dtype=float)
+    hu, hz = upper_hull(u, z)
+    return float(max(abs(z[-1] - z[0]), np.max(hz - (z[0] + (z[-1] - z[0]) * hu))))
+
+
 # Points along the shank's axis at which the ground is compared (fractions of its length).
 SHANK_PROFILE_SAMPLES = np.linspace(0.25, 1.0, 4)
 
@@ -153,15 +166,10 @@ class SwingTrajectory:
         self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
-        delay = cfg.swing_move_delay_relief if self.relief() > cfg.swing_relief else cfg.swing_move_delay
+        self.relief = perceived_relief(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
+        delay = cfg.swing_move_delay_relief if self.relief > cfg.swing_relief else cfg.swing_move_delay
         self.a = cfg.swing_lift_fraction * delay  # horizontal motion on [a, 1 - a]
         self.Z = self._top_height()
-
-    def relief(self) -> float:
-        """[m] how far the perceived ground under the swing departs from flat: the larger of
-        the ends' height difference and the hull's rise above the chord between them."""
-        chord = self.hull_z[0] + (self.hull_z[-1] - self.hull_z[0]) * self.hull_u
-        return float(max(abs(self.p1[2] - self.p0[2]), np.max(self.hull_z - chord)))
 
     def hull(self, u) -> np.ndarray:
         """Convex hull height [m] of the ground at profile parameter ``u`` in [0, 1]."""

@@ -147,10 +147,13 @@ def test_a_hind_shank_clears_the_step_its_foot_swings_onto(cfg):
 
 
 def test_a_swing_over_perceived_relief_comes_down_more_steeply(cfg):
-    """Over a 4 cm box (relief) the foot moves across later in the lift than over flat
-    ground (swing_move_delay_relief against swing_move_delay)."""
+    """Over a 4 cm box in the height map (relief) the foot moves across later in the lift
+    than over flat ground (swing_move_delay_relief against swing_move_delay); a foot that
+    stands higher than the map shows (on an unperceived block) is not relief."""
     flat = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.0))
     box = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.04, 0.03, 0.05))
-    assert flat.relief() <= cfg.swing_relief < box.relief()
+    assert flat.relief <= cfg.swing_relief < box.relief
     assert flat.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay)
     assert box.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay_relief)
+    off_block = SwingTrajectory([0, 0, 0.05], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.0))
+    assert off_block.relief == 0.0 and off_block.a == flat.a
