@@ -179,11 +179,6 @@ def leg_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
     return np.array([hx + x, hy + c * d - s * z, hz + s * d + c * z])
 
 
-def knee_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
-    """Knee (KNEE_RY joint) position ``p_BK_B`` (3,) [m] in the trunk frame B."""
-    return _lower_leg_point(leg, q_leg, 0.0, 0.0)
-
-
 # Upper end of the shank capsule's axis below the knee [m] (the capsule, caps included,
 # spans SHANK_LENGTH about SHANK_CENTRE_Z, on the foot's x offset; littledog.md).
 SHANK_TOP_Z = robot.SHANK_CENTRE_Z - (0.5 * robot.SHANK_LENGTH - robot.SHANK_RADIUS)

@@ -21,13 +21,12 @@ from sim_robot.scenarios import load_scenario, scenario_names
 # terrain table in the README has all seeds). Move a scenario out when it passes: the
 # xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
-    "barrier": "falls after 0.29 m, climbing the 8 cm barrier",
-    "blocks": "falls after 0.12 m, on the first blocks",
+    "barrier": "falls after 0.37 m, climbing the 8 cm barrier",
+    "blocks": "falls after 0.47 m, on the blocks",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
-    "logs": "falls after 0.40 m, at the first log",
-    "slope_15": "falls after 0.55 m, on the 15 deg ramp up",
-    "step": "falls after 1.02 m, stepping down off the 5 cm platform",
+    "logs": "falls after 0.45 m, at the first logs",
+    "slope_15": "falls after 0.47 m, on the 15 deg ramp up",
 }
 
 # [m] truth trunk (x, y) against the goal at the end. The daemon judges arrival from its

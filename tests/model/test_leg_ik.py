@@ -12,7 +12,6 @@ from lddaemon.model import leg_ik
 from lddaemon.model.leg_ik import (
     SingularLegError,
     UnreachableError,
-    knee_fk,
     leg_fk,
     leg_ik_acceleration,
     leg_ik_velocity,
@@ -174,7 +173,6 @@ def test_fk_and_jacobian_agree_with_pinocchio(rigid_body):
             q_leg = q_api[robot.leg_slice(leg)]
             np.testing.assert_allclose(leg_fk(leg, q_leg), rigid_body.p_WF[leg], atol=PINOCCHIO_TOL)
             lower = rigid_body.data.oMf[rigid_body.lower_leg_frame_ids[leg]]  # origin at the knee joint
-            np.testing.assert_allclose(knee_fk(leg, q_leg), lower.translation, atol=PINOCCHIO_TOL)
             top = lower.act(np.array([-robot.FORE[leg] * robot.FOOT_X, 0.0, -leg_ik.SHANK_TOP_Z]))
             np.testing.assert_allclose(shank_top_fk(leg, q_leg), top, atol=PINOCCHIO_TOL)
             cols = robot.NV_BASE + rigid_body.ordering.engine_from_api[robot.leg_slice(leg)]
