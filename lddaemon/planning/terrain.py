@@ -43,6 +43,7 @@ class HeightMap:
             raise ValueError(f"resolution must be > 0, got {self.resolution}")
         object.__setattr__(self, "heights", h)
         object.__setattr__(self, "origin", np.asarray(self.origin, dtype=float).reshape(2))
+        object.__setattr__(self, "_flat", h.ravel())  # for the lookups' flat indexing
 
     @classmethod
     def flat(cls, z: float = 0.0, center=(0.0, 0.0), size: float = 4.0,
@@ -53,26 +54,30 @@ class HeightMap:
 
     def _grid_coords(self, xy) -> tuple[np.ndarray, np.ndarray]:
         xy = np.asarray(xy, dtype=float)
+        x, y = xy[..., 0], xy[..., 1]
         if self.view is not None:
             to, frm, theta = self.view
             c, s = np.cos(theta), np.sin(theta)
-            x, y = xy[..., 0] - frm[0], xy[..., 1] - frm[1]
-            xy = np.stack([to[0] + c * x - s * y, to[1] + s * x + c * y], axis=-1)
+            x, y = x - frm[0], y - frm[1]
+            x, y = to[0] + c * x - s * y, to[1] + s * x + c * y
         ny, nx = self.heights.shape
-        gx = np.clip((xy[..., 0] - self.origin[0]) / self.resolution, 0.0, nx - 1.0)
-        gy = np.clip((xy[..., 1] - self.origin[1]) / self.resolution, 0.0, ny - 1.0)
+        # np.minimum(np.maximum()): what np.clip computes, without its wrapper's cost
+        gx = np.minimum(np.maximum((x - self.origin[0]) / self.resolution, 0.0), nx - 1.0)
+        gy = np.minimum(np.maximum((y - self.origin[1]) / self.resolution, 0.0), ny - 1.0)
         return gx, gy
 
     def height_at(self, xy) -> np.ndarray | float:
         """Bilinear ground height [m] at ``xy`` (..., 2) [m] of W."""
         gx, gy = self._grid_coords(xy)
         ny, nx = self.heights.shape
-        j0 = np.minimum(np.floor(gx).astype(int), nx - 2)
-        i0 = np.minimum(np.floor(gy).astype(int), ny - 2)
+        # gx, gy >= 0: truncation is the floor
+        j0 = np.minimum(gx.astype(np.intp), nx - 2)
+        i0 = np.minimum(gy.astype(np.intp), ny - 2)
         fx, fy = gx - j0, gy - i0
-        h = self.heights
-        z = ((1 - fx) * (1 - fy) * h[i0, j0] + fx * (1 - fy) * h[i0, j0 + 1]
-             + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
+        h = self._flat
+        k = i0 * nx + j0
+        z = ((1 - fx) * (1 - fy) * h[k] + fx * (1 - fy) * h[k + 1]
+             + (1 - fx) * fy * h[k + nx] + fx * fy * h[k + nx + 1])
         return float(z) if np.ndim(z) == 0 else z
 
     def normal_at(self, xy) -> np.ndarray:
