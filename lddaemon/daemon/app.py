@@ -244,7 +244,6 @@ class Daemon:
         self.foothold_error = -1.0
         self.friction_ratio = 0.0  # eq. 7's forces against the ground's normals (friction.py)
         self._fault_log: dict[Fault, tuple[int, int]] = {}  # fault -> (last logged start [ns], unlogged)
-        self._friction_exceeded = False
         self._swing_leg = -1
         self._swing_target = np.zeros(3)
         self.q_pin = np.zeros(robot.NQ)
@@ -371,7 +370,8 @@ class Daemon:
 
         if self._control_failed:
             observed |= Fault.CONTROL_ERROR  # raised in the previous tick (see below)
-        if self._friction_exceeded and self.supervisor.mode in (Mode.BALANCING, Mode.WALKING, Mode.STOPPING):
+        if self.friction_ratio > self.wbc.config.friction_coefficient \
+                and self.supervisor.mode in (Mode.BALANCING, Mode.WALKING, Mode.STOPPING):
             observed |= Fault.FRICTION  # measured in the previous tick's command
         try:
             self._control(est, observed, robot_seen)
@@ -487,12 +487,11 @@ class Daemon:
     def _check_friction(self, stance: np.ndarray) -> None:
         """The friction eq. 7's forces need at the stance feet (measured positions) against
         the perceived ground's normals (flat without a height map); FRICTION from the next
-        tick while it exceeds the configured coefficient."""
+        tick while it exceeds the configured coefficient (:meth:`tick`)."""
         p = self.model.p_WF
         normals = _UP if self.heightmap is None else self.heightmap.normal_at(p[:, :2])
         self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
                                   ldlcm.daemon_status_t.FRICTION_RATIO_PULL)
-        self._friction_exceeded = self.friction_ratio > self.wbc.config.friction_coefficient
 
     def _track_touchdown(self, swing_leg: int) -> None:
         """At a planned touch-down: count it and measure the foothold error (Table I).
@@ -656,6 +655,8 @@ class Daemon:
         FAULT_LOG_REPEAT_S of its last logged start is counted instead, its clear not logged
         either; the count goes with its next logged start. Every other edge is logged."""
         f, quiet = self.supervisor.faults, self._fault_log
+        if not (f.started or f.cleared):  # the usual tick: nothing to look at
+            return
         started = []
         for bit in Fault:
             if f.started & bit:

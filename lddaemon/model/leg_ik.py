@@ -187,15 +187,13 @@ SHANK_TOP_Z = robot.SHANK_CENTRE_Z - (0.5 * robot.SHANK_LENGTH - robot.SHANK_RAD
 def shank_top_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
     """Upper end of the shank capsule's axis ``p_BS_B`` (3,) [m] in B: its axis runs from
     there to just above the foot centre, radius ``robot.SHANK_RADIUS`` (a hind shank
-    reaches that far ahead of its knee, a front one behind)."""
-    return _lower_leg_point(leg, q_leg, -robot.FORE[leg] * robot.FOOT_X, -SHANK_TOP_Z)
-
-
-def _lower_leg_point(leg: int, q_leg, px: float, pz: float) -> np.ndarray:
-    """The point (px, 0, pz) [m] of the lower leg's frame (origin at the knee) in B."""
+    reaches that far ahead of its knee, a front one behind). It is the point
+    ``(px, 0, pz) = (-FORE FOOT_X, 0, -SHANK_TOP_Z)`` of the lower leg's frame (origin at
+    the knee)."""
     hx, hy, hz, d, _, _ = _CONST[leg]
     q_rx, q_ry, q_kn = _floats3(q_leg)
     x, z, fx, fz = _plane(leg, q_ry, q_kn)
+    px, pz = -robot.FORE[leg] * robot.FOOT_X, -SHANK_TOP_Z
     s = q_ry + q_kn
     cs, ss = math.cos(s), math.sin(s)
     x, z = x - fx + px * cs + pz * ss, z - fz - px * ss + pz * cs  # knee + Ry(s) (px, 0, pz)
