@@ -56,7 +56,7 @@ LOCKSTEP_STALE_S = 2.0
 # reordered by the link (jitter of tens of ms) and is dropped; an older one is a
 # restarted robot whose clock began again.
 REORDER_WINDOW_S = 0.5
-PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over while the planner thread runs
+PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over to the loop from other threads
 # Modes in which the robot should be standing: the fall criteria beyond tilt are armed
 # (standing up starts sitting or lying; sitting down ends low by design).
 FALL_ARMED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
@@ -550,7 +550,7 @@ class Daemon:
             self._swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
 
     def close(self) -> None:
-        """Stop the planner thread (a plan being made is abandoned)."""
+        """Abandon a plan being made."""
         self.walker.close()
 
     def _hold_reference(self, ref: WholeBodyReference) -> None:
@@ -740,8 +740,8 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.operator.spec.name,
              "auto-walk" if d.behaviour.auto_walk else "waiting for START")
-    # The planner thread holds the GIL while it plans; a short switch interval lets
-    # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
+    # Other threads (the planner process's reader) take the GIL in short bursts; a short
+    # switch interval lets the loop thread take it back within 0.5 ms, not 5 ms.
     sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)
     rate.gc_freeze_after_startup()
     loop_t = 0.0

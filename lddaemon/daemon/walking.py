@@ -21,13 +21,13 @@ from __future__ import annotations
 import logging
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import ldlcm
 import numpy as np
 
 from lddaemon.core import robot
+from lddaemon.daemon import planner_process
 from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.cog import CogStart
 from lddaemon.planning.gait import Target, pose_error, wrap_angle
@@ -45,8 +45,8 @@ log = logging.getLogger("lddaemon")
 
 _S = ldlcm.daemon_status_t
 
-# A plan for a lift-off is started this long [s] before it, in the planner thread, so
-# that the tick does not carry its time (make bench: replan, 5-8 ms on this machine).
+# A plan for a lift-off is started this long [s] before it, in the planner process, so
+# that the tick does not carry its time (make bench: replan).
 REPLAN_LEAD_S = 0.03
 # Walks again from its end to correct an arrival outside the tolerances at most this often.
 ARRIVAL_RETRIES = 2
@@ -77,6 +77,33 @@ class WalkCommand:
         if self.twist is None:
             return np.array(self.goal, dtype=float)
         return None if math.isinf(self.duration) else self.target_at(self.duration)
+
+
+@dataclass(frozen=True)
+class _Targets:
+    """``target_of(j)`` for the planner: the command's target for pair j in the reference's
+    frame (through the inverse of the drift ``view`` in force when the plan was asked
+    for). A value, not a closure: it is sent to the planner process."""
+
+    command: WalkCommand
+    view: tuple
+    t0: float  # [s] walk time when the plan was asked for
+    t_pair: float  # [s] a pair's time at the desired speed
+
+    def __call__(self, j: int) -> Target:
+        cmd = self.command
+        if cmd.twist is None:
+            return Target(tuple(_to_reference(self.view, cmd.goal)), face=True)
+        return Target(tuple(_to_reference(self.view, cmd.target_at(self.t0 + (j + 1) * self.t_pair))),
+                      face=False)
+
+
+def _to_reference(view: tuple, pose) -> np.ndarray:
+    """A pose (3,) of W in the reference's frame: the inverse of the drift ``view``."""
+    to, frm, theta = view
+    c, s = math.cos(theta), math.sin(theta)
+    x, y = pose[0] - to[0], pose[1] - to[1]
+    return np.array([frm[0] + c * x + s * y, frm[1] - s * x + c * y, pose[2] - theta])
 
 
 def integrate_twist(origin, twist, t: float) -> np.ndarray:
@@ -134,7 +161,7 @@ class Walker:
         # frozen for the rest of a swing whose foothold a plan being made relies on
         self._swing_hold: tuple | None = None
         self._frozen_map: tuple | None = None
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="planner")
+        planner_process.start()
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
         self._done_at: float | None = None  # walk time at which the plan in force ended
 
@@ -150,26 +177,16 @@ class Walker:
         self._retries = 0
         self._halted = False
 
-    def target_of(self, speed: float):
+    def target_of(self, speed: float) -> _Targets:
         """``target_of(j)`` for the planner: the command's target for pair j, seen in the
         reference's frame (through the inverse of the drift)."""
-        cmd = self.command
-        if cmd is None:
+        if self.command is None:
             raise ValueError("no walk command")
-        to_ref = self.to_reference
-        if cmd.twist is None:
-            goal = Target(tuple(to_ref(cmd.goal)), face=True)
-            return lambda _j: goal
-        t_pair = 0.5 * self.cfg.step_length / speed  # a pair's time at the desired speed
-        t0 = self.walk_t
-        return lambda j: Target(tuple(to_ref(cmd.target_at(t0 + (j + 1) * t_pair))), face=False)
+        return _Targets(self.command, self._view, self.walk_t, 0.5 * self.cfg.step_length / speed)
 
     def to_reference(self, pose) -> np.ndarray:
         """A pose (3,) of W in the reference's frame: the inverse of the drift in force."""
-        to, frm, theta = self._view
-        c, s = math.cos(theta), math.sin(theta)
-        x, y = pose[0] - to[0], pose[1] - to[1]
-        return np.array([frm[0] + c * x + s * y, frm[1] - s * x + c * y, pose[2] - theta])
+        return _to_reference(self._view, pose)
 
     def to_world(self, p) -> np.ndarray:
         """A point (3,) of the reference in W, through the drift in force (z unchanged)."""
@@ -218,11 +235,8 @@ class Walker:
 
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
-        """``plan_walk(*args)`` and its time [ms]; runs in the planner thread (pure math).
-
-        The time is the thread's CPU time: its wall time would count the control loop,
-        which shares the GIL and keeps running while the plan is made.
-        """
+        """``plan_walk(*args)`` and its CPU time [ms] (pure math); runs in the planner
+        process, or in this thread for a walk from rest (:meth:`start`)."""
         t0 = time.thread_time()
         try:
             out: WalkPlan | Exception = plan_walk(*args)
@@ -285,7 +299,7 @@ class Walker:
             self.t = t_next
             return
         if self._job is None:
-            # The next lift-off within REPLAN_LEAD_S: plan it now, in the planner thread.
+            # The next lift-off within REPLAN_LEAD_S: plan it now, in the planner process.
             ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
                        + REPLAN_LEAD_S and p.step != self._replanned), None)
             if ph is not None:
@@ -295,7 +309,7 @@ class Walker:
             # every foot is on the ground and the old plan's state is its own (C2 join).
             t_lift, future = self._job
             self._job = None
-            new = self._accept(future.result())  # waits if not done: the same in lockstep
+            new = self._accept(self._result(future))  # waits if not done: the same in lockstep
             if new is not None:
                 self._take(new)
                 self.t = min(t_next - t_lift, new.duration)
@@ -320,7 +334,15 @@ class Walker:
         self._update_drift(plan.sample(self.t).p_WF, p_WF, stood)
         args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
                                heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
-        self._job = (ph.t0, self._pool.submit(self._plan_job, args))
+        self._job = (ph.t0, planner_process.submit(self._plan_job, args))
+
+    @staticmethod
+    def _result(future) -> tuple[WalkPlan | Exception, float]:
+        try:
+            return future.result()
+        except Exception as e:  # the planner process died, or a plan could not be sent to it
+            log.error("the planner process failed (%s: %s)", type(e).__name__, e)
+            return e, 0.0
 
     def _update_drift(self, ref_WF: np.ndarray, p_WF: np.ndarray, stood=None, full: bool = False) -> None:
         """Fit the drift of the measured feet ``p_WF`` from the reference's ``ref_WF`` (the
@@ -374,8 +396,10 @@ class Walker:
         return self.start(p_WF, p_WB, yaw, speed, heightmap)
 
     def close(self) -> None:
-        """Stop the planner thread (a plan being made is abandoned)."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        """Abandon a plan being made (the planner process stays for other walkers)."""
+        if self._job is not None:
+            self._job[1].cancel()
+            self._job = None
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:

@@ -134,7 +134,8 @@ def feet_ground(p_WF: np.ndarray, contact: np.ndarray):
 
     ``p_WF`` (4, 3) foot centres [m, W]; ``contact`` (4,) bool. Three or four
     feet: the least-squares plane z = a + b x + c y through their lowest points
-    (centre less FOOT_RADIUS); one or two: their mean height; none: None.
+    (centre less FOOT_RADIUS); one or two, or feet in a line: their mean height;
+    none: None.
     """
     idx = np.flatnonzero(contact)
     if len(idx) == 0:
@@ -143,9 +144,20 @@ def feet_ground(p_WF: np.ndarray, contact: np.ndarray):
     if len(idx) < 3:
         zm = float(np.mean(z))
         return lambda xy: np.full(len(xy), zm)
-    A = np.column_stack([np.ones(len(idx)), p_WF[idx, 0], p_WF[idx, 1]])
-    coef, *_ = np.linalg.lstsq(A, z, rcond=None)
-    return lambda xy: coef[0] + xy[:, 0] * coef[1] + xy[:, 1] * coef[2]
+    # The plane through the centroid from the 2x2 normal equations of the centred
+    # points, in scalar floats: np.linalg.lstsq costs ~70 us here, every tick.
+    x, y = p_WF[idx, 0].tolist(), p_WF[idx, 1].tolist()
+    z = z.tolist()
+    k = len(z)
+    mx, my, mz = sum(x) / k, sum(y) / k, sum(z) / k
+    dx, dy, dz = [v - mx for v in x], [v - my for v in y], [v - mz for v in z]
+    sxx, syy, sxy = sum(a * a for a in dx), sum(b * b for b in dy), sum(a * b for a, b in zip(dx, dy))
+    sxz, syz = sum(a * c for a, c in zip(dx, dz)), sum(b * c for b, c in zip(dy, dz))
+    det = sxx * syy - sxy * sxy
+    if det <= 1e-12 * max(sxx * syy, 1e-30):  # feet in a line: their mean height
+        return lambda xy: np.full(len(xy), mz)
+    b, c = (syy * sxz - sxy * syz) / det, (sxx * syz - sxy * sxz) / det
+    return lambda xy: mz + (xy[:, 0] - mx) * b + (xy[:, 1] - my) * c
 
 
 class FallDetector:

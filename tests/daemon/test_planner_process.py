@@ -1,0 +1,55 @@
+"""The planner process: answers in order, errors come back as exceptions, a dead worker is replaced."""
+
+import math
+import operator
+import os
+import signal
+import time
+
+import pytest
+
+from lddaemon.daemon import planner_process
+
+TIMEOUT_S = 30.0  # a cold worker imports numpy and the planner (about a second here)
+
+
+def test_answers_come_back_in_order_from_another_process():
+    futures = [planner_process.submit(math.hypot, 3.0 * k, 4.0 * k) for k in range(5)]
+    assert [f.result(TIMEOUT_S) for f in futures] == [5.0 * k for k in range(5)]
+    assert planner_process.submit(os.getpid).result(TIMEOUT_S) != os.getpid()
+
+
+def test_an_exception_in_the_worker_is_raised_in_the_caller_and_the_worker_stays():
+    with pytest.raises(ZeroDivisionError):
+        planner_process.submit(operator.truediv, 1.0, 0.0).result(TIMEOUT_S)
+    assert planner_process.submit(operator.add, 1, 2).result(TIMEOUT_S) == 3
+
+
+def test_a_killed_worker_fails_its_request_and_the_next_one_starts_another():
+    pid = planner_process.submit(os.getpid).result(TIMEOUT_S)
+    pending = planner_process.submit(time.sleep, 5.0)
+    os.kill(pid, signal.SIGKILL)
+    with pytest.raises(RuntimeError, match="exited"):
+        pending.result(TIMEOUT_S)
+    assert planner_process.submit(os.getpid).result(TIMEOUT_S) not in (pid, os.getpid())
+
+
+def test_a_walk_whose_planner_dies_finishes_the_plan_in_force_and_stands(monkeypatch):
+    """After the third replanning every request fails as a dead worker's does: the daemon
+    keeps its loop, finishes the plan in force (it ends at rest, three pairs on) and
+    balances."""
+    from lddaemon.harness.experiment import run_lockstep_walk
+
+    real, calls = planner_process.submit, []
+
+    def dying(fn, *args):
+        calls.append(fn)
+        if len(calls) <= 3:
+            return real(fn, *args)
+        return planner_process.PlannerProcess.failed(RuntimeError("the planner process exited"))
+
+    monkeypatch.setattr(planner_process, "submit", dying)
+    r = run_lockstep_walk("LG-F/ID", "flat", distance_m=1.0, url="memq://", seed=0)
+    assert len(calls) > 3  # each lift-off of the plan in force asks again, and fails
+    assert r["falls"] == 0 and r["walk_ended"] and r["final_mode"] == "BALANCING"
+    assert 0.05 < r["distance_m"] < 0.6  # it walked, then stopped well short of 1 m
