@@ -20,9 +20,16 @@ instrumented without changing it: :class:`lddaemon.daemon.app.Daemon` and the
 pacer class are subclassed for the run only, to see the mode of each tick and
 record the pacer's numbers in ``tick_done``.
 
+``compute_p50_over_cat`` / ``compute_p99_over_cat`` (lockstep, issue 16): the
+tick's compute p50 / p99 over Pinocchio's ``computeAllTerms`` on the daemon's
+model at its current state, timed in the same run (``CAT_CALLS`` calls right
+after every ``CAT_EVERY``-th measured tick, outside its compute time;
+``compute_all_terms_us`` is their median), so that the load of the machine
+cancels out. Targets 40 and 80.
+
 Targets, checked in ``targets``: compute p99 < 20 % of the period
-(``COMPUTE_P99_TARGET_MS``, 0.5 ms on the dev machine) and RSS growth <= 1 MiB
-over 10,000 walking ticks.
+(``COMPUTE_P99_TARGET_MS``, 0.5 ms on the dev machine), RSS growth <= 1 MiB
+over 10,000 walking ticks, and the two ratios.
 
     tools/netns .venv/bin/python tools/bench_cycle.py [--no-realtime]
 """
@@ -53,6 +60,9 @@ WALK_DISTANCE_M = 9.0
 REALTIME_DISTANCE_M = 2.0
 COMPUTE_P99_TARGET_MS = 0.5  # issue 7: 20 % of the 10 ms period, on this machine
 RSS_GROWTH_TARGET_MIB = 1.0
+CAT_EVERY = 250  # measured ticks between timings of computeAllTerms (lockstep only)
+CAT_CALLS = 200  # calls per timing
+P50_OVER_CAT_TARGET, P99_OVER_CAT_TARGET = 40.0, 80.0  # issue 16
 TIMEOUT_S = 600.0  # wall-clock limit of one run
 
 
@@ -68,8 +78,10 @@ class _Recorder:
     when full.
     """
 
-    def __init__(self, warmup: int, ticks: int, stop: threading.Event):
+    def __init__(self, warmup: int, ticks: int, stop: threading.Event, time_cat: bool = False):
         self.warmup, self.ticks, self.stop = warmup, ticks, stop
+        self.time_cat = time_cat
+        self.cat_us: list[float] = []  # per-call computeAllTerms [us], one per timing
         self.compute = np.zeros(ticks)
         self.lateness = np.zeros(ticks)
         self.daemon = None
@@ -94,6 +106,8 @@ class _Recorder:
             self.rss0, self.t0 = _rss_bytes(), time.monotonic()
         self.compute[k] = pacer.last_compute_ms
         self.lateness[k] = pacer.timing.lateness_ms
+        if self.time_cat and k % CAT_EVERY == 0:
+            self.cat_us.append(_cat_us(self.daemon.model))
         if k == self.ticks - 1:
             self.rss1, self.t1 = _rss_bytes(), time.monotonic()
             self.stop.set()
@@ -101,6 +115,18 @@ class _Recorder:
     @property
     def measured(self) -> int:
         return max(0, min(self.walking - self.warmup, self.ticks))
+
+
+def _cat_us(model) -> float:
+    """Per-call time [us] of computeAllTerms on ``model`` (a RigidBodyModel) at its state,
+    on a data of its own (the daemon's is left alone)."""
+    import pinocchio as pin
+
+    data, q, v = model.model.createData(), model.q.copy(), model.v.copy()
+    t0 = time.perf_counter_ns()
+    for _ in range(CAT_CALLS):
+        pin.computeAllTerms(model.model, data, q, v)
+    return (time.perf_counter_ns() - t0) / CAT_CALLS / 1e3
 
 
 @contextmanager
@@ -145,7 +171,7 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
 
     url = transport.DEFAULT_URL  # bench runs inside tools/netns
     stop = threading.Event()
-    recorder = _Recorder(warmup, ticks, stop)
+    recorder = _Recorder(warmup, ticks, stop, time_cat=clock == "lockstep")
     cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True,
                                        "behaviour.walk_distance_m": distance})
     with tempfile.TemporaryFile() as sim_log, _instrumented(recorder):
@@ -180,7 +206,13 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
             recorder.rss1, recorder.t1 = _rss_bytes(), time.monotonic()
     c, lat = recorder.compute[:n], recorder.lateness[:n]
     r3 = lambda x: round(float(x), 3)  # noqa: E731
-    return {
+    cat = {}
+    if recorder.cat_us:
+        cat_ms = 1e-3 * float(np.median(recorder.cat_us))
+        cat = {"compute_all_terms_us": r3(1e3 * cat_ms),
+               "compute_p50_over_cat": round(float(np.percentile(c, 50)) / cat_ms, 1),
+               "compute_p99_over_cat": round(float(np.percentile(c, 99)) / cat_ms, 1)}
+    return {**cat,
         "mode": clock,
         "ticks": n,
         "complete": n == ticks,
@@ -206,6 +238,10 @@ def run(realtime: bool = True) -> dict:
         "compute_p99_ok": cycle["compute_p99_ms"] < COMPUTE_P99_TARGET_MS,
         "rss_growth_mib": RSS_GROWTH_TARGET_MIB,
         "rss_growth_ok": cycle["rss_growth_mib"] <= RSS_GROWTH_TARGET_MIB,
+        "compute_p50_over_cat": P50_OVER_CAT_TARGET,
+        "compute_p50_over_cat_ok": cycle["compute_p50_over_cat"] <= P50_OVER_CAT_TARGET,
+        "compute_p99_over_cat": P99_OVER_CAT_TARGET,
+        "compute_p99_over_cat_ok": cycle["compute_p99_over_cat"] <= P99_OVER_CAT_TARGET,
     }
     out = {"cycle": cycle}
     if realtime:
