@@ -1,4 +1,4 @@
-# lddaemon: DaemonConfig (lddaemon/daemon/app.py).
+# lddaemon: DaemonConfig (lddaemon/daemon/config.py).
 # Host control period [s]: 100 Hz, LittleDog's host rate. The simulated robot holds its own
 # copy (config/sim.yaml host_period); tests/test_shared_parameters.py checks they agree.
 period_s: 0.01

@@ -10,6 +10,9 @@
   re-export); no product module imports the harness.
 * ``lddaemon.telemetry`` reads only the kernel: it records the wire, not the
   daemon's insides; the daemon uses only the kernel and the math.
+* The daemon's collaborators (``lddaemon/daemon/*.py`` but ``app.py`` and its
+  entry point ``main.py``) do not import ``app``: none holds the whole daemon;
+  no module of the daemon grows past DAEMON_MODULE_MAX_LINES.
 * ``lddaemon.model``, ``.control``, ``.planning``, ``.estimation`` import no
   I/O (LCM, YAML, rerun, MuJoCo, clocks, sockets, config loading), checked on
   the source (every module, transitively through the package's own imports) and
@@ -39,6 +42,8 @@ FORBIDDEN = {"lcm", "ldlcm", "yaml", "time", "rerun", "socket", "os", "pathlib",
              "lddaemon.core.config", "lddaemon.core.transport", "lddaemon.core.protocol",
              "lddaemon.core.logsetup", "lddaemon.daemon", "lddaemon.telemetry", "lddaemon.harness",
              "lddaemon.experiment", "sim_robot"}
+# Lines a module of lddaemon/daemon may have (the largest today: walking.py, 455).
+DAEMON_MODULE_MAX_LINES = 500
 # What the harness may be imported under: itself and its re-export.
 HARNESS = ("lddaemon.harness", "lddaemon.experiment")
 
@@ -124,6 +129,23 @@ def test_the_daemon_uses_only_the_kernel_and_the_math():
         assert not bad, f"{rel(path)} imports {sorted(bad)}"
 
 
+def test_no_collaborator_of_the_daemon_imports_its_loop():
+    # The tick calls its collaborators (health, behaviour, command, status, ...); they get
+    # what they need passed in, never the Daemon: only the entry point imports app.
+    for path in sources(PKG / "daemon"):
+        if path.name in ("app.py", "main.py"):
+            continue
+        bad = {n for n in project_imports(path) if within(n, "lddaemon.daemon.app")}
+        assert not bad, f"{rel(path)} imports {sorted(bad)}: collaborators do not know the daemon"
+
+
+def test_no_module_of_the_daemon_grows_into_the_whole_daemon():
+    # One job per module (README, "Layout"); app.py was 806 lines of one class.
+    for path in sources(PKG / "daemon"):
+        lines = len(path.read_text().splitlines())
+        assert lines <= DAEMON_MODULE_MAX_LINES, f"{rel(path)}: {lines} lines; split it by job"
+
+
 def test_the_rules_see_a_violation():
     # The checks above read imports this way; a rule that sees nothing proves nothing.
     source = "def f():\n    from lddaemon.core import config\n    import sim_robot.main\n" \
@@ -161,9 +183,10 @@ def test_importing_the_simulated_robot_loads_only_the_kernel():
 def test_the_daemon_never_reads_simulator_truth():
     from lddaemon.core import transport
     from lddaemon.daemon import app
+    from lddaemon.daemon.config import load_configs
 
     tp = transport.Transport("memq://")
-    app.Daemon(app.load_configs(), tp)
+    app.Daemon(load_configs(), tp)
     assert transport.CH_STATE in tp.channels
     assert transport.CH_SIM_TRUTH not in tp.channels
     for path in (PKG / "daemon").glob("*.py"):

@@ -15,7 +15,7 @@ import math
 import pytest
 
 from lddaemon.core import transport
-from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import Fault, Mode
 from lddaemon.estimation.falls import tilt_deg
 from lddaemon.harness.experiment import WalkMonitor, goal_walk_in_process
@@ -39,7 +39,7 @@ SIM_LIMIT_S = 20.0  # [s] simulated: stand-up and balance (~3 s) + the walk + th
 def test_motors_giving_way_mid_walk_latch_a_fall_the_tilt_check_misses(caplog):
     tp = transport.Transport("memq://")
     monitor = WalkMonitor(tp)
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True, "controller": "LG-F/ID",
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": True, "controller": "LG-F/ID",
                                        "behaviour.walk_distance_m": 2.0})
     tilt_limit = cfgs.daemon.fall.tilt_deg
     caplog.set_level(logging.WARNING, logger="lddaemon")
@@ -86,10 +86,10 @@ def test_motors_giving_way_mid_walk_latch_a_fall_the_tilt_check_misses(caplog):
 def test_the_demo_walk_on_the_course_raises_no_fall():
     """A goal that turns, across the course's unperceived 2-4 cm blocks (the demo's goal
     before it took the scenario's own): no FALL, and the margins."""
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False, "controller": "LG-F/ID"})
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": False, "controller": "LG-F/ID"})
     daemon, monitor = goal_walk_in_process(cfgs, "course", (1.2, 0.25, 45.0))
     s = monitor.summary("LG-F/ID")
-    ex = daemon.falls.extremes
+    ex = daemon.health.falls.extremes
     print(json.dumps({**{k: round(v, 4) for k, v in ex.items()}, "distance_m": s["distance_m"],
                       "reached": s["reached"], "falls": s["falls"]}))
     assert monitor.walked and s["reached"], s["walk_reason"]

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from lddaemon.core import config, robot, transport
-from lddaemon.daemon.app import load_configs
+from lddaemon.daemon.config import load_configs
 from lddaemon.model.leg_ik import leg_fk
 from lddaemon.planning.posture import standing_joint_angles
 from sim_robot.sim import nominal_posture

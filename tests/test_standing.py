@@ -17,7 +17,7 @@ import pytest
 
 from lddaemon.control.controllers import ControllerConfig
 from lddaemon.core import config, robot, transport
-from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.harness.experiment import WalkMonitor
 from lddaemon.harness.lockstep import LockstepPair
 from lddaemon.planning.params import PlannerConfig
@@ -34,7 +34,7 @@ TILT_TOL_DEG = 5.0  # [deg] trunk roll/pitch beyond the floor's incline
 
 
 def stand(scenario: str, controller: str) -> dict:
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False, "controller": controller})
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": False, "controller": controller})
     tp = transport.Transport("memq://")
     monitor = WalkMonitor(tp)
     balancing_since = None

@@ -142,11 +142,12 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
     """
     from lddaemon.core import transport
     from lddaemon.daemon import app
+    from lddaemon.daemon.config import load_configs
 
     url = transport.DEFAULT_URL  # bench runs inside tools/netns
     stop = threading.Event()
     recorder = _Recorder(warmup, ticks, stop)
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": True,
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": True,
                                        "behaviour.walk_distance_m": distance})
     with tempfile.TemporaryFile() as sim_log, _instrumented(recorder):
         sim = subprocess.Popen([sys.executable, "-m", "sim_robot", "--clock", clock, "--scenario",

@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.harness.experiment import goal_walk_in_process
 
 WALKS = (("flat", (1.0, 1.0, 90.0)), ("rocks", (1.2, 0.0, 0.0)))
@@ -29,7 +29,7 @@ MAX_SIM_S = 60.0
 
 
 def replan_times(scenario: str, goal) -> list[float]:
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False})
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": False})
     daemon, _ = goal_walk_in_process(cfgs, scenario, goal, seed=0, max_sim_s=MAX_SIM_S)
     return list(daemon.walker.replan_times_ms)
 
@@ -46,7 +46,7 @@ def run() -> dict:
         times = replan_times(scenario, goal)
         per[scenario] = stats(times)
         every += times
-    period_ms = 1e3 * app.load_configs("daemon").daemon.period_s
+    period_ms = 1e3 * load_configs("daemon").daemon.period_s
     return {"replan": {**stats(every), "period_ms": period_ms, "scenarios": per}}
 
 

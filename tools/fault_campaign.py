@@ -559,7 +559,7 @@ def f_mocap_cut(c: Campaign, case_id: str, phase: str, cut_s: float) -> Result:
         res.verdict = "BUG"
         res.notes = (f"SAFE and STANDING_UP alternate every tick while VICON is out ({flips} mode changes, "
                      f"{starts} 'fault started: STALE_MOCAP' lines): STALE_MOCAP is only checked in "
-                     "STANDING_UP/BALANCING/WALKING/STOPPING (app.py), so in SAFE it clears, the "
+                     "STANDING_UP/BALANCING/WALKING/STOPPING (health.py), so in SAFE it clears, the "
                      "supervisor stands up, the next tick finds it stale again")
     return res
 
@@ -602,7 +602,7 @@ def f_mocap_stale(c: Campaign, phase: str = "standing", stale_s: float = 1.0) ->
     res.verdict = "ok" if res.detected else "GAP"
     if not res.detected:
         res.notes = ("the mocap age the daemon checks runs from the *arrival* of the newest frame, also "
-                     "when that frame says the trunk was not seen (trunk_age > 0; app.py sets "
+                     "when that frame says the trunk was not seen (trunk_age > 0; health.py sets "
                      "mocap_recv_ns for every new frame number); the estimator ignores those frames, "
                      "so the trunk position is extrapolated from a pose that grows old, undetected")
     return res
@@ -629,7 +629,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
     daemon is not healthy ``after_s`` later, an operator RESET is sent and it gets
     ``reset_s`` more to stand up again.
     """
-    from lddaemon.daemon import app
+    from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import lockstep_pair
 
     res = Result(case_id, f"VICON jump: {what}", phase, "lockstep (memq, one process)",
@@ -648,7 +648,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
 
     tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, on_message=on_truth)
     tp.subscribe(transport.CH_MOCAP, ldlcm.mocap_t, on_message=lambda s: last_mocap.__setitem__(0, s))
-    cfgs = app.load_configs("daemon", {"behaviour.standup_s": 1.0})
+    cfgs = load_configs("daemon", {"behaviour.standup_s": 1.0})
     records = _Records()
     logger = logging.getLogger("lddaemon")
     logger.addHandler(records)
@@ -1106,7 +1106,7 @@ def f_undervoltage(c: Campaign) -> Result:
     res.recovery = "n/a (the battery does not recover)"
     res.verdict = "GAP"
     res.notes = ("robot_state_t.status is read only for FROZEN; UNDERVOLTAGE, KILLSWITCH and "
-                 "COMMAND_REFUSED are ignored (app.py), daemon_status_t has no bit for them")
+                 "COMMAND_REFUSED are ignored (health.py), daemon_status_t has no bit for them")
     c.close_rig()
     return res
 

@@ -25,7 +25,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lddaemon.core import robot  # noqa: E402
-from lddaemon.daemon import app  # noqa: E402
+from lddaemon.daemon.config import load_configs  # noqa: E402
 from lddaemon.harness.experiment import WalkMonitor, goal_walk_in_process  # noqa: E402
 
 COLORS = {robot.FL: "tab:blue", robot.FR: "tab:orange", robot.HL: "tab:green", robot.HR: "tab:red"}
@@ -33,7 +33,7 @@ MAX_SIM_S = 90.0
 
 
 def walk(controller: str, scenario: str, goal, seed: int, speed: float) -> tuple[WalkMonitor, dict]:
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False, "controller": controller,
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": False, "controller": controller,
                                        "behaviour.speed_mps": speed})
     _, monitor = goal_walk_in_process(cfgs, scenario, goal, seed, MAX_SIM_S)
     return monitor, monitor.summary(controller)

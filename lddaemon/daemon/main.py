@@ -18,6 +18,7 @@ from lddaemon.core import config as configlib
 from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
 from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         overrides = configlib.parse_overrides(args.set)
         if args.controller:
             overrides["controller"] = args.controller
-        cfgs = app.load_configs(args.config, overrides)
+        cfgs = load_configs(args.config, overrides)
     except configlib.ConfigError as e:
         logging.getLogger("lddaemon").error("bad configuration: %s", e)
         return 2

@@ -135,10 +135,10 @@ def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder)
 
 def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> int:
     """Fallback without network namespaces: sim and daemon in this process, lockstep."""
-    from lddaemon.daemon import app
+    from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import lockstep_pair
 
-    cfgs = app.load_configs("daemon", daemon_overrides(args))
+    cfgs = load_configs("daemon", daemon_overrides(args))
     sender = goal_sender(args, tp, monitor)
     for _ in lockstep_pair(tp, cfgs, scenario=args.scenario, duration_s=sim_time_bound(args),
                            seed=args.seed):

@@ -217,12 +217,13 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
 
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
+    from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
 
     sent_walk = goal is not None or velocity is not None
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
                                        "behaviour.walk_distance_m": distance_m,
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
@@ -333,7 +334,7 @@ class WalkSender:
 
 def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: float = 90.0):
     """A walk to ``goal`` (x [m], y [m], yaw [deg]) in lockstep over memq://, simulator and
-    daemon in this process (``cfgs``: ``app.Configs``, auto-walk off): the GOTO is sent
+    daemon in this process (``cfgs``: ``lddaemon.daemon.config.Configs``, auto-walk off): the GOTO is sent
     once the robot has balanced for a second. Returns ``(daemon, monitor)`` once the walk
     ended, the robot fell or ``max_sim_s`` of simulated time passed, for tools that look
     into the daemon (replanning times) or the monitor (touch-downs, trunk path)."""

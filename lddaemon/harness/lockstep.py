@@ -17,6 +17,7 @@ from collections.abc import Iterator
 from lddaemon.core.robot import RobotConfig
 from lddaemon.core.transport import Transport
 from lddaemon.daemon import app, rate
+from lddaemon.daemon.config import Configs
 from sim_robot.main import SimRunner, load_inputs
 from sim_robot.scenarios import Scenario
 from sim_robot.sim_config import SimConfig
@@ -28,8 +29,8 @@ class LockstepPair:
     """The simulated robot and the daemon in lockstep in ONE thread on ONE transport.
 
     ``tp`` is shared by the simulator (``runner``), the daemon (``daemon``:
-    ``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``, ``cfgs`` an
-    ``app.Configs``) and whatever else the caller subscribed on it (recorder,
+    ``lddaemon.daemon.app.Daemon(cfgs, tp, lockstep=True)``, ``cfgs`` a
+    ``lddaemon.daemon.config.Configs``) and whatever else the caller subscribed on it (recorder,
     monitor). :meth:`period`: the sim publishes its state (and the period's
     truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration of its
     loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and status);
@@ -42,7 +43,7 @@ class LockstepPair:
     def __init__(
         self,
         tp: Transport,
-        cfgs: app.Configs,
+        cfgs: Configs,
         scenario: str | Scenario = "course",
         seed: int = 0,
         config: SimConfig | None = None,
@@ -83,7 +84,7 @@ class LockstepPair:
 
 def lockstep_pair(
     tp: Transport,
-    cfgs: app.Configs,
+    cfgs: Configs,
     scenario: str | Scenario = "course",
     duration_s: float | None = None,
     seed: int = 0,

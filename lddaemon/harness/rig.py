@@ -513,7 +513,7 @@ def fault_lines(log: str, edge: str, name: str) -> list[str]:
 
 
 def is_hold_command(c: ldlcm.robot_command_t, q_hold, hold_kp: float, hold_kd: float) -> bool:
-    """The damped posture hold of SAFE / of the exit command (Daemon.fill_hold_command)."""
+    """The damped posture hold of SAFE / of the exit command (daemon/command.py, fill_hold)."""
     C = ldlcm.robot_command_t
     return (list(c.servo_type) == [C.PD] * 12 and list(c.q_d) == list(q_hold)
             and list(c.k) == [hold_kp] * 12 and list(c.b) == [hold_kd] * 12

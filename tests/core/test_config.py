@@ -16,7 +16,7 @@ SCHEMAS = {
     "robot.yaml": "lddaemon.core.robot:RobotConfig",
     "controller.yaml": "lddaemon.control.controllers:ControllerConfig",
     "planner.yaml": "lddaemon.planning.params:PlannerConfig",
-    "daemon.yaml": "lddaemon.daemon.app:DaemonConfig",
+    "daemon.yaml": "lddaemon.daemon.config:DaemonConfig",
     "sim.yaml": "sim_robot.sim_config:SimConfig",
 }
 SCENARIO_SCHEMA = "sim_robot.scenarios:Scenario"

@@ -30,7 +30,7 @@ import time
 from pathlib import Path
 
 from lddaemon.core import protocol, transport
-from lddaemon.daemon.app import QUIET_FAULTS
+from lddaemon.daemon.fault_log import QUIET_FAULTS
 from lddaemon.daemon.supervisor import Fault, fault_names
 from lddaemon.harness.rig import (  # noqa: F401 - re-exported for the tests
     MALFORMED_KINDS,

@@ -22,8 +22,8 @@ daemon runs on a copy of config/daemon.yaml that the SIGHUP test breaks.
 * bad config at start-up (both programs: exit code 2, one line naming file and
   key) and on SIGHUP (refused, the old config stays in force).
 
-Three tests pin daemon bugs the campaign found, fixed in lddaemon/daemon/app.py
-(docs/faults.md, bugs 1-3). The last of them (START after STOP) runs last: before
+Three tests pin daemon bugs the campaign found, fixed in lddaemon/daemon/app.py,
+now in app.py and health.py (docs/faults.md, bugs 1-3). The last of them (START after STOP) runs last: before
 the fix it took the rig's daemon down.
 
 Timing: the machine is a shared 2-core VM whose load makes the state go stale
@@ -48,7 +48,7 @@ from ldlcm import robot_state_t as RS
 
 from lddaemon.core import transport
 from lddaemon.core.robot import CONFIG_DIR, Q_MAX, Q_MIN
-from lddaemon.daemon.app import load_configs
+from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
 
 from .harness import (

@@ -29,7 +29,7 @@ import pytest
 from ldlcm import daemon_status_t as S
 
 from lddaemon.core import transport
-from lddaemon.daemon.app import load_configs
+from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
 
 from . import harness
@@ -57,7 +57,7 @@ def rig(tmp_path, udpm_url):
 
 
 def is_hold_command(c: ldlcm.robot_command_t, q_hold) -> bool:
-    """The damped posture hold of SAFE / of the exit command (Daemon.fill_hold_command)."""
+    """The damped posture hold of SAFE / of the exit command (daemon/command.py, fill_hold)."""
     return harness.is_hold_command(c, q_hold, SAFETY.hold_kp, SAFETY.hold_kd)
 
 

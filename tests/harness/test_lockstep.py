@@ -6,7 +6,7 @@ import math
 from ldlcm import daemon_status_t, robot_state_t, sim_truth_t
 
 from lddaemon.core import transport
-from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.harness.lockstep import lockstep_pair
 
 SIM_S = 6.0  # [s] simulated: stand-up (behaviour.standup_s = 2 s) + balancing, with margin
@@ -20,7 +20,7 @@ def test_pair_stands_up_over_memq():
     status = tp.subscribe(transport.CH_STATUS, daemon_status_t)
     state = tp.subscribe(transport.CH_STATE, robot_state_t)
     truth = tp.subscribe(transport.CH_SIM_TRUTH, sim_truth_t)
-    cfgs = app.load_configs("daemon", {"behaviour.auto_walk": False})
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": False})
     balancing_since = math.nan
     periods = 0
     t = 0.0

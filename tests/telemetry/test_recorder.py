@@ -24,7 +24,7 @@ import pytest
 from rerun.chunk import RrdReader
 
 from lddaemon.core import robot, transport
-from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import Mode
 from lddaemon.harness.lockstep import lockstep_pair
 from lddaemon.telemetry import dashboards as dash
@@ -127,7 +127,7 @@ def walk(tmp_path_factory) -> tuple[Recording, int]:
     tp = transport.Transport("memq://")
     recorder = TelemetryRecorder(tp, rrd, flush_s=FLUSH_S, dashboard="legs")
     periods = 0
-    for _ in lockstep_pair(tp, app.load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
+    for _ in lockstep_pair(tp, load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
         recorder.poll(0.0)
         periods += 1
     recorder.close()

@@ -1,0 +1,263 @@
+"""Observe: one tick's robot inputs, the trunk estimate, and the faults they show.
+
+A :class:`HealthMonitor` takes the newest LD_STATE / LD_MOCAP / LD_HEIGHTMAP
+of a tick (the pacer drained LCM while waiting), updates the trunk estimate
+(VICON + IMU + joints) and returns an :class:`Observation`: the estimate and
+the faults observed this tick, for the supervisor to decide on:
+
+* the inputs: STALE_STATE (robot state older than ``safety.state_timeout_ms``),
+  STALE_MOCAP (trunk pose older than ``safety.mocap_timeout_ms`` while the robot
+  should stand), BAD_INPUT (a message refused by the transport's validation, or
+  a VICON pose rejected as an outlier); a state overtaken on the link by a newer
+  one is dropped (``reordered_states``);
+* the robot's own flags: ROBOT_FROZEN (its watchdog; counted in
+  ``watchdog_freezes``), ROBOT_UNDERVOLTAGE, ROBOT_KILLSWITCH, ROBOT_REFUSED,
+  and FOREIGN_COMMAND (it applied a command this daemon never sent);
+* FALL (lddaemon/estimation/falls.py), logged once with its criterion;
+* FRICTION: the friction eq. 7's forces need (measured after the previous
+  tick's control, :meth:`HealthMonitor.measure_friction`) beyond the
+  configured coefficient;
+* the daemon's own: DEADLINE (the previous tick overran), CONTROL_ERROR (the
+  previous tick's control raised).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import ldlcm
+import numpy as np
+
+from lddaemon.control.friction import friction_ratio
+from lddaemon.control.whole_body import WholeBodyController
+from lddaemon.core import protocol, robot, transport
+from lddaemon.daemon.config import SafetyConfig
+from lddaemon.daemon.supervisor import Fault, Mode, Supervisor
+from lddaemon.estimation.estimator import TrunkEstimate, TrunkEstimator
+from lddaemon.estimation.falls import FallDetector
+from lddaemon.model.rigid_body import RigidBodyModel
+from lddaemon.planning.terrain import HeightMap
+
+log = logging.getLogger("lddaemon")
+
+# [s] of robot time: a state at most this much older than the last one used was
+# reordered by the link (jitter of tens of ms) and is dropped; an older one is a
+# restarted robot whose clock began again.
+REORDER_WINDOW_S = 0.5
+# Modes in which the robot should be standing: the fall criteria beyond tilt are armed
+# (standing up starts sitting or lying; sitting down ends low by design).
+FALL_ARMED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
+# SAFE included: a fault that cleared in SAFE would restart the stand-up every tick
+MOCAP_WATCHED_MODES = (Mode.STANDING_UP, Mode.BALANCING, Mode.WALKING, Mode.STOPPING, Mode.SAFE)
+FRICTION_WATCHED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
+
+# robot_state_t status flags the daemon reports as its own faults (ROBOT_FROZEN has its
+# own handling: re-enable, plan clock held)
+_ROBOT_FLAG_FAULTS = ((ldlcm.robot_state_t.UNDERVOLTAGE, Fault.ROBOT_UNDERVOLTAGE),
+                      (ldlcm.robot_state_t.KILLSWITCH, Fault.ROBOT_KILLSWITCH),
+                      (ldlcm.robot_state_t.COMMAND_REFUSED, Fault.ROBOT_REFUSED))
+_UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
+
+
+def _robot_faults(status: int) -> Fault:
+    f = Fault(0)
+    for flag, fault in _ROBOT_FLAG_FAULTS:
+        if status & flag:
+            f |= fault
+    return f
+
+
+@dataclass
+class Observation:
+    """What one tick observed. ``state``: the robot state that arrived this tick (None if
+    none, or dropped as reordered); ``est``: the trunk estimate (None before any robot
+    state); ``faults``: the faults observed; ``robot_seen``: a fresh robot state and a
+    trunk pose, the robot can be controlled."""
+
+    state: ldlcm.robot_state_t | None
+    est: TrunkEstimate | None
+    faults: Fault
+    robot_seen: bool
+
+
+class HealthMonitor:
+    """The observe step of a tick (see the module docstring).
+
+    ``state_in``, ``mocap_in``, ``heightmap_in``: the transport's inboxes of
+    LD_STATE, LD_MOCAP, LD_HEIGHTMAP. The fall check reads the knees and feet
+    of ``model`` (updated by the previous tick's control), the FRICTION check
+    the forces of ``wbc``'s last solve and its friction coefficient; the
+    ``supervisor``'s mode arms the checks of the standing modes.
+    ``lockstep``: the robot waits for our command, a fresh state is never late
+    and the VICON latency is the sender's alone. ``heightmap``: the perceived
+    terrain last received (None: flat).
+    """
+
+    def __init__(self, tp: transport.Transport, state_in: transport.Inbox, mocap_in: transport.Inbox,
+                 heightmap_in: transport.Inbox, estimator: TrunkEstimator, model: RigidBodyModel,
+                 wbc: WholeBodyController, supervisor: Supervisor, falls: FallDetector,
+                 safety: SafetyConfig, lockstep: bool):
+        self.tp, self.state_in, self.mocap_in, self.heightmap_in = tp, state_in, mocap_in, heightmap_in
+        self.estimator, self.model, self.wbc, self.supervisor = estimator, model, wbc, supervisor
+        self.falls = falls
+        self.safety = safety
+        self.lockstep = lockstep
+        self.heightmap: HeightMap | None = None
+        self.last_state: ldlcm.robot_state_t | None = None
+        self.reordered_states = 0  # states that arrived after a newer one (dropped)
+        self.last_mocap_frame = -1
+        self.mocap_recv_ns = 0
+        self.mocap_sender_latency = 0.0
+        self.rejected_seen = 0
+        self.watchdog_freezes = 0
+        self.was_frozen = False
+        self.friction_ratio = 0.0  # eq. 7's forces against the ground's normals (friction.py)
+        self._p_BK = np.zeros((robot.NUM_LEGS, 3))  # knees and feet in B (kinematics of the last tick)
+        self._p_BF = np.zeros((robot.NUM_LEGS, 3))
+
+    def observe(self, now_ns: int, *, overran: bool, control_failed: bool, sent_seq: int,
+                R_WB_plan: np.ndarray | None) -> Observation:
+        """Take this tick's inputs at host time ``now_ns`` (monotonic) and observe.
+
+        ``overran``: the previous tick ran past its deadline; ``control_failed``:
+        its control raised; ``sent_seq``: the last command sequence number sent;
+        ``R_WB_plan`` (3, 3): the planned trunk orientation in W of the previous
+        tick (None without a plan in force), against which the fall check
+        measures tilt.
+        """
+        observed = Fault.DEADLINE if overran else Fault(0)
+        state = self.state_in.take()
+        if state is not None and self._is_reordered(state):
+            state = None  # an older state overtaken on the link: this tick has none
+        if state is not None:
+            self.last_state = state
+        observed |= self._take_mocap()
+        hm = self.heightmap_in.take()
+        if hm is not None:
+            grid = protocol.height_grid_from_message(hm)  # None if degenerate: flat
+            self.heightmap = None if grid is None else HeightMap(grid.origin, grid.resolution, grid.heights)
+
+        if self.tp.rejected_total != self.rejected_seen:
+            self.rejected_seen = self.tp.rejected_total
+            observed |= Fault.BAD_INPUT
+        state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_in.recv_ns) / 1e6
+        if self.lockstep and state is not None:
+            state_age_ms = 0.0  # the simulator waits for us: a fresh state is never late
+        if state_age_ms > self.safety.state_timeout_ms:
+            observed |= Fault.STALE_STATE
+        est = None
+        if self.last_state is not None:
+            s = self.last_state
+            mocap_latency = (now_ns - self.mocap_recv_ns) * 1e-9 + self.mocap_sender_latency
+            if self.lockstep:
+                mocap_latency = self.mocap_sender_latency
+            if state is not None:
+                est = self.estimator.update_robot(s.utime * 1e-6, s.q, s.qd, s.imu_gyro, s.imu_acc,
+                                                  np.asarray(s.foot_force), mocap_latency, self.model.R_WL)
+            else:
+                est = self.estimator.estimate
+            observed |= _robot_faults(s.status)
+            if s.command_seq > sent_seq:  # a seq this daemon never sent
+                observed |= Fault.FOREIGN_COMMAND
+            frozen = bool(s.status & ldlcm.robot_state_t.FROZEN)
+            if frozen:
+                observed |= Fault.ROBOT_FROZEN
+                if not self.was_frozen:
+                    self.watchdog_freezes += 1
+            self.was_frozen = frozen
+            if self.estimator.has_pose and est.mocap_age * 1e3 > self.safety.mocap_timeout_ms \
+                    and self.supervisor.mode in MOCAP_WATCHED_MODES:
+                observed |= Fault.STALE_MOCAP
+            if self.estimator.has_pose:
+                observed |= self._check_fall(est, s, R_WB_plan)
+        robot_seen = self.last_state is not None and not (observed & Fault.STALE_STATE) \
+            and self.estimator.has_pose
+
+        if control_failed:
+            observed |= Fault.CONTROL_ERROR  # raised in the previous tick
+        if self.friction_ratio > self.wbc.config.friction_coefficient \
+                and self.supervisor.mode in FRICTION_WATCHED_MODES:
+            observed |= Fault.FRICTION  # measured in the previous tick's command
+        return Observation(state, est, observed, robot_seen)
+
+    def _take_mocap(self) -> Fault:
+        """The newest VICON frame into the estimator; BAD_INPUT if its pose is an outlier."""
+        mocap = self.mocap_in.take()
+        if mocap is None or mocap.frame_number == self.last_mocap_frame:
+            return Fault(0)
+        self.last_mocap_frame = mocap.frame_number
+        if not self.estimator.update_mocap(mocap.frame_number, mocap.trunk_pos, mocap.trunk_quat,
+                                           mocap.trunk_age):
+            if self.estimator.mocap_rejected == 1:
+                log.warning("VICON frame %d rejected: its trunk pose jumps (counted from now on)",
+                            mocap.frame_number)
+            return Fault.BAD_INPUT  # an outlier pose: rejected, not used
+        if mocap.trunk_age == 0:  # only a frame that saw the trunk refreshes its pose
+            self.mocap_recv_ns = self.mocap_in.recv_ns
+            self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
+        return Fault(0)
+
+    def _is_reordered(self, state: ldlcm.robot_state_t) -> bool:
+        """True (counted in ``reordered_states``) for a state older than the last one used,
+        by at most REORDER_WINDOW_S of robot time: link jitter delivered it late. An
+        older one still is a restarted robot (its clock starts again) and is taken."""
+        last = self.last_state
+        if last is None:
+            return False
+        age_us = last.utime - state.utime
+        if 0 < age_us <= REORDER_WINDOW_S * 1e6 or (age_us == 0 and state.seq == last.seq):
+            self.reordered_states += 1
+            if self.reordered_states == 1:
+                log.warning("robot state %d arrived after state %d: dropped (counted from now on)",
+                            state.seq, last.seq)
+            return True
+        return False
+
+    def take_repeated_state(self) -> bool:
+        """Lockstep: True (and consumed) if the fresh state is one already controlled.
+
+        The simulator resends its state when our command seems lost; ticking on
+        it again would advance control time twice for one simulated period.
+        """
+        m = self.state_in.msg
+        if self.state_in.fresh and self.last_state is not None and m.seq == self.last_state.seq:
+            self.state_in.take()
+            return True
+        return False
+
+    def _check_fall(self, est: TrunkEstimate, s: ldlcm.robot_state_t, R_WB_plan: np.ndarray | None) -> Fault:
+        """Fault.FALL if a fall criterion fires (lddaemon/estimation/falls.py); logs the
+        criterion and its measured value once, when the fall is first seen.
+
+        Knees and feet come from the forward kinematics of the last tick's model update
+        (taken into B, so the pose of this tick places them); the model is updated every
+        tick of the armed modes, so they are one tick (10 ms) old at most.
+        """
+        m, sv = self.model, self.supervisor
+        armed = sv.mode in FALL_ARMED_MODES
+        if armed:
+            p_WB_model = m.q[:3]  # the trunk position of that update
+            np.matmul(m.p_WK - p_WB_model, m.R_WB, out=self._p_BK)  # R_WB^T (p_WK - p_WB), row-wise
+            np.matmul(m.p_WF - p_WB_model, m.R_WB, out=self._p_BF)
+        # Tilt against the plan's trunk (tilted with the terrain) while one is in force.
+        R_ref = R_WB_plan if armed else None
+        verdict = self.falls.update(est.t, armed, est.p_WB, est.R_WB, self._p_BK, self._p_BF,
+                                    est.contact, est.foot_force_W, np.asarray(s.imu_acc), self.heightmap,
+                                    R_ref)
+        if verdict is None:
+            return Fault(0)
+        if not sv.faults.active & Fault.FALL:
+            log.warning("fall detected in %s: %s", sv.mode.name, verdict.describe())
+        return Fault.FALL
+
+    def measure_friction(self, stance: np.ndarray) -> None:
+        """The friction the last solve's forces (eq. 7) need at the ``stance`` (4,) feet
+        (measured positions) against the perceived ground's normals (flat without a
+        height map); FRICTION from the next tick while it exceeds the configured
+        coefficient (:meth:`observe`)."""
+        p = self.model.p_WF
+        normals = _UP if self.heightmap is None else self.heightmap.normal_at(p[:, :2])
+        self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
+                                  ldlcm.daemon_status_t.FRICTION_RATIO_PULL)

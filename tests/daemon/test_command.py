@@ -1,0 +1,51 @@
+"""The LD_COMMAND the daemon fills: LIMP, the damped hold, the stamp of what it answers."""
+
+from __future__ import annotations
+
+import ldlcm
+import numpy as np
+
+from lddaemon.core import protocol, robot, transport
+from lddaemon.daemon.command import CommandWriter
+from lddaemon.daemon.config import load_configs
+
+from . import harness
+
+SAFETY = load_configs().daemon.safety
+TAU_LIMIT = np.full(robot.NUM_JOINTS, 0.9)  # [N m] any limits: they are passed through
+
+
+def writer_and_inbox() -> tuple[CommandWriter, transport.Inbox, transport.Transport]:
+    tp = transport.Transport("memq://")
+    inbox = tp.subscribe(transport.CH_COMMAND, ldlcm.robot_command_t)
+    return CommandWriter(tp, SAFETY, TAU_LIMIT), inbox, tp
+
+
+def test_the_safe_command_is_limp_before_any_state_then_holds_the_measured_posture():
+    w, inbox, tp = writer_and_inbox()
+    try:
+        w.fill_safe(None)
+        w.publish(5_000_000, None, reenable=False)
+        tp.drain(0.0)
+        c = inbox.take()
+        assert list(c.servo_type) == [ldlcm.robot_command_t.LIMP] * robot.NUM_JOINTS
+        assert (c.seq, c.state_seq, c.state_utime, c.utime, c.reenable) == (1, -1, -1, 5_000, 0)
+        assert list(c.tau_max) == list(TAU_LIMIT) and list(c.tau_min) == list(-TAU_LIMIT)
+        state = protocol.new_state(seq=7, utime=70_000)
+        state.q = list(np.linspace(-0.5, 0.5, robot.NUM_JOINTS))
+        w.fill_safe(state)
+        w.publish(6_000_000, state, reenable=True)
+        tp.drain(0.0)
+        c = inbox.take()
+        assert harness.is_hold_command(c, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
+        assert (c.seq, c.state_seq, c.state_utime, c.reenable) == (2, 7, 70_000, 1)
+        # The posture stays held: the next hold without a posture, and LIMP's set point.
+        w.fill_hold()
+        assert harness.is_hold_command(w.msg, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
+        w.fill_limp()
+        assert list(w.msg.q_d) == list(state.q) and not any(w.msg.k) and not any(w.msg.b)
+        w.resend()
+        tp.drain(0.0)
+        assert inbox.take().seq == 2  # not stamped again
+    finally:
+        tp.close()
