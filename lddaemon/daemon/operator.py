@@ -29,7 +29,7 @@ log = logging.getLogger("lddaemon")
 
 # Desired walking speed [m/s]: the one bound of the config and the run-time parameter.
 SPEED_RANGE = (0.0, 0.3)
-# Straight-ahead walk length [m] the run-time parameter accepts.
+# Straight-ahead walk length [m]: the one bound of the config and the run-time parameter.
 WALK_DISTANCE_RANGE = (0.0, 50.0)
 
 
