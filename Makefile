@@ -12,13 +12,18 @@ endif
 ifdef SCENARIO
 DEMO_ARGS += --scenario $(SCENARIO)
 endif
+ifdef OUT
+DEMO_ARGS += --out $(OUT)
+endif
 
 .PHONY: demo test bench lint lcmtypes spy-jar clean
 
 $(STAMP): pyproject.toml
+	@echo "make: creating $(VENV) and installing the project into it (a minute or more the first time)"
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
+	@echo "make: installed into $(VENV)"
 
 # The robot walking in simulation under the daemon, two processes over LCM in a
 # private network namespace (falls back to one process over memq:// without).

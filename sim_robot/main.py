@@ -34,6 +34,7 @@ from lddaemon.core.transport import (
     CH_STATE,
     DEFAULT_URL,
     Transport,
+    TransportOpenError,
 )
 
 from .link import LinkQueue
@@ -384,13 +385,18 @@ def main(argv: list[str] | None = None) -> int:
     # out of the collector's reach, so the loop's collections stay small.
     gc.collect()
     gc.freeze()
-    return run(
-        config=cfg,
-        robot_config=robot_cfg,
-        scenario=scenario,
-        clock=args.clock,
-        url=args.url,
-        duration_s=args.duration,
-        seed=args.seed,
-        stop_event=stop,
-    )
+    try:
+        return run(
+            config=cfg,
+            robot_config=robot_cfg,
+            scenario=scenario,
+            clock=args.clock,
+            url=args.url,
+            duration_s=args.duration,
+            seed=args.seed,
+            stop_event=stop,
+        )
+    except TransportOpenError as e:
+        # A known start-up failure (no multicast route, a bad URL): one line, no traceback.
+        log.error("%s", e)
+        return 1

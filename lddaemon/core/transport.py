@@ -24,8 +24,11 @@ from __future__ import annotations
 import logging
 import math
 import operator
+import os
 import select
 import struct
+import sys
+import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable
@@ -256,6 +259,61 @@ class _Subscription:
     lcm_sub: Any = field(default=None, repr=False)
 
 
+class TransportOpenError(OSError):
+    """LCM could not be opened at a URL (at start-up: no multicast route, a bad URL).
+
+    Its text is one line that says what to do; the programs print it instead of a
+    traceback (``lddaemon``, ``sim-robot``, ``lddaemon ctl``, ``lddaemon-telemetry``).
+    """
+
+
+def _stderr_while(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str]:
+    """Run ``fn`` with file descriptor 2 captured: (result, exception, captured text).
+
+    liblcm writes its multi-line advice ("LCM requires a valid multicast route ...")
+    straight to fd 2 when it cannot open udpm; we fold it into one line of our own.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as capture:
+        os.dup2(capture.fileno(), 2)
+        result, error = None, None
+        try:
+            result = fn()
+        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
+            error = e
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        capture.seek(0)
+        text = capture.read().decode(errors="replace")
+    return result, error, text
+
+
+def open_lcm(url: str):
+    """``lcm.LCM(url)``, or :class:`TransportOpenError` with one line saying why and what to do.
+
+    Whatever liblcm printed on a success is passed on to stderr unchanged.
+    """
+    lc, error, printed = _stderr_while(lambda: lcm.LCM(url))
+    if error is None:
+        if printed:
+            sys.stderr.write(printed)
+        return lc
+    no_route = "multicast route" in printed or "No route" in printed
+    lcm_said = " ".join(line.strip() for line in printed.splitlines() if line.strip())[:200]
+    if url.startswith("udpm://") and no_route:
+        raise TransportOpenError(
+            f"cannot open LCM at {url!r}: no multicast route in this network namespace. Run "
+            "inside tools/netns (a private namespace with 224.0.0.0/4 on lo), or route multicast "
+            "on lo: `sudo ip link set lo multicast on && sudo ip route add 224.0.0.0/4 dev lo` "
+            "(docs/lcm.md)") from error
+    raise TransportOpenError(
+        f"cannot open LCM at {url!r}: {error}" + (f" (liblcm: {lcm_said})" if lcm_said else "")
+        + ". For udpm:// the host needs a multicast route (docs/lcm.md), or run inside tools/netns"
+    ) from error
+
+
 class Transport:
     """An LCM instance with typed, validated, newest-wins subscriptions.
 
@@ -264,14 +322,7 @@ class Transport:
     """
 
     def __init__(self, url: str = DEFAULT_URL, clock_ns: Callable[[], int] = time.monotonic_ns):
-        try:
-            self.lc = lcm.LCM(url)
-        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
-            raise OSError(
-                f"cannot open LCM at {url!r}: {e}. For udpm:// the host needs a multicast "
-                "route, e.g. `sudo ip route add 224.0.0.0/4 dev lo` (docs/lcm.md), or run "
-                "inside tools/netns"
-            ) from e
+        self.lc = open_lcm(url)
         self.url = url
         self.clock_ns = clock_ns
         self.rejected: Counter[str] = Counter()

@@ -739,7 +739,9 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
              if lockstep else rate.RateKeeper(period_ns))
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.operator.spec.name,
-             "auto-walk" if d.behaviour.auto_walk else "waiting for START")
+             "stands up and walks by itself (behaviour.auto_walk)" if d.behaviour.auto_walk
+             else "stands up by itself, then waits for START or GOTO (behaviour.auto_stand)"
+             if d.behaviour.auto_stand else "waits for STAND, START or GOTO")
     # The planner thread holds the GIL while it plans; a short switch interval lets
     # the loop thread take it back within 0.5 ms instead of CPython's 5 ms.
     sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)

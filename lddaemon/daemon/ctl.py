@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
 import time
 from typing import TextIO
@@ -283,9 +284,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"lddaemon ctl: {e}", file=sys.stderr)
         return EXIT_TIMEOUT
     try:
-        return run(args, transport)
+        code = run(args, transport)
+        sys.stdout.flush()  # here, so that a closed pipe is seen below and not at exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # `ctl status | head -3`: the reader has what it wanted. Point stdout at /dev/null
+        # so that the interpreter's last flush does not fail again (Python docs, "signal").
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
     finally:
         transport.close()
 

@@ -51,8 +51,13 @@ def main(argv: list[str] | None = None) -> int:
     except configlib.ConfigError as e:
         logging.getLogger("lddaemon").error("bad configuration: %s", e)
         return 2
-    return app.run(cfgs, url=args.url, lockstep=args.lockstep, duration_s=args.duration,
-                   daemon_file=args.config, overrides=overrides)
+    try:
+        return app.run(cfgs, url=args.url, lockstep=args.lockstep, duration_s=args.duration,
+                       daemon_file=args.config, overrides=overrides)
+    except transport.TransportOpenError as e:
+        # A known start-up failure (no multicast route, a bad URL): one line, no traceback.
+        logging.getLogger("lddaemon").error("%s", e)
+        return 1
 
 
 if __name__ == "__main__":

@@ -10,9 +10,15 @@ feature, or as its YAML writes it), or ``--goal X Y YAW_DEG``. It records the
 traffic to a rerun file and measures the walk from the simulator's truth
 channel and the daemon's status:
 
-    out/demo/demo.rrd       rerun recording (open with `rerun out/demo/demo.rrd`)
-    out/demo/summary.json   controller, goal, reached, final_position_error_m, falls, ...
-    out/demo/sim.log, out/demo/daemon.log   the two processes' logs
+    OUT/demo.rrd       rerun recording (open with `rerun out/demo/latest/demo.rrd`)
+    OUT/summary.json   controller, goal, reached, final_position_error_m, falls, ...
+    OUT/sim.log, OUT/daemon.log   the two processes' logs
+
+OUT is ``--out DIR``; by default a new ``out/demo/<UTC date-time>/`` per run, with
+``out/demo/latest`` pointing at it (a run never overwrites another; an explicit
+``--out`` that holds a previous run is overwritten, and the demo says so). While
+it runs it prints a line at each mode change (stand-up, balancing, walking, ...)
+and the distance walked every ``PROGRESS_S`` seconds of simulated time.
 
 The run is bounded in simulated time by the goal's distance and turn
 (``experiment.walk_time_bound``: the walk at half the speed), and goes on for
@@ -52,6 +58,10 @@ PROCESS_START_S = 20.0
 # [s] a fallen robot is still recorded before the run stops (no point in waiting for
 # the walk to end).
 AFTER_FALL_S = 3.0
+# [s] of simulated time between two progress lines while walking.
+PROGRESS_S = 5.0
+DEMO_ROOT = REPO_ROOT / "out" / "demo"
+OUTPUTS = ("demo.rrd", "summary.json", "sim.log", "daemon.log")
 
 
 def parse_args(argv):
@@ -63,7 +73,9 @@ def parse_args(argv):
                    help="where to walk in W [m, m, deg] (default: the scenario's goal)")
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s] (the configured one)")
     p.add_argument("--seed", type=int, default=0, help="the simulator's random seed (sim-robot --seed)")
-    p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "demo")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="where to write (default: a new out/demo/<UTC date-time>/, "
+                        "out/demo/latest points at it)")
     p.add_argument("--memq", action="store_true", help="one process over memq:// (lockstep)")
     p.add_argument("--viewer", action="store_true", help="also stream to a rerun viewer")
     return p.parse_args(argv)
@@ -83,6 +95,61 @@ def sim_time_bound(args) -> float:
     return walk_time_bound(0.0, args.speed, tuple(args.goal), None)
 
 
+class Progress:
+    """Prints what the demo sees, so that a run is never silent: each mode change of the
+    daemon (standing up, balancing, walking, ...) and, while walking, the distance walked
+    and still to go every ``PROGRESS_S`` of simulated time."""
+
+    def __init__(self, monitor: WalkMonitor, out=None):
+        self.monitor, self.out = monitor, out or sys.stdout
+        self.mode = ""
+        self.next_walk_line = 0.0
+
+    def poll(self) -> None:
+        m = self.monitor
+        s = m.status
+        if s is None:
+            return
+        if s.mode_name != self.mode:
+            self.mode = s.mode_name
+            what = {"WAITING": "waiting for the robot", "STANDING_UP": "standing up",
+                    "BALANCING": "balancing", "WALKING": "walking", "STOPPING": "stopping",
+                    "SITTING": "sitting down", "LIMP": "limp", "SAFE": f"SAFE ({s.fault_names})"}
+            self._line(what.get(self.mode, self.mode))
+            self.next_walk_line = m.t + PROGRESS_S
+        elif s.mode_name in ("WALKING", "STOPPING") and m.t >= self.next_walk_line:
+            self.next_walk_line = m.t + PROGRESS_S
+            self._line(f"walking: {s.distance:.2f} m walked, {s.goal_distance:.2f} m to go")
+
+    def _line(self, text: str) -> None:
+        print(f"demo: t = {self.monitor.t:5.1f} s  {text}", file=self.out, flush=True)
+
+
+def out_dir(requested: Path | None) -> Path:
+    """``--out`` as given (saying when it holds a run that is overwritten), or a new
+    time-stamped directory under out/demo with out/demo/latest pointing at it."""
+    if requested is not None:
+        old = [name for name in OUTPUTS if (requested / name).exists()]
+        if old:
+            print(f"demo: overwriting {', '.join(old)} in {requested}")
+        requested.mkdir(parents=True, exist_ok=True)
+        return requested
+    stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
+    out = DEMO_ROOT / stamp
+    n = 1
+    while out.exists():  # two demos in the same second
+        n += 1
+        out = DEMO_ROOT / f"{stamp}-{n}"
+    out.mkdir(parents=True)
+    latest = DEMO_ROOT / "latest"
+    if latest.is_symlink() or not latest.exists():
+        tmp = DEMO_ROOT / f".latest-{os.getpid()}"
+        tmp.unlink(missing_ok=True)
+        tmp.symlink_to(out.name)
+        tmp.replace(latest)  # atomic: a reader sees the old run or the new one
+    return out
+
+
 def run_over(monitor: WalkMonitor) -> bool:
     """The walk ended and the robot stood on for AFTER_WALK_S (a fall at the end counts),
     or it fell, once AFTER_FALL_S passed since the walk started (so the recording shows it)."""
@@ -91,10 +158,9 @@ def run_over(monitor: WalkMonitor) -> bool:
     return bool(monitor.falls) and monitor.t > (monitor.walk_t0 or 0.0) + AFTER_FALL_S
 
 
-def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> int:
+def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:
     """Two real processes over udpm; returns 0 if both behaved."""
     sender = goal_sender(args, tp, monitor)
-    args.out.mkdir(parents=True, exist_ok=True)
     py = sys.executable
     sim_cmd = [py, "-m", "sim_robot", "--clock", "realtime", "--scenario", args.scenario,
                "--seed", str(args.seed)]
@@ -113,6 +179,7 @@ def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder)
             while time.monotonic() < deadline and monitor.t < bound and not run_over(monitor):
                 recorder.poll(0.05)
                 sender.poll()
+                progress.poll()
                 if sim.poll() is not None or daemon.poll() is not None:
                     print(f"demo: a process exited early; see {args.out}/*.log", file=sys.stderr)
                     rc = 1
@@ -133,7 +200,7 @@ def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder)
         return rc
 
 
-def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> int:
+def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:
     """Fallback without network namespaces: sim and daemon in this process, lockstep."""
     from lddaemon.daemon import app
     from lddaemon.harness.lockstep import lockstep_pair
@@ -144,6 +211,7 @@ def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder) -> i
                            seed=args.seed):
         recorder.poll(0.0)
         sender.poll()
+        progress.poll()
         if run_over(monitor):
             break
     return 0
@@ -153,9 +221,10 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.goal is None:
         args.goal = load_scenario(args.scenario).goal_pose
-    args.out.mkdir(parents=True, exist_ok=True)
+    args.out = out_dir(args.out)
     if args.memq:
-        print("demo: network namespaces unavailable: one process over memq:// (lockstep)")
+        # Chosen by --memq (make demo passes it when namespaces are unavailable, and says so).
+        print("demo: --memq: simulator and daemon in this one process over memq:// (lockstep)")
         url = "memq://"
     else:
         url = transport.DEFAULT_URL
@@ -165,8 +234,10 @@ def main(argv: list[str] | None = None) -> int:
     x, y, yaw = args.goal
     print(f"demo: {args.controller} on '{args.scenario}' to ({x:.3g}, {y:.3g}) m, {yaw:.3g} deg at "
           f"{args.speed:.2f} m/s ({'lockstep, memq' if args.memq else 'real time, two processes'})")
+    print(f"demo: writing to {args.out}", flush=True)
     started = time.monotonic()
-    rc = (run_memq if args.memq else run_processes)(args, tp, monitor, recorder)
+    progress = Progress(monitor)
+    rc = (run_memq if args.memq else run_processes)(args, tp, monitor, recorder, progress)
     recorder.close()
     summary = monitor.summary(args.controller)
     # "reached" is absent when the goal was never sent (the robot never balanced).

@@ -1,0 +1,81 @@
+"""Known failures an operator meets say so in one line, without a traceback (issue 18):
+no multicast route for ``lddaemon``, ``sim-robot`` and ``lddaemon ctl``, and ``ctl``'s
+output cut short by a pipe (``lddaemon ctl status | head -3``)."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from lddaemon.core import transport as tp
+
+from .test_ctl import Responder
+
+BIN = Path(sys.executable).parent
+NO_ROUTE = "no multicast route in this network namespace"
+
+
+def _no_route_namespace_works() -> bool:
+    if shutil.which("unshare") is None:
+        return False
+    return subprocess.run(["unshare", "-rn", "true"], capture_output=True).returncode == 0
+
+
+@pytest.mark.skipif(not _no_route_namespace_works(), reason="needs `unshare -rn` (user namespaces)")
+@pytest.mark.parametrize("argv", [
+    ["lddaemon", "--duration", "1"],
+    ["sim-robot", "--duration", "1"],
+    ["lddaemon", "ctl", "status"],
+], ids=["lddaemon", "sim-robot", "ctl"])
+def test_no_multicast_route_is_one_line(argv):
+    """A fresh network namespace has no route for 224.0.0.0/4 (lo is down): exactly the
+    situation of a host that tools/netns or the README's `ip route` was not used on."""
+    r = subprocess.run(["unshare", "-rn", str(BIN / argv[0]), *argv[1:]], capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode in (1, 2)
+    lines = (r.stdout + r.stderr).strip().splitlines()
+    assert len(lines) == 1, r.stdout + r.stderr
+    assert NO_ROUTE in lines[0] and "tools/netns" in lines[0] and "Traceback" not in lines[0]
+
+
+@pytest.fixture
+def status_stream():
+    """A stand-in daemon publishing its status at 100 Hz over udpm (in this namespace)."""
+    try:
+        t = tp.Transport(tp.DEFAULT_URL)
+    except OSError as e:
+        pytest.skip(f"udpm unavailable (run under tools/netns): {e}")
+    daemon = Responder(t)
+    stop = threading.Event()
+
+    def loop() -> None:
+        while not stop.is_set():
+            t.drain(0.01)
+            daemon.publish_status()
+
+    th = threading.Thread(target=loop, daemon=True)
+    th.start()
+    yield
+    stop.set()
+    th.join(2)
+    t.close()
+
+
+@pytest.mark.parametrize("pipeline", [
+    "lddaemon ctl status | head -3",
+    "lddaemon ctl watch --count 4 | head -1",  # the second print meets a closed pipe
+])
+def test_ctl_in_a_pipe_that_closes_early(status_stream, pipeline):
+    t0 = time.monotonic()
+    r = subprocess.run(["bash", "-o", "pipefail", "-c", f"{BIN}/{pipeline}"], capture_output=True,
+                       text=True, timeout=30)
+    assert r.stderr == "" and r.returncode == 0, r.stderr
+    assert len(r.stdout.splitlines()) == int(pipeline[-1])
+    assert r.stdout.startswith("LD_STATUS")
+    assert time.monotonic() - t0 < 20
