@@ -385,6 +385,7 @@ class Daemon:
             self.supervisor.force(Mode.SAFE)
             self.fill_safe_command()
         self._log_ignored_requests()
+        self.operator.answer_requests()  # what this tick did with START / STOP / STAND / RESET / ESTOP
         self.requests.clear()
         self._log_fault_edges(now_ns)
         self.healthy = not (self.supervisor.faults.active & (Fault.STALE_STATE | Fault.CONTROL_ERROR))

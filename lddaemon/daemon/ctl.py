@@ -2,20 +2,26 @@
 
   lddaemon ctl start | stop | estop | stand | reset
   lddaemon ctl speed 0.1            desired forward speed [m/s]
-  lddaemon ctl controller LG-F/ID   switch controller (waits for the reply)
-  lddaemon ctl set NAME VALUE       set a parameter (waits for the reply)
-  lddaemon ctl get NAME             read a parameter (waits for the reply)
-  lddaemon ctl goto X Y YAW_DEG     walk to a pose in W [m, m, deg] (waits for the reply)
+  lddaemon ctl controller LG-F/ID   switch controller
+  lddaemon ctl set NAME VALUE       set a parameter
+  lddaemon ctl get NAME             read a parameter
+  lddaemon ctl set | get            list the parameters: unit, bounds, value (if a daemon answers)
+  lddaemon ctl goto X Y YAW_DEG     walk to a pose in W [m, m, deg]
   lddaemon ctl velocity VX VY WZ [--for S]
-                                    walk at a velocity [m/s, m/s, rad/s] (waits for the reply)
+                                    walk at a velocity [m/s, m/s, rad/s]
   lddaemon ctl status               print the latest daemon status once
   lddaemon ctl watch                print the status at ~2 Hz until Ctrl-C
 
-Commands go out as operator_command_t on LD_OPERATOR with a sequence number;
-set/get/controller/goto/velocity wait for the param_reply_t on LD_PARAM_REPLY echoing it.
-The other commands have no reply: they are confirmed by seeing the daemon's
-status (LD_STATUS, 100 Hz) after sending. Exit code: 0 ok, 1 refused by the
-daemon, 2 no answer within --timeout (no daemon running?).
+Commands go out as operator_command_t on LD_OPERATOR with a sequence number, and
+every one waits for the daemon's param_reply_t on LD_PARAM_REPLY echoing it: at
+once for set/get/speed/controller/goto/velocity, after the control tick that acted
+on it for start/stop/stand/reset/estop (an e-stop is sent before anything is
+waited for). It prints ``ok: ...`` or ``refused: <the daemon's reason>``: a request
+the daemon did not act on is refused (start in SAFE, stand while walking, a speed
+out of bounds); one that asks for what already is (start while walking, stand
+while balancing) is ok. ``start`` walks from BALANCING; from WAITING or LIMP it
+stands the robot up only (``goto`` stands up and walks). Exit code: 0 ok, 1 refused
+by the daemon, 2 no answer within --timeout (no daemon running?).
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import ldlcm
 
 from lddaemon.core import protocol
 from lddaemon.core import transport as tp
+from lddaemon.daemon.parameters import PARAMETERS
 
 EXIT_OK = 0
 EXIT_REFUSED = 1
@@ -51,7 +58,9 @@ COMMANDS = {
     "velocity": Cmd.VELOCITY,
 }
 COMMAND_NAMES = {v: k for k, v in COMMANDS.items()}
-REPLY_COMMANDS = {Cmd.SET_CONTROLLER, Cmd.SET_PARAM, Cmd.GET_PARAM, Cmd.GOTO, Cmd.VELOCITY}
+REPLY_COMMANDS = set(COMMANDS.values())  # the daemon answers every command
+# Answered after the tick that acted on them, with what it did (lddaemon.daemon.operator).
+TICK_COMMANDS = {Cmd.START, Cmd.STOP, Cmd.ESTOP, Cmd.STAND, Cmd.RESET}
 GOAL_NAMES = {getattr(ldlcm.daemon_status_t, n): n.removeprefix("GOAL_").lower()
               for n in ("GOAL_NONE", "GOAL_ACTIVE", "GOAL_REACHED", "GOAL_ABANDONED", "GOAL_VELOCITY")}
 MODE_NAMES = {
@@ -137,8 +146,10 @@ def format_reply(reply: ldlcm.param_reply_t, command: int) -> str:
     verdict = "ok" if reply.ok else "refused"
     if not reply.name:  # goto / velocity: the message says it all
         return f"{verdict}: {reply.message}"
+    if command in TICK_COMMANDS:  # ``ok: start: walking (BALANCING -> WALKING)``
+        return f"{verdict}: {reply.name}: {reply.message}"
     text = f"{verdict}: {reply.name}"
-    if reply.ok and command in (Cmd.SET_PARAM, Cmd.GET_PARAM):
+    if reply.ok and command in (Cmd.SET_PARAM, Cmd.GET_PARAM, Cmd.SET_SPEED):
         text += f" = {reply.value:g}"
     return f"{text} ({reply.message})" if reply.message else text
 
@@ -166,9 +177,19 @@ def format_status(s: ldlcm.daemon_status_t) -> str:
     ])
 
 
+class _CtlParser(argparse.ArgumentParser):
+    """``set NAME`` without a VALUE is an error (``set`` alone lists the parameters)."""
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        parsed = super().parse_args(args, namespace)
+        if getattr(parsed, "cmd", None) == "set" and parsed.name is not None and parsed.value is None:
+            self.error(f"set {parsed.name}: a VALUE is needed (`lddaemon ctl set` lists the parameters)")
+        return parsed
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lddaemon ctl", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = _CtlParser(prog="lddaemon ctl", description=__doc__,
+                   formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--url", default=tp.DEFAULT_URL, help="LCM URL (default: %(default)s)")
     p.add_argument("--timeout", type=float, default=1.0,
                    help="seconds to wait for the daemon's answer (default: %(default)s)")
@@ -182,10 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("speed", help="desired forward speed").add_argument(
         "value", type=float, help="[m/s]")
     sub.add_parser("controller", help="switch controller").add_argument("name")
-    sp = sub.add_parser("set", help="set a parameter")
-    sp.add_argument("name")
-    sp.add_argument("value", type=float)
-    sub.add_parser("get", help="read a parameter").add_argument("name")
+    known = ", ".join(PARAMETERS)
+    sp = sub.add_parser("set", help="set a parameter (no NAME: list them)")
+    sp.add_argument("name", nargs="?", help=f"one of {known}")
+    sp.add_argument("value", type=float, nargs="?")
+    sub.add_parser("get", help="read a parameter (no NAME: list them)").add_argument(
+        "name", nargs="?", help=f"one of {known}")
     gp = sub.add_parser("goto", help="walk to a pose in W (stand up if needed)")
     gp.add_argument("x", type=float, help="[m]")
     gp.add_argument("y", type=float, help="[m]")
@@ -222,6 +245,9 @@ def run(args: argparse.Namespace, transport: tp.Transport, out: TextIO | None = 
     if args.cmd == "watch":
         return _watch(client, args, out)
 
+    if args.cmd in ("set", "get") and args.name is None:
+        return _list_parameters(client, args.timeout, out, err)
+
     command = COMMANDS[args.cmd]
     name = getattr(args, "name", "")
     value = getattr(args, "value", 0.0)
@@ -233,24 +259,35 @@ def run(args: argparse.Namespace, transport: tp.Transport, out: TextIO | None = 
             print("lddaemon ctl: --for must be >= 0", file=err)
             return EXIT_REFUSED
         walk = {"twist": (args.vx, args.vy, args.wz), "duration": args.duration}
-    if command in REPLY_COMMANDS:
-        reply = client.request(command, name, value, args.timeout, **walk)
-        if reply is None:
-            print(no_daemon, file=err)
-            return EXIT_TIMEOUT
-        print(format_reply(reply, command), file=out if reply.ok else err)
-        return EXIT_OK if reply.ok else EXIT_REFUSED
-
-    # No reply in the protocol: send first (an e-stop must never wait on
-    # anything), then confirm that a daemon is there by its status stream.
-    seq = client.send(command, name, value)
-    status = client.wait_status(args.timeout)
-    what = args.cmd + (f" {value:g} m/s" if command == Cmd.SET_SPEED else "")
-    if status is None:
-        print(f"sent {what} (seq {seq}), but {no_daemon}", file=err)
+    # Sent before anything is waited for (an e-stop must never wait on anything).
+    seq = client.send(command, name, value, **walk)
+    reply = client.wait_reply(seq, args.timeout)
+    if reply is None:
+        print(f"sent {args.cmd} (seq {seq}), but {no_daemon}", file=err)
         return EXIT_TIMEOUT
-    mode = status.mode_name or MODE_NAMES.get(status.mode, "?")
-    print(f"sent {what} (seq {seq}); daemon at tick {status.tick}, mode {mode}", file=out)
+    print(format_reply(reply, command), file=out if reply.ok else err)
+    return EXIT_OK if reply.ok else EXIT_REFUSED
+
+
+def _list_parameters(client: CtlClient, timeout_s: float, out: TextIO, err: TextIO) -> int:
+    """``ctl set`` / ``ctl get`` without a name: every parameter with its unit and bounds
+    (lddaemon.daemon.parameters), and its value when the daemon answers."""
+    rows, answered = [], True
+    for p in PARAMETERS.values():
+        reply = client.request(Cmd.GET_PARAM, p.name, timeout_s=timeout_s) if answered else None
+        answered = reply is not None
+        value = f"{reply.value:g}" if reply is not None and reply.ok else "-"
+        rows.append((p.name, value, p.unit, p.interval, p.what))
+    rows.insert(0, ("NAME", "VALUE", "UNIT", "BOUNDS", ""))
+    widths = [max(len(r[i]) for r in rows) for i in range(4)]
+    for r in rows:
+        print(("  ".join(c.ljust(w) for c, w in zip(r[:4], widths, strict=True)) + "  " + r[4]).rstrip(),
+              file=out)
+    print("set one with `lddaemon ctl set NAME VALUE`", file=out)
+    if not answered:
+        print(f"(no values: no answer from lddaemon within {timeout_s:g} s on {client.transport.url})",
+              file=err)
+        return EXIT_TIMEOUT
     return EXIT_OK
 
 

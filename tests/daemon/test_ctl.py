@@ -13,6 +13,7 @@ import pytest
 
 from lddaemon.core import transport as tp
 from lddaemon.daemon import ctl
+from lddaemon.daemon.parameters import PARAMETERS
 
 Cmd = ldlcm.operator_command_t
 TIMEOUT_S = 0.3  # no-daemon cases wait this long; replies over memq come in well under 1 ms
@@ -31,9 +32,11 @@ def status_msg(tick: int = 42) -> ldlcm.daemon_status_t:
 
 
 class Responder:
-    """Answers like the daemon: replies to set/get/controller, status after each command.
+    """Answers every command like the daemon (with a status after each): set/get/controller
+    at once, start/stop/stand/reset/estop with ``tick_answers[command]`` (ok, message).
 
-    Parameter "gains.kp" exists (settable), anything else is refused.
+    Parameter "gains.kp" exists (settable), anything else is refused; SET_SPEED is checked
+    against the real bounds (lddaemon.daemon.parameters).
     """
 
     def __init__(self, transport: tp.Transport, wrong_seq_first: bool = False) -> None:
@@ -43,6 +46,7 @@ class Responder:
         self.wrong_seq_first = wrong_seq_first
         self.tick = 0
         self.replies = 0
+        self.tick_answers = {c: (True, "done") for c in ctl.TICK_COMMANDS}
         transport.subscribe(tp.CH_OPERATOR, Cmd, on_message=self.on_command)
 
     def on_command(self, cmd: Cmd) -> None:
@@ -55,6 +59,15 @@ class Responder:
         self.publish_status()
 
     def answer(self, cmd: Cmd) -> ldlcm.param_reply_t:
+        if cmd.command in ctl.TICK_COMMANDS:
+            ok, message = self.tick_answers[cmd.command]
+            return self.reply(cmd.seq, ok, ctl.COMMAND_NAMES[cmd.command], message)
+        if cmd.command == Cmd.SET_SPEED:
+            try:
+                PARAMETERS["speed"].check(cmd.value)
+            except ValueError as e:
+                return self.reply(cmd.seq, False, "speed", str(e), 0.08)
+            return self.reply(cmd.seq, True, "speed", "m/s", cmd.value)
         if cmd.command in (Cmd.GOTO, Cmd.VELOCITY):
             return self.reply(cmd.seq, True, "", "walking there")
         if cmd.command == Cmd.SET_CONTROLLER:
@@ -142,18 +155,47 @@ def test_no_daemon_exits_2(memq):
     assert [c.command for c in seen] == [Cmd.GET_PARAM, Cmd.ESTOP]
 
 
-@pytest.mark.parametrize("argv,command,value", [
-    (["start"], Cmd.START, 0.0), (["stop"], Cmd.STOP, 0.0), (["estop"], Cmd.ESTOP, 0.0),
-    (["stand"], Cmd.STAND, 0.0), (["reset"], Cmd.RESET, 0.0),
-    (["speed", "0.12"], Cmd.SET_SPEED, 0.12),
+@pytest.mark.parametrize("argv,command", [
+    (["start"], Cmd.START), (["stop"], Cmd.STOP), (["estop"], Cmd.ESTOP),
+    (["stand"], Cmd.STAND), (["reset"], Cmd.RESET),
 ])
-def test_commands_without_reply_confirmed_by_status(memq, argv, command, value):
+def test_tick_commands_print_the_daemons_answer(memq, argv, command):
     daemon = Responder(memq)
-    code, out, err = run_ctl(argv, memq)
-    assert code == 0 and err == "" and out.startswith(f"sent {argv[0]}") and "mode WALKING" in out
-    (cmd,) = daemon.commands
-    assert (cmd.command, cmd.value, cmd.name) == (command, value, "")
+    daemon.tick_answers[command] = (True, "walking (BALANCING -> WALKING)")
+    assert run_ctl(argv, memq) == (0, f"ok: {argv[0]}: walking (BALANCING -> WALKING)\n", "")
+    daemon.tick_answers[command] = (False, "SAFE (ESTOP): not acted on")
+    assert run_ctl(argv, memq) == (1, "", f"refused: {argv[0]}: SAFE (ESTOP): not acted on\n")
+    cmd = daemon.commands[0]
+    assert (cmd.command, cmd.value, cmd.name) == (command, 0.0, "")
     assert cmd.utime > 0
+
+
+def test_speed_out_of_bounds_is_refused_with_the_reason(memq):
+    daemon = Responder(memq)
+    assert run_ctl(["speed", "0.12"], memq) == (0, "ok: speed = 0.12 (m/s)\n", "")
+    assert run_ctl(["speed", "0.5"], memq) == (
+        1, "", "refused: speed (speed must be in (0, 0.3] m/s, got 0.5)\n")
+    assert [c.command for c in daemon.commands] == [Cmd.SET_SPEED] * 2
+
+
+@pytest.mark.parametrize("verb", ["set", "get"])
+def test_set_and_get_without_a_name_list_the_parameters(memq, verb):
+    daemon = Responder(memq)
+    daemon.params.update(speed=0.08, walk_distance=1.0, k_F=0.1)
+    code, out, err = run_ctl([verb], memq)
+    assert (code, err) == (0, "")
+    lines = out.splitlines()
+    assert lines[0].split() == ["NAME", "VALUE", "UNIT", "BOUNDS"]
+    assert lines[1].split()[:5] == ["speed", "0.08", "m/s", "(0,", "0.3]"]
+    assert lines[2].split()[:5] == ["walk_distance", "1", "m", "[0,", "50]"]
+    assert lines[3].split()[:5] == ["k_F", "0.1", "1", "[0,", "5]"]
+    assert lines[-1] == "set one with `lddaemon ctl set NAME VALUE`"
+
+
+def test_parameter_list_without_a_daemon_still_shows_units_and_bounds(memq):
+    code, out, err = run_ctl(["get"], memq)
+    assert code == ctl.EXIT_TIMEOUT and "no values: no answer from lddaemon" in err
+    assert out.splitlines()[1].split()[:5] == ["speed", "-", "m/s", "(0,", "0.3]"]
 
 
 def test_format_status_shows_the_fields():
@@ -166,7 +208,7 @@ def test_format_status_shows_the_fields():
 
 def test_parser_rejects_bad_input():
     p = ctl.build_parser()
-    for bad in ([], ["fly"], ["speed", "fast"], ["set", "x"], ["get"]):
+    for bad in ([], ["fly"], ["speed", "fast"], ["set", "x"], ["get", "a", "b"]):
         with pytest.raises(SystemExit):
             p.parse_args(bad)
     assert p.parse_args(["set", "a.b", "-1.5"]).value == -1.5
