@@ -140,6 +140,7 @@ class Daemon:
             self.supervisor.force(Mode.SAFE)
             self.command.fill_safe(self.health.last_state)
         self._log_ignored_requests()
+        self.operator.answer_requests()  # what this tick did with START / STOP / STAND / RESET / ESTOP
         self.requests.clear()  # consumed by this tick
         self.fault_log.log_edges(self.supervisor.faults, now_ns)
         self.healthy = not (self.supervisor.faults.active & (Fault.STALE_STATE | Fault.CONTROL_ERROR))
@@ -258,7 +259,9 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
              if lockstep else rate.RateKeeper(period_ns))
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.operator.spec.name,
-             "auto-walk" if d.behaviour.auto_walk else "waiting for START")
+             "stands up and walks by itself (behaviour.auto_walk)" if d.behaviour.auto_walk
+             else "stands up by itself, then waits for START or GOTO (behaviour.auto_stand)"
+             if d.behaviour.auto_stand else "waits for STAND, START or GOTO")
     # Other threads (the planner process's reader) take the GIL in short bursts; a short
     # switch interval lets the loop thread take it back within 0.5 ms, not 5 ms.
     sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)

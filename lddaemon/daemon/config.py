@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
 from lddaemon.core import config as configlib
 from lddaemon.core.robot import RobotConfig
-from lddaemon.daemon.operator import SPEED_RANGE, WALK_DISTANCE_RANGE
+from lddaemon.daemon.parameters import SPEED_RANGE, WALK_DISTANCE_RANGE
 from lddaemon.daemon.realtime import RealtimeConfig
 from lddaemon.estimation.estimator import EstimatorConfig
 from lddaemon.estimation.falls import FallConfig

@@ -6,7 +6,7 @@ import pytest
 
 from lddaemon.core.config import ConfigError
 from lddaemon.daemon.config import load_configs
-from lddaemon.daemon.operator import SPEED_RANGE, WALK_DISTANCE_RANGE
+from lddaemon.daemon.parameters import SPEED_RANGE, WALK_DISTANCE_RANGE
 
 
 @pytest.mark.parametrize(("key", "bounds"), [("behaviour.speed_mps", SPEED_RANGE),
