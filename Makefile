@@ -13,7 +13,7 @@ ifdef SCENARIO
 DEMO_ARGS += --scenario $(SCENARIO)
 endif
 
-.PHONY: demo test bench lint lcmtypes spy-jar clean
+.PHONY: demo test bench lint lcmtypes spy-jar clean table1 table1-quick
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -35,6 +35,18 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(NETNS) $(PY) tools/bench.py
+
+# Table I a) (tools/table1.py, a campaign on every core; `TABLE1_ARGS=--resume` continues
+# an interrupted one, `TABLE1_ARGS='--scheduler tcp://HOST:8786'` runs it on a Dask cluster):
+# out/table1.{jsonl,json,md}, out/table1_pass_rate.png, out/table1_heatmap.png.
+TABLE1_ARGS ?=
+QUICK := --controllers HG-PD MG-F/ID LG-F/ID LG-ID --heights 2 4 6 --repeats 2 --no-flat
+table1: $(STAMP)
+	nice -n 10 $(PY) tools/table1.py $(TABLE1_ARGS)
+
+# 4 controllers x 3 heights x 2 seeds (24 runs): out/table1_quick.*
+table1-quick: $(STAMP)
+	nice -n 10 $(PY) tools/table1.py $(QUICK) --out out/table1_quick.json $(TABLE1_ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .

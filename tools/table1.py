@@ -1,55 +1,61 @@
 """Reproduce the paper's Table I a) in simulation: every controller against an unperceived board.
 
-    nice -n 10 .venv/bin/python tools/table1.py --jobs 2 --repeats 1
-    nice -n 10 .venv/bin/python tools/table1.py --jobs 2 --repeats 10 --resume
-    .venv/bin/python tools/table1.py --report          # only re-write out/table1.md from the JSON
+    nice -n 10 .venv/bin/python tools/table1.py                     # the full table, every core
+    nice -n 10 .venv/bin/python tools/table1.py --resume            # continue it
+    .venv/bin/python tools/table1.py --scheduler tcp://HOST:8786    # on a Dask cluster
+    .venv/bin/python tools/table1.py --report    # only re-write the table and plots from out/table1.jsonl
 
 Each run (controller, height, seed) stands the robot up and walks ``--distance``
 on scenario ``box_3cm`` with the board's height overridden
 (``features.obstacle.height``), in lockstep, through
 :func:`lddaemon.harness.experiment.run_lockstep_walk`: by default simulator and daemon in
-one thread over memq:// (bit-reproducible for a seed whatever the machine's
-load); ``--transport udpm`` runs the real entry points in two threads over udpm
-inside the private network namespace (one port per run). Repetitions differ by ``seed``
-(sensor noise, link jitter). Unless ``--no-flat``, each controller also walks
-the same course on flat ground per seed, for the foothold-error row. Each run
-is a process of its own (forked, ``--jobs`` at a time): a crash or a hang
-(``--run-timeout``) costs one run, which is recorded and retried once.
+one thread over memq:// (bit-reproducible for a seed whatever the machine's load);
+``--transport udpm`` runs the real entry points in two threads over udpm inside the private
+network namespace (one port per run). Repetitions differ by ``seed`` (sensor noise, link
+jitter). Unless ``--no-flat``, each controller also walks the same course on flat ground per
+seed, for the foothold-error row.
+
+The runs are a campaign (:mod:`lddaemon.harness.campaign`): each a forked process of its
+own, on every core (``--jobs``) or on a Dask cluster (``--scheduler tcp://HOST:PORT``); a
+crash or a hang (``--run-timeout``) costs one run, which is logged and retried once; every
+attempt is appended to ``out/table1.jsonl`` as it finishes (with the git commit and ``git
+status --short`` of each session); ``--resume`` keeps the runs already there and does the
+rest. Runs are ordered seed by seed, so stopping early (``--stop-after``, Ctrl-C) leaves
+whole repetitions. A progress bar on a terminal, one line per run otherwise.
 
 Pass (``judge``): no fall (truth: trunk or a knee on the terrain, or the daemon
 latched FALL) AND at the end of the run the trunk and all four feet are beyond
 the board's far edge (foot centre minus foot radius > board end, truth).
 Failures: F fell; S did not fall but did not cross (walk aborted, or ended
 short); X fell before any foot came near the board (the paper's X: the
-controller cannot walk at all). Verdicts are re-derived from the stored
-summaries whenever the JSON is loaded, so ``--report`` applies the current
+controller cannot walk at all). Verdicts are re-derived from the logged
+summaries whenever the log is read, so ``--report`` applies the current
 ``judge``. Side studies: ``--continue-after-fall`` (a run goes on after a
 fall), ``--planner-set KEY=VALUE`` (config/planner.yaml overrides).
 
-Writes ``out/table1.json`` (every run's summary plus the verdict, the git
-commit and ``git status --short`` of each session) after every finished run,
-and ``out/table1.md`` (the table shaped like the paper's, the foothold errors,
-and the paper's values). ``--resume`` keeps the runs already in the JSON and
-only does the missing (controller, height, seed) cells. Runs are ordered seed
-by seed, so stopping early (``--stop-after``) leaves whole repetitions.
+Writes, beside ``--out`` (``out/table1.json``: every run's row with its verdict): the log
+``.jsonl``, ``.md`` (the table shaped like the paper's, the foothold errors, the paper's
+values, retries and errors) and two figures, ``_pass_rate.png`` (pass rate against height
+per controller, Wilson 95 % interval over the seeds) and ``_heatmap.png`` (the table).
+``make table1`` is the full table, ``make table1-quick`` 4 controllers x 3 heights x 2 seeds.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing
 import os
-import subprocess
 import sys
-import time
 from collections import defaultdict
 from pathlib import Path
 
-from lddaemon.control.controllers import CONTROLLER_NAMES
-from lddaemon.core.robot import FOOT_RADIUS
-from lddaemon.core.transport import udpm_url
-from sim_robot.scenarios import load_scenario
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/campaign_plots.py
+
+from lddaemon.control.controllers import CONTROLLER_NAMES  # noqa: E402
+from lddaemon.core.robot import FOOT_RADIUS  # noqa: E402
+from lddaemon.harness import campaign  # noqa: E402
+from lddaemon.harness.campaign import Run  # noqa: E402
+from sim_robot.scenarios import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = "box_3cm"
@@ -164,7 +170,7 @@ def format_markdown(runs: list[dict], controllers=CONTROLLERS, heights=DEFAULT_H
     lines = []
     if meta:
         lines.append(f"Commit {meta.get('commit', '?')} ({meta.get('sessions', 1)} sessions; their "
-                     f"`git status` is in the JSON), {meta.get('runs_ok', len(ok))} runs "
+                     f"`git status` is in the campaign log), {meta.get('runs_ok', len(ok))} runs "
                      f"(+ {meta.get('runs_error', 0)} errors), distance {meta.get('distance_m')} m, "
                      f"speed {meta.get('speed_mps')} m/s, scenario `{SCENARIO}`.\n")
     lines.append("Measured (simulation, lockstep). P: every run passed; F: no run passed (at least one "
@@ -232,143 +238,105 @@ def format_markdown(runs: list[dict], controllers=CONTROLLERS, heights=DEFAULT_H
     return "\n".join(lines) + "\n"
 
 
-# ----------------------------------------------------------------------------- running
+# ----------------------------------------------------------------------------- runs
 
-def _git(*args: str) -> str:
-    try:
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10).stdout
-    except (OSError, subprocess.SubprocessError) as e:
-        return f"git failed: {e}"
+def make_runs(controllers, heights, seeds, course_m: float = 0.8, speed_mps: float = 0.08, flat: bool = True,
+              continue_after_fall: bool = False, planner_overrides: dict | None = None) -> list[Run]:
+    """The campaign's runs, seed by seed (so a stopped campaign leaves whole repetitions),
+    then height (``FLAT`` first when ``flat``), then controller in the paper's order."""
+    walk = {"distance_m": course_m, "speed_mps": speed_mps, "stop_when_fallen": not continue_after_fall}
+    runs = []
+    for seed in seeds:
+        for h in ([FLAT] if flat else []) + [float(h) for h in heights]:
+            for c in controllers:
+                board = h != FLAT
+                runs.append(Run(c, SCENARIO if board else FLAT, seed,
+                                {"features.obstacle.height": h / 100.0} if board else None,
+                                planner_overrides, walk=walk, tags={"height_cm": h}))
+    return runs
 
 
-def run_one(task: dict) -> dict:
-    """One walk in this (worker) process; the summary plus the task's keys and the wall time."""
-    import logging
-    logging.disable(logging.WARNING)  # the daemon's per-fault warnings would flood the log
-    from lddaemon.harness.experiment import run_lockstep_walk
-
-    t0 = time.monotonic()
-    row = dict(task)
-    try:
-        scenario, overrides = (FLAT, None) if task["height_cm"] == FLAT else (
-            SCENARIO, {"features.obstacle.height": task["height_cm"] / 100.0})
-        s = run_lockstep_walk(task["controller"], scenario, task["course_m"], task["speed_mps"],
-                              url=task["url"], seed=task["seed"], scenario_overrides=overrides,
-                              stop_when_fallen=not task.get("continue_after_fall", False),
-                              planner_overrides=task.get("planner_overrides") or None)
-        row.update(s)
-        if s.get("final_trunk_x_m") is None:  # the monitor heard nothing: no run took place
-            row["error"] = "no SIM_TRUTH received"
-    except Exception as e:  # recorded, the campaign goes on
-        row["error"] = f"{type(e).__name__}: {e}"
-    row["wall_s"] = round(time.monotonic() - t0, 2)
+def verdict(row: dict, board_start: float = BOARD_START_X, board_end: float = BOARD_END_X) -> dict:
+    """Set ``outcome``, ``reason``, ``passed`` and ``crossed`` of a flat run row from its summary."""
+    if row["height_cm"] == FLAT:
+        walked = not row.get("error") and row.get("falls") == 0
+        row["outcome"], row["reason"] = ("P" if walked else "F"), "flat ground"
+    else:
+        row["outcome"], row["reason"] = judge(row, board_start, board_end)
+    row["passed"] = row["outcome"] == "P"
+    # Geometry only (fall or not): did the trunk and all feet end beyond the board?
+    row["crossed"] = judge(dict(row, falls=0), board_start, board_end)[0] == "P"
     return row
 
 
-def _key(r: dict) -> tuple:
-    return (r["controller"], str(r["height_cm"]), int(r["seed"]))
+def campaign_judge(record: dict) -> tuple[bool, str]:
+    """For the progress display: the verdict of one campaign record."""
+    r = verdict(campaign.flat_row(record))
+    return r["passed"], f"{r['outcome']}: {r['reason']}"
 
 
-def _verdict(r: dict, board_start: float, board_end: float) -> None:
-    """Set ``outcome``, ``reason`` and ``crossed`` of a run row from its summary (pure)."""
-    if r["height_cm"] == FLAT:
-        walked = not r.get("error") and r.get("falls") == 0
-        r["outcome"], r["reason"] = ("P" if walked else "F"), "flat ground"
-    else:
-        r["outcome"], r["reason"] = judge(r, board_start, board_end)
-    # Geometry only (fall or not): did the trunk and all feet end beyond the board?
-    r["crossed"] = judge(dict(r, falls=0), board_start, board_end)[0] == "P"
+def rows_of(records) -> list[dict]:
+    return [verdict(campaign.flat_row(rec)) for rec in records]
 
 
-def _load(path: Path) -> dict:
-    """The JSON, with every verdict re-derived from the summaries by the current ``judge``."""
-    doc = json.loads(path.read_text())
-    board = (doc["sessions"][-1].get("board_x_m") if doc.get("sessions") else None) or (BOARD_START_X,
-                                                                                         BOARD_END_X)
-    for r in doc["runs"]:
-        if "walk_completed" in r:  # the field's first name, in the first sessions' runs
-            r["walk_ended"] = r.pop("walk_completed")
-        if r.get("final_trunk_x_m") is None and not r.get("error"):  # rows of the first runner
-            r["error"] = "no SIM_TRUTH received"
-        _verdict(r, *board)
-    return doc
+def load_rows(log: Path) -> tuple[list[dict], list[dict]]:
+    """``(sessions, rows)`` of a campaign log: every run's standing record, judged now."""
+    sessions, attempts = campaign.read_log(log)
+    return sessions, rows_of(campaign.final_records(attempts).values())
 
 
-def _save(path: Path, doc: dict) -> None:
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    tmp.replace(path)
+# ----------------------------------------------------------------------------- reports
 
-
-def write_report(doc: dict, md_path: Path, controllers=CONTROLLERS, heights=DEFAULT_HEIGHTS_CM) -> str:
-    runs = doc["runs"]
-    last = doc["sessions"][-1] if doc.get("sessions") else {}
-    commits = sorted({x.get("commit", "?")[:12] for x in doc.get("sessions", [])})
-    meta = {"commit": ", ".join(commits) or "?", "sessions": len(doc.get("sessions", [])),
-            "runs_ok": sum(not r.get("error") for r in runs),
-            "runs_error": sum(bool(r.get("error")) for r in runs),
+def write_report(rows: list[dict], sessions: list[dict], md_path: Path, controllers=CONTROLLERS,
+                 heights=DEFAULT_HEIGHTS_CM) -> str:
+    starts = [s["session"] for s in sessions if "session" in s]
+    last = starts[-1] if starts else {}
+    commits = sorted({s.get("commit", "?")[:12] for s in starts})
+    meta = {"commit": ", ".join(commits) or "?", "sessions": len(starts),
+            "runs_ok": sum(not r.get("error") for r in rows),
+            "runs_error": sum(bool(r.get("error")) for r in rows),
             "distance_m": last.get("distance_m"), "speed_mps": last.get("speed_mps")}
-    text = "# Table I a) reproduced in simulation\n\n" + format_markdown(runs, controllers, heights, meta)
-    walls = [r["wall_s"] for r in runs if "wall_s" in r]
+    text = "# Table I a) reproduced in simulation\n\n" + format_markdown(rows, controllers, heights, meta)
+    walls = [r["wall_s"] for r in rows if r.get("wall_s") is not None]
     if walls:
         text += (f"\nWall time per run: mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s "
                  f"({len(walls)} runs).\n")
+    retried = [r for r in rows if (r.get("attempt") or 1) > 1]
+    errors = [r for r in rows if r.get("error")]
+    ends = [s["session_end"] for s in sessions if "session_end" in s]
+    text += (f"\nCampaign log `{md_path.with_suffix('.jsonl').name}`: {len(starts)} sessions, wall "
+             f"{sum(e.get('wall_s', 0) for e in ends) / 60:.1f} min in all; runs retried after a crash or "
+             f"hang: {len(retried)}; runs without a result after the retry: {len(errors)}"
+             + "".join(f"\n- {r['controller']} {r['height_cm']} cm seed {r['seed']}: {r['error']}"
+                       for r in errors) + "\n")
     md_path.write_text(text)
     return text
 
 
-def _child(task: dict, conn) -> None:
-    conn.send(run_one(task))
-    conn.close()
-    os._exit(0)  # skip interpreter teardown (LCM and MuJoCo destructors) once the row is sent
+def write_plots(rows: list[dict], out_stem: Path, controllers=CONTROLLERS, heights=DEFAULT_HEIGHTS_CM,
+                subtitle: str = "") -> list[Path]:
+    """``<stem>_pass_rate.png`` (pass rate against board height per controller, Wilson 95 %
+    interval over the seeds) and ``<stem>_heatmap.png`` (the table, cells as in the Markdown)."""
+    import campaign_plots
+
+    board = [r for r in rows if r["height_cm"] != FLAT]
+    present = [c for c in controllers if any(r["controller"] == c for r in board)]
+    hs = [float(h) for h in heights if any(r["height_cm"] == float(h) for r in board)]
+    title = "Table I a) in simulation: the unperceived board" + (f" ({subtitle})" if subtitle else "")
+    a = campaign_plots.plot_pass_rate(board, Path(f"{out_stem}_pass_rate.png"), "height_cm", groups=present,
+                                      title=title, xlabel="board height [cm]")
+    b = campaign_plots.plot_heatmap(board, Path(f"{out_stem}_heatmap.png"), "height_cm", hs, present,
+                                    cell_text=lambda rs: cell_text([r["outcome"] for r in rs]),
+                                    title=title + "\nP: all passed, F: none (fell), X: never reached "
+                                                  "the board, k/n: k of n", row_label=_height_label,
+                                    row_axis="board height [cm]")
+    return [a, b]
 
 
-def run_processes(queue: list[dict], jobs: int, record, t_start: float, stop_after: float | None,
-                  run_timeout: float) -> None:
-    """Run ``queue`` (popped from the end) in ``jobs`` forked processes, one process per run.
-
-    A run whose process dies (a segfault in a native library) or exceeds ``run_timeout`` wall
-    seconds is recorded with an ``error`` and does not take the other runs down.
-    """
-    import multiprocessing.connection as mpc
-
-    # Import the heavy modules once, before forking, so that each run starts at once.
-    import lddaemon.daemon.app  # noqa: F401
-    import lddaemon.harness.experiment  # noqa: F401
-    import lddaemon.harness.lockstep  # noqa: F401
-    ctx = multiprocessing.get_context("fork")
-    running: dict = {}  # reader connection -> (process, task, start time)
-    while queue or running:
-        while queue and len(running) < jobs and (stop_after is None
-                                                 or time.monotonic() - t_start < 60 * stop_after):
-            task = queue.pop()
-            reader, writer = ctx.Pipe(duplex=False)
-            proc = ctx.Process(target=_child, args=(task, writer), daemon=True)
-            proc.start()
-            writer.close()
-            running[reader] = (proc, task, time.monotonic())
-        if not running:
-            break
-        ready = mpc.wait(list(running), timeout=1.0)
-        for reader in ready:
-            proc, task, t0 = running.pop(reader)
-            try:
-                row = reader.recv()
-            except (EOFError, OSError):
-                proc.join(5)
-                row = dict(task, error=f"worker died (exit code {proc.exitcode})",
-                           wall_s=round(time.monotonic() - t0, 2))
-            reader.close()
-            proc.join(5)
-            record(row)
-        now = time.monotonic()
-        for reader, (proc, task, t0) in list(running.items()):
-            if now - t0 > run_timeout:
-                proc.kill()
-                proc.join(5)
-                reader.close()
-                del running[reader]
-                record(dict(task, error=f"timed out after {run_timeout:.0f} s", wall_s=round(now - t0, 2)))
+def _subtitle(rows: list[dict], sessions: list[dict]) -> str:
+    seeds = sorted({r["seed"] for r in rows})
+    commits = sorted({s["session"].get("commit", "?")[:8] for s in sessions if "session" in s})
+    return f"seeds {seeds[0]}-{seeds[-1]}, commit {', '.join(commits)}" if seeds else ""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -382,105 +350,64 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--distance", type=float, default=0.8,
                    help="planned course [m]; the hind feet end about 0.15 m behind the trunk")
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s]")
-    p.add_argument("--jobs", type=int, default=2)
-    p.add_argument("--resume", action="store_true", help="skip cells already in the output file")
+    campaign.add_arguments(p)
     p.add_argument("--stop-after", type=float, default=None, help="start no new run after this many minutes")
     p.add_argument("--transport", choices=("memq", "udpm"), default="memq",
                    help="memq: simulator and daemon in one thread per run, bit-reproducible whatever the "
-                        "load (default); udpm: two threads over the network, inside tools/netns")
+                        "load (default); udpm: two threads over the network, inside tools/netns, local only")
     p.add_argument("--port-base", type=int, default=7800)
     p.add_argument("--continue-after-fall", action="store_true",
                    help="do not end a run at the first fall (a knee touching the board counts as one)")
     p.add_argument("--planner-set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config/planner.yaml overrides, e.g. swing_clearance=0.05 (a sensitivity study)")
-    p.add_argument("--run-timeout", type=float, default=180.0, help="wall seconds before a run is killed")
-    p.add_argument("--out", type=Path, default=ROOT / "out" / "table1.json")
-    p.add_argument("--report", action="store_true", help="only re-write the Markdown from the JSON")
+    p.add_argument("--out", type=Path, default=ROOT / "out" / "table1.json",
+                   help="the judged rows; beside it the campaign log (.jsonl), the table (.md) and the "
+                        "plots (_pass_rate.png, _heatmap.png)")
+    p.add_argument("--report", action="store_true",
+                   help="only re-write the table and the plots from the campaign log")
+    p.add_argument("--no-plots", dest="plots", action="store_false")
     args = p.parse_args(argv)
     unknown = set(args.controllers) - set(CONTROLLERS)
     if unknown:
         p.error(f"unknown controllers {sorted(unknown)}; valid: {', '.join(CONTROLLERS)}")
     controllers = [c for c in CONTROLLERS if c in args.controllers]
-    md_path = args.out.with_suffix(".md")
+    md_path, log_path = args.out.with_suffix(".md"), args.out.with_suffix(".jsonl")
+    stem = args.out.with_suffix("")
+
+    def report(rows, sessions) -> None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(rows, indent=1) + "\n")
+        print(write_report(rows, sessions, md_path, controllers, args.heights))
+        if args.plots:
+            for path in write_plots(rows, stem, controllers, args.heights, _subtitle(rows, sessions)):
+                print(f"wrote {path}")
+
     if args.report:
-        doc = _load(args.out)
-        print(write_report(doc, md_path, controllers, args.heights))
+        sessions, rows = load_rows(log_path)
+        report(rows, sessions)
         return 0
     if args.transport == "udpm" and os.environ.get("LDD_NETNS") != "1":
         print("udpm: run inside the private network namespace: tools/netns ... (see README)", file=sys.stderr)
         return 2
-
-    def url(port: int) -> str:  # udpm: one port per run, no cross-talk
-        return "memq://" if args.transport == "memq" else udpm_url(port)
-
-    board_start, board_end = _board_geometry()
     from lddaemon.core.config import parse_overrides
+
     planner_overrides = parse_overrides(args.planner_set)
-    doc = {"sessions": [], "runs": []}
-    if args.resume and args.out.exists():
-        doc = _load(args.out)
-    done = {_key(r) for r in doc["runs"] if not r.get("error")}
-    doc["runs"] = [r for r in doc["runs"] if not r.get("error")]  # failed runs are retried
-    session = {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "commit": _git("rev-parse", "HEAD").strip(),
-               "git_status_short": _git("status", "--short"), "argv": sys.argv[1:],
-               "distance_m": args.distance, "speed_mps": args.speed, "scenario": SCENARIO,
-               "continue_after_fall": args.continue_after_fall, "planner_overrides": planner_overrides,
-               "board_x_m": [board_start, board_end], "jobs": args.jobs, "transport": args.transport,
-               "pass_criterion": "no fall and, at the end, trunk x and every foot (x - foot radius) "
-                                 "beyond the board's far edge (truth)"}
-    doc["sessions"].append(session)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-
-    heights: list = ([FLAT] if args.flat else []) + list(args.heights)
-    tasks = []
-    port = args.port_base
-    for seed in range(args.first_seed, args.first_seed + args.repeats):
-        for h in heights:
-            for c in controllers:
-                t = {"controller": c, "height_cm": h, "seed": seed, "course_m": args.distance,
-                     "speed_mps": args.speed, "continue_after_fall": args.continue_after_fall,
-                     "planner_overrides": planner_overrides}
-                if _key(t) in done:
-                    continue
-                t["url"] = url(port)
-                port += 1
-                tasks.append(t)
-    print(f"{len(tasks)} runs to do ({len(done)} already done), {args.jobs} jobs", flush=True)
-    session["crashed_or_timed_out"] = []
-    t_start = time.monotonic()
-    n_done = 0
-    queue = list(reversed(tasks))  # pop() from the end: in order
-    retried: set = set()
-
-    def record(r: dict) -> None:
-        nonlocal n_done
-        if r.get("error") and _key(r) not in retried:  # one retry within the session
-            session["crashed_or_timed_out"].append({k: r.get(k) for k in
-                                                    ("controller", "height_cm", "seed", "error")})
-            retried.add(_key(r))
-            t = {k: r.get(k) for k in ("controller", "height_cm", "seed", "course_m", "speed_mps",
-                                       "continue_after_fall", "planner_overrides")}
-            t["url"] = url(args.port_base + 5000 + len(retried))
-            queue.insert(0, t)
-            print(f"  {r['controller']} h={r['height_cm']} seed={r['seed']}: {r['error']}; retried later",
-                  flush=True)
-            return
-        _verdict(r, board_start, board_end)
-        doc["runs"].append(r)
-        n_done += 1
-        _save(args.out, doc)
-        print(f"[{n_done}/{len(tasks)} {time.monotonic() - t_start:6.0f} s] {r['controller']:8s} "
-              f"h={r['height_cm']} seed={r['seed']}: {r['outcome']} ({r['reason']}) "
-              f"d={r.get('distance_m')} m, wall {r['wall_s']} s", flush=True)
-
-    run_processes(queue, args.jobs, record, t_start, args.stop_after, args.run_timeout)
-    session["finished"] = time.strftime("%Y-%m-%dT%H:%M:%S%z")
-    session["wall_s"] = round(time.monotonic() - t_start, 1)
-    session["runs_done"] = n_done
-    session["runs_not_started"] = len(queue)
-    _save(args.out, doc)
-    print(write_report(doc, md_path, controllers, args.heights))
-    return 0
+    runs = make_runs(controllers, args.heights, range(args.first_seed, args.first_seed + args.repeats),
+                     args.distance, args.speed, args.flat, args.continue_after_fall, planner_overrides)
+    meta = {"tool": "tools/table1.py", "distance_m": args.distance, "speed_mps": args.speed,
+            "scenario": SCENARIO, "continue_after_fall": args.continue_after_fall,
+            "planner_overrides": planner_overrides, "board_x_m": [BOARD_START_X, BOARD_END_X],
+            "pass_criterion": "no fall and, at the end, trunk x and every foot (x - foot radius) "
+                              "beyond the board's far edge (truth)"}
+    res = campaign.run_campaign(runs, log_path, judge=campaign_judge, transport=args.transport,
+                                port_base=args.port_base, meta=meta,
+                                stop_after_s=None if args.stop_after is None else 60.0 * args.stop_after,
+                                **campaign.options(args))
+    sessions, _ = campaign.read_log(log_path)
+    report(rows_of(res.records), sessions)
+    print(f"{res.counts.text()}; {res.not_started} not started; wall {res.wall_s / 60:.1f} min "
+          f"({res.executor})" + ("; INTERRUPTED" if res.interrupted else ""))
+    return 130 if res.interrupted else 0
 
 
 if __name__ == "__main__":

@@ -1,20 +1,22 @@
 """Walk controllers to every scenario's goal and tabulate how many runs pass (issue 14).
 
-    .venv/bin/python tools/terrain_report.py --memq --jobs 2   # all scenarios, LG-F/ID and HG-PD, seeds 0-4
+    .venv/bin/python tools/terrain_report.py --memq            # all scenarios, LG-F/ID and HG-PD, seeds 0-4
     .venv/bin/python tools/terrain_report.py --memq --scenarios barrier blocks --seeds 0
     .venv/bin/python tools/terrain_report.py --memq --scenarios step --set features.platform.height=0.07
 
 Each run stands the robot up on the scenario (sim_robot places it at ``start``) and sends
 it to the scenario's goal (``Scenario.goal_pose``: as written, or 0.3 m beyond the last
 feature) with ``run_lockstep_walk`` (lockstep; over memq:// with ``--memq``, else the two
-entry points over udpm inside tools/netns), through tools/walk_report.py's runner.
+entry points over udpm inside tools/netns), as a campaign (lddaemon.harness.campaign: every
+run forked, on every core with ``--memq`` or on a Dask cluster with ``--scheduler``, logged to
+out/terrain_report.jsonl as it finishes, retried once on a crash or hang, ``--resume``).
 
 A run **passes** when it did not fall, the daemon reported the goal reached and the truth
 trunk ended within ``PASS_POSITION_TOL_M`` of the goal. The table, per scenario and
 controller: passes out of N, the mean speed and the foothold error in W (mean over the
 runs that took steps, Table I's measure, mm); every run's row (where it ended, why) is in
 the JSON. Writes out/terrain_report.json and .md and prints the table; runs that fail are
-reported as they are.
+reported as they are; a run without a result after its retry is in the log, not the table.
 """
 
 from __future__ import annotations
@@ -29,11 +31,12 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
 
-from walk_report import markdown_table, run_walks  # noqa: E402
+from walk_report import markdown_table  # noqa: E402
 
 from lddaemon.core import config as configlib  # noqa: E402
 from lddaemon.core.robot import REPO_ROOT  # noqa: E402
-from lddaemon.core.transport import udpm_url  # noqa: E402
+from lddaemon.harness import campaign  # noqa: E402
+from lddaemon.harness.campaign import Run  # noqa: E402
 from sim_robot.scenarios import load_scenario, scenario_names  # noqa: E402
 
 DEFAULT_CONTROLLERS = ("LG-F/ID", "HG-PD")
@@ -53,36 +56,52 @@ def judge(row: dict) -> bool:
             and row["final_position_error_m"] <= PASS_POSITION_TOL_M)
 
 
-def plan_runs(scenarios, controllers, seeds, memq: bool, overrides: dict | None = None,
-              speed_mps: float = 0.08, max_sim_s: float | None = None,
-              planner_overrides: dict | None = None) -> list[dict]:
-    """run_lockstep_walk keyword sets: every scenario x controller x seed, to the scenario's
-    goal (with ``overrides``, dotted scenario keys, applied to the scenario first;
-    ``planner_overrides``, keys of config/planner.yaml, to the daemon's planner)."""
-    ports = itertools.count(7950)
+def plan_runs(scenarios, controllers, seeds, overrides: dict | None = None, speed_mps: float = 0.08,
+              max_sim_s: float | None = None, planner_overrides: dict | None = None,
+              tags: dict | None = None) -> list[Run]:
+    """The campaign's runs: every scenario x controller x seed, to the scenario's goal (with
+    ``overrides``, dotted scenario keys, applied to the scenario first; ``planner_overrides``,
+    keys of config/planner.yaml, to the daemon's planner; ``tags``: the caller's labels)."""
     runs = []
     for name, controller, seed in itertools.product(scenarios, controllers, seeds):
         goal = load_scenario(name, overrides).goal_pose
-        runs.append(dict(controller=controller, scenario=name, speed_mps=speed_mps, seed=seed, goal=goal,
-                         url="memq://" if memq else udpm_url(next(ports)),
-                         scenario_overrides=dict(overrides) if overrides else None, max_sim_s=max_sim_s,
-                         planner_overrides=dict(planner_overrides) if planner_overrides else None))
+        runs.append(Run(controller, name, seed, overrides, planner_overrides, tags=dict(tags or {}),
+                        walk={"speed_mps": speed_mps, "goal": list(goal), "max_sim_s": max_sim_s}))
     return runs
 
 
-def walk_all(runs: list[dict], jobs: int = 1, echo: bool = True) -> list[dict]:
-    """Run them (walk_report.run_walks) and return one row per run: the walk's summary plus
-    scenario, seed, goal, overrides and ``passed``."""
-    rows = []
-    for run, s in run_walks(runs, jobs):
-        s = dict(s, scenario=run["scenario"], seed=run["seed"], controller=run["controller"],
-                 goal=list(run["goal"]), scenario_overrides=run["scenario_overrides"],
-                 planner_overrides=run.get("planner_overrides"))
-        s["passed"] = judge(s)
-        rows.append(s)
-        if echo:
-            print(json.dumps({k: s.get(k) for k in RUN_COLUMNS + ("error",) if k in s}), flush=True)
-    return rows
+def outcome(row: dict) -> str:
+    """A few words on how a run ended, for the progress lines."""
+    if row.get("error"):
+        return row["error"]
+    if row.get("falls"):
+        return f"fell at x = {row.get('final_trunk_x_m')} m"
+    if not row.get("reached"):
+        return f"goal not reached: {row.get('walk_reason') or row.get('final_mode')}"
+    return f"goal reached, truth {row.get('final_position_error_m')} m from it"
+
+
+def to_row(record: dict) -> dict:
+    """A campaign record as a report row: the walk's summary plus scenario, seed, controller,
+    goal (as sent: x, y [m], yaw [deg]), overrides, the tags, and ``passed``."""
+    row = campaign.flat_row(record)
+    row["goal"] = list(record["run"]["walk"]["goal"])
+    row["passed"] = judge(row)
+    return row
+
+
+def _progress_judge(record: dict) -> tuple[bool, str]:
+    row = to_row(record)
+    return row["passed"], outcome(row)
+
+
+def walk_all(runs: list[Run], log_path: Path | None, memq: bool = True, **options) -> list[dict]:
+    """Run them as a campaign (lddaemon.harness.campaign: forked, logged to ``log_path``,
+    retried once on a crash or hang, resumable; ``options``: run_campaign's) and return one
+    row per run that has a result (:func:`to_row`), in the order of ``runs``."""
+    res = campaign.run_campaign(runs, log_path, judge=_progress_judge, transport="memq" if memq else "udpm",
+                                port_base=7950, **options)
+    return [to_row(r) for r in res.records]
 
 
 def _mean(values) -> float | None:
@@ -118,7 +137,7 @@ def write(out: Path, rows: list[dict], table: str) -> None:
 
 
 def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """The options terrain_report and terrain_sweep share."""
+    """The options terrain_report and terrain_sweep share (and the campaign's)."""
     p.add_argument("--controllers", nargs="*", default=list(DEFAULT_CONTROLLERS))
     p.add_argument("--seeds", nargs="*", type=int, default=list(DEFAULT_SEEDS))
     p.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s]")
@@ -127,7 +146,7 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
                         "(default: run_lockstep_walk's bound)")
     p.add_argument("--memq", action="store_true",
                    help="simulator and daemon in one process over memq:// (bit-reproducible, no netns)")
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (with --memq)")
+    campaign.add_arguments(p)
     p.add_argument("--planner", dest="planner_overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="config/planner.yaml override for the daemon, e.g. m_s=0.02")
 
@@ -136,7 +155,16 @@ def check_transport(args) -> bool:
     if not args.memq and os.environ.get("LDD_NETNS") != "1":
         print("run inside the private network namespace (tools/netns ...) or pass --memq", file=sys.stderr)
         return False
+    if not args.memq and args.scheduler:
+        print("--scheduler runs over memq only: pass --memq", file=sys.stderr)
+        return False
     return True
+
+
+def campaign_options(args) -> dict:
+    """run_campaign keywords from the command line: without --memq one run at a time (udpm
+    runs share the namespace's multicast)."""
+    return dict(campaign.options(args), jobs=args.jobs if args.memq else 1)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -155,9 +183,9 @@ def main(argv: list[str] | None = None) -> int:
     if not check_transport(args):
         return 2
     overrides = configlib.parse_overrides(args.overrides)
-    runs = plan_runs(args.scenarios, args.controllers, args.seeds, args.memq, overrides, args.speed,
+    runs = plan_runs(args.scenarios, args.controllers, args.seeds, overrides, args.speed,
                      args.max_sim_s, configlib.parse_overrides(args.planner_overrides))
-    rows = walk_all(runs, args.jobs if args.memq else 1)
+    rows = walk_all(runs, args.out.with_suffix(".jsonl"), args.memq, **campaign_options(args))
     table = markdown_table(summarise(rows), TABLE_COLUMNS)
     write(args.out, rows, table)
     print("\n" + table)

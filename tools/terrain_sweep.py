@@ -1,6 +1,6 @@
 """Sweep one feature's size over a list of values and report the largest that passes 5/5 (issue 14).
 
-    .venv/bin/python tools/terrain_sweep.py --memq --jobs 2                 # step, barrier and gap
+    .venv/bin/python tools/terrain_sweep.py --memq                          # step, barrier and gap
     .venv/bin/python tools/terrain_sweep.py --memq --sweep gap --values 0.05 0.10 0.15 --controllers LG-F/ID
 
 Each value is a scenario override (a dotted key, as ``run_lockstep_walk``'s
@@ -8,9 +8,11 @@ Each value is a scenario override (a dotted key, as ``run_lockstep_walk``'s
 barrier's height (``barrier``: ``features.barrier.height``), the gap's width (``gap``:
 ``features.gap.width``; the gap scenario's goal is computed from the far edge, so it moves
 with the width). Every value is walked to the scenario's goal by each controller for each
-seed through tools/terrain_report.py (same runner, same pass test). Reported per sweep and
-controller: passes at each value, the largest value that passed every seed, and the largest
-value up to which every value passed every seed (None where none did). Writes
+seed through tools/terrain_report.py (the same campaign runner, the same pass test; the log
+is out/terrain_sweep.jsonl, ``--resume`` continues it, ``--scheduler`` runs it on a cluster).
+Reported per sweep and controller: passes at each value, the largest value that passed
+every seed, and the largest value up to which every value passed every seed (None where none
+did). Writes
 out/terrain_sweep.json and .md and prints the table.
 """
 
@@ -38,18 +40,16 @@ SWEEPS = {
 COLUMNS = ("sweep", "controller", "key", "passes", "largest_passing", "largest_all_below")
 
 
-def run_sweep(name: str, values, args) -> list[dict]:
-    """Every value x controller x seed of one sweep: terrain_report rows, with the value."""
+def plan_sweep(name: str, values, args) -> list:
+    """Every value x controller x seed of one sweep: terrain_report runs, tagged with the sweep,
+    its key and the value."""
     scenario, key, _ = SWEEPS[name]
     runs = []
     for v in values:
-        runs += terrain_report.plan_runs([scenario], args.controllers, args.seeds, args.memq, {key: v},
-                                         args.speed, args.max_sim_s,
-                                         configlib.parse_overrides(args.planner_overrides))
-    rows = terrain_report.walk_all(runs, args.jobs if args.memq else 1)
-    for r in rows:
-        r["sweep"], r["key"], r["value"] = name, key, r["scenario_overrides"][key]
-    return rows
+        runs += terrain_report.plan_runs([scenario], args.controllers, args.seeds, {key: v}, args.speed,
+                                         args.max_sim_s, configlib.parse_overrides(args.planner_overrides),
+                                         tags={"sweep": name, "key": key, "value": v})
+    return runs
 
 
 def findings(rows: list[dict]) -> list[dict]:
@@ -86,9 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if not terrain_report.check_transport(args):
         return 2
-    rows = []
-    for name in args.sweep:
-        rows += run_sweep(name, args.values or SWEEPS[name][2], args)
+    runs = [r for name in args.sweep for r in plan_sweep(name, args.values or SWEEPS[name][2], args)]
+    rows = terrain_report.walk_all(runs, args.out.with_suffix(".jsonl"), args.memq,
+                                   **terrain_report.campaign_options(args))
     found = findings(rows)
     table = markdown_table(found, COLUMNS)
     args.out.parent.mkdir(parents=True, exist_ok=True)

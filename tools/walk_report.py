@@ -9,8 +9,9 @@
 Each run stands the robot up and walks the course with the real entry points
 (sim_robot + lddaemon over udpm, lockstep; seed 0 unless ``--seeds``), straight
 ahead or to a ``--goal`` / at a ``--velocity``, and reports the metrics of
-lddaemon.harness.experiment.WalkMonitor. Writes out/walk_report.json and prints a
-Markdown table.
+lddaemon.harness.experiment.WalkMonitor. The runs are a campaign (lddaemon.harness.campaign:
+forked, logged to out/walk_report.jsonl, retried once on a crash or hang, ``--resume``,
+``--scheduler`` with ``--memq``). Writes out/walk_report.json and prints a Markdown table.
 """
 
 from __future__ import annotations
@@ -20,33 +21,15 @@ import itertools
 import json
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.core.robot import REPO_ROOT
-from lddaemon.core.transport import udpm_url
-from lddaemon.harness.experiment import run_lockstep_walk
+from lddaemon.harness import campaign
 
 COLUMNS = ("controller", "scenario", "seed", "distance_m", "mean_speed_mps", "falls", "foothold_error_mm",
            "foothold_error_trunk_mm", "cycle_compute_p99_ms")
 GOAL_COLUMNS = ("reached", "final_position_error_m", "final_yaw_error_deg")
-
-
-def _walk(run: dict) -> dict:
-    """One run_lockstep_walk; an exception becomes a row with ``error`` (the other runs go on)."""
-    try:
-        return run_lockstep_walk(**run)
-    except Exception as e:  # noqa: BLE001 - reported in the row, a report must not die of one run
-        return {"controller": run.get("controller"), "error": f"{type(e).__name__}: {e}"}
-
-
-def run_walks(runs: list[dict], jobs: int = 1):
-    """``run_lockstep_walk(**run)`` for each run, ``jobs`` in parallel (processes; use
-    ``jobs`` > 1 with memq:// runs only: udpm runs share the namespace's multicast).
-    Yields ``(run, summary)`` in the order of ``runs`` as they complete."""
-    with ProcessPoolExecutor(max(1, jobs)) as pool:
-        yield from zip(runs, pool.map(_walk, runs), strict=True)
 
 
 def markdown_table(rows: list[dict], columns: tuple[str, ...]) -> str:
@@ -70,23 +53,25 @@ def main(argv: list[str] | None = None) -> int:
                       help="walk at this velocity [m/s, m/s, rad/s] for S seconds")
     p.add_argument("--memq", action="store_true",
                    help="simulator and daemon in one process over memq:// (bit-reproducible, no netns)")
-    p.add_argument("--jobs", type=int, default=1, help="runs in parallel (with --memq)")
-    p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "walk_report.json")
+    campaign.add_arguments(p)
+    p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "walk_report.json",
+                   help="the rows; beside it the campaign log (.jsonl)")
     args = p.parse_args(argv)
     if not args.memq and os.environ.get("LDD_NETNS") != "1":
         print("run inside the private network namespace: tools/netns ... (see README)", file=sys.stderr)
         return 2
-    ports = itertools.count(7900)
     columns = COLUMNS + (GOAL_COLUMNS if args.goal or args.velocity else ())
-    runs = [dict(controller=c, scenario=args.scenario, distance_m=args.distance, speed_mps=args.speed,
-                 url="memq://" if args.memq else udpm_url(next(ports)), seed=seed,
-                 goal=args.goal and tuple(args.goal), velocity=args.velocity and tuple(args.velocity))
+    walk = {"distance_m": args.distance, "speed_mps": args.speed, "goal": args.goal,
+            "velocity": args.velocity}
+    runs = [campaign.Run(c, args.scenario, seed, walk=walk)
             for c, seed in itertools.product(args.controllers, args.seeds)]
-    rows = []
-    for run, s in run_walks(runs, args.jobs if args.memq else 1):
-        s["scenario"], s["seed"] = args.scenario, run["seed"]
-        rows.append(s)
-        print(json.dumps({k: s.get(k) for k in columns}), flush=True)
+    # Without --memq one run at a time: udpm runs share the namespace's multicast.
+    opts = dict(campaign.options(args), jobs=args.jobs if args.memq else 1)
+    res = campaign.run_campaign(runs, args.out.with_suffix(".jsonl"), port_base=7900,
+                                transport="memq" if args.memq else "udpm", **opts)
+    rows = res.rows()
+    for r in rows:
+        print(json.dumps({k: r.get(k) for k in columns + ("error",) if k in r}), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(rows, indent=2) + "\n")
     print("\n" + markdown_table(rows, columns))

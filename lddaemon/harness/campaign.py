@@ -220,14 +220,16 @@ def execute_isolated(spec: Mapping, url: str = MEMQ_URL, timeout_s: float = DEFA
     processes are daemonic, and multiprocessing refuses children there)."""
     work = work or execute
     t0 = time.monotonic()
-    r, w = os.pipe()
+    # Pipe, fork and closing the write end under one lock: a run forked by another thread in
+    # between would inherit this write end and hold this run's EOF until it ended itself.
     with _children_lock:
+        r, w = os.pipe()
         pid = os.fork()
         if pid == 0:
             os.close(r)
             _child(work, spec, url, w)
         _children.add(pid)
-    os.close(w)
+        os.close(w)
     chunks, timed_out = [], False
     try:
         while True:
@@ -492,12 +494,13 @@ def final_records(attempts: Iterable[dict]) -> dict[str, dict]:
 
 def flat_row(record: dict) -> dict:
     """A record as one flat dict, the way the tools' tables read runs: the tags, the run's
-    fields and walk keywords, the summary, then ``attempt``, ``wall_s``, ``host``, ``key``
-    and ``error`` (only when there is one)."""
+    fields, its walk keywords under ``walk`` (its ``distance_m`` is the planned course, the
+    summary's the distance walked), the summary, then ``attempt``, ``wall_s``, ``host``,
+    ``key`` and ``error`` (only when there is one)."""
     run = record["run"]
     row = {**run["tags"], "controller": run["controller"], "scenario": run["scenario"], "seed": run["seed"],
            "scenario_overrides": run["scenario_overrides"], "planner_overrides": run["planner_overrides"],
-           **run["walk"], **(record.get("summary") or {})}
+           "walk": run["walk"], **(record.get("summary") or {})}
     row.update(attempt=record.get("attempt"), wall_s=record.get("wall_s"), host=record.get("host"),
                key=record["key"])
     if record.get("error"):

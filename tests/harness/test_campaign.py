@@ -21,6 +21,7 @@ from lddaemon.harness import campaign
 
 # [s] a fake hang sleeps this long; the campaign's timeout in these tests is far shorter.
 HANG_S = 60.0
+SLOW_S = 4.0
 FAKE_TIMEOUT_S = 3.0  # generous: a forked child can wait a second for a core here
 
 
@@ -32,6 +33,8 @@ def _fake(spec, url):
         os.kill(os.getpid(), signal.SIGSEGV)
     if mode == "hang":
         time.sleep(HANG_S)
+    if mode == "slow":
+        time.sleep(SLOW_S)
     if mode == "raise":
         raise RuntimeError("boom")
     if mode == "exit":
@@ -122,6 +125,15 @@ def test_every_attempt_is_logged_failures_are_retried_once_and_resume_skips_fini
     assert len(campaign.read_log(path)[1]) == 1
 
 
+def test_a_short_run_is_not_held_up_by_a_long_one_beside_it():
+    # Each run's pipe must reach only its own child: a write end inherited by the other
+    # run's fork would hold the short run's end-of-file until the long one exits.
+    res = campaign.run_campaign(fake_runs(["slow", "ok", "ok", "ok"]), jobs=2, work=_fake, progress="none",
+                                run_timeout_s=2 * SLOW_S)
+    walls = {r["run"]["seed"]: r["wall_s"] for r in res.records}
+    assert walls[0] >= SLOW_S and max(walls[1], walls[2], walls[3]) < SLOW_S / 2, walls
+
+
 def test_a_log_cut_short_in_its_last_line_still_reads(tmp_path):
     path = tmp_path / "c.jsonl"
     campaign.run_campaign(fake_runs(["ok", "ok"]), path, work=_fake, progress="none")
@@ -164,7 +176,8 @@ def test_flat_rows_carry_the_tags_the_walk_and_the_summary():
                                            tags={"height_cm": 3.0}).spec(),
            "attempt": 1, "summary": {"falls": 0}, "error": None, "wall_s": 1.0, "host": "h"}
     row = campaign.flat_row(rec)
-    assert row["height_cm"] == 3.0 and row["distance_m"] == 0.8 and row["falls"] == 0 and row["seed"] == 2
+    assert row["height_cm"] == 3.0 and row["walk"] == {"distance_m": 0.8}
+    assert row["falls"] == 0 and row["seed"] == 2
     assert "error" not in row
     assert campaign.flat_row(dict(rec, summary=None, error="boom"))["error"] == "boom"
 

@@ -1,9 +1,11 @@
-"""tools/table1.py: the pass criterion and the table on synthetic summaries, WalkMonitor's end
-position fields, and one short real run whose row must carry what the table needs."""
+"""tools/table1.py: the pass criterion, the table, the report and plots from a campaign log on
+synthetic summaries, WalkMonitor's end position fields, and one short real run over udpm whose
+row must carry what the table needs."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 
 import ldlcm
@@ -129,16 +131,62 @@ def test_walk_monitor_reports_where_the_robot_ended():
     assert s["walk_ended"] is False and s["sim_time_s"] == 2.0
 
 
+def test_the_runs_are_the_grid_seed_by_seed_with_the_board_height_overridden():
+    runs = table1.make_runs(["HG-PD", "LG-F/ID"], [2.0, 4.0], range(2), course_m=0.8, speed_mps=0.08)
+    assert len(runs) == 2 * 3 * 2 and len({r.key for r in runs}) == len(runs)
+    assert [r.seed for r in runs] == [0] * 6 + [1] * 6  # whole repetitions first
+    flat, board = runs[0], runs[2]
+    assert (flat.scenario, flat.scenario_overrides, flat.tags) == ("flat", None, {"height_cm": "flat"})
+    assert (board.scenario, board.scenario_overrides, board.tags) == (
+        "box_3cm", {"features.obstacle.height": 0.02}, {"height_cm": 2.0})
+    assert board.kwargs()["distance_m"] == 0.8 and board.kwargs()["stop_when_fallen"] is True
+
+
+def _record(run, summary=None, error=None, attempt=1):
+    return {"key": run.key, "label": run.label, "run": run.spec(), "attempt": attempt, "summary": summary,
+            "error": error, "wall_s": 5.0, "host": "h", "pid": 1}
+
+
+def test_the_report_and_plots_come_from_the_campaign_log(tmp_path):
+    runs = table1.make_runs(["HG-PD", "LG-PD"], [2.0], range(2), flat=False)
+    passed = summary(foothold_error_trunk_mm=4.0, foothold_error_mm=9.0)
+    fell_early = summary(falls=1, trunk=-0.1, feet=(0.04, 0.04, -0.08, -0.04))
+    log = tmp_path / "t.jsonl"
+    lines = [{"session": {"commit": "abc123", "distance_m": 0.8, "speed_mps": 0.08}},
+             _record(runs[0], passed), _record(runs[1], fell_early),
+             _record(runs[2], None, "crashed: killed by signal 11 (SIGSEGV)"),
+             _record(runs[2], passed, attempt=2),
+             _record(runs[3], None, "timed out after 600 s (killed)"),
+             _record(runs[3], None, "timed out after 600 s (killed)", attempt=2),
+             {"session_end": {"wall_s": 120.0}}]
+    log.write_text("".join(json.dumps(x) + "\n" for x in lines))
+    out = tmp_path / "t.json"
+    assert table1.main(["--report", "--out", str(out), "--controllers", "HG-PD", "LG-PD",
+                        "--heights", "2"]) == 0
+    md = out.with_suffix(".md").read_text()
+    assert "| 2.0 | P | X |" in md  # the timed-out LG-PD seed 1 has no result: not counted
+    assert "runs retried after a crash or hang: 2; runs without a result after the retry: 1" in md
+    assert "- LG-PD 2.0 cm seed 1: timed out after 600 s (killed)" in md
+    rows = json.loads(out.read_text())
+    assert [(r["controller"], r["seed"], r["outcome"]) for r in rows] == [
+        ("HG-PD", 0, "P"), ("LG-PD", 0, "X"), ("HG-PD", 1, "P"), ("LG-PD", 1, "F")]
+    for name in ("t_pass_rate.png", "t_heatmap.png"):
+        assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
 @pytest.mark.slow
-def test_one_real_run_has_the_fields_the_table_needs(udpm_url):
-    # One lockstep walk over udpm in the namespace, the way the campaign runs it (about 3 s).
-    row = table1.run_one({"controller": "HG-PD", "height_cm": 1.0, "seed": 0, "course_m": 0.8,
-                          "speed_mps": 0.08, "url": udpm_url})
+def test_one_real_run_over_udpm_has_the_fields_the_table_needs(tmp_path, udpm_url):
+    # One lockstep walk over udpm in the namespace, forked by the campaign (a few seconds).
+    from urllib.parse import urlsplit
+
+    (run,) = table1.make_runs(["HG-PD"], [1.0], [0], flat=False)
+    res = table1.campaign.run_campaign([run], tmp_path / "t.jsonl", jobs=1, transport="udpm",
+                                       port_base=urlsplit(udpm_url).port, progress="none")
+    (row,) = table1.rows_of(res.records)
     assert "error" not in row, row.get("error")
     for key in ("controller", "height_cm", "seed", "falls", "distance_m", "final_trunk_x_m",
                 "final_feet_x_m", "walk_ended", "foothold_error_mm", "foothold_error_trunk_mm",
-                "wall_s"):
+                "wall_s", "outcome", "reason", "passed"):
         assert key in row, key
     assert len(row["final_feet_x_m"]) == robot.NUM_LEGS
-    outcome, reason = table1.judge(row)
-    assert outcome in ("P", "F", "X") and reason
+    assert row["outcome"] in ("P", "F", "X") and row["reason"]

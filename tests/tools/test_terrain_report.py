@@ -14,6 +14,7 @@ import sys
 import pytest
 
 from lddaemon.core import robot
+from lddaemon.harness import campaign
 from sim_robot.scenarios import GOAL_PAST_M, load_scenario, scenario_names
 
 
@@ -71,13 +72,14 @@ def test_the_table_counts_falls_and_safe_stops_and_can_be_made_from_a_saved_repo
 
 
 def test_the_runs_go_to_every_scenarios_goal_with_the_overrides():
-    runs = report.plan_runs(scenario_names(), report.DEFAULT_CONTROLLERS, report.DEFAULT_SEEDS, memq=True)
-    assert len(runs) == len(scenario_names()) * 2 * 5
-    assert {r["scenario"] for r in runs} == set(scenario_names())
-    assert all(r["goal"] == load_scenario(r["scenario"]).goal_pose for r in runs)
-    (gap,) = report.plan_runs(["gap"], ["HG-PD"], [0], True, {"features.gap.width": 0.2})
-    assert gap["goal"][0] == pytest.approx(0.35 + 0.2 + GOAL_PAST_M)
-    assert gap["scenario_overrides"] == {"features.gap.width": 0.2}
+    runs = report.plan_runs(scenario_names(), report.DEFAULT_CONTROLLERS, report.DEFAULT_SEEDS)
+    assert len(runs) == len(scenario_names()) * 2 * 5 == len({r.key for r in runs})
+    assert {r.scenario for r in runs} == set(scenario_names())
+    assert all(tuple(r.walk["goal"]) == load_scenario(r.scenario).goal_pose for r in runs)
+    (gap,) = report.plan_runs(["gap"], ["HG-PD"], [0], {"features.gap.width": 0.2})
+    assert gap.walk["goal"][0] == pytest.approx(0.35 + 0.2 + GOAL_PAST_M)
+    assert gap.scenario_overrides == {"features.gap.width": 0.2}
+    assert gap.kwargs()["scenario_overrides"] == {"features.gap.width": 0.2}
 
 
 def test_sweep_findings_largest_passing_and_largest_with_all_below():
@@ -100,8 +102,10 @@ def test_sweeps_name_real_scenario_keys():
 def test_one_short_report_run(tmp_path):
     out = tmp_path / "report.json"
     assert report.main(["--memq", "--scenarios", "flat", "--controllers", "LG-F/ID", "--seeds", "0",
-                        "--set", "goal.x=0.25", "--out", str(out)]) == 0
+                        "--set", "goal.x=0.25", "--out", str(out), "--progress", "plain"]) == 0
     (r,) = json.loads(out.read_text())
+    (logged,) = [a for a in campaign.read_log(out.with_suffix(".jsonl"))[1]]  # the campaign's log
+    assert logged["key"] == r["key"] and logged["summary"]["final_trunk_x_m"] == r["final_trunk_x_m"]
     assert "error" not in r, r["error"]
     assert r["scenario"] == "flat" and r["goal"] == [0.25, 0.0, 0.0] and r["passed"] == report.judge(r)
     table = out.with_suffix(".md").read_text()

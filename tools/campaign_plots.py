@@ -1,0 +1,131 @@
+"""Figures of campaign results: pass rate against a swept value per controller, with a
+Wilson interval over the seeds, and a heatmap of a table (tools/table1.py, terrain_sweep.py).
+
+Both take flat rows (``lddaemon.harness.campaign.flat_row`` plus the tool's verdict in
+``passed``) and write a PNG (matplotlib, the Agg backend: no display needed).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+#: z of a two-sided 95 % interval.
+Z_95 = 1.959963984540054
+
+
+def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
+    """Wilson score interval (lower, upper) of a pass rate of ``k`` in ``n`` trials.
+
+    Unlike the normal approximation it stays within [0, 1] and is not empty at k = 0 or
+    k = n (5 of 5 is not certainty: lower 0.57). (0, 1) for n = 0."""
+    if n <= 0:
+        return 0.0, 1.0
+    p = k / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    # At k = 0 or n the exact bound is 0 or 1; the formula gives it up to rounding.
+    return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
+
+
+def pass_counts(rows: Sequence[dict], x_key: str, group_key: str = "controller") -> dict:
+    """{group: {x: (passes, runs)}} over rows with a numeric ``x_key``; rows with an
+    ``error`` (no result) are left out."""
+    out: dict = defaultdict(lambda: defaultdict(lambda: [0, 0]))
+    for r in rows:
+        x = r.get(x_key)
+        if r.get("error") or not isinstance(x, int | float):
+            continue
+        c = out[r[group_key]][float(x)]
+        c[0] += bool(r.get("passed"))
+        c[1] += 1
+    return {g: {x: tuple(c) for x, c in sorted(d.items())} for g, d in out.items()}
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_pass_rate(rows: Sequence[dict], path: Path, x_key: str, *, groups: Sequence[str] | None = None,
+                   group_key: str = "controller", title: str = "", xlabel: str = "",
+                   x_scale: float = 1.0) -> Path:
+    """Pass rate against ``x_key`` (times ``x_scale`` on the axis), one line per group, with
+    its Wilson 95 % interval over the runs of each point as a band and error bars. Groups
+    are offset a little along x so that equal rates stay readable."""
+    plt = _pyplot()
+    counts = pass_counts(rows, x_key, group_key)
+    groups = [g for g in (groups or sorted(counts)) if g in counts]
+    xs_all = sorted({x for g in groups for x in counts[g]})
+    step = min((b - a for a, b in zip(xs_all, xs_all[1:], strict=False)), default=1.0) * x_scale
+    fig, ax = plt.subplots(figsize=(9, 5.2), dpi=110)
+    cmap = plt.get_cmap("tab20" if len(groups) > 10 else "tab10")
+    for i, g in enumerate(groups):
+        xs = list(counts[g])
+        ks, ns = zip(*(counts[g][x] for x in xs), strict=True)
+        rate = [k / n for k, n in zip(ks, ns, strict=True)]
+        lo, hi = zip(*(wilson_interval(k, n) for k, n in zip(ks, ns, strict=True)), strict=True)
+        dx = (i - (len(groups) - 1) / 2) * 0.25 * step / max(1, len(groups) - 1)
+        px = [x * x_scale + dx for x in xs]
+        colour = cmap(i % cmap.N)
+        ax.fill_between(px, lo, hi, color=colour, alpha=0.08, linewidth=0)
+        ax.errorbar(px, rate, yerr=[[r - a for r, a in zip(rate, lo, strict=True)],
+                                    [b - r for r, b in zip(rate, hi, strict=True)]],
+                    marker="o", ms=4, capsize=2, lw=1.4, color=colour, label=g)
+    ns_all = sorted({n for g in groups for (_, n) in counts[g].values()})
+    ax.set_ylim(-0.03, 1.03)
+    ax.set_xticks([x * x_scale for x in xs_all])
+    ax.set_xlabel(xlabel or x_key)
+    ax.set_ylabel("pass rate")
+    ax.set_title((title + "\n" if title else "") + f"runs per point: {', '.join(map(str, ns_all))}; "
+                 "bars and bands: Wilson 95 % interval", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2 if len(groups) > 6 else 1, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_heatmap(rows: Sequence[dict], path: Path, row_key: str, row_values: Sequence, col_values: Sequence,
+                 *, col_key: str = "controller", cell_text: Callable[[list[dict]], str] | None = None,
+                 title: str = "", row_label: Callable[[object], str] = str, row_axis: str = "") -> Path:
+    """A table as a heatmap: a figure row per value of ``row_key`` in ``row_values`` (e.g.
+    heights), a column per value of ``col_key`` in ``col_values`` (e.g. controllers); colour:
+    the cell's pass rate; text: ``cell_text(its runs)`` (default "k/n"). Cells without runs
+    stay blank; rows with an ``error`` (no result) are left out."""
+    import numpy as np
+
+    plt = _pyplot()
+    cells: dict = defaultdict(list)
+    for r in rows:
+        if not r.get("error"):
+            cells[(r.get(row_key), r.get(col_key))].append(r)
+    cell_text = cell_text or (lambda rs: f"{sum(bool(r.get('passed')) for r in rs)}/{len(rs)}")
+    rate = np.full((len(row_values), len(col_values)), np.nan)
+    fig, ax = plt.subplots(figsize=(1.6 + 0.75 * len(col_values), 1.3 + 0.42 * len(row_values)), dpi=110)
+    for i, rv in enumerate(row_values):
+        for j, cv in enumerate(col_values):
+            rs = cells.get((rv, cv))
+            if rs:
+                rate[i, j] = sum(bool(r.get("passed")) for r in rs) / len(rs)
+                ax.text(j, i, cell_text(rs), ha="center", va="center", fontsize=8,
+                        color="black" if 0.2 < rate[i, j] < 0.85 else "white")
+    im = ax.imshow(np.ma.masked_invalid(rate), cmap="RdYlGn", vmin=0.0, vmax=1.0, aspect="auto")
+    ax.set_xticks(range(len(col_values)), col_values, rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(len(row_values)), [row_label(v) for v in row_values], fontsize=8)
+    ax.set_ylabel(row_axis or row_key)
+    ax.set_title(title, fontsize=10)
+    fig.colorbar(im, ax=ax, label="pass rate", fraction=0.04)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
