@@ -54,39 +54,45 @@ def _pyplot():
 
 
 def plot_pass_rate(rows: Sequence[dict], path: Path, x_key: str, *, groups: Sequence[str] | None = None,
-                   group_key: str = "controller", title: str = "", xlabel: str = "",
-                   x_scale: float = 1.0) -> Path:
-    """Pass rate against ``x_key`` (times ``x_scale`` on the axis), one line per group, with
-    its Wilson 95 % interval over the runs of each point as a band and error bars. Groups
-    are offset a little along x so that equal rates stay readable."""
+                   group_key: str = "controller", panel_of: Callable[[str], str] | None = None,
+                   title: str = "", xlabel: str = "") -> Path:
+    """Pass rate against ``x_key``, one line per group, with error bars of its Wilson 95 %
+    interval over the runs of each point; groups are offset a little along x so that equal
+    rates stay readable. ``panel_of(group)`` splits the groups into side-by-side panels (e.g.
+    by gain: HG, MG, LG), one panel without it."""
     plt = _pyplot()
     counts = pass_counts(rows, x_key, group_key)
     groups = [g for g in (groups or sorted(counts)) if g in counts]
+    panels: dict[str, list[str]] = {}
+    for g in groups:
+        panels.setdefault(panel_of(g) if panel_of else "", []).append(g)
     xs_all = sorted({x for g in groups for x in counts[g]})
-    step = min((b - a for a, b in zip(xs_all, xs_all[1:], strict=False)), default=1.0) * x_scale
-    fig, ax = plt.subplots(figsize=(9, 5.2), dpi=110)
-    cmap = plt.get_cmap("tab20" if len(groups) > 10 else "tab10")
-    for i, g in enumerate(groups):
-        xs = list(counts[g])
-        ks, ns = zip(*(counts[g][x] for x in xs), strict=True)
-        rate = [k / n for k, n in zip(ks, ns, strict=True)]
-        lo, hi = zip(*(wilson_interval(k, n) for k, n in zip(ks, ns, strict=True)), strict=True)
-        dx = (i - (len(groups) - 1) / 2) * 0.25 * step / max(1, len(groups) - 1)
-        px = [x * x_scale + dx for x in xs]
-        colour = cmap(i % cmap.N)
-        ax.fill_between(px, lo, hi, color=colour, alpha=0.08, linewidth=0)
-        ax.errorbar(px, rate, yerr=[[r - a for r, a in zip(rate, lo, strict=True)],
-                                    [b - r for r, b in zip(rate, hi, strict=True)]],
-                    marker="o", ms=4, capsize=2, lw=1.4, color=colour, label=g)
+    step = min((b - a for a, b in zip(xs_all, xs_all[1:], strict=False)), default=1.0)
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels) + 1.5, 4.6), dpi=110, sharey=True,
+                             squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for ax, (panel, members) in zip(axes[0], panels.items(), strict=True):
+        for i, g in enumerate(members):
+            xs = list(counts[g])
+            ks, ns = zip(*(counts[g][x] for x in xs), strict=True)
+            rate = [k / n for k, n in zip(ks, ns, strict=True)]
+            lo, hi = zip(*(wilson_interval(k, n) for k, n in zip(ks, ns, strict=True)), strict=True)
+            dx = (i - (len(members) - 1) / 2) * 0.08 * step
+            ax.errorbar([x + dx for x in xs], rate,
+                        yerr=[[r - a for r, a in zip(rate, lo, strict=True)],
+                              [b - r for r, b in zip(rate, hi, strict=True)]],
+                        marker="o", ms=4, capsize=3, lw=1.4, color=cmap(groups.index(g) % cmap.N), label=g)
+        ax.set_ylim(-0.03, 1.03)
+        ax.set_xticks(xs_all)
+        ax.set_xlabel(xlabel or x_key)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+        if panel:
+            ax.set_title(panel, fontsize=10)
+    axes[0][0].set_ylabel("pass rate")
     ns_all = sorted({n for g in groups for (_, n) in counts[g].values()})
-    ax.set_ylim(-0.03, 1.03)
-    ax.set_xticks([x * x_scale for x in xs_all])
-    ax.set_xlabel(xlabel or x_key)
-    ax.set_ylabel("pass rate")
-    ax.set_title((title + "\n" if title else "") + f"runs per point: {', '.join(map(str, ns_all))}; "
-                 "bars and bands: Wilson 95 % interval", fontsize=10)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2 if len(groups) > 6 else 1, loc="best")
+    fig.suptitle((title + "\n" if title else "") + f"runs per point: {', '.join(map(str, ns_all))}; "
+                 "bars: Wilson 95 % interval over the runs", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path)
@@ -110,7 +116,8 @@ def plot_heatmap(rows: Sequence[dict], path: Path, row_key: str, row_values: Seq
             cells[(r.get(row_key), r.get(col_key))].append(r)
     cell_text = cell_text or (lambda rs: f"{sum(bool(r.get('passed')) for r in rs)}/{len(rs)}")
     rate = np.full((len(row_values), len(col_values)), np.nan)
-    fig, ax = plt.subplots(figsize=(1.6 + 0.75 * len(col_values), 1.3 + 0.42 * len(row_values)), dpi=110)
+    fig, ax = plt.subplots(figsize=(max(7.0, 1.6 + 0.75 * len(col_values)), 1.6 + 0.42 * len(row_values)),
+                           dpi=110)
     for i, rv in enumerate(row_values):
         for j, cv in enumerate(col_values):
             rs = cells.get((rv, cv))
@@ -122,7 +129,7 @@ def plot_heatmap(rows: Sequence[dict], path: Path, row_key: str, row_values: Seq
     ax.set_xticks(range(len(col_values)), col_values, rotation=45, ha="right", fontsize=8)
     ax.set_yticks(range(len(row_values)), [row_label(v) for v in row_values], fontsize=8)
     ax.set_ylabel(row_axis or row_key)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=9)
     fig.colorbar(im, ax=ax, label="pass rate", fraction=0.04)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -324,7 +324,8 @@ def write_plots(rows: list[dict], out_stem: Path, controllers=CONTROLLERS, heigh
     hs = [float(h) for h in heights if any(r["height_cm"] == float(h) for r in board)]
     title = "Table I a) in simulation: the unperceived board" + (f" ({subtitle})" if subtitle else "")
     a = campaign_plots.plot_pass_rate(board, Path(f"{out_stem}_pass_rate.png"), "height_cm", groups=present,
-                                      title=title, xlabel="board height [cm]")
+                                      panel_of=lambda c: c.split("-")[0] + " gains", title=title,
+                                      xlabel="board height [cm]")
     b = campaign_plots.plot_heatmap(board, Path(f"{out_stem}_heatmap.png"), "height_cm", hs, present,
                                     cell_text=lambda rs: cell_text([r["outcome"] for r in rs]),
                                     title=title + "\nP: all passed, F: none (fell), X: never reached "

@@ -7,6 +7,9 @@
 * :mod:`~lddaemon.harness.experiment`: a walk measured from outside the
   controller (``WalkMonitor``, ``run_lockstep_walk``), for the walking tests,
   the Table I campaign and the demo;
+* :mod:`~lddaemon.harness.campaign`: grids of those walks, each forked, logged as JSON
+  lines, retried once, resumable, on every core or a Dask cluster (Table I, the terrain
+  report and sweeps, the walk report);
 * :mod:`~lddaemon.harness.demo`: ``make demo``.
 
 Only the harness joins the two sides: it is the one part of ``lddaemon`` that

@@ -218,7 +218,9 @@ def execute_isolated(spec: Mapping, url: str = MEMQ_URL, timeout_s: float = DEFA
 
     ``os.fork`` directly, not multiprocessing: it works in a Dask worker too (whose
     processes are daemonic, and multiprocessing refuses children there)."""
-    work = work or execute
+    if work is None:
+        work = execute
+        prepare()  # once per process (then a no-op): a Dask worker imports here, not in its event loop
     t0 = time.monotonic()
     # Pipe, fork and closing the write end under one lock: a run forked by another thread in
     # between would inherit this write end and hold this run's EOF until it ended itself.
@@ -284,6 +286,7 @@ class LocalExecutor:
         self.name = f"local: {self.jobs} processes on {socket.gethostname()}"
 
     def capacity(self) -> int:
+        """Runs to keep submitted: one per slot (a free thread forks the next at once)."""
         return self.jobs
 
     def submit(self, spec, url, timeout_s, work, key):
@@ -307,14 +310,14 @@ class DaskExecutor:
         except ImportError as e:
             raise RuntimeError("--scheduler needs dask.distributed: pip install -e '.[cluster]'") from e
         self.client = Client(address, timeout=connect_timeout_s)
-        self.client.run(prepare)  # every worker imports the project once, before its first fork
         self._capacity, self._checked = 0, -math.inf
-        self.name = f"dask: {address}, {self.capacity()} threads"
+        self.name = f"dask: {address}, {self.capacity() // 2} threads"
 
     def capacity(self) -> int:
-        """Threads of the cluster (asked at most once a second: workers come and go)."""
+        """Runs to keep submitted: twice the cluster's threads, so that no worker waits for the
+        next run's round trip (asked at most once a second: workers come and go)."""
         if time.monotonic() - self._checked > 1.0:
-            self._capacity = sum(self.client.nthreads().values())
+            self._capacity = 2 * sum(self.client.nthreads().values())
             self._checked = time.monotonic()
         return self._capacity
 
@@ -618,7 +621,7 @@ def run_campaign(runs: Sequence[Run], log_path: Path | None = None, *, jobs: int
     in_flight: dict = {}
     done_q: queue.Queue = queue.Queue()
     ports = iter(range(port_base, port_base + 10 * len(runs) + 10))
-    not_started, interrupted, stopping = 0, False, False
+    not_started, interrupted, stopping, waiting_said = 0, False, False, False
 
     def submit(run: Run) -> None:
         attempt = attempts_so_far.get(run.key, 0) + 1
@@ -637,9 +640,11 @@ def run_campaign(runs: Sequence[Run], log_path: Path | None = None, *, jobs: int
             if stopping:
                 not_started += len(pending)
                 pending.clear()
-            # Keep every slot busy and a few more queued (a cluster's workers come and go).
-            while pending and len(in_flight) < 2 * executor.capacity():
+            while pending and len(in_flight) < executor.capacity():
                 submit(pending.pop(0))
+            if pending and not in_flight and not waiting_said:
+                waiting_said = True
+                display.message("no workers yet: waiting for the cluster's first worker")
             try:
                 fut = done_q.get(timeout=0.5)
             except queue.Empty:

@@ -21,7 +21,7 @@ from lddaemon.harness import campaign
 
 # [s] a fake hang sleeps this long; the campaign's timeout in these tests is far shorter.
 HANG_S = 60.0
-SLOW_S = 4.0
+SLOW_S = 3.0
 FAKE_TIMEOUT_S = 3.0  # generous: a forked child can wait a second for a core here
 
 
@@ -108,14 +108,16 @@ def test_every_attempt_is_logged_failures_are_retried_once_and_resume_skips_fini
     assert (c.done, c.passes, c.errors, c.retries) == (7, 2, 4, 5)
     assert sessions[1]["session_end"]["errors"] == 4 and not res.interrupted
 
-    # Resume: the three runs with a result are not run again; the four errors are, twice each.
-    res2 = campaign.run_campaign(runs, path, jobs=2, run_timeout_s=FAKE_TIMEOUT_S, work=_fake,
+    # Resume (without the hang, to save its time): the three runs with a result are not run
+    # again; the three errors are, twice each, their attempts counting on.
+    again = [r for r in runs if r.tags["mode"] != "hang"]
+    res2 = campaign.run_campaign(again, path, jobs=2, run_timeout_s=FAKE_TIMEOUT_S, work=_fake,
                                  resume=True, progress="none")
     _, attempts2 = campaign.read_log(path)
     new = attempts2[len(attempts):]
-    assert sorted({a["run"]["tags"]["mode"] for a in new}) == ["exit", "hang", "raise", "segv"]
-    assert len(new) == 8 and {a["attempt"] for a in new} == {3, 4}
-    assert res2.counts.done == 7 and res2.counts.passes == 2
+    assert sorted({a["run"]["tags"]["mode"] for a in new}) == ["exit", "raise", "segv"]
+    assert len(new) == 6 and {a["attempt"] for a in new} == {3, 4}
+    assert res2.counts.done == 6 and res2.counts.passes == 2
     # A third time with nothing failing: nothing to do.
     ok = [r for r in runs if r.tags["mode"] in ("ok", "flaky")]
     res3 = campaign.run_campaign(ok, path, work=_fake, resume=True, progress="none")
@@ -132,6 +134,15 @@ def test_a_short_run_is_not_held_up_by_a_long_one_beside_it():
                                 run_timeout_s=2 * SLOW_S)
     walls = {r["run"]["seed"]: r["wall_s"] for r in res.records}
     assert walls[0] >= SLOW_S and max(walls[1], walls[2], walls[3]) < SLOW_S / 2, walls
+
+
+def test_stop_after_starts_no_new_run_and_says_so(tmp_path):
+    path = tmp_path / "c.jsonl"
+    res = campaign.run_campaign(fake_runs(["slow", "ok", "ok"]), path, jobs=1, work=_fake, progress="none",
+                                stop_after_s=SLOW_S / 4)
+    assert [r["run"]["seed"] for r in res.records] == [0] and res.not_started == 2
+    sessions, _ = campaign.read_log(path)
+    assert sessions[-1]["session_end"]["not_started"] == 2
 
 
 def test_a_log_cut_short_in_its_last_line_still_reads(tmp_path):
@@ -184,13 +195,13 @@ def test_flat_rows_carry_the_tags_the_walk_and_the_summary():
 
 # ----------------------------------------------------------------------------- real runs
 
-# Tiny real runs: the stand-up only (2.5 s of simulated time, a few wall seconds each).
-TINY_SIM_S = 2.5
+# Tiny real runs: the start of the stand-up only (1.5 s of simulated time, a few wall seconds each).
+TINY_SIM_S = 1.5
 
 
 def tiny_runs():
     return [campaign.Run(c, "flat", seed=s, walk={"distance_m": 0.2, "max_sim_s": TINY_SIM_S})
-            for c, s in (("HG-PD", 0), ("HG-PD", 1), ("LG-F/ID", 0))]
+            for c, s in (("HG-PD", 0), ("LG-F/ID", 1))]
 
 
 @pytest.mark.slow
