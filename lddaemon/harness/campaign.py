@@ -373,18 +373,18 @@ class PlainProgress:
         c, eta = self.counts, self.eta_s()
         return (f"[{c.done}/{c.total} pass {c.passes} fail {c.failures} err {c.errors} retried {c.retries}"
                 f" | {(time.monotonic() - self.t0) / 60:.1f} min, ETA "
-                f"{'?' if eta is None else f'{eta / 60:.1f} min'}]")
+                f"{'?' if eta is None else f'{eta / 60:.1f} min'}] ")
 
     def message(self, text: str) -> None:
         print(text, file=self.stream, flush=True)
 
     def retry(self, record: dict) -> None:
-        self.message(f"{self._stamp()} {record['label']}: attempt {record['attempt']} failed: "
+        self.message(f"{self._stamp()}{record['label']}: attempt {record['attempt']} failed: "
                      f"{record['error']}; retried")
 
     def finished(self, record: dict, passed: bool, reason: str) -> None:
         verdict = "ERROR" if record.get("error") else ("pass" if passed else "FAIL")
-        self.message(f"{self._stamp()} {record['label']}: {verdict} ({reason}), {record.get('wall_s')} s"
+        self.message(f"{self._stamp()}{record['label']}: {verdict} ({reason}), {record.get('wall_s')} s"
                      + (f", attempt {record['attempt']}" if record.get("attempt", 1) > 1 else ""))
 
     def refresh(self) -> None:
