@@ -16,12 +16,12 @@ ifdef OUT
 DEMO_ARGS += --out $(OUT)
 endif
 
-.PHONY: demo test bench lint lcmtypes spy-jar clean
+.PHONY: demo test bench lint lcmtypes spy-jar clean table1 table1-quick
 
 $(STAMP): pyproject.toml
 	@echo "make: creating $(VENV) and installing the project into it (a minute or more the first time)"
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet -e '.[test]'
+	$(PY) -m pip install --quiet -e '.[test,cluster]'
 	touch $(STAMP)
 	@echo "make: installed into $(VENV)"
 
@@ -40,6 +40,18 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(NETNS) $(PY) tools/bench.py
+
+# Table I a) (tools/table1.py, a campaign on every core; `TABLE1_ARGS=--resume` continues
+# an interrupted one, `TABLE1_ARGS='--scheduler tcp://HOST:8786'` runs it on a Dask cluster):
+# out/table1.{jsonl,json,md}, out/table1_pass_rate.png, out/table1_heatmap.png.
+TABLE1_ARGS ?=
+QUICK := --controllers HG-PD MG-F/ID LG-F/ID LG-ID --heights 2 4 6 --repeats 2 --no-flat
+table1: $(STAMP)
+	nice -n 10 $(PY) tools/table1.py $(TABLE1_ARGS)
+
+# 4 controllers x 3 heights x 2 seeds (24 runs): out/table1_quick.*
+table1-quick: $(STAMP)
+	nice -n 10 $(PY) tools/table1.py $(QUICK) --out out/table1_quick.json $(TABLE1_ARGS)
 
 lint: $(STAMP)
 	$(PY) -m ruff check .
