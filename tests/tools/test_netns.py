@@ -70,8 +70,9 @@ def netns(env, *args, timeout=60, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([NETNS, *args], env=env, capture_output=True, text=True, timeout=timeout, **kw)
 
 
-def pids_of(marker: str) -> list[int]:
-    """Pids whose command line contains ``marker``."""
+def pids_of(marker: str, start: bool = False) -> list[int]:
+    """Pids whose command line contains ``marker`` (``start``: begins with it; the shells
+    that run a command also name it in theirs)."""
     found = []
     for p in Path("/proc").iterdir():
         if p.name.isdigit():
@@ -80,7 +81,7 @@ def pids_of(marker: str) -> list[int]:
                 state = next(ln for ln in (p / "status").read_text().splitlines() if ln.startswith("State:"))
             except (OSError, StopIteration):
                 continue
-            if marker in cmd and " Z " not in state + " ":
+            if (cmd.startswith(marker) if start else marker in cmd) and " Z " not in state + " ":
                 found.append(int(p.name))
     return found
 
@@ -108,17 +109,17 @@ def test_fresh_namespace_passes_exit_code_and_stdin_and_stops_what_is_left(env):
     r = netns(env, "sh", "-c", f"sleep {marker} & read x; echo got $x; exit 3", input="hello\n")
     assert (r.returncode, r.stdout) == (3, "got hello\n")
     assert time.monotonic() - t0 < 10
-    assert pids_of(f"sleep {marker}") == []  # the forgotten background job was stopped
+    assert pids_of(f"sleep {marker}", start=True) == []  # the forgotten background job was stopped
 
 
 def test_a_signal_to_tools_netns_reaches_the_command(env):
     p = subprocess.Popen([NETNS, "sleep", "2718.28"], env=env)
     deadline = time.monotonic() + 10
-    while not pids_of("sleep 2718.28") and time.monotonic() < deadline:
+    while not pids_of("sleep 2718.28", start=True) and time.monotonic() < deadline:
         time.sleep(0.05)
     p.send_signal(signal.SIGTERM)
     assert p.wait(10) == 128 + signal.SIGTERM
-    assert pids_of("sleep 2718.28") == []
+    assert pids_of("sleep 2718.28", start=True) == []
 
 
 @pytest.mark.parametrize("userns", ["0", "1"], ids=["unshare-n", "unshare-rn"])
@@ -154,10 +155,10 @@ def test_lasting_namespace_shared_by_separate_processes_and_removed_with_them(en
         # Tools started under it, in the background of a joined shell, are stopped with it.
         marker = f"1618.{userns}3"
         netns(env, "--join", name, "sh", "-c", f"sleep {marker} >/dev/null 2>&1 &")
-        assert len(pids_of(f"sleep {marker}")) == 1
+        assert len(pids_of(f"sleep {marker}", start=True)) == 1
         r = netns(env, "--remove", name)
         assert r.returncode == 0 and f"namespace '{name}' removed" in r.stdout, r.stderr
-        assert pids_of(f"sleep {marker}") == []
+        assert pids_of(f"sleep {marker}", start=True) == []
         assert pids_of(f"lddaemon-netns-holder:{name}") == [] and not _running(holder)
         assert netns(env, "--list").stdout == ""
         assert netns(env, "--join", name, "true").returncode == 1  # gone
