@@ -144,7 +144,10 @@ def _serve() -> None:
             data = pickle.dumps(answer, protocol=pickle.HIGHEST_PROTOCOL)
         except Exception as e:  # an answer that does not pickle
             data = pickle.dumps((False, RuntimeError(f"unpicklable answer: {e!r}")))
-        _write_frame(out, data)
+        try:
+            _write_frame(out, data)
+        except BrokenPipeError:  # the daemon is gone (it exited, or a test's fork ended): so are we
+            return
 
 
 if __name__ == "__main__":

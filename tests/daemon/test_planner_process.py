@@ -53,3 +53,21 @@ def test_a_walk_whose_planner_dies_finishes_the_plan_in_force_and_stands(monkeyp
     assert len(calls) > 3  # each lift-off of the plan in force asks again, and fails
     assert r["falls"] == 0 and r["walk_ended"] and r["final_mode"] == "BALANCING"
     assert 0.05 < r["distance_m"] < 0.6  # it walked, then stopped well short of 1 m
+
+
+def test_a_worker_whose_daemon_is_gone_exits_quietly():
+    """The answer to a request cannot be written (the daemon exited while it planned): the
+    worker ends with status 0 and no traceback."""
+    import pickle
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-m", "lddaemon.daemon.planner_process"], stdin=subprocess.PIPE,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    frame = pickle.dumps((time.sleep, (0.5,)))
+    p.stdin.write(planner_process._HEADER.pack(len(frame)) + frame)
+    p.stdin.flush()
+    p.stdout.close()  # gone before the answer
+    p.stdin.close()
+    assert p.wait(TIMEOUT_S) == 0
+    assert b"Traceback" not in p.stderr.read()
