@@ -49,6 +49,7 @@ from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.harness.experiment import AFTER_WALK_S, WalkMonitor, WalkSender, walk_time_bound
 from lddaemon.telemetry.recorder import TelemetryRecorder
+from lddaemon.telemetry.viewer import ViewerError
 from sim_robot.scenarios import load_scenario
 
 # [s] of wall time the two processes get to start (imports, model compilation) before
@@ -230,7 +231,11 @@ def main(argv: list[str] | None = None) -> int:
         url = transport.DEFAULT_URL
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
-    recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer, dashboard="overview")
+    try:
+        recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer, dashboard="overview")
+    except ViewerError as e:
+        print(f"demo: --viewer: {e}", file=sys.stderr)
+        return 1
     x, y, yaw = args.goal
     print(f"demo: {args.controller} on '{args.scenario}' to ({x:.3g}, {y:.3g}) m, {yaw:.3g} deg at "
           f"{args.speed:.2f} m/s ({'lockstep, memq' if args.memq else 'real time, two processes'})")

@@ -2,14 +2,19 @@
 
     lddaemon-telemetry [--url URL] [--save FILE.rrd] [--spawn | --connect [URL] | --stdout]
                        [--dashboard overview|legs|timing] [--duration S] [--flush-s S]
+                       [--viewer-port PORT] [--viewer-arg ARG ...]
 
 Subscribes to LD_STATE, LD_COMMAND, LD_MOCAP, LD_HEIGHTMAP, LD_STATUS and
 SIM_TRUTH and streams them (lddaemon.telemetry.recorder.TelemetryRecorder) with the
 dashboards (lddaemon.telemetry.dashboards) to a viewer and/or an .rrd file: --spawn
-starts a viewer, --connect streams to a running one, --stdout writes the
-stream for `| rerun -`. It is a separate process with its own subscription:
-it never slows the daemon (it runs niced; when it falls behind, only its own
-LCM queue fills).
+starts a rerun viewer (its server bound to 127.0.0.1, port --viewer-port, options
+--viewer-arg, e.g. --viewer-arg=--renderer=vulkan for Mesa's software Vulkan) that
+stays open when the recording ends; --connect streams to a running one, e.g. the web
+viewer `rerun --serve-web --bind 127.0.0.1` (gRPC on 9876, the page on
+http://127.0.0.1:9090); --stdout writes the stream for `| rerun -`. No viewer to
+stream to (it cannot start, nothing listens at the URL) is an error, exit 1. It is
+a separate process with its own subscription: it never slows the daemon (it
+runs niced; when it falls behind, only its own LCM queue fills).
 
 Stops on SIGINT/SIGTERM or after --duration seconds, flushes every buffered
 row and closes the file, exit 0. Every --report-s seconds it checks which
@@ -41,6 +46,7 @@ from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
 from lddaemon.telemetry import dashboards
 from lddaemon.telemetry.recorder import TelemetryRecorder
+from lddaemon.telemetry.viewer import VIEWER_PORT, ViewerError
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +65,10 @@ def build_parser() -> argparse.ArgumentParser:
     viewer.add_argument("--connect", nargs="?", const=DEFAULT_VIEWER_URL, metavar="URL",
                         help=f"stream to a running viewer (default {DEFAULT_VIEWER_URL})")
     viewer.add_argument("--stdout", action="store_true", help="write the stream to stdout, for `| rerun -`")
+    p.add_argument("--viewer-port", type=int, default=VIEWER_PORT, metavar="PORT",
+                   help="--spawn: the viewer's gRPC port (default %(default)s)")
+    p.add_argument("--viewer-arg", action="append", default=[], metavar="ARG",
+                   help="--spawn: an option for the viewer, e.g. --viewer-arg=--renderer=vulkan (repeat)")
     p.add_argument("--dashboard", choices=dashboards.DASHBOARDS, default="overview",
                    help="dashboard tab shown first")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S seconds")
@@ -105,7 +115,8 @@ class ChannelReport:
 
 def run(url: str, *, rrd_path: Path | None = None, spawn: bool = False, connect_url: str | None = None,
         stdout: bool = False, dashboard: str = "overview", duration_s: float | None = None,
-        flush_s: float = 0.5, report_s: float = 5.0, stop: threading.Event | None = None) -> int:
+        flush_s: float = 0.5, report_s: float = 5.0, stop: threading.Event | None = None,
+        viewer_port: int = VIEWER_PORT, viewer_args: tuple[str, ...] = ()) -> int:
     """Record until ``stop`` is set or ``duration_s`` [s] of wall time pass; returns the exit code."""
     stop = stop or threading.Event()
     try:
@@ -113,9 +124,15 @@ def run(url: str, *, rrd_path: Path | None = None, spawn: bool = False, connect_
     except OSError as e:
         log.error("%s", e)
         return 1
-    recorder = TelemetryRecorder(tp, rrd_path, spawn, connect_url=connect_url, stdout=stdout,
-                                 dashboard=dashboard, flush_s=flush_s)
-    sinks = [str(s) for s in (rrd_path, "a new viewer" if spawn else None, connect_url,
+    try:
+        recorder = TelemetryRecorder(tp, rrd_path, spawn, connect_url=connect_url, stdout=stdout,
+                                     dashboard=dashboard, flush_s=flush_s, viewer_port=viewer_port,
+                                     viewer_args=tuple(viewer_args))
+    except ViewerError as e:
+        log.error("%s", e)
+        tp.close()
+        return 1
+    sinks = [str(s) for s in (rrd_path, f"a viewer on port {viewer_port}" if spawn else None, connect_url,
                               "stdout" if stdout else None) if s]
     log.info("recording %s from %s to %s (dashboard %s); SIGINT/SIGTERM stops and flushes",
              ", ".join(recorder.inboxes), url, ", ".join(sinks), dashboard)
@@ -152,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
     os.nice(NICE_INCREMENT)
     return run(args.url, rrd_path=args.save, spawn=args.spawn, connect_url=args.connect, stdout=args.stdout,
                dashboard=args.dashboard, duration_s=args.duration, flush_s=args.flush_s,
-               report_s=args.report_s, stop=stop)
+               report_s=args.report_s, stop=stop, viewer_port=args.viewer_port,
+               viewer_args=tuple(args.viewer_arg))
 
 
 if __name__ == "__main__":

@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import logging
 import math
-import shutil
-import sys
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +31,7 @@ import rerun as rr
 
 from lddaemon.core import robot, transport
 from lddaemon.telemetry import dashboards as dash
+from lddaemon.telemetry.viewer import VIEWER_PORT, check_viewer, spawn_viewer, viewer_url
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +42,6 @@ SPEED_TIME_CONSTANT_S = 1.0
 # Flush at the latest when a channel has buffered this many rows (10 s at 100 Hz), so the
 # buffers stay bounded when the robot clock stands still (no LD_STATE: only status arrives).
 MAX_BUFFERED_ROWS = 1000
-VIEWER_PORT = 9876  # rerun's default port of a spawned viewer
 CLOSE_TIMEOUT_S = 2.0  # [s] wait for the sinks at close: a viewer that went away must not hold the exit
 
 # daemon_status_t scalar fields recorded as daemon/<field>; for the second set -1 means "none yet".
@@ -144,28 +142,36 @@ def terrain_mesh(m: ldlcm.heightmap_t) -> rr.Mesh3D | None:
     return rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles, vertex_colors=colors)
 
 
-def _rerun_executable() -> str | None:
-    """The ``rerun`` viewer installed next to this Python (a venv run without activation), else PATH's."""
-    beside = Path(sys.executable).parent / "rerun"
-    return str(beside) if beside.exists() else shutil.which("rerun")
-
 
 class TelemetryRecorder:
     """Subscribes to the LCM channels on ``tp`` and writes a rerun recording with the dashboards.
 
     Sinks, any combination but at least one: ``rrd_path`` a .rrd file;
-    ``spawn`` a new viewer on port :data:`VIEWER_PORT`; ``connect_url`` a
+    ``spawn`` a new viewer (:func:`~lddaemon.telemetry.viewer.spawn_viewer`) on
+    ``viewer_port``, bound to loopback, with ``viewer_args`` (its process is
+    :attr:`viewer`, None if one was already listening there); ``connect_url`` a
     running viewer (``rerun+http://HOST:PORT/proxy``); ``stdout`` the .rrd
     stream on standard output (``... | rerun -``). ``dashboard``: the tab shown
     first, one of :data:`lddaemon.telemetry.dashboards.DASHBOARDS`. Call :meth:`poll`
     often (it drains LCM and flushes every ``flush_s`` seconds of robot time)
-    and :meth:`close` at the end.
+    and :meth:`close` at the end. No viewer to stream to raises
+    :class:`~lddaemon.telemetry.viewer.ViewerError` (one line).
     """
 
     def __init__(self, tp: transport.Transport, rrd_path: Path | None = None, spawn: bool = False, *,
                  connect_url: str | None = None, stdout: bool = False, dashboard: str = "overview",
-                 flush_s: float = 1.0, application_id: str = "lddaemon"):
+                 flush_s: float = 1.0, application_id: str = "lddaemon", viewer_port: int = VIEWER_PORT,
+                 viewer_args: tuple[str, ...] = ()):
         blueprint = dash.blueprint(dashboard)
+        self.viewer = None
+        if connect_url is not None:
+            check_viewer(connect_url)
+        if spawn:
+            self.viewer = spawn_viewer(viewer_port, viewer_args)
+            if self.viewer is None:
+                log.info("a viewer already listens on port %d: streaming to it", viewer_port)
+            else:
+                log.info("spawned a rerun viewer (pid %d) on %s", self.viewer.pid, viewer_url(viewer_port))
         self.rec = rr.RecordingStream(application_id)
         sinks: list = []
         if rrd_path is not None:
@@ -174,9 +180,7 @@ class TelemetryRecorder:
         if stdout:
             sinks.append(rr.FileSink("/dev/stdout"))
         if spawn:
-            # rr.spawn(connect=True) would replace the other sinks: start the viewer only, add its sink.
-            rr.spawn(port=VIEWER_PORT, connect=False, executable_path=_rerun_executable())
-            sinks.append(rr.GrpcSink(f"rerun+http://127.0.0.1:{VIEWER_PORT}/proxy"))
+            sinks.append(rr.GrpcSink(viewer_url(viewer_port)))
         if connect_url is not None:
             sinks.append(rr.GrpcSink(connect_url))
         if not sinks:
