@@ -2,7 +2,8 @@
 
 Subscribes LD_COMMAND (robot_command_t); publishes LD_STATE (robot_state_t,
 one per 10 ms host period), LD_MOCAP (mocap_t, VICON rate), LD_HEIGHTMAP
-(heightmap_t, perceived terrain only) and SIM_TRUTH (sim_truth_t, for tests and
+(heightmap_t, perceived terrain only), SIM_TERRAIN (heightmap_t, all terrain, for
+telemetry) and SIM_TRUTH (sim_truth_t, for tests and
 telemetry; never read by the controller).
 
 Clocks: ``realtime`` paces the 400 Hz servo to the monotonic wall clock;
@@ -30,6 +31,7 @@ from lddaemon.core.transport import (
     CH_COMMAND,
     CH_HEIGHTMAP,
     CH_MOCAP,
+    CH_SIM_TERRAIN,
     CH_SIM_TRUTH,
     CH_STATE,
     DEFAULT_URL,
@@ -98,6 +100,7 @@ class SimRunner:
         if self.publish_heightmap:  # static terrain: one message, only its header changes
             x0, y0, res, h = self.sim.heightmap()
             self._heightmap_msg = heightmap_msg(x0, y0, res, h, 0, 0)
+        self._terrain_msg = heightmap_msg(*self.sim.heightmap(perceived_only=False), 0, 0)
         self.state_seq = self.mocap_seq = self.truth_seq = self.heightmap_seq = 0
         self.skipped_cycles = 0
         self._commands_this_period = 0
@@ -158,7 +161,7 @@ class SimRunner:
                 self._truth_due = True
             else:
                 self.publish_truth()
-        if self.publish_heightmap and k % self.heightmap_every == 0:
+        if k % self.heightmap_every == 0:
             self.send_heightmap()
         if self.clock == "realtime":
             if k % self.ticks_per_period == 0:
@@ -172,9 +175,12 @@ class SimRunner:
         self.truth_seq += 1
 
     def send_heightmap(self) -> None:
-        m = self._heightmap_msg
-        m.seq, m.utime = self.heightmap_seq, self.sim.utime
-        self.transport.publish(CH_HEIGHTMAP, m)
+        """The perceived terrain on LD_HEIGHTMAP (if any is perceived) and all of it on
+        SIM_TERRAIN, the same grid, sequence number and time."""
+        for channel, m in ((CH_HEIGHTMAP, self._heightmap_msg), (CH_SIM_TERRAIN, self._terrain_msg)):
+            if m is not None:
+                m.seq, m.utime = self.heightmap_seq, self.sim.utime
+                self.transport.publish(channel, m)
         self.heightmap_seq += 1
 
     def make_state(self) -> robot_state_t:
@@ -196,9 +202,8 @@ class SimRunner:
 
     # --- lockstep, one host period at a time ------------------------------------------
     def start_lockstep(self) -> None:
-        """Before the first period: the perceived terrain."""
-        if self.publish_heightmap:
-            self.send_heightmap()
+        """Before the first period: the terrain."""
+        self.send_heightmap()
 
     def publish_state(self) -> bytes | None:
         """Lockstep: the state at t onto the (zero-latency) up link and LD_STATE, then the
@@ -244,8 +249,7 @@ class SimRunner:
         self.flush()
 
     def run_realtime(self, duration_s: float | None, stop: threading.Event) -> None:
-        if self.publish_heightmap:
-            self.send_heightmap()
+        self.send_heightmap()
         period_ns = round(1e9 / self.cfg.servo_rate_hz)
         start_ns = time.monotonic_ns()
         stalled = False

@@ -402,10 +402,11 @@ class SimRobot:
     def qvel_api(self) -> np.ndarray:
         return self.data.qvel.take(self._qvel_api_idx)
 
-    def heightmap(self):
-        """Perceived terrain on the scenario grid: (x0, y0, resolution, heights (nx, ny)).
+    def heightmap(self, perceived_only: bool = True):
+        """Terrain on the scenario grid: (x0, y0, resolution, heights (nx, ny)).
 
-        Vertical rays hit perceived terrain only; cells with none read the floor height.
+        Vertical rays hit perceived terrain only (LD_HEIGHTMAP), or all of it with
+        ``perceived_only=False`` (SIM_TERRAIN); cells with none read the floor height.
         """
         hm = self.scenario.heightmap
         nx = int(np.floor((hm.x_max - hm.x_min) / hm.resolution + 1e-9)) + 1
@@ -414,7 +415,7 @@ class SimRobot:
         for i in range(nx):
             for j in range(ny):
                 z = self.terrain_height(
-                    hm.x_min + i * hm.resolution, hm.y_min + j * hm.resolution, perceived_only=True
+                    hm.x_min + i * hm.resolution, hm.y_min + j * hm.resolution, perceived_only
                 )
                 h[i, j] = z if np.isfinite(z) else self.scenario.floor.z
         return hm.x_min, hm.y_min, hm.resolution, h

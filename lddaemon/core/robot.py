@@ -49,6 +49,10 @@ NQ_BASE = 7  # Pinocchio free flyer: position + quaternion
 NV_BASE = 6  # linear + angular velocity
 NQ = NQ_BASE + NUM_JOINTS
 NV = NV_BASE + NUM_JOINTS
+# MuJoCo qpos as sim_truth_t carries it (joints in API order): p_WB, quat_WB (w, x, y, z), q.
+QPOS_P_WB = slice(0, 3)
+QPOS_QUAT_WB = slice(3, NQ_BASE)
+QPOS_JOINTS = slice(NQ_BASE, NQ)
 
 GRAVITY = 9.81  # [m/s^2], same value configured in MuJoCo and Pinocchio
 
@@ -166,7 +170,8 @@ def quat_xyzw_to_wxyz(quat: np.ndarray) -> np.ndarray:
 
 
 def quat_wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
-    return np.array([quat[1], quat[2], quat[3], quat[0]])
+    """(w, x, y, z) -> (x, y, z, w) over the last axis: one quaternion (4,) or rows (n, 4)."""
+    return np.asarray(quat)[..., [1, 2, 3, 0]]
 
 
 def rotation_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:

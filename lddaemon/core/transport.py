@@ -65,6 +65,9 @@ CH_OPERATOR = "LD_OPERATOR"  # operator_command_t, operator -> daemon
 CH_STATUS = "LD_STATUS"  # daemon_status_t, daemon -> anyone
 CH_PARAM_REPLY = "LD_PARAM_REPLY"  # param_reply_t, daemon -> operator
 CH_SIM_TRUTH = "SIM_TRUTH"  # sim_truth_t, simulator -> tests/telemetry only
+# heightmap_t, simulator -> telemetry only: the terrain as it is, perceived or not (LD_HEIGHTMAP's
+# grid and rate); the dashboards draw what the daemon was not shown.
+CH_SIM_TERRAIN = "SIM_TERRAIN"
 
 # Reasons a message is dropped (keys of Transport.rejected).
 TRUNCATED = "truncated"  # packet shorter than the type needs

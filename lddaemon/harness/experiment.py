@@ -40,20 +40,11 @@ import numpy as np
 
 from lddaemon.core import robot, transport
 from lddaemon.daemon.walking import integrate_twist
+from lddaemon.telemetry.footholds import TouchdownJudge
 
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
 WALK_OVER_MODES = (ldlcm.daemon_status_t.BALANCING, ldlcm.daemon_status_t.SITTING,
                    ldlcm.daemon_status_t.LIMP, ldlcm.daemon_status_t.STANDING_UP)
-SETTLE_S = 0.03  # [s] after the planned touch-down before the foot position is read
-
-
-@dataclass
-class _Touchdown:
-    leg: int
-    target: np.ndarray
-    trunk_target: np.ndarray  # planned trunk position at the touch-down [m, W]
-    t: float  # truth time of the planned touch-down [s]
-
 
 @dataclass
 class WalkMonitor:
@@ -70,12 +61,11 @@ class WalkMonitor:
     falls: int = 0
     errors_m: list[float] = field(default_factory=list)
     trunk_errors_m: list[float] = field(default_factory=list)
-    _pending: list[_Touchdown] = field(default_factory=list)
+    # Touch-downs measured on truth (lddaemon/telemetry/footholds.py, shared with the dashboards).
+    _judge: TouchdownJudge = field(default_factory=TouchdownJudge)
     _fallen: bool = False
     _truth_fallen: bool = False
     _fall_latched: bool = False
-    _swing_leg: int = -1
-    _target: np.ndarray = field(default_factory=lambda: np.zeros(3))
     _first_x: float | None = None
     goal: np.ndarray | None = None  # (x, y, yaw) [m, rad] in W the walk is sent to
     # For figures: (leg, planned foothold (3,), truth foot (3,)) per touch-down, and the
@@ -104,15 +94,11 @@ class WalkMonitor:
             self._first_x = m.qpos[0]
         self._truth_fallen = bool(m.fallen)
         self._count_fall()
-        t = m.utime * 1e-6
-        while self._pending and t >= self._pending[0].t + SETTLE_S:
-            td = self._pending.pop(0)
-            foot = np.asarray(m.p_WF[td.leg])
-            self.errors_m.append(float(np.linalg.norm(foot - td.target)))
-            self.touchdowns.append((td.leg, td.target, foot.copy()))
-            # Relative to the trunk: (foot - trunk) measured against (foothold - trunk) planned.
-            rel = (foot - np.asarray(m.qpos[0:3])) - (td.target - td.trunk_target)
-            self.trunk_errors_m.append(float(np.linalg.norm(rel)))
+        p_WB = np.asarray(m.qpos[robot.QPOS_P_WB])
+        for td in self._judge.on_truth(m.utime * 1e-6, np.asarray(m.p_WF), p_WB):
+            self.errors_m.append(td.error_m)
+            self.touchdowns.append((td.leg, td.target, td.foot))
+            self.trunk_errors_m.append(td.trunk_error_m)
         if self.walk_t0 is not None and self.walk_t1 is None:
             self.walk_x1 = m.qpos[0]
             self.trunk_path.append((m.qpos[0], m.qpos[1]))
@@ -129,12 +115,7 @@ class WalkMonitor:
             self.walked = True
         self._fall_latched = bool(s.faults & ldlcm.daemon_status_t.FALL)
         self._count_fall()
-        if self._swing_leg >= 0 and s.swing_leg != self._swing_leg:
-            self._pending.append(_Touchdown(self._swing_leg, self._target.copy(),
-                                            np.asarray(s.trunk_target, dtype=float), self.t))
-        self._swing_leg = s.swing_leg
-        if s.swing_leg >= 0:
-            self._target[:] = s.touchdown_target
+        self._judge.on_status(self.t, s.swing_leg, s.touchdown_target, s.trunk_target)
 
     def truth_yaw(self) -> float:
         """Yaw [rad] of the truth trunk (MuJoCo quaternion w, x, y, z in qpos[3:7])."""

@@ -4,10 +4,12 @@ Pure layout: this module only builds ``rerun.blueprint`` objects (no I/O).
 :func:`blueprint` returns one blueprint with three tabs, the names in
 :data:`DASHBOARDS`:
 
-* ``overview``: the world in 3D (trunk from VICON and from simulator truth,
-  feet, support polygon, planned touch-down and trunk targets, perceived
-  terrain), the daemon's mode / planner phase / faults as state lanes,
-  distance walked, forward speed and the foothold error.
+* ``overview``: the world in 3D (the robot drawn from the URDF twice, posed by what
+  the daemon measures, VICON trunk and joint encoders, and by simulator truth; feet,
+  support polygon, planned touch-down and trunk targets; the perceived height map, and
+  apart from it the terrain as it is with the obstacles the daemon was not shown), the
+  daemon's mode / planner phase / faults as state lanes, distance walked, forward speed
+  and the foothold error at touch-down, on truth and as the daemon estimates it.
 * ``legs``: one sub-tab per leg: joint angle q against its set point q_d,
   motor torque tau against the feedforward ff, per joint; the three axes of
   the foot force sensor, measured against the force the daemon asked for.
@@ -26,22 +28,28 @@ from __future__ import annotations
 import rerun.blueprint as rrb
 
 from lddaemon.core.robot import JOINTS, JOINTS_PER_LEG, LEGS, NUM_LEGS
+from lddaemon.telemetry.robot_drawing import TRUNK_LINK
 
 DASHBOARDS = ("overview", "legs", "timing")
 AXES = "xyz"
 
 # --- entity paths (frames: W world, B trunk, L lower-leg link = foot force sensor frame)
 WORLD = "world"  # W, z up
-TRUNK = "world/trunk"  # X_WB from VICON (Transform3D); TRUNK_BODY below it
-TRUNK_BODY = "world/trunk/body"
+# The robot drawn from the URDF (lddaemon/telemetry/robot_drawing.py), twice: posed by
+# the VICON trunk pose and the joint encoders (what the daemon estimates from), and by
+# simulator truth. Below each: visual_geometries/<link>/visual_0 (rerun's URDF loader),
+# pose (X_WB), joints/<joint> (the joint transforms).
+ROBOT = "world/robot_measured"
+TRUTH_ROBOT = "world/robot_truth"
 FEET = "world/feet"  # p_WF from the VICON lower-leg poses
 SUPPORT = "world/support"  # polygon of the planned stance feet (all but the swing leg)
 PLAN_TOUCHDOWN = "world/plan/touchdown"  # planned touch-down of the swing leg
 PLAN_TRUNK = "world/plan/trunk"  # planned p_WB at the tick
 TERRAIN = "world/terrain"  # perceived height map (LD_HEIGHTMAP)
-TRUTH_TRUNK = "world/truth/trunk"  # X_WB, simulator truth
-TRUTH_TRUNK_BODY = "world/truth/trunk/body"
+# The true terrain (SIM_TERRAIN) where it differs from the perceived map: boxes per cell.
+UNPERCEIVED = "world/truth/unperceived"
 TRUTH_FEET = "world/truth/feet"
+TRUTH_FOOTHOLD_ERROR = "truth/foothold_error"  # |truth foot - planned foothold| at touch-down [m]
 MODE = "daemon/mode"  # StateChange: daemon_status_t.mode_name
 PHASE = "daemon/phase"  # StateChange: planner phase
 FAULTS = "daemon/faults"  # StateChange: active fault names, "none"
@@ -49,6 +57,10 @@ TRUNK_SPEED_VICON = "trunk_speed/vicon"  # forward speed, x of v_WB_W [m/s]
 TRUNK_SPEED_TRUTH = "trunk_speed/truth"
 LCM_RATES = "lcm/rate_hz"  # one child per channel
 LCM_REJECTED = "lcm/rejected"  # messages the recorder's transport dropped (cumulative)
+
+# [m] in W: where the 3D camera starts, behind and left of the robot's start, looking at it;
+# it then follows the trunk.
+EYE_START = (-0.55, 0.65, 0.45)
 
 JOINT_SIGNALS = ("q", "q_d", "tau", "ff")
 FOOT_SIGNALS = ("force", "force_d")  # measured, desired (robot_command_t.f_d)
@@ -69,6 +81,21 @@ def foot_path(leg: int, signal: str, axis: int) -> str:
     return f"feet/{LEGS[leg]}/{signal}/{AXES[axis]}"
 
 
+def robot_link_path(robot_path: str, link: str) -> str:
+    """Path of a drawn link's geometry (rerun's URDF loader), e.g. the trunk's."""
+    return f"{robot_path}/visual_geometries/{link}/visual_0"
+
+
+def robot_pose_path(robot_path: str) -> str:
+    """Path of the drawn robot's X_WB (Transform3D, world -> its trunk frame)."""
+    return f"{robot_path}/pose"
+
+
+def robot_joint_path(robot_path: str, joint_name: str) -> str:
+    """Path of one joint's transform of a drawn robot (``joint_name`` as in the URDF)."""
+    return f"{robot_path}/joints/{joint_name}"
+
+
 def lcm_rate_path(channel: str) -> str:
     """Path of the receive rate of ``channel`` [Hz]."""
     return f"{LCM_RATES}/{channel}"
@@ -79,15 +106,19 @@ def _plot(name: str, *paths: str) -> rrb.TimeSeriesView:
 
 
 def overview() -> rrb.Container:
-    world = rrb.Spatial3DView(name="World W (grey: simulator truth)", origin=WORLD,
-                              eye_controls=rrb.EyeControls3D(tracking_entity=TRUNK))
+    world = rrb.Spatial3DView(
+        name="World W: blue robot from VICON + encoders, grey from simulator truth; "
+             "red: terrain the daemon was not shown",
+        origin=WORLD, eye_controls=rrb.EyeControls3D(
+            position=EYE_START, look_target=(0.0, 0.0, 0.1), tracking_entity=robot_link_path(ROBOT, TRUNK_LINK)))
     lanes = rrb.StateTimelineView(name="Daemon mode, planner phase, faults", contents=[MODE, PHASE, FAULTS])
     side = rrb.Vertical(
         lanes,
         _plot("Distance walked (daemon) [m]", daemon_path("distance")),
         _plot("Forward speed: desired, VICON, truth [m/s]", daemon_path("speed"), TRUNK_SPEED_VICON,
               TRUNK_SPEED_TRUTH),
-        _plot("Foothold error at touch-down [m]", daemon_path("foothold_error")),
+        _plot("Foothold error at touch-down [m]: truth, daemon's estimate", TRUTH_FOOTHOLD_ERROR,
+              daemon_path("foothold_error")),
         _plot("Friction eq. 7's forces need, |f_t| / f_n at the stance feet", daemon_path("friction_ratio")),
     )
     return rrb.Horizontal(world, side, column_shares=[3, 2], name="Overview")
@@ -127,9 +158,12 @@ def timing() -> rrb.Container:
     )
 
 
-def blueprint(active: str = "overview") -> rrb.Blueprint:
-    """The three dashboards as tabs, ``active`` (one of :data:`DASHBOARDS`) shown first."""
+def blueprint(active: str = "overview", time_panel: str = "expanded") -> rrb.Blueprint:
+    """The three dashboards as tabs, ``active`` (one of :data:`DASHBOARDS`) shown first;
+    ``time_panel`` "expanded" (the streams below the timeline) or "collapsed" (the timeline's
+    controls only: more room for the dashboards, tools/screenshots.py)."""
     if active not in DASHBOARDS:
         raise ValueError(f"unknown dashboard {active!r}; one of {', '.join(DASHBOARDS)}")
     tabs = rrb.Tabs(overview(), legs(), timing(), active_tab=DASHBOARDS.index(active))
-    return rrb.Blueprint(tabs, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
+    return rrb.Blueprint(tabs, rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
+                         rrb.TimePanel(state=time_panel))

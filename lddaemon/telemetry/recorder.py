@@ -2,7 +2,7 @@
 
 The recorder listens to the robot protocol (``LD_STATE``, ``LD_COMMAND``,
 ``LD_MOCAP``, ``LD_HEIGHTMAP``), the daemon's ``LD_STATUS`` and the
-simulator's ``SIM_TRUTH``. Callbacks only append rows to preallocated numpy
+simulator's ``SIM_TRUTH`` and ``SIM_TERRAIN``. Callbacks only append rows to preallocated numpy
 columns; :meth:`TelemetryRecorder.flush` sends them in batches with
 ``send_columns`` (one call per entity per flush, instead of thousands of
 ``log`` calls). The entity tree and the dashboards that show it are defined
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import math
+import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,11 +32,16 @@ import rerun as rr
 
 from lddaemon.core import robot, transport
 from lddaemon.telemetry import dashboards as dash
+from lddaemon.telemetry.footholds import TouchdownJudge
+from lddaemon.telemetry.robot_drawing import TRUNK_LINK, visual_urdf
 from lddaemon.telemetry.viewer import VIEWER_PORT, check_viewer, spawn_viewer, viewer_url
 
 log = logging.getLogger(__name__)
 
-TRUNK_HALF_SIZES = (0.15, 0.09, 0.04)  # [m], drawing only (littledog.md: 0.30 x 0.18 body)
+# [m] a cell of the true terrain (SIM_TERRAIN) this far from the perceived map's is drawn as
+# unperceived: above the ray-cast noise of flat ground (0), below the course's 2 cm blocks.
+UNPERCEIVED_MIN_M = 0.005
+WORLD_FRAME = "tf#/world"  # the implicit frame of the entity `world` (rerun's named frames)
 # [s] low-pass of the forward speeds: about one crawl cycle (0.9 s at 0.08 m/s), so the
 # curve shows the walking speed rather than the surge and pause within each step.
 SPEED_TIME_CONSTANT_S = 1.0
@@ -56,6 +62,10 @@ REFERENCE = (255, 127, 14)  # orange: set points, desired values, plans
 STANCE = (44, 160, 44)  # green: feet on the ground / in the planned support
 SWING = REFERENCE
 TRUTH = (140, 140, 140)  # grey: simulator truth
+UNPERCEIVED_COLOR = (214, 39, 40)  # red: terrain the daemon was not shown
+# The two drawn robots [RGBA 0..1]: measured opaque blue, truth a translucent grey over it.
+ROBOT_RGBA = {dash.ROBOT: (*(c / 255 for c in MEASURED), 1.0),
+              dash.TRUTH_ROBOT: (*(c / 255 for c in TRUTH), 0.5)}
 TERRAIN_LOW, TERRAIN_HIGH = np.array([90, 80, 70]), np.array([200, 185, 150])  # [RGB] by height
 # State lanes [RGBA]: daemon_status_t mode names; green also for "no fault".
 GOOD = 0x43A047FF
@@ -142,6 +152,51 @@ def terrain_mesh(m: ldlcm.heightmap_t) -> rr.Mesh3D | None:
     return rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles, vertex_colors=colors)
 
 
+def unperceived_boxes(true_height: np.ndarray, perceived_height: np.ndarray, x0: float, y0: float,
+                      resolution: float, min_m: float = UNPERCEIVED_MIN_M) -> tuple[np.ndarray, np.ndarray]:
+    """The cells of one grid (heightmap_t's) where the true terrain differs from the perceived
+    map by more than ``min_m`` [m]: box centres and half sizes (n, 3) in W [m], each spanning
+    the cell from the perceived height to the true one (an unseen block, or an unseen hole)."""
+    i, j = np.nonzero(np.abs(true_height - perceived_height) > min_m)
+    top, bottom = true_height[i, j], perceived_height[i, j]
+    centres = np.stack([x0 + resolution * i, y0 + resolution * j, 0.5 * (top + bottom)], axis=1)
+    half = np.stack([np.full(len(i), 0.5 * resolution), np.full(len(i), 0.5 * resolution),
+                     0.5 * np.abs(top - bottom)], axis=1)
+    return centres, half
+
+
+class _DrawnRobot:
+    """One drawn robot: the URDF with visuals (robot_drawing) loaded by rerun under ``path``,
+    its frames prefixed; :meth:`send` poses it (X_WB and the 12 joint angles, API order)."""
+
+    def __init__(self, rec: rr.RecordingStream, path: str):
+        world, name = path.split("/")  # rerun's loader: entity prefix (one part) / robot name
+        self.rec, self.path, prefix = rec, path, f"{name}/"
+        with tempfile.TemporaryDirectory() as d:
+            urdf = Path(d) / f"{name}.urdf"
+            urdf.write_text(visual_urdf(robot.URDF_PATH.read_text(), name, ROBOT_RGBA[path]))
+            tree = rr.urdf.UrdfTree.from_file_path(urdf, world, frame_prefix=prefix)
+            tree.log_urdf_to_recording(rec)
+        if tree.root_link().name != TRUNK_LINK:
+            raise ValueError(f"{robot.URDF_PATH}: root link {tree.root_link().name!r}, not {TRUNK_LINK!r}")
+        self.trunk_frame = prefix + TRUNK_LINK
+        self.joints = [tree.get_joint_by_name(n) for n in robot.API_JOINT_NAMES]
+
+    def send_pose(self, times: list[rr.TimeColumn], p_WB: np.ndarray, quat_WB_xyzw: np.ndarray) -> None:
+        """X_WB rows: positions (n, 3) [m], quaternions (n, 4) (x, y, z, w)."""
+        n = len(p_WB)
+        self.rec.send_columns(dash.robot_pose_path(self.path), indexes=times, columns=rr.Transform3D.columns(
+            translation=p_WB, quaternion=quat_WB_xyzw, parent_frame=[WORLD_FRAME] * n,
+            child_frame=[self.trunk_frame] * n))
+
+    def send_joints(self, times: list[rr.TimeColumn], q: np.ndarray) -> None:
+        """Joint angle rows (n, 12) [rad], API order."""
+        for i, joint in enumerate(self.joints):
+            # clamp=False: draw what was measured, even past a limit (a warning per row otherwise).
+            self.rec.send_columns(dash.robot_joint_path(self.path, joint.name), indexes=times,
+                                  columns=joint.compute_transform_columns(q[:, i], clamp=False))
+
+
 
 class TelemetryRecorder:
     """Subscribes to the LCM channels on ``tp`` and writes a rerun recording with the dashboards.
@@ -198,10 +253,12 @@ class TelemetryRecorder:
         self.state = _Columns({"q": nj, "q_d": nj, "tau": nj, "ff": nj, "force": 3 * nl})
         self.command = _Columns({"f_d": 3 * nl})
         self.status = _Columns({"v": len(DAEMON_SCALARS), "touchdown": 3, "trunk": 3, "swing": 1})
+        self.footholds = _Columns({"error": 1})  # measured on truth (footholds.TouchdownJudge)
         self.mocap = _Columns({"p": 3, "quat": 4, "p_WL": 3 * nl, "quat_WL": 4 * nl, "seen": nl,
                                "swing": 1, "speed": 1})
         self.truth = _Columns({"qpos": robot.NQ, "p_WF": 3 * nl, "contact": nl, "speed": 1})
-        self._buffers = (self.state, self.command, self.status, self.mocap, self.truth)
+        self._buffers = (self.state, self.command, self.status, self.mocap, self.truth, self.footholds)
+        self._judge = TouchdownJudge()
         self._changes: dict[str, tuple[list[float], list[str]]] = {
             path: ([], []) for path in (dash.MODE, dash.PHASE, dash.FAULTS)}
         self._last_change_value: dict[str, str] = {}
@@ -210,14 +267,15 @@ class TelemetryRecorder:
         self._vicon_speed = _LowPass(SPEED_TIME_CONSTANT_S)
         self._truth_speed = _LowPass(SPEED_TIME_CONSTANT_S)
         self._truth_t = math.nan
-        self._terrain_height: np.ndarray | None = None
-        self._terrain_origin: tuple[float, float, float] | None = None
+        # The newest map per channel (LD_HEIGHTMAP, SIM_TERRAIN): ((x0, y0, resolution), heights).
+        self._maps: dict[str, tuple[tuple[float, float, float], np.ndarray]] = {}
         subscriptions = ((transport.CH_STATE, ldlcm.robot_state_t, self._on_state),
                          (transport.CH_COMMAND, ldlcm.robot_command_t, self._on_command),
                          (transport.CH_MOCAP, ldlcm.mocap_t, self._on_mocap),
                          (transport.CH_STATUS, ldlcm.daemon_status_t, self._on_status),
                          (transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, self._on_truth),
-                         (transport.CH_HEIGHTMAP, ldlcm.heightmap_t, self._on_heightmap))
+                         (transport.CH_HEIGHTMAP, ldlcm.heightmap_t, self._on_heightmap),
+                         (transport.CH_SIM_TERRAIN, ldlcm.heightmap_t, self._on_sim_terrain))
         self.inboxes = {channel: tp.subscribe(channel, msg_type, on_message=handler)
                         for channel, msg_type, handler in subscriptions}
         self._log_static()
@@ -230,10 +288,9 @@ class TelemetryRecorder:
     # -- static data, logged once -----------------------------------------
 
     def _log_static(self) -> None:
+        self.robots = {path: _DrawnRobot(self.rec, path) for path in (dash.ROBOT, dash.TRUTH_ROBOT)}
         static = [
             (dash.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP),
-            (dash.TRUNK_BODY, rr.Boxes3D(half_sizes=[TRUNK_HALF_SIZES], colors=[MEASURED])),
-            (dash.TRUTH_TRUNK_BODY, rr.Boxes3D(half_sizes=[TRUNK_HALF_SIZES], colors=[TRUTH])),
             (dash.FEET, rr.Points3D.from_fields(radii=robot.FOOT_RADIUS)),
             (dash.TRUTH_FEET, rr.Points3D.from_fields(radii=robot.FOOT_RADIUS)),
             (dash.PLAN_TOUCHDOWN, rr.Points3D.from_fields(radii=0.012, colors=[REFERENCE])),
@@ -244,6 +301,8 @@ class TelemetryRecorder:
         ]
         # Plot legends: measured in blue, set points / desired values in orange.
         series = [(dash.daemon_path("speed"), "desired", REFERENCE),
+                  (dash.TRUTH_FOOTHOLD_ERROR, "truth (simulator)", TRUTH),
+                  (dash.daemon_path("foothold_error"), "daemon's estimate (VICON + kinematics)", MEASURED),
                   (dash.TRUNK_SPEED_VICON, "VICON", MEASURED), (dash.TRUNK_SPEED_TRUTH, "truth", TRUTH),
                   (dash.LCM_REJECTED, "recorder", TRUTH)]
         for leg in range(robot.NUM_LEGS):
@@ -272,6 +331,8 @@ class TelemetryRecorder:
 
     def _on_status(self, m: ldlcm.daemon_status_t) -> None:
         t = self._arrival_t()
+        if not math.isnan(self._truth_t):  # touch-downs on the truth clock, as the harness's metrics
+            self._judge.on_status(self._truth_t, m.swing_leg, m.touchdown_target, m.trunk_target)
         self._swing_leg = m.swing_leg
         self.status.append(t, v=[getattr(m, name) for name in DAEMON_SCALARS], touchdown=m.touchdown_target,
                            trunk=m.trunk_target, swing=m.swing_leg)
@@ -300,19 +361,45 @@ class TelemetryRecorder:
         speed = self._truth_speed.update(m.qvel[0], t - self._truth_t)
         self._truth_t = t
         self.truth.append(t, qpos=m.qpos, p_WF=np.ravel(m.p_WF), contact=m.foot_contact, speed=speed)
+        for td in self._judge.on_truth(t, np.asarray(m.p_WF), np.asarray(m.qpos[robot.QPOS_P_WB])):
+            self.footholds.append(t, error=td.error_m)
+
+    def _new_map(self, channel: str, m: ldlcm.heightmap_t) -> bool:
+        """Keep ``m`` as ``channel``'s newest map; False if it equals the previous one (the maps
+        are republished unchanged at 1 Hz: drawn only when they change)."""
+        origin, height = (m.x0, m.y0, m.resolution), np.asarray(m.height, dtype=float).reshape(m.nx, m.ny)
+        old = self._maps.get(channel)
+        if old is not None and old[0] == origin and np.array_equal(old[1], height):
+            return False
+        self._maps[channel] = (origin, height)
+        return True
 
     def _on_heightmap(self, m: ldlcm.heightmap_t) -> None:
-        # The map is republished unchanged (1 Hz): draw it only when it differs from the last one.
-        origin = (m.x0, m.y0, m.resolution)
-        height = np.asarray(m.height, dtype=float)
-        if (origin == self._terrain_origin and self._terrain_height is not None
-                and np.array_equal(height, self._terrain_height)):
+        if self._new_map(transport.CH_HEIGHTMAP, m):
+            mesh = terrain_mesh(m)
+            if mesh is not None:
+                # Static: the newest map is the terrain at every time (the scenarios' maps never change).
+                self.rec.log(dash.TERRAIN, mesh, static=True)
+            self._log_unperceived()
+
+    def _on_sim_terrain(self, m: ldlcm.heightmap_t) -> None:
+        # Only the difference to the perceived map is drawn: the true terrain where it agrees
+        # with the perceived map would hide it (two surfaces at one height).
+        if self._new_map(transport.CH_SIM_TERRAIN, m):
+            self._log_unperceived()
+
+    def _log_unperceived(self) -> None:
+        """Boxes where the true terrain differs from the perceived map (both maps needed; the
+        simulator publishes them on one grid)."""
+        perceived, true = self._maps.get(transport.CH_HEIGHTMAP), self._maps.get(transport.CH_SIM_TERRAIN)
+        if perceived is None or true is None:
             return
-        self._terrain_origin, self._terrain_height = origin, height
-        mesh = terrain_mesh(m)
-        if mesh is not None:
-            # Static: the newest map is the terrain at every time (the scenarios' maps never change).
-            self.rec.log(dash.TERRAIN, mesh, static=True)
+        if perceived[0] != true[0] or perceived[1].shape != true[1].shape:
+            log.warning("SIM_TERRAIN and LD_HEIGHTMAP are on different grids: unperceived terrain not drawn")
+            return
+        centres, half = unperceived_boxes(true[1], perceived[1], *true[0])
+        boxes = rr.Boxes3D(centers=centres, half_sizes=half, colors=[UNPERCEIVED_COLOR], fill_mode="solid")
+        self.rec.log(dash.UNPERCEIVED, boxes, static=True)
 
     def _arrival_t(self) -> float:
         """Robot time [s] for a message on the host clock: that of the newest state (0 before one)."""
@@ -335,6 +422,7 @@ class TelemetryRecorder:
         self._flush_status()
         self._flush_mocap()
         self._flush_truth()
+        self._flush_footholds()
 
     # Each flush builds one time column per buffer and shares it among that buffer's entities.
 
@@ -367,6 +455,7 @@ class TelemetryRecorder:
         if not len(t):
             return
         times = _times(t)
+        self.robots[dash.ROBOT].send_joints(times, s["q"])
         for leg in range(robot.NUM_LEGS):
             for j in range(robot.JOINTS_PER_LEG):
                 i = robot.joint_index(leg, j)
@@ -414,8 +503,7 @@ class TelemetryRecorder:
         if not len(t):
             return
         times = _times(t)
-        self.rec.send_columns(dash.TRUNK, indexes=times, columns=rr.Transform3D.columns(
-            translation=s["p"], quaternion=s["quat"]))
+        self.robots[dash.ROBOT].send_pose(times, s["p"], s["quat"])
         n, nl = len(t), robot.NUM_LEGS
         # Foot centre p_WF = p_WL + R_WL p_LF: the lower-leg link's origin is at the knee.
         p_WF = s["p_WL"].reshape(n, nl, 3) + rotate(s["quat_WL"].reshape(n, nl, 4), robot.P_KNEE_FOOT)
@@ -437,15 +525,21 @@ class TelemetryRecorder:
         t, s = self.truth.take()
         if not len(t):
             return
-        quat_xyzw = s["qpos"][:, [4, 5, 6, 3]]  # MuJoCo's (w, x, y, z) -> rerun's (x, y, z, w)
         times = _times(t)
-        self.rec.send_columns(dash.TRUTH_TRUNK, indexes=times, columns=rr.Transform3D.columns(
-            translation=s["qpos"][:, 0:3], quaternion=quat_xyzw))
+        qpos = s["qpos"]
+        truth = self.robots[dash.TRUTH_ROBOT]
+        truth.send_pose(times, qpos[:, robot.QPOS_P_WB], robot.quat_wxyz_to_xyzw(qpos[:, robot.QPOS_QUAT_WB]))
+        truth.send_joints(times, qpos[:, robot.QPOS_JOINTS])
         contact = s["contact"] > 0.5
         colors = np.where(contact[..., None], _rgba(STANCE), _rgba(SWING))
         self._send_points(dash.TRUTH_FEET, times, s["p_WF"].reshape(len(t), robot.NUM_LEGS, 3),
                           np.ones_like(contact), colors)
         self._send_scalars(dash.TRUNK_SPEED_TRUTH, times, s["speed"][:, 0])
+
+    def _flush_footholds(self) -> None:
+        t, s = self.footholds.take()
+        if len(t):
+            self._send_scalars(dash.TRUTH_FOOTHOLD_ERROR, _times(t), s["error"][:, 0])
 
     def close(self) -> None:
         """Flush everything and detach the sinks (waits at most :data:`CLOSE_TIMEOUT_S` for them)."""

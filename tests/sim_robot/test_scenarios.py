@@ -15,7 +15,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from lddaemon.core import config
+from lddaemon.core import config, transport
 from lddaemon.core.protocol import height_grid_from_message
 from sim_robot.main import SimRunner
 from sim_robot.scenarios import (
@@ -166,6 +166,39 @@ class _NullTransport:
 
     def publish(self, *a, **k):
         return None
+
+
+class _Capture(_NullTransport):
+    """The last message published on each channel, through the wire format."""
+
+    def __init__(self):
+        self.sent = {}
+
+    def publish(self, channel, msg):
+        self.sent[channel] = type(msg).decode(msg.encode())
+
+
+def test_sim_terrain_is_all_terrain_on_the_heightmap_grid(sim_cfg, robot_cfg):
+    """SIM_TERRAIN (for the dashboards, never the daemon): the terrain as it is, on LD_HEIGHTMAP's
+    grid, sequence number and time; on the course it holds the unperceived blocks the map lacks."""
+    scen = load_scenario("course")
+    tp = _Capture()
+    runner = SimRunner(sim_cfg, robot_cfg, scen, "lockstep", tp, 0)
+    runner.start_lockstep()
+    seen, true = tp.sent[transport.CH_HEIGHTMAP], tp.sent[transport.CH_SIM_TERRAIN]
+    header = ("x0", "y0", "resolution", "nx", "ny", "seq", "utime")
+    assert [getattr(true, k) for k in header] == [getattr(seen, k) for k in header]
+    h_true = np.asarray(true.height, float)
+    h_seen = np.asarray(seen.height, float)
+    x, y = np.meshgrid(true.x0 + true.resolution * np.arange(true.nx),
+                       true.y0 + true.resolution * np.arange(true.ny), indexing="ij")
+    ref = reference_height(scen, x, y, perceived_only=False)
+    assert np.all(np.abs(h_true - ref) < FLOAT32_TOL + HEIGHT_TOL)
+    assert np.all(np.abs(h_seen - scen.floor.z) < FLOAT32_TOL)  # the course perceives its floor only
+    lo, hi = scen.features["obstacles"].height_range
+    unseen = h_true - h_seen
+    assert lo - FLOAT32_TOL <= unseen[unseen > 0.005].min() and unseen.max() <= hi + FLOAT32_TOL
+    assert (unseen > 0.005).sum() >= scen.features["obstacles"].count  # every block covers a cell or more
 
 
 def test_unperceived_box_invisible(sim_cfg, robot_cfg):

@@ -26,9 +26,11 @@ from rerun.chunk import RrdReader
 from lddaemon.core import robot, transport
 from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import Mode
+from lddaemon.harness.experiment import WalkMonitor
 from lddaemon.harness.lockstep import lockstep_pair
 from lddaemon.telemetry import dashboards as dash
-from lddaemon.telemetry.recorder import MODE_COLORS, TelemetryRecorder
+from lddaemon.telemetry.recorder import MODE_COLORS, TelemetryRecorder, unperceived_boxes
+from lddaemon.telemetry.robot_drawing import TRUNK_LINK
 
 # [s] of simulated time: stand-up (2 s) + balancing (0.5 s) + 2.5 s of walking, about
 # 2.5 crawl cycles (each leg swings two or three times).
@@ -48,6 +50,9 @@ Q_TRACKING_RMS_RAD = 0.1
 # (< one 10 ms period) give at most ~1.3 mm here, swing feet included.
 VICON_FOOT_ERROR_M = 0.003
 SPEED_AGREEMENT_MPS = 0.01  # VICON vs truth forward speed, both through the same low-pass
+# The drawn robot's feet (URDF joint transforms composed as rerun composes them) against
+# the analytic leg kinematics: the same geometry, sent as float32 (6e-8 relative).
+DRAWN_TRUTH_FOOT_M = 1e-5
 # Mid-swing foot force z: sensor bias and noise (0.1 N each) against ~9 N (m g / 3) on a
 # stance foot.
 SWING_FORCE_N = 0.1 * WEIGHT_N
@@ -70,6 +75,15 @@ class Recording:
             t = batch.column("time").cast(pa.int64()).to_numpy() * 1e-9
             for name in components:
                 self.parts.setdefault((entity, name), []).append((t, batch.column(name).to_pylist()))
+
+    def static_values(self, path: str, component: str) -> list:
+        """The values of one static component of ``path``."""
+        for chunk in self.reader.stream():
+            if chunk.is_static and str(chunk.entity_path) == "/" + path:
+                batch = chunk.to_record_batch()
+                if component in batch.schema.names:
+                    return batch.column(component).to_pylist()
+        raise KeyError((path, component))
 
     @property
     def temporal_paths(self) -> set[str]:
@@ -121,18 +135,28 @@ def leg_forces(rec: Recording, signal_name: str) -> tuple[np.ndarray, np.ndarray
 
 
 @pytest.fixture(scope="module")
-def walk(tmp_path_factory) -> tuple[Recording, int]:
-    """The recording of a short lockstep walk on flat ground, and the number of periods."""
+def walk_and_monitor(tmp_path_factory) -> tuple[Recording, int, WalkMonitor, dict[float, np.ndarray]]:
+    """The recording of a short lockstep walk on flat ground, the number of periods, the
+    harness's walk metrics (summary.json's) of the same run, and each truth qpos by time [s]."""
     rrd = tmp_path_factory.mktemp("telemetry") / "walk.rrd"
     tp = transport.Transport("memq://")
     recorder = TelemetryRecorder(tp, rrd, flush_s=FLUSH_S, dashboard="legs")
+    monitor = WalkMonitor(tp)
+    qpos: dict[float, np.ndarray] = {}
+    tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t,
+                 on_message=lambda m: qpos.__setitem__(round(m.utime * 1e-6, 6), np.array(m.qpos)))
     periods = 0
     for _ in lockstep_pair(tp, load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
         recorder.poll(0.0)
         periods += 1
     recorder.close()
     tp.close()
-    return Recording(rrd), periods
+    return Recording(rrd), periods, monitor, qpos
+
+
+@pytest.fixture(scope="module")
+def walk(walk_and_monitor) -> tuple[Recording, int]:
+    return walk_and_monitor[:2]
 
 
 def test_every_state_reaches_the_joint_and_foot_channels(walk):
@@ -233,6 +257,95 @@ def test_distance_speed_and_rates_are_plausible(walk):
     assert [state for _, state in rec.states(dash.MODE)] == ["WAITING", "STANDING_UP", "BALANCING", "WALKING"]
 
 
+def _transforms(rec: Recording, path: str) -> tuple[np.ndarray, np.ndarray]:
+    """Times [s] and homogeneous transforms (n, 4, 4) of a Transform3D entity's rows."""
+    t, p = rec.rows(path, "Transform3D:translation")
+    t_q, q = rec.rows(path, "Transform3D:quaternion")
+    assert np.array_equal(t, t_q)
+    T = np.tile(np.eye(4), (len(t), 1, 1))
+    T[:, :3, :3] = [robot.rotation_from_quat_xyzw(np.asarray(qi[0])) for qi in q]
+    T[:, :3, 3] = [pi[0] for pi in p]
+    return t, T
+
+
+def _at(t: np.ndarray, T: np.ndarray, when: np.ndarray) -> np.ndarray:
+    """The row of each time in ``when`` (the newest at or before it)."""
+    return T[np.searchsorted(t, when + 1e-9, side="right") - 1]
+
+
+def _drawn_feet(rec: Recording, robot_path: str, when: np.ndarray) -> np.ndarray:
+    """p_WF (n, 4, 3) of a drawn robot at times ``when``: its recorded pose and joint transforms
+    composed along each leg, then the URDF's fixed foot joint (an independent chain: numpy,
+    not rerun's transform resolver)."""
+    import rerun as rr
+
+    tree = rr.urdf.UrdfTree.from_file_path(robot.URDF_PATH)
+    t, X_WB = _transforms(rec, dash.robot_pose_path(robot_path))
+    feet = np.empty((len(when), robot.NUM_LEGS, 3))
+    for leg in range(robot.NUM_LEGS):
+        X = _at(t, X_WB, when)
+        for j in range(robot.JOINTS_PER_LEG):
+            t_j, T_j = _transforms(rec, dash.robot_joint_path(robot_path, robot.joint_name(leg, j)))
+            X = X @ _at(t_j, T_j, when)
+        foot_joint = next(jt for jt in tree.joints() if jt.child_link == robot.foot_name(leg))
+        feet[:, leg] = X[:, :3, :3] @ np.asarray(foot_joint.origin_xyz) + X[:, :3, 3]
+    return feet
+
+
+def test_the_truth_robot_is_drawn_where_the_simulator_has_it(walk_and_monitor):
+    """Against the analytic leg kinematics (lddaemon.model.leg_ik.leg_fk) at the truth qpos.
+    (Not against sim_truth_t.p_WF: MuJoCo's foot sites lag qpos by one physics step, up to
+    1.7 mm at swing speed.)"""
+    from lddaemon.model.leg_ik import leg_fk
+
+    rec, _, _, qpos = walk_and_monitor
+    t = np.array(sorted(qpos))
+    drawn = _drawn_feet(rec, dash.TRUTH_ROBOT, t)
+    for k, tk in enumerate(t):
+        q = qpos[tk]
+        R_WB = robot.rotation_from_quat_xyzw(robot.quat_wxyz_to_xyzw(q[robot.QPOS_QUAT_WB]))
+        joints = q[robot.QPOS_JOINTS]
+        for leg in range(robot.NUM_LEGS):
+            p_WF = q[robot.QPOS_P_WB] + R_WB @ leg_fk(leg, joints[robot.leg_slice(leg)])
+            assert np.linalg.norm(drawn[k, leg] - p_WF) < DRAWN_TRUTH_FOOT_M, (tk, robot.LEGS[leg])
+
+
+def test_the_measured_robot_is_drawn_from_vicon_and_the_encoders(walk):
+    """Posed by the VICON trunk pose and the joint encoders, its feet land on the VICON feet
+    (lower-leg poses): two measurements of one robot."""
+    rec, _ = walk
+    t, p_WF = rec.rows(dash.FEET, "Points3D:positions")
+    keep = (t > 1.0) & np.array([len(p) == robot.NUM_LEGS for p in p_WF])  # states and poses both in
+    drawn = _drawn_feet(rec, dash.ROBOT, t[keep])
+    error = np.linalg.norm(drawn - np.array([p for p, k in zip(p_WF, keep, strict=True) if k]), axis=2)
+    assert keep.sum() > 100 and error.max() < VICON_FOOT_ERROR_M, error.max()
+
+
+def test_foothold_error_on_truth_is_the_summarys_and_labelled_apart_from_the_estimate(walk_and_monitor):
+    rec, _, monitor, _ = walk_and_monitor
+    t, truth = rec.scalars(dash.TRUTH_FOOTHOLD_ERROR)
+    assert len(truth) >= 4 and len(truth) == len(monitor.errors_m)  # every touch-down, once
+    assert np.allclose(truth, monitor.errors_m)  # summary.json's foothold_error_mm is their mean
+    _, estimate = rec.scalars(dash.daemon_path("foothold_error"))
+    assert not np.allclose(np.unique(estimate), np.unique(truth))  # two figures, not one twice
+    names = {p: rec.static_values(p, "SeriesLines:names") for p in
+             (dash.TRUTH_FOOTHOLD_ERROR, dash.daemon_path("foothold_error"))}
+    assert "truth" in names[dash.TRUTH_FOOTHOLD_ERROR][0][0]
+    assert "estimate" in names[dash.daemon_path("foothold_error")][0][0]
+
+
+def test_unperceived_boxes_span_the_difference_of_the_maps():
+    perceived = np.zeros((4, 5))
+    true = perceived.copy()
+    true[1, 2] = 0.03  # a block the map does not show
+    true[3, 0] = -0.02  # a hole it does not show
+    true[0, 0] = 0.004  # below the threshold: ray-cast noise, not an obstacle
+    centres, half = unperceived_boxes(true, perceived, x0=1.0, y0=-0.5, resolution=0.02)
+    order = np.argsort(centres[:, 0])
+    assert np.allclose(centres[order], [[1.02, -0.46, 0.015], [1.06, -0.5, -0.01]])
+    assert np.allclose(half[order], [[0.01, 0.01, 0.015], [0.01, 0.01, 0.01]])
+
+
 def test_every_daemon_mode_has_a_lane_colour():
     assert set(MODE_COLORS) == {mode.name for mode in Mode}
 
@@ -259,7 +372,7 @@ def test_the_blueprint_shows_what_the_recorder_writes(walk):
         shown += _query_paths(_entity(origin), rows[f"{view}/ViewContents"]["ViewContents:query"])
     tracked = [_entity(c["EyeControls3D:tracking_entity"][0]) for c in rows.values()
                if "EyeControls3D:tracking_entity" in c]
-    assert tracked == [_entity(dash.TRUNK)]
+    assert tracked == [_entity(dash.robot_link_path(dash.ROBOT, TRUNK_LINK))]
     for path in shown + tracked:
         if path.endswith("/**"):
             assert any(p.startswith(path[:-2]) for p in rec.paths), path
