@@ -109,8 +109,8 @@ def overview() -> rrb.Container:
     world = rrb.Spatial3DView(
         name="World W: blue robot from VICON + encoders, grey from simulator truth; "
              "red: terrain the daemon was not shown",
-        origin=WORLD, eye_controls=rrb.EyeControls3D(
-            position=EYE_START, look_target=(0.0, 0.0, 0.1), tracking_entity=robot_link_path(ROBOT, TRUNK_LINK)))
+        origin=WORLD, eye_controls=rrb.EyeControls3D(position=EYE_START, look_target=(0.0, 0.0, 0.1),
+                                                     tracking_entity=robot_link_path(ROBOT, TRUNK_LINK)))
     lanes = rrb.StateTimelineView(name="Daemon mode, planner phase, faults", contents=[MODE, PHASE, FAULTS])
     side = rrb.Vertical(
         lanes,

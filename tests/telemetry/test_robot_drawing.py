@@ -62,4 +62,5 @@ def test_rerun_loads_it_with_the_trunk_at_the_root_and_every_api_joint(tmp_path)
     tree = rr.urdf.UrdfTree.from_file_path(path, "world", frame_prefix="x/")
     assert tree.root_link().name == TRUNK_LINK
     assert all(tree.get_joint_by_name(name) is not None for name in robot.API_JOINT_NAMES)
-    assert tree.get_visual_geometry_paths(TRUNK_LINK) == [f"/world/robot_x/visual_geometries/{TRUNK_LINK}/visual_0"]
+    trunk = f"/world/robot_x/visual_geometries/{TRUNK_LINK}/visual_0"
+    assert tree.get_visual_geometry_paths(TRUNK_LINK) == [trunk]
