@@ -321,6 +321,7 @@ def run(
         else:
             runner.run_realtime(duration_s, stop)
     finally:
+        log.info("inputs dropped: %s", transport.rejected_summary())
         transport.close()
     return 0
 

@@ -5,9 +5,11 @@ tick calls :meth:`Transport.drain`, which handles everything pending: LCM's
 own per-subscription receive queue drops *new* messages when it is full, so
 it must be emptied every tick. Nothing a peer sends can raise into the
 caller: a message that is shorter than its type needs, carries another
-type's fingerprint, does not decode, holds a non-finite number, or that a
-subscriber's validator refuses, is counted by reason in
-:attr:`Transport.rejected` and dropped.
+type's fingerprint, does not decode, holds a non-finite number, that a
+subscriber's validator refuses, or that contradicts a recent message (the
+same ``seq`` or time stamp with other content: a corrupted or forged copy, see
+:data:`SEQUENCE_FIELDS`), is counted by reason in :attr:`Transport.rejected`
+and dropped.
 
 URLs: ``udpm://239.255.76.67:7667?ttl=0`` between processes (inside the
 project's network namespace, see tools/netns and docs/lcm.md), ``memq://``
@@ -30,7 +32,7 @@ import struct
 import sys
 import tempfile
 import time
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from io import BytesIO
@@ -73,7 +75,26 @@ DECODE_ERROR = "decode_error"  # garbage: negative count, trailing bytes, bad st
 NON_FINITE = "non_finite"  # NaN or inf in a float field
 OUT_OF_RANGE = "out_of_range"  # the subscription's validator refused a value
 HANDLER_ERROR = "handler_error"  # a validator or on_message callback raised (a bug on our side)
-REASONS = (TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE, OUT_OF_RANGE, HANDLER_ERROR)
+INCONSISTENT = "inconsistent"  # the seq / time stamp of a recent message, other content
+REASONS = (TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE, OUT_OF_RANGE, HANDLER_ERROR, INCONSISTENT)
+
+# Fields that name one message of a sender (type name -> fields): a legitimate sender never
+# sends two *different* messages with the same value of any of them, so a message that
+# repeats a recent value with other content is a corrupted (bit-flipped) or forged copy and
+# is dropped as INCONSISTENT. An exact copy passes (the receiver judges repeats: lockstep
+# resends, reordered states). A single bit flip changes at most one of two fields, so every
+# flipped copy of a recent message is caught; a copy of an older one, or a message never
+# seen, is the receiver's to judge (docs/lcm.md). Values <= 0 are not keys (unset fields).
+SEQUENCE_FIELDS: dict[str, tuple[str, ...]] = {
+    "robot_state_t": ("seq", "utime"),
+    "robot_command_t": ("seq", "utime"),
+    "mocap_t": ("seq", "frame_number"),
+    "heightmap_t": ("seq", "utime"),
+    "operator_command_t": ("seq", "utime"),
+}
+# Recent values remembered per field [messages]: 1.28 s at 100 Hz, beyond the daemon's
+# 0.5 s reorder window (older copies are judged there as replays or a restarted robot).
+RECENT_KEYS = 128
 
 # Per-subscription LCM queue [messages]. Large so that a stall of a few
 # seconds at 100 Hz loses nothing (see the freshness caveat above).
@@ -85,20 +106,39 @@ MAX_EVENTS_PER_DRAIN = 10_000
 Validator = Callable[[Any], str | None]
 
 
+# Empty reads one decode may make: a variable array of N empty rows (heightmap_t with
+# ny = 0) is N reads of 0 bytes, which no packet bounds; nx = 2**31 - 1 would loop for
+# minutes and fill the memory. Far above any real message's count (a 4-row board list).
+MAX_EMPTY_READS = 1024
+
+
 class _Truncated(Exception):
     pass
 
 
+class _Absurd(Exception):
+    pass
+
+
 class _StrictReader(BytesIO):
-    """BytesIO whose ``read(n)`` fails on a short or negative read.
+    """BytesIO whose ``read(n)`` fails on a short or negative read, or on too many empty ones.
 
     The generated decoders read strings with ``buf.read(len)`` and never check
-    the length they got; this makes truncation inside a string detectable.
+    the length they got; this makes truncation inside a string detectable. They
+    also loop over a count from the packet, reading 0 bytes per row when the
+    inner size is 0: :data:`MAX_EMPTY_READS` bounds that loop.
     """
+
+    empty_reads = 0
 
     def read(self, n: int | None = -1) -> bytes:  # type: ignore[override]
         if n is None or n < 0:
             raise ValueError("negative length")
+        if n == 0:
+            self.empty_reads += 1
+            if self.empty_reads > MAX_EMPTY_READS:
+                raise _Absurd
+            return b""
         data = super().read(n)
         if len(data) != n:
             raise _Truncated
@@ -190,12 +230,14 @@ def decode(msg_type: type[M], data: bytes) -> tuple[M | None, str | None, str]:
         return None, TRUNCATED, f"{len(data)} bytes, no fingerprint"
     if data[:8] != info.fingerprint:
         return None, FINGERPRINT, f"fingerprint {data[:8].hex()} != {info.fingerprint.hex()}"
-    buf = _StrictReader(data) if info.has_strings else BytesIO(data)
+    buf = _StrictReader(data) if info.has_strings or info.count_fields else BytesIO(data)
     buf.seek(8)
     try:
         msg = msg_type._decode_one(buf)
     except _Truncated:
         return None, TRUNCATED, f"{len(data)} bytes"
+    except _Absurd:
+        return None, DECODE_ERROR, f"more than {MAX_EMPTY_READS} empty array rows (a forged count)"
     except struct.error as e:
         # "unpack requires a buffer of N bytes": ran off the end; anything else
         # (e.g. a negative count in a format) is garbage.
@@ -252,11 +294,38 @@ class Inbox(Generic[M]):
         return None if self.msg is None else now_ns - self.recv_ns
 
 
+class _Recent:
+    """The content digests of the last RECENT_KEYS messages by the value of each sequence field."""
+
+    __slots__ = ("fields", "seen", "order")
+
+    def __init__(self, fields: tuple[str, ...]):
+        self.fields = fields
+        self.seen: list[dict[int, int]] = [{} for _ in fields]
+        self.order: list[deque[int]] = [deque() for _ in fields]
+
+    def conflict(self, msg: Any, digest: int) -> str | None:
+        """The field whose value a recent message had with other content, else None (and
+        the message is remembered)."""
+        values = [getattr(msg, f) for f in self.fields]
+        for f, v, seen in zip(self.fields, values, self.seen, strict=True):
+            if v > 0 and seen.get(v, digest) != digest:
+                return f"{f} = {v}"
+        for v, seen, order in zip(values, self.seen, self.order, strict=True):
+            if v > 0 and v not in seen:
+                seen[v] = digest
+                order.append(v)
+                if len(order) > RECENT_KEYS:
+                    del seen[order.popleft()]
+        return None
+
+
 @dataclass
 class _Subscription:
     inbox: Inbox
     on_message: Callable[[Any], None] | None
     lcm_sub: Any = field(default=None, repr=False)
+    recent: _Recent | None = None
 
 
 class TransportOpenError(OSError):
@@ -344,7 +413,8 @@ class Transport:
         """
         _type_info(msg_type)  # fail at start-up, not on the first message, if not an LCM type
         inbox: Inbox[M] = Inbox(channel, msg_type, validator)
-        sub = _Subscription(inbox, on_message)
+        keys = SEQUENCE_FIELDS.get(msg_type.__name__)
+        sub = _Subscription(inbox, on_message, recent=_Recent(keys) if keys else None)
 
         def handler(_channel: str, data: bytes) -> None:
             self._handle(sub, data)
@@ -370,6 +440,11 @@ class Transport:
             if refused is not None:
                 self._reject(inbox.channel, OUT_OF_RANGE, str(refused))
                 return
+        if sub.recent is not None:
+            clash = sub.recent.conflict(msg, hash(data))
+            if clash is not None:
+                self._reject(inbox.channel, INCONSISTENT, f"{clash} already seen with other content")
+                return
         inbox.msg = msg
         inbox.recv_ns = self.clock_ns()
         inbox.count += 1
@@ -394,6 +469,13 @@ class Transport:
     def channels(self) -> list[str]:
         """Channels subscribed so far, in subscription order."""
         return [sub.inbox.channel for sub in self._subs]
+
+    def rejected_summary(self) -> str:
+        """The drops so far as one line, ``CHANNEL reason=count ...`` per channel; "none"."""
+        by_channel: dict[str, list[str]] = {}
+        for (channel, reason), n in sorted(self.rejected_by_channel.items()):
+            by_channel.setdefault(channel, []).append(f"{reason}={n}")
+        return "; ".join(f"{ch} {' '.join(parts)}" for ch, parts in by_channel.items()) or "none"
 
     @property
     def rejected_total(self) -> int:

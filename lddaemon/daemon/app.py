@@ -309,5 +309,7 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
         daemon._publish_command(time.monotonic_ns())
         daemon.close()
         log.info("stopped after %d ticks; safe command published", daemon.tick_count)
+        log.info("inputs dropped: %s; reordered states %d", tp.rejected_summary(),
+                 daemon.health.reordered_states)
         tp.close()
     return 0

@@ -181,7 +181,9 @@ def test_malformed_and_refused_commands_at_the_robot(rig):
     refused.k = [-5.0] * 12
     seq0 = refused.seq + REFUSED_SEQ_AHEAD
     for i in range(REFUSED_COUNT):
-        refused.seq = seq0 + i
+        # a sender's own seq and time stamp: a copy with the daemon's utime is dropped as
+        # inconsistent (transport.SEQUENCE_FIELDS) before the robot could refuse it
+        refused.seq, refused.utime = seq0 + i, time.monotonic_ns() // 1000
         rig.inject_robot.publish(transport.CH_COMMAND, refused)
         time.sleep(0.007)
     wait_until(lambda: any(s.status & RS.COMMAND_REFUSED for _, s in ls.states[m.states:]), 2.0,
@@ -234,7 +236,7 @@ def test_foreign_commands_with_a_higher_seq_do_not_lock_the_robot_out(rig):
     m = rig.mark()
     foreign = ldlcm.robot_command_t.decode(ls.commands[-1][1].encode())  # a posture hold
     for i in range(10):
-        foreign.seq = 10**9 + i
+        foreign.seq, foreign.utime = 10**9 + i, time.monotonic_ns() // 1000  # another host's clock
         rig.inject_robot.publish(transport.CH_COMMAND, foreign)
         time.sleep(0.01)
     wait_until(lambda: any(s.command_seq >= 10**9 for _, s in ls.states[m.states:]), 2.0,
