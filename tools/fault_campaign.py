@@ -21,7 +21,16 @@ reaction [ms], whether the robot fell (SIM_TRUTH ``fallen``), whether the
 daemon process survived, and whether and how the system recovered when the
 fault cleared (by itself, or by ``lddaemon ctl``). Each row also carries the
 expected reaction (docs/faults.md, the fault model) and a verdict: ``ok``,
-``BUG`` (a crash or a wrong reaction) or ``GAP`` (the fault is not detected).
+``BUG`` (a crash, a fall or a wrong reaction), ``GAP`` (not detected, or detected
+without the expected reaction) or ``ERROR`` (the injection did not happen). The cases
+only measure; ``judge`` (one function per kind of case, ``JUDGES``) derives "detected"
+and the verdict from the measurements, also when the tables are rendered again from a
+stored JSON:
+
+    .venv/bin/python tools/fault_campaign.py --table-from out/fault_campaign.json
+    .venv/bin/python tools/fault_campaign.py --update-doc out/fault_campaign.json   # docs/faults.md
+    tools/netns .venv/bin/python tools/fault_campaign.py --only 8 \
+        --merge docs/fault_campaign.json                     # re-run rows into a full campaign
 
 Times are host monotonic time measured in this process: injection = the
 instant this process signalled, cut the link or published the packet;
@@ -78,7 +87,15 @@ RECOVER_S = 10.0  # [s] allowed for recovery after the fault clears
 CONFIG_TIMEOUT_S = 60.0
 # [N m] the weak motors of 8c: standing needs ~0.2-0.4 N m at the knees and hips (2.7 kg on
 # four legs), so 0.15 cannot hold the robot up.
-WEAK_TORQUE_NM = 0.15  # [s] a process with a bad config must have exited by then
+WEAK_TORQUE_NM = 0.15
+# More mode changes than this while VICON is out is flapping (SAFE <-> STANDING_UP, bug F4):
+# one outage is SAFE, and back; 3 leaves room for one spontaneous SAFE of the loaded machine.
+MAX_OUTAGE_MODE_CHANGES = 3
+# [-] the flood (5f) may slow the loop to this fraction of its rate in the second before it
+# (the loaded machine alone moves the rate by ~10%; a loop stuck in drain drops far below).
+FLOOD_RATE_FRACTION = 0.8
+# [s] after the robot first reports UNDERVOLTAGE, for the daemon to show it and end the walk
+UNDERVOLTAGE_REACTION_S = 5.0
 
 
 @dataclass
@@ -102,6 +119,10 @@ class Result:
     verdict: str = ""
     notes: str = ""
     measured: dict = field(default_factory=dict)
+    # Which judge (JUDGES) derives ``detected`` and ``verdict`` from the measurements, and
+    # the facts it went by: the case functions measure, they never set a verdict.
+    kind: str = ""
+    why: str = ""
 
 
 # --- observation helpers ----------------------------------------------------------------------------
@@ -343,11 +364,10 @@ def f_baseline(c: Campaign) -> list[Result]:
             robot_freezes=frozen_truths_since(rig, m),
             max_state_age_ms=round(max(st.state_age_ms for _, st in sts), 1),
             relay_forwarded=dict(rig.relay.forwarded))
-        res.detected = None
+        res.kind = "baseline"
         res.detection = (f"{safe_entries} spontaneous SAFE entries, {res.measured['robot_freezes']} "
                          f"robot freezes, flags {','.join(res.measured['flags_seen']) or '-'}")
         res.daemon_survived = rig.daemon.alive()
-        res.verdict = "ok" if not res.fell else "BUG"
         res.notes = "calibration: what the loaded 2-core machine does without any injected fault"
         out.append(res)
     return out
@@ -355,13 +375,13 @@ def f_baseline(c: Campaign) -> list[Result]:
 
 def _stale_reaction(rig: Rig, m: Mark, res: Result, timeout_s: float = 5.0) -> None:
     hit = first_status(rig, m, lambda st: st.mode == S.SAFE and st.faults & S.STALE_STATE, timeout_s)
+    res.measured["safe_with_stale_state"] = hit is not None
     if hit is not None:
-        res.detected = True
         res.reaction_ms = ms_since(m, hit[0])
         res.detection = f"STALE_STATE, mode SAFE (state age {hit[1].state_age_ms:.0f} ms)"
         res.reaction = "first SAFE status"
     else:
-        res.detected = False
+        res.detection = "no SAFE status with STALE_STATE"
 
 
 def f_sim_pause(c: Campaign, case_id: str, phase: str, stall_s: float) -> Result:
@@ -383,12 +403,10 @@ def f_sim_pause(c: Campaign, case_id: str, phase: str, stall_s: float) -> Result
         res.measured["resumed_walking"] = hit is not None
     recover(rig, clear, res, walking=phase == "walking")
     common(res, rig, m, c)
+    res.kind = "stale_state"
     # The stopped simulator is the robot's clock too: the robot itself does not move meanwhile.
-    res.verdict = "ok" if res.detected and res.recovered and not res.fell and res.daemon_survived else "BUG"
-    if phase == "walking" and stall_s < 0.5 and not res.measured.get("resumed_walking"):
-        res.verdict, res.notes = "BUG", "a short stall did not resume the walk"
-    res.notes = res.notes or ("the simulator is the robot's clock: while it is stopped the robot does "
-                              "not move, so this tests the host side")
+    res.notes = ("the simulator is the robot's clock: while it is stopped the robot does "
+                 "not move, so this tests the host side")
     return res
 
 
@@ -411,7 +429,7 @@ def f_sim_kill(c: Campaign) -> Result:
     res.daemon_survived = rig.daemon.alive()
     res.measured["flags_seen"] = flags_since(rig, m)
     res.measured["modes"] = modes_since(rig, m)
-    res.verdict = "ok" if res.detected and res.recovered and res.daemon_survived else "BUG"
+    res.kind = "stale_state"
     c.close_rig()
     return res
 
@@ -440,29 +458,24 @@ def f_command_burst(c: Campaign, case_id: str, phase: str, burst_s: float) -> Re
     last_fwd = rig.relay.faults[transport.CH_COMMAND].last_before_cut_ns
     if frozen is not None and last_fwd:
         res.measured["frozen_ms_after_last_delivered_command"] = round((frozen[0] - last_fwd) / 1e6, 1)
+    res.measured["daemon_saw_frozen"] = daemon_saw is not None
+    res.measured["below_watchdog"] = below
     if below:
-        res.detected = None
         res.detection = ("robot froze: " + ("yes" if frozen else "no")
                          + ("; daemon showed ROBOT_FROZEN" if daemon_saw else ""))
     else:
-        res.detected = daemon_saw is not None
-        res.detection = ("ROBOT_FROZEN (robot_state_t FROZEN), mode unchanged" if res.detected
+        res.detection = ("ROBOT_FROZEN (robot_state_t FROZEN), mode unchanged" if daemon_saw
                          else "the daemon never showed ROBOT_FROZEN")
     recover(rig, clear, res, walking=phase == "walking")
     common(res, rig, m, c)
     res.measured["robot_freezes"] = frozen_truths_since(rig, m)
-    if below:
-        res.verdict = "ok" if frozen is None and not res.fell else "BUG"
-        if frozen is not None:
-            res.notes = "froze although the burst was shorter than the watchdog (load: see baseline)"
-    else:
-        res.verdict = "ok" if frozen and res.detected and res.recovered and not res.fell else "BUG"
-        if phase == "walking":
-            hit = first_status(rig, m, lambda st: st.mode == S.WALKING, 1.0,
-                               after=len(rig.listener.statuses) - 1)
-            res.measured["still_walking"] = hit is not None
-            res.notes = ("the daemon keeps running its walk plan while the robot is frozen (ROBOT_FROZEN "
-                         "is not a SAFE fault): on re-enable the references jump to where the plan is now")
+    res.kind = "command_burst"
+    if below and frozen is not None:
+        res.notes = "froze although the burst was shorter than the watchdog (load: see baseline)"
+    if not below and phase == "walking":
+        hit = first_status(rig, m, lambda st: st.mode == S.WALKING, 1.0,
+                           after=len(rig.listener.statuses) - 1)
+        res.measured["still_walking"] = hit is not None
     return res
 
 
@@ -495,11 +508,13 @@ def f_link_random(c: Campaign, case_id: str, direction: str, setting: str, value
         commands_from_an_older_state=backwards,
         late_packets=rig.listener.states[-1][1].late_packets if rig.listener.states else -1,
         still_walking=rig.listener.last_status().mode == S.WALKING)
+    res.measured["direction"] = direction
     if direction == "to_robot":
-        res.detected = "ROBOT_FROZEN" in res.measured["flags_seen"] if freezes else None
-        res.detection = f"{freezes} robot freezes, each shown as ROBOT_FROZEN" if freezes else "no freeze"
+        shown = "ROBOT_FROZEN" in res.measured["flags_seen"]
+        res.detection = ((f"{freezes} robot freezes, " + ("shown as ROBOT_FROZEN" if shown else
+                                                         "the daemon never showed ROBOT_FROZEN"))
+                         if freezes else "no freeze")
     else:
-        res.detected = safe_entries > 0 if safe_entries else None
         res.detection = (f"{safe_entries} SAFE entries (STALE_STATE), "
                          f"{res.measured['ticks_in_safe']} of {len(sts)} ticks in SAFE")
     if backwards:
@@ -508,7 +523,7 @@ def f_link_random(c: Campaign, case_id: str, direction: str, setting: str, value
     res.log_line = fault_line(daemon_log_since(rig, m))
     res.daemon_survived = rig.daemon.alive()
     recover(rig, time.monotonic_ns(), res, walking=True)
-    res.verdict = "ok" if not res.fell and res.daemon_survived and res.recovered else "BUG"
+    res.kind = "link_random"
     c.close_rig()
     return res
 
@@ -525,7 +540,7 @@ def f_state_burst(c: Campaign, case_id: str, phase: str, burst_s: float) -> Resu
     res.log_line = log_line(daemon_log_since(rig, m), "fault started", "STALE_STATE")
     recover(rig, clear, res, walking=phase == "walking")
     common(res, rig, m, c)
-    res.verdict = "ok" if res.detected and res.recovered and not res.fell else "BUG"
+    res.kind = "stale_state"
     return res
 
 
@@ -539,7 +554,7 @@ def f_mocap_cut(c: Campaign, case_id: str, phase: str, cut_s: float) -> Result:
     hit = first_status(rig, m, lambda st: st.faults & S.STALE_MOCAP and st.mode == S.SAFE, cut_s + 1.0)
     time.sleep(max(0.0, cut_s - (time.monotonic_ns() - m.t_ns) / NS))
     clear = time.monotonic_ns()
-    res.detected = hit is not None
+    res.measured["safe_with_stale_mocap"] = hit is not None
     if hit is not None:
         res.reaction_ms = ms_since(m, hit[0])
         res.reaction = "first SAFE status with STALE_MOCAP"
@@ -553,10 +568,9 @@ def f_mocap_cut(c: Campaign, case_id: str, phase: str, cut_s: float) -> Result:
     flips = sum(1 for (_, a), (_, b) in zip(during, during[1:], strict=False) if a.mode != b.mode)
     starts = daemon_log_since(rig, m).count("fault started: STALE_MOCAP")
     res.measured.update(mode_changes_during_outage=flips, stale_mocap_log_starts=starts)
-    res.detection = "STALE_MOCAP, mode SAFE" if res.detected else "-"
-    res.verdict = "ok" if res.detected and res.recovered and not res.fell else "BUG"
-    if flips > 3:
-        res.verdict = "BUG"
+    res.detection = "STALE_MOCAP, mode SAFE" if hit is not None else "no SAFE status with STALE_MOCAP"
+    res.kind = "mocap_cut"
+    if flips > MAX_OUTAGE_MODE_CHANGES:
         res.notes = (f"SAFE and STANDING_UP alternate every tick while VICON is out ({flips} mode changes, "
                      f"{starts} 'fault started: STALE_MOCAP' lines): STALE_MOCAP is only checked in "
                      "STANDING_UP/BALANCING/WALKING/STOPPING (health.py), so in SAFE it clears, the "
@@ -588,7 +602,7 @@ def f_mocap_stale(c: Campaign, phase: str = "standing", stale_s: float = 1.0) ->
         time.sleep(0.001)
     clear = time.monotonic_ns()
     hit = first_status(rig, m, lambda st: st.faults & S.STALE_MOCAP, 0.1)
-    res.detected = hit is not None
+    res.measured["stale_mocap_flag"] = hit is not None
     res.measured["stale_frames_sent"] = age["n"]
     if hit is not None:
         res.reaction_ms = ms_since(m, hit[0])
@@ -599,8 +613,8 @@ def f_mocap_stale(c: Campaign, phase: str = "standing", stale_s: float = 1.0) ->
     res.log_line = log_line(daemon_log_since(rig, m), "STALE_MOCAP")
     recover(rig, clear, res)
     common(res, rig, m, c)
-    res.verdict = "ok" if res.detected else "GAP"
-    if not res.detected:
+    res.kind = "mocap_stale"
+    if hit is None:
         res.notes = ("the mocap age the daemon checks runs from the *arrival* of the newest frame, also "
                      "when that frame says the trunk was not seen (trunk_age > 0; health.py sets "
                      "mocap_recv_ns for every new frame number); the estimator ignores those frames, "
@@ -729,7 +743,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
     res.measured["fell_before_limp"] = any(tr.fallen for tr, n in zip(truths[j_inject:], truth_at[j_inject:],
                                                                       strict=True) if n <= i_limp)
     res.daemon_survived = True  # same process: an exception would have ended the run
-    res.detected = "BAD_INPUT" in seen
+    res.kind = "vicon_jump"
     period_ms = cfgs.daemon.period_s * 1e3
     fall_hit = next((s for s in after if s.faults & S.FALL), None)
     safe_hit = next((s for s in after if s.mode == S.SAFE), None)
@@ -741,7 +755,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
         res.reaction = "SAFE (ticks x 10 ms)"
     log = "\n".join(records.lines[n_log:])
     res.log_line = log_line(log, "fault started", "FALL") or fault_line(log)
-    res.detection = ("BAD_INPUT" if res.detected else
+    res.detection = ("BAD_INPUT" if "BAD_INPUT" in seen else
                      f"not as bad input; flags {','.join(seen) or '-'}; modes {res.measured['modes']}")
     end = after[-1]
     res.measured["mode_at_end"] = end.mode_name
@@ -755,20 +769,6 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
                         f"{end.mode_name} {t - t_reset:.1f} s after it")
     else:
         res.recovery = f"no: {end.mode_name} even {reset_s:.0f} s after `ctl reset`"
-    if "FALL" in seen and not res.measured["fell_before_limp"]:
-        res.verdict = "BUG"
-        res.notes = ("the corrupted frame(s) latched a false FALL (the robot was up): SAFE, then LIMP "
-                     "after 3 s" + (", and going limp is what put it on the ground" if res.fell else "")
-                     + "; `lddaemon ctl reset` needed. No outlier check on VICON poses: the estimator "
-                     "turns its attitude 20% of the way towards any fresh pose (orientation_gain)")
-    elif res.fell:
-        res.verdict = "BUG"
-        res.notes = "the corrupted frame(s) made the robot fall"
-    elif not res.detected:
-        res.verdict = "GAP"
-        res.notes = "accepted as a valid pose: no plausibility check against the previous frame"
-    else:
-        res.verdict = "ok"
     return res
 
 
@@ -823,6 +823,7 @@ def f_malformed(c: Campaign) -> list[Result]:
                     # as the flag clears with the next accepted command (see 8b)
                     for i in range(10):  # 7 ms apart: each at another phase of the 10 ms cycle
                         msg.seq = rig.listener.commands[-1][1].seq + 1000 + i
+                        msg.utime = time.monotonic_ns() // 1000  # a sender's own time stamps
                         rig.inject_robot.publish(ch, msg)
                         time.sleep(0.007)
                 else:
@@ -872,7 +873,7 @@ def f_malformed(c: Campaign) -> list[Result]:
                       "counted in rejected_messages by reason, BAD_INPUT for one tick, logged once per "
                       "reason, mode unchanged, 100 Hz"))
         res.measured["kinds"] = rows
-        res.detected = counted == len(rows)
+        res.kind = "malformed"
         res.detection = (f"{counted}/{len(rows)} counted"
                          + ("" if ch == transport.CH_COMMAND else
                             f", BAD_INPUT {sum(bool(r.get('bad_input_flag')) for r in rows)}/{len(rows)}"))
@@ -889,14 +890,8 @@ def f_malformed(c: Campaign) -> list[Result]:
         rates = [r["tick_rate_hz"] for r in rows if "tick_rate_hz" in r]
         if rates:
             res.measured["tick_rate_hz_min"] = min(rates)
-        bad = [r["kind"] for r in rows if not r["counted"] or r.get("safe_from_bad_input")]
-        res.verdict = "ok" if not bad and not res.fell and res.daemon_survived else "BUG"
-        if bad:
-            res.notes = f"not handled as expected: {bad}"
         if ch == transport.CH_COMMAND:
-            res.notes = (res.notes + "; " if res.notes else "") + (
-                "the daemon cannot see these (it does not subscribe LD_COMMAND); out-of-range set points "
-                "(q_d beyond the joint limits) are not refused by the robot")
+            res.notes = "the daemon cannot see these (it does not subscribe LD_COMMAND)"
         out.append(res)
     # A flood: the control loop must keep its rate.
     res = Result("5f", "flood: 3000 garbage packets on LD_STATE within ~0.3 s", "standing", "udpm",
@@ -918,14 +913,11 @@ def f_malformed(c: Campaign) -> list[Result]:
                         tick_rate_hz_before=round(rate_before, 1),
                         flood_s=round((t_done - m.t_ns) / NS, 2),
                         lost_by_the_socket=3000 - counted)
-    res.detected = counted > 0
+    res.kind = "flood"
     res.detection = f"{counted} of 3000 counted (BAD_INPUT)"
     common(res, rig, m, c)
     res.recovered = True
     res.recovery = "nothing to recover"
-    # The loaded machine alone moves the rate: compare with the second before the flood.
-    res.verdict = ("ok" if res.measured["tick_rate_hz"] >= 0.8 * rate_before and res.daemon_survived
-                   else "BUG")
     if counted < 3000:
         res.notes = "packets the kernel or LCM queue dropped before the daemon read them are not counted"
     out.append(res)
@@ -965,18 +957,16 @@ def f_foreign_limp(c: Campaign) -> Result:
                if "dropping message" in ln]
     if dropped:
         res.measured["daemon_dropped"] = dropped
-    res.detected = "FOREIGN_COMMAND" in flags  # robot_state_t.command_seq names a seq never sent
+    res.kind = "foreign_command"  # detected: robot_state_t.command_seq names a seq never sent
     res.detection = (f"flags seen: {','.join(flags) or '-'}"
                      + (" (the lock-out froze the robot)" if frozen else ""))
     res.log_line = fault_line(daemon_log_since(rig, m))
     recover(rig, clear, res)
     common(res, rig, m, c)
-    res.verdict = ("ok" if res.detected else "GAP") if res.recovered else "BUG"
-    res.notes = ("the robot obeyed the foreign commands (went limp for 0.5 s); afterwards it dropped the "
-                 "daemon's commands as late packets (their seq is lower), froze after 50 ms, and came "
-                 "back through the daemon's re-enable (before the fix in sim_robot/servo.py it stayed "
-                 "FROZEN for good). The daemon reports FOREIGN_COMMAND while the robot applies a seq "
-                 "it never sent; it cannot stop another host from commanding the robot")
+    res.notes = (("the robot applied the foreign commands" if foreign is not None else
+                  "the robot did not apply the foreign commands")
+                 + ("; it froze afterwards (the daemon's commands were late: lower seq)" if frozen else "")
+                 + "; the daemon cannot stop another host from commanding the robot")
     return res
 
 
@@ -995,26 +985,35 @@ def f_second_daemon(c: Campaign, workdir: Path) -> Result:
     finally:
         rc = second.stop()
     time.sleep(0.5)
+    # Did either daemon notice the other? Its own log names the fault it raised (the two
+    # LD_STATUS streams interleave and cannot be told apart).
+    first_line = log_line(daemon_log_since(rig, m), "fault started", "FOREIGN_COMMAND")
+    second_line = log_line(second.log_text(), "fault started", "FOREIGN_COMMAND")
     late1 = rig.listener.states[-1][1].late_packets
     seqs = [cmd.seq for _, cmd in rig.listener.commands[m.commands:]]
     backwards = sum(1 for a, b in zip(seqs, seqs[1:], strict=False) if b < a)
     res.measured.update(late_packets=late1 - late0, second_exit_code=rc, command_seq_went_back=backwards,
                         second_log_tail=[ln[:160] for ln in second.log_text().splitlines()[-3:]])
-    res.detected = False
-    res.detection = (f"by neither daemon; the robot dropped {late1 - late0} commands as late (the "
-                     f"second daemon's seq is lower)")
-    res.log_line = fault_line(daemon_log_since(rig, m))
+    noticed = {}
+    if first_line:
+        noticed["first daemon"] = first_line
+    if second_line:
+        noticed["second daemon"] = second_line
+    res.measured["noticed_by"] = noticed
+    res.kind = "second_daemon"
+    res.detection = ("; ".join(f"{who}: {line.rsplit(': ', 1)[-1]}" for who, line in noticed.items())
+                     or "by neither daemon") + (f"; the robot dropped {late1 - late0} commands as late"
+                                                if late1 > late0 else "")
+    res.log_line = first_line or second_line
     common(res, rig, m, c)
     # Both daemons publish LD_STATUS and nothing in it says which one sent it: their statuses
     # interleave (so would `lddaemon ctl status`), and the mode sequence mixes the two.
     res.measured["modes"] = (f"two daemons' statuses interleave on LD_STATUS (no sender field): "
                              f"{mode_changes_since(rig, m)} apparent mode changes")
     recover(rig, time.monotonic_ns(), res)
-    res.verdict = "GAP" if res.recovered and not res.fell else "BUG"
-    res.notes = ("harmless only because the first daemon's seq is ahead: the second one's commands are all "
-                 "dropped as late. Had the first one been restarted more recently, the robot would obey "
-                 "the other host. Neither daemon subscribes LD_COMMAND, so neither can see the other; "
-                 "their LD_STATUS streams interleave with nothing to tell them apart")
+    res.notes = ("the two LD_STATUS streams interleave with nothing to tell them apart (no sender id)"
+                 + ("; the robot dropped the second daemon's commands as late (its seq is lower)"
+                    if late1 > late0 else ""))
     return res
 
 
@@ -1034,7 +1033,7 @@ def f_daemon_kill(c: Campaign, case_id: str, phase: str) -> Result:
         # The relay's last forwarded command is the last one the robot got.
         res.measured["frozen_ms_after_last_delivered_command"] = round(
             (frozen[0] - rig.relay.last_forward_ns[transport.CH_COMMAND]) / 1e6, 1)
-    res.detected = frozen is not None
+    res.measured["robot_froze"] = frozen is not None
     res.detection = "robot watchdog: FROZEN | WATCHDOG" if frozen else "robot never froze"
     time.sleep(1.0)
     res.fell = fell_since(rig, m)
@@ -1051,7 +1050,7 @@ def f_daemon_kill(c: Campaign, case_id: str, phase: str) -> Result:
     res.fell = res.fell or fell_since(rig, m2)
     res.daemon_survived = None  # killed on purpose
     res.measured["flags_seen_after_restart"] = flags_since(rig, m2)
-    res.verdict = "ok" if res.detected and res.recovered and reen else "BUG"
+    res.kind = "daemon_killed"
     if reen is None:
         res.notes = ("the robot stayed FROZEN: the restarted daemon's seq starts at 1 and the robot "
                      "dropped every command as late")
@@ -1069,17 +1068,18 @@ def f_daemon_stall(c: Campaign) -> Result:
     rig.daemon.send(signal.SIGCONT)
     clear = time.monotonic_ns()
     frozen = first_truth(rig, m, lambda tr: tr.frozen, 2.0)
-    res.detected = frozen is not None
+    res.measured["robot_froze"] = frozen is not None
     if frozen:
         res.reaction_ms = ms_since(m, frozen[0])
         res.reaction = "robot FROZEN (SIM_TRUTH)"
     saw = first_status(rig, m, lambda st: st.faults & S.ROBOT_FROZEN, 2.0)
+    res.measured["daemon_saw_frozen"] = saw is not None
     res.detection = ("robot watchdog; daemon then shows ROBOT_FROZEN" if saw else
                      "robot watchdog; daemon never showed ROBOT_FROZEN")
     res.log_line = log_line(daemon_log_since(rig, m), "fault started", "ROBOT_FROZEN")
     recover(rig, clear, res, walking=True)
     common(res, rig, m, c)
-    res.verdict = "ok" if res.detected and res.recovered and not res.fell else "BUG"
+    res.kind = "daemon_stalled"
     return res
 
 
@@ -1093,20 +1093,39 @@ def f_undervoltage(c: Campaign) -> Result:
                     fresh=True)
     m = rig.mark()
     hit = first_state(rig, Mark(0, 0, 0, 0, 0, 0, 0), lambda s: s.status & RS.UNDERVOLTAGE, 10.0)
-    time.sleep(2.0)
+    res.measured["undervoltage_reported"] = hit is not None
+    if hit is not None:
+        # From the first state with the flag: the daemon's fault, and whether the walk ended.
+        i0 = next((i for i, (t, _) in enumerate(rig.listener.statuses) if t >= hit[0]),
+                  len(rig.listener.statuses))
+        shown = first_status(rig, m, lambda st: st.faults & S.ROBOT_UNDERVOLTAGE, UNDERVOLTAGE_REACTION_S,
+                             after=i0)
+        ended = first_status(rig, m, lambda st: st.mode in (S.STOPPING, S.SITTING, S.LIMP),
+                             UNDERVOLTAGE_REACTION_S, after=i0)
+        res.measured["daemon_showed_undervoltage"] = shown is not None
+        res.measured["walk_ended"] = ended is not None
+        if shown is not None:
+            res.reaction_ms = round((shown[0] - hit[0]) / 1e6, 1)
+            res.reaction = "ROBOT_UNDERVOLTAGE in LD_STATUS, from the first robot state with the flag"
+        if ended is not None:
+            res.measured["walk_ended_ms"] = round((ended[0] - hit[0]) / 1e6, 1)
+            res.measured["mode_after"] = ended[1].mode_name
     st = rig.listener.last_status()
-    res.measured.update(undervoltage_reported=hit is not None,
-                        battery_voltage=round(rig.listener.states[-1][1].battery_voltage, 3),
+    res.measured.update(battery_voltage=round(rig.listener.states[-1][1].battery_voltage, 3),
                         daemon_mode=st.mode_name, daemon_faults=st.fault_names)
-    res.detected = False
-    res.detection = ("robot sets UNDERVOLTAGE; the daemon shows nothing (no fault bit, mode "
-                     f"{st.mode_name})" if hit else "robot never reported UNDERVOLTAGE")
+    if hit is None:
+        res.detection = "the robot never reported UNDERVOLTAGE (the injection failed)"
+    else:
+        res.detection = ("ROBOT_UNDERVOLTAGE" if res.measured["daemon_showed_undervoltage"]
+                         else "no ROBOT_UNDERVOLTAGE in the daemon's status") + (
+            f"; mode {res.measured['mode_after']}" if res.measured["walk_ended"]
+            else f"; the walk went on (mode {st.mode_name})")
+    # the whole log: the battery may have crossed the threshold before the mark
+    res.log_line = log_line(rig.daemon.log_text(), "fault started", "ROBOT_UNDERVOLTAGE")
     common(res, rig, m, c)
     res.recovered = None
     res.recovery = "n/a (the battery does not recover)"
-    res.verdict = "GAP"
-    res.notes = ("robot_state_t.status is read only for FROZEN; UNDERVOLTAGE, KILLSWITCH and "
-                 "COMMAND_REFUSED are ignored (health.py), daemon_status_t has no bit for them")
+    res.kind = "undervoltage"
     c.close_rig()
     return res
 
@@ -1124,7 +1143,9 @@ def f_command_refused(c: Campaign) -> Result:
     # is sampled in between. One refusal alone is often never reported; send ten.
     shown = 0
     for i in range(10):
-        msg.seq = seq0 + i
+        # a sender's own seq and time stamp (a copy of the daemon's utime with other content is
+        # dropped as inconsistent before the robot sees it: transport.SEQUENCE_FIELDS)
+        msg.seq, msg.utime = seq0 + i, time.monotonic_ns() // 1000
         n = len(rig.listener.states)
         rig.inject_robot.publish(transport.CH_COMMAND, msg)
         time.sleep(0.037)  # not a multiple of the 10 ms cycle: each refusal at another phase
@@ -1132,20 +1153,21 @@ def f_command_refused(c: Campaign) -> Result:
     res.measured["refusals_sent"], res.measured["refusals_seen_in_a_state"] = 10, shown
     hit = first_state(rig, m, lambda s: s.status & RS.COMMAND_REFUSED, 1.0)
     time.sleep(0.3)
+    res.measured["robot_refused"] = hit is not None
     if hit:
         res.reaction_ms = ms_since(m, hit[0])
         res.reaction = "COMMAND_REFUSED in robot_state_t"
-    res.detected = False
     flags = flags_since(rig, m)
+    res.measured["daemon_statuses_with_refused"] = sum(
+        1 for _, st in rig.statuses_since(m) if st.faults & S.ROBOT_REFUSED)
     res.detection = (f"robot sets COMMAND_REFUSED; daemon flags: {','.join(flags) or '-'}" if hit
-                     else "the robot did not refuse it")
+                     else "the robot did not refuse it (the injection failed)")
+    res.log_line = log_line(daemon_log_since(rig, m), "fault started", "ROBOT_REFUSED")
     common(res, rig, m, c)
     res.recovered = True
     res.recovery = "automatic: the daemon's next command is accepted"
-    res.verdict = "GAP"
-    res.notes = ("a refused command is harmless here (the previous one stays in force), but a daemon "
-                 "bug producing refused commands would go unnoticed until the robot freezes 50 ms later. "
-                 f"Only {shown} of 10 refusals showed in a robot state at all (the flag clears with the "
+    res.kind = "command_refused"
+    res.notes = (f"{shown} of 10 refusals showed in a robot state at all (the flag clears with the "
                  "next accepted command)")
     return res
 
@@ -1170,20 +1192,28 @@ def f_weak_motors(c: Campaign, workdir: Path) -> Result:
         lim = sum(1 for _, s in sts if any(f & RS.AT_MOTION_LIMIT for f in s.joint_flags))
         st = rig.listener.last_status()
         tr = rig.listener.last_truth()
-        res.measured.update(states=len(sts), states_with_torque_saturated=sat,
-                            states_with_motion_limit=lim, trunk_z_m=round(tr.qpos[2], 3),
-                            daemon_mode=st.mode_name)
-        res.detected = False
+        statuses = rig.statuses_since(m)
+        # What the daemon said meanwhile: a fault beyond the loaded machine's DEADLINE, or a
+        # mode other than the healthy ones, is the daemon not claiming a healthy robot.
+        ignore = S.DEADLINE
+        res.measured.update(
+            states=len(sts), states_with_torque_saturated=sat, states_with_motion_limit=lim,
+            trunk_z_m=round(tr.qpos[2], 3), daemon_mode=st.mode_name, daemon_faults=st.fault_names,
+            daemon_statuses=len(statuses),
+            daemon_statuses_flagging=sum(1 for _, x in statuses if x.faults & ~ignore
+                                         or x.mode not in HEALTHY_MODES),
+            daemon_statuses_naming_saturation=sum(1 for _, x in statuses if "SATURAT" in x.fault_names))
         res.detection = (f"robot flags TORQUE_SATURATED in {sat}/{len(sts)} states; the daemon: mode "
-                         f"{st.mode_name}, faults {st.fault_names or '-'}")
+                         f"{st.mode_name}, faults {st.fault_names or '-'} (flagging in "
+                         f"{res.measured['daemon_statuses_flagging']}/{len(statuses)} statuses)")
         res.fell = bool(tr.fallen)
         res.daemon_survived = rig.daemon.alive()
         res.measured["flags_seen"] = flags_since(rig, m)
+        res.log_line = fault_line(rig.daemon.log_text(m.daemon_log))
         res.recovered = None
         res.recovery = "n/a"
-        res.verdict = "GAP"
-        res.notes = (f"the trunk is at {tr.qpos[2]:.3f} m (standing: ~0.12 m); joint_flags are not read "
-                     "by the daemon: it reports BALANCING for a robot that could not stand up")
+        res.kind = "weak_motors"
+        res.notes = f"the trunk is at {tr.qpos[2]:.3f} m (standing: ~0.12 m)"
     finally:
         rig.close()
     return res
@@ -1240,17 +1270,15 @@ def f_config_startup(c: Campaign, workdir: Path) -> list[Result]:
         error = next((ln for ln in lines if all(n in ln for n in needles)), "")
         res = Result(cid, f"bad config at start-up: {what}", "start-up", "process (no robot)",
                      "exit code 2 at once, one error line naming the file and the key")
-        res.detected = bool(error)
         res.log_line = (error.split(" ", 1)[1] if error[:4].isdigit() else error)[:300]
         res.detection = f"exit code {rc}"
         res.measured.update(exit_code=rc, traceback="Traceback" in text, output_lines=len(lines),
-                            exit_s=round(time.monotonic() - t0, 2))
+                            exit_s=round(time.monotonic() - t0, 2), error_names_file_and_key=bool(error))
         res.daemon_survived = None
         res.recovered = None
         res.recovery = "n/a (fix the file)"
-        ok = rc == 2 and error and "Traceback" not in text
-        res.verdict = "ok" if ok else "BUG"
-        if not ok:
+        res.kind = "config_startup"
+        if not (rc == 2 and error and "Traceback" not in text):
             res.notes = (f"exit code {rc}{', a Python traceback' if 'Traceback' in text else ''}; "
                          f"last line: {lines[-1][:200] if lines else ''}")
         out.append(res)
@@ -1282,7 +1310,8 @@ def f_config_reload(c: Campaign, workdir: Path) -> Result:
         get = rig.request(Op.GET_PARAM, "k_F")
         time.sleep(0.5)
         sts = rig.statuses_since(m)
-        res.detected = bool(line) and "reload_daemon.yaml" in line and "period_s" in line
+        res.measured["refusal_names_file_and_key"] = (bool(line) and "reload_daemon.yaml" in line
+                                                      and "period_s" in line)
         res.log_line = line
         res.measured.update(k_F_before=set_reply.value if set_reply else None,
                             k_F_after=get.value if get else None,
@@ -1298,12 +1327,12 @@ def f_config_reload(c: Campaign, workdir: Path) -> Result:
             res.measured["k_F_after_good_reload"] = again.value if again else None
         except TimeoutError:
             res.measured["k_F_after_good_reload"] = None
-        res.detection = "reload refused (log)" if res.detected else "no refusal logged"
+        res.detection = "reload refused (log)" if line else "no refusal logged"
         common(res, rig, m, c)
-        kept = res.measured["k_F_after"] == 0.2
+        res.measured["old_config_kept"] = res.measured["k_F_after"] == 0.2
         res.recovered = True
         res.recovery = "nothing to recover: kept running on the old config"
-        res.verdict = "ok" if res.detected and kept and res.daemon_survived else "BUG"
+        res.kind = "config_reload"
         res.notes = ("old config kept: k_F set to 0.2 by ctl stayed 0.2 through the refused reload "
                      f"(a good reload then set it to the file's "
                      f"{res.measured['k_F_after_good_reload']})")
@@ -1344,26 +1373,18 @@ def f_walk_again(c: Campaign) -> Result:
     err = next((ln for ln in text.splitlines() if "Error" in ln and not ln.startswith(" ")), "")
     res.log_line = err.strip()
     frozen = first_truth(rig, m, lambda tr: tr.frozen, 1.0)
+    res.kind = "walk_again"
     if not alive:
-        res.detected = False
         res.detection = f"the daemon process died (exit code {rig.daemon.returncode})"
         if frozen:
             res.reaction_ms = ms_since(m, frozen[0])
             res.reaction = "robot FROZEN (its watchdog: the daemon is gone)"
         res.recovered = False
         res.recovery = "no: restart the daemon"
-        res.verdict = "BUG"
-        res.notes = ("START after STOP: `_request_plan` sets `plan = None` but leaves `plan_ref` of the last "
-                     "walk, the plan is made in the worker thread (not done within the tick in real time), "
-                     "and `publish_status` calls `self.plan.phase_at` -> AttributeError outside the tick's "
-                     "try/except -> the process exits (app.py). Lockstep never shows it: it waits for the "
-                     "plan")
     else:
-        res.detected = None
         res.detection = "walking again" if walking else "not walking again"
         res.recovered = True
         res.recovery = "-"
-        res.verdict = "ok" if walking else "BUG"
     res.fell = fell_since(rig, m)
     res.measured["flags_seen"] = flags_since(rig, m)
     c.close_rig()
@@ -1408,6 +1429,217 @@ def catalogue(c: Campaign, workdir: Path) -> list[tuple[str, str, Callable[[], l
     ]
 
 
+# --- verdicts: derived from the measurements, never set by a case ----------------------------------
+#
+# Each case measures (Result fields fell / daemon_survived / recovered and ``measured``) and
+# names its judge in ``kind``; ``judge`` derives ``detected`` and the verdict from those alone,
+# both when the campaign runs and when a table is rendered from a stored JSON
+# (tests/tools/test_fault_campaign_tool.py re-judges the committed rows). Verdicts:
+# ok: the expected reaction; BUG: a crash, a fall or a wrong reaction; GAP: not detected, or
+# detected without the expected reaction, although it could be; ERROR: the injection itself
+# did not happen (or the campaign failed), nothing to judge.
+
+Judgement = tuple[bool | None, str, str]  # detected, verdict, why
+
+
+def _why(**facts) -> str:
+    return ", ".join(f"{k}={v}" for k, v in facts.items())
+
+
+def _healthy_after(r: Result) -> list[str]:
+    """What is wrong after the fault: the facts that make a BUG in every judge below."""
+    bad = []
+    if r.fell:
+        bad.append("fell")
+    if r.daemon_survived is False:
+        bad.append("daemon died")
+    if r.recovered is False:
+        bad.append("not recovered")
+    return bad
+
+
+def _judge_simple(r: Result, detected: bool | None, also_bad: list[str] = (), gap_if_undetected=False
+                  ) -> Judgement:
+    bad = _healthy_after(r) + list(also_bad)
+    if detected is False and not bad and gap_if_undetected:
+        return False, "GAP", "not detected"
+    if detected is False:
+        bad.insert(0, "not detected")
+    return detected, ("BUG" if bad else "ok"), ", ".join(bad) or "as expected"
+
+
+def _j_baseline(r: Result) -> Judgement:
+    return None, ("BUG" if r.fell or r.daemon_survived is False else "ok"), _why(fell=r.fell)
+
+
+def _j_stale_state(r: Result) -> Judgement:
+    m = r.measured
+    extra = ["a short stall did not resume the walk"] if m.get("resumed_walking") is False else []
+    return _judge_simple(r, bool(m["safe_with_stale_state"]), extra)
+
+
+def _j_command_burst(r: Result) -> Judgement:
+    m = r.measured
+    if m["below_watchdog"]:
+        bad = (["robot froze"] if m["robot_frozen"] else []) + (["fell"] if r.fell else [])
+        return None, ("BUG" if bad else "ok"), ", ".join(bad) or "no freeze"
+    extra = [] if m["robot_frozen"] else ["robot never froze"]
+    return _judge_simple(r, bool(m["daemon_saw_frozen"]), extra)
+
+
+def _j_link_random(r: Result) -> Judgement:
+    m = r.measured
+    if m["direction"] == "to_robot":
+        detected = ("ROBOT_FROZEN" in m["flags_seen"]) if m["robot_freezes"] else None
+    else:
+        detected = True if m["safe_entries"] else None
+    return _judge_simple(r, detected)
+
+
+def _j_mocap_cut(r: Result) -> Judgement:
+    flips = r.measured["mode_changes_during_outage"]
+    extra = [f"{flips} mode changes during the outage"] if flips > MAX_OUTAGE_MODE_CHANGES else []
+    return _judge_simple(r, bool(r.measured["safe_with_stale_mocap"]), extra)
+
+
+def _j_mocap_stale(r: Result) -> Judgement:
+    return _judge_simple(r, bool(r.measured["stale_mocap_flag"]), gap_if_undetected=True)
+
+
+def _j_vicon_jump(r: Result) -> Judgement:
+    m = r.measured
+    seen = m["flags_seen"]
+    detected = "BAD_INPUT" in seen
+    if "FALL" in seen and not m["fell_before_limp"]:
+        return detected, "BUG", "a false FALL latched (the robot was up)"
+    return _judge_simple(r, detected, gap_if_undetected=True)
+
+
+def _j_malformed(r: Result) -> Judgement:
+    rows = r.measured["kinds"]
+    bad = [x["kind"] for x in rows if not x["counted"] or x.get("safe_from_bad_input")]
+    detected = all(x["counted"] for x in rows)
+    extra = [f"not handled as expected: {bad}"] if bad else []
+    return _judge_simple(r, detected, extra)
+
+
+def _j_flood(r: Result) -> Judgement:
+    m = r.measured
+    slow = m["tick_rate_hz"] < FLOOD_RATE_FRACTION * m["tick_rate_hz_before"]
+    extra = [f"loop {m['tick_rate_hz']} Hz < {FLOOD_RATE_FRACTION} x {m['tick_rate_hz_before']} Hz"
+             ] if slow else []
+    return _judge_simple(r, m["counted"] > 0, extra)
+
+
+def _j_foreign_command(r: Result) -> Judgement:
+    # Judged on the daemon's side: the foreign LIMP commands are obeyed by the robot (nothing
+    # on the robot's side refuses another host yet), so a fall is their effect, not a reaction.
+    detected = "FOREIGN_COMMAND" in r.measured["flags_seen"]
+    bad = [x for x in _healthy_after(r) if x != "fell"]
+    fell = "; the robot fell (it obeyed the foreign LIMP)" if r.fell else ""
+    if bad:
+        return detected, "BUG", ", ".join(bad) + fell
+    return detected, ("ok" if detected else "GAP"), ("detected" if detected else "not detected") + fell
+
+
+def _j_second_daemon(r: Result) -> Judgement:
+    return _judge_simple(r, bool(r.measured["noticed_by"]), gap_if_undetected=True)
+
+
+def _j_daemon_killed(r: Result) -> Judgement:
+    m = r.measured
+    extra = [] if m["reenabled_ms_after_restart"] is not None else ["never re-enabled"]
+    return _judge_simple(r, bool(m["robot_froze"]), extra)
+
+
+def _j_daemon_stalled(r: Result) -> Judgement:
+    return _judge_simple(r, bool(r.measured["robot_froze"]))
+
+
+def _j_undervoltage(r: Result) -> Judgement:
+    m = r.measured
+    if not m["undervoltage_reported"]:
+        return None, "ERROR", "the robot never reported UNDERVOLTAGE"
+    detected = bool(m["daemon_showed_undervoltage"])
+    bad = _healthy_after(r)
+    if bad:
+        return detected, "BUG", ", ".join(bad)
+    if not detected:
+        return False, "GAP", "not detected"
+    if not m["walk_ended"]:
+        return True, "GAP", "shown, but the walk went on (no reaction)"
+    return True, "ok", "shown and the walk ended"
+
+
+def _j_command_refused(r: Result) -> Judgement:
+    m = r.measured
+    if not m["robot_refused"]:
+        return None, "ERROR", "the robot never refused"
+    return _judge_simple(r, "ROBOT_REFUSED" in m["flags_seen"] or m["daemon_statuses_with_refused"] > 0,
+                         gap_if_undetected=True)
+
+
+def _j_weak_motors(r: Result) -> Judgement:
+    m = r.measured
+    if not m["states_with_torque_saturated"]:
+        return None, "ERROR", "the robot never flagged TORQUE_SATURATED"
+    detected, verdict, why = _judge_simple(r, m["daemon_statuses_flagging"] > 0, gap_if_undetected=True)
+    if verdict == "ok" and not m["daemon_statuses_naming_saturation"]:
+        return detected, "GAP", "the daemon does not claim a healthy robot, but shows no saturation"
+    return detected, verdict, why
+
+
+def _j_config_startup(r: Result) -> Judgement:
+    m = r.measured
+    bad = ([f"exit code {m['exit_code']}"] if m["exit_code"] != 2 else []) + (
+        ["a traceback"] if m["traceback"] else [])
+    detected = bool(m["error_names_file_and_key"])
+    if not detected:
+        bad.append("no line naming the file and the key")
+    return detected, ("BUG" if bad else "ok"), ", ".join(bad) or "as expected"
+
+
+def _j_config_reload(r: Result) -> Judgement:
+    m = r.measured
+    extra = [] if m["old_config_kept"] else ["the old config was not kept"]
+    return _judge_simple(r, bool(m["refusal_names_file_and_key"]), extra)
+
+
+def _j_walk_again(r: Result) -> Judgement:
+    if r.daemon_survived is False:
+        return False, "BUG", "daemon died"
+    return None, ("ok" if r.measured["walking_again"] and not r.fell else "BUG"), _why(
+        walking_again=r.measured["walking_again"], fell=r.fell)
+
+
+def _j_error(r: Result) -> Judgement:
+    return None, "ERROR", r.notes[:120]
+
+
+JUDGES: dict[str, Callable[[Result], Judgement]] = {
+    "baseline": _j_baseline, "stale_state": _j_stale_state, "command_burst": _j_command_burst,
+    "link_random": _j_link_random, "mocap_cut": _j_mocap_cut, "mocap_stale": _j_mocap_stale,
+    "vicon_jump": _j_vicon_jump, "malformed": _j_malformed, "flood": _j_flood,
+    "foreign_command": _j_foreign_command, "second_daemon": _j_second_daemon,
+    "daemon_killed": _j_daemon_killed, "daemon_stalled": _j_daemon_stalled,
+    "undervoltage": _j_undervoltage, "command_refused": _j_command_refused,
+    "weak_motors": _j_weak_motors, "config_startup": _j_config_startup,
+    "config_reload": _j_config_reload, "walk_again": _j_walk_again, "error": _j_error,
+}
+
+
+def judge(r: Result) -> Result:
+    """Set ``r.detected``, ``r.verdict`` and ``r.why`` from its measurements (see JUDGES)."""
+    r.detected, r.verdict, r.why = JUDGES[r.kind](r)
+    return r
+
+
+def load_results(path: Path) -> list[Result]:
+    """The rows of a campaign JSON, re-judged from their measurements."""
+    rows = json.loads(Path(path).read_text())["results"]
+    return [judge(Result(**row)) for row in rows]
+
+
 # --- output -------------------------------------------------------------------------------------------
 
 def _yn(v) -> str:
@@ -1419,17 +1651,19 @@ def _cell(text: str) -> str:
 
 
 def markdown(results: list[Result]) -> str:
+    """The campaign's table; "detected" and the verdict judged here from each row's measurements."""
     head = ("| # | fault | phase | method | detected: how | log line | reaction [ms] | fell | daemon "
             "alive | recovered: how | verdict |")
     lines = [head, "|" + "---|" * 11]
     for r in results:
-        det = f"{_yn(r.detected)}: {r.detection}" if r.detection else _yn(r.detected)
+        detected, verdict, _ = JUDGES[r.kind](r)
+        det = f"{_yn(detected)}: {r.detection}" if r.detection else _yn(detected)
         react = "-" if r.reaction_ms is None else f"{r.reaction_ms:.0f} ({r.reaction})"
         rec = f"{_yn(r.recovered)}: {r.recovery}" if r.recovery else _yn(r.recovered)
         log = f"`{_cell(r.log_line[:120])}`" if r.log_line else "-"
         lines.append(f"| {r.id} | {_cell(r.fault)} | {r.phase} | {r.method} | {_cell(det)} | {log} | "
                      f"{_cell(react)} | {_yn(r.fell)} | {_yn(r.daemon_survived)} | {_cell(rec)} | "
-                     f"**{r.verdict}** |")
+                     f"**{verdict}** |")
     return "\n".join(lines)
 
 
@@ -1448,6 +1682,49 @@ def markdown_malformed(results: list[Result]) -> str:
     return "\n".join(lines)
 
 
+# docs/faults.md holds the two tables as rendered from DOC_JSON, between these markers.
+DOC = REPO_ROOT / "docs" / "faults.md"
+DOC_JSON = REPO_ROOT / "docs" / "fault_campaign.json"
+DOC_TABLES = {"rows": markdown, "malformed": markdown_malformed}
+
+
+def _markers(name: str) -> tuple[str, str]:
+    return (f"<!-- begin {name} table: generated by tools/fault_campaign.py --update-doc from "
+            f"docs/fault_campaign.json; do not edit -->", f"<!-- end {name} table -->")
+
+
+def doc_tables(doc: str) -> dict[str, str]:
+    """The generated tables in the text of docs/faults.md, by name (DOC_TABLES)."""
+    out = {}
+    for name in DOC_TABLES:
+        begin, end = _markers(name)
+        i, j = doc.index(begin) + len(begin), doc.index(end)
+        out[name] = doc[i:j].strip("\n")
+    return out
+
+
+def render_doc(doc: str, results: list[Result]) -> str:
+    """``doc`` with each generated table replaced by the one rendered from ``results``."""
+    for name, render in DOC_TABLES.items():
+        begin, end = _markers(name)
+        i, j = doc.index(begin) + len(begin), doc.index(end)
+        doc = doc[:i] + "\n" + render(results) + "\n" + doc[j:]
+    return doc
+
+
+def merge_results(old: list[Result], new: list[Result]) -> list[Result]:
+    """``old`` with every row of the same id replaced by the one in ``new``; new ids appended."""
+    by_id = {r.id: r for r in new}
+    merged = [by_id.pop(r.id, r) for r in old]
+    return merged + [r for r in new if r.id in by_id]
+
+
+def write_json(path: Path, results: list[Result], **extra) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"results": [asdict(r) for r in results], **extra},
+                               indent=1, default=str) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--only", nargs="*", default=None, help="group ids (prefixes) to run, e.g. 1a 5 7")
@@ -1455,7 +1732,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--repeat", type=int, default=1, help="run each selected group this many times")
     p.add_argument("--out", type=Path, default=OUT)
     p.add_argument("--workdir", type=Path, default=None, help="logs of the processes (default: a temp dir)")
+    p.add_argument("--merge", type=Path, default=None, metavar="JSON",
+                   help="write the rows of this run into (a copy of) JSON, replacing rows of the same id: "
+                        "re-run some rows of a full campaign")
+    p.add_argument("--table-from", type=Path, default=None, metavar="JSON",
+                   help="print the tables of a stored campaign (verdicts re-judged) and exit")
+    p.add_argument("--update-doc", type=Path, default=None, metavar="JSON", nargs="?", const=OUT,
+                   help=f"copy JSON (default {OUT.relative_to(REPO_ROOT)}) to docs/fault_campaign.json "
+                        "and regenerate the tables of docs/faults.md from it, then exit")
     args = p.parse_args(argv)
+    if args.table_from is not None:
+        results = load_results(args.table_from)
+        print(markdown(results) + "\n\n" + markdown_malformed(results))
+        return 0
+    if args.update_doc is not None:
+        data = json.loads(args.update_doc.read_text())
+        results = load_results(args.update_doc)
+        write_json(DOC_JSON, results, **{k: v for k, v in data.items() if k != "results"})
+        DOC.write_text(render_doc(DOC.read_text(), results))
+        print(f"wrote {DOC_JSON} and the tables of {DOC}")
+        return 0
     workdir = args.workdir or Path(tempfile.mkdtemp(prefix="fault_campaign_"))
     workdir.mkdir(parents=True, exist_ok=True)
     c = Campaign(workdir)
@@ -1476,10 +1772,11 @@ def main(argv: list[str] | None = None) -> int:
             try:
                 got = run()
             except Exception as e:  # noqa: BLE001 - one broken case must not end the campaign
-                got = Result(gid, title, "-", "-", "-", verdict="ERROR",
+                got = Result(gid, title, "-", "-", "-", kind="error",
                              notes=f"the campaign itself failed: {type(e).__name__}: {e}"[:500])
                 c.close_rig()
             for r in got if isinstance(got, list) else [got]:
+                judge(r)
                 r.measured["case_s"] = round(time.monotonic() - t0, 1)
                 if args.repeat > 1:
                     r.id += f"#{rep + 1}"
@@ -1489,13 +1786,16 @@ def main(argv: list[str] | None = None) -> int:
                       flush=True)
     finally:
         c.close_rig()
-    table = markdown(c.results)
-    mal = markdown_malformed(c.results)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"results": [asdict(r) for r in c.results],
-                                    "workdir": str(workdir),
-                                    "wall_time_s": round(time.monotonic() - started, 1)},
-                                   indent=2, default=str) + "\n")
+    results = c.results
+    extra = {"workdir": str(workdir), "wall_time_s": round(time.monotonic() - started, 1)}
+    if args.merge is not None:
+        old = json.loads(args.merge.read_text())
+        results = merge_results(load_results(args.merge), results)
+        extra = {**{k: v for k, v in old.items() if k != "results"},
+                 "merged": [*old.get("merged", []), {"rows": [r.id for r in c.results], **extra}]}
+    table = markdown(results)
+    mal = markdown_malformed(results)
+    write_json(args.out, results, **extra)
     args.out.with_suffix(".md").write_text(table + "\n\n" + mal + "\n")
     print()
     print(table)
