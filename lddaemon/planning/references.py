@@ -203,7 +203,7 @@ class WalkPlan:
     def cog_state(self, t: float) -> CogStart:
         """The COG spline's state at ``t`` [s]: where a plan replacing this one starts."""
         p, v, a = self.cog.spline(min(max(float(t), 0.0), self.duration))
-        return CogStart(p.copy(), v.copy(), a.copy())
+        return CogStart(p, v, a)
 
     def sample(self, t: float, swing_map=None) -> Reference:
         """The reference at ``t`` [s] (clamped to [0, duration]), evaluated on demand.
@@ -224,15 +224,14 @@ class WalkPlan:
         if ph.swing_leg >= 0:
             stance[ph.swing_leg] = False
             touchdown = self.steps.stances[ph.step + 1][ph.swing_leg].copy()
-        c, cd, cdd = self.cog.spline(t)
         # Scalar float math from here on: a dozen 3-vector numpy ops per leg would
         # cost more than the arithmetic (this runs every tick).
+        c, cd, cdd = self.cog.spline.values(t)
         feet_l, v_l, a_l = feet.tolist(), v_f.tolist(), a_f.tolist()
         p_B, v_B, a_B = _trunk(c, feet_l), _trunk(cd, v_l), _trunk(cdd, a_l)
-        angles = (float(c[YAW]), float(c[PITCH]), float(c[ROLL]))
+        angles = (c[YAW], c[PITCH], c[ROLL])
         R = rotation_zyx(*angles)
-        w_B, dw_B = body_rates_zyx(angles, (float(cd[YAW]), float(cd[PITCH]), float(cd[ROLL])),
-                                   (float(cdd[YAW]), float(cdd[PITCH]), float(cdd[ROLL])))
+        w_B, dw_B = body_rates_zyx(angles, (cd[YAW], cd[PITCH], cd[ROLL]), (cdd[YAW], cdd[PITCH], cdd[ROLL]))
         q, qd, qdd = [], [], []
         for leg in range(robot.NUM_LEGS):
             r, vr, ar = _in_trunk(R, w_B, dw_B, _minus(feet_l[leg], p_B), _minus(v_l[leg], v_B),
@@ -266,9 +265,9 @@ class WalkPlan:
         joint references :meth:`sample` also solves for."""
         t = min(max(float(t), 0.0), self.duration)
         feet, _, _ = self._feet(t, self.phase_at(t))
-        c = self.cog.spline(t)[0]
+        c = self.cog.spline.values(t)[0]
         x, y, _ = _trunk(c, feet.tolist())
-        return x, y, float(c[YAW])
+        return x, y, c[YAW]
 
     def touch_down_early(self, t: float, contact, p_WF) -> bool:
         """Adapt the plan to a swing foot that met the ground early (unperceived terrain).
@@ -361,10 +360,11 @@ def _transpose_times3(R: list, x) -> tuple[float, float, float]:
             r02 * x0 + r12 * x1 + r22 * x2)
 
 
-def _trunk(c: np.ndarray, feet: list) -> tuple[float, float, float]:
-    """Trunk (3,) from the COG spline value ``c`` (3,) and the feet (4 x 3 floats): xy from
-    :func:`trunk_from_com`, z from the spline (positions and their derivatives alike)."""
-    cx, cy, cz = c.tolist()[:3]
+def _trunk(c: list, feet: list) -> tuple[float, float, float]:
+    """Trunk (3,) from the COG spline value ``c`` (its floats, x y z first) and the feet
+    (4 x 3 floats): xy from :func:`trunk_from_com`, z from the spline (positions and their
+    derivatives alike)."""
+    cx, cy, cz = c[:3]
     (sx, sy, _), *others = feet
     for fx, fy, _ in others:  # summed in leg order, as numpy's sum over axis 0
         sx += fx

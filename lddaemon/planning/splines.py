@@ -8,6 +8,8 @@ Pure numpy; values are vectors of any dimension ``d``.
 
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 
@@ -31,10 +33,23 @@ def quintic_coefficients(p0, v0, a0, p1, v1, a1, T: float) -> np.ndarray:
 
 def eval_quintic(c: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, acceleration (d,) each of coefficients ``c`` (6, d) at local time ``t``."""
+    return tuple(np.array(x) for x in quintic_values(np.asarray(c).tolist(), t))
+
+
+def quintic_values(c: list, t: float) -> tuple[list, list, list]:
+    """:func:`eval_quintic` on floats: ``c`` the coefficients as nested lists (6 x d),
+    position, velocity and acceleration as lists of d floats.
+
+    The per-tick path (the COG spline, every 10 ms): numpy's per-operation cost on
+    6-vectors is larger than the arithmetic. Each value is the same sum, in the same
+    order, as the elementwise array expression, so the results are bit-identical.
+    """
     t2, t3, t4, t5 = t * t, t**3, t**4, t**5
-    p = c[0] + c[1] * t + c[2] * t2 + c[3] * t3 + c[4] * t4 + c[5] * t5
-    v = c[1] + 2.0 * c[2] * t + 3.0 * c[3] * t2 + 4.0 * c[4] * t3 + 5.0 * c[5] * t4
-    a = 2.0 * c[2] + 6.0 * c[3] * t + 12.0 * c[4] * t2 + 20.0 * c[5] * t3
+    rows = tuple(zip(*c))
+    p = [c0 + c1 * t + c2 * t2 + c3 * t3 + c4 * t4 + c5 * t5 for c0, c1, c2, c3, c4, c5 in rows]
+    v = [c1 + 2.0 * c2 * t + 3.0 * c3 * t2 + 4.0 * c4 * t3 + 5.0 * c5 * t4
+         for _, c1, c2, c3, c4, c5 in rows]
+    a = [2.0 * c2 + 6.0 * c3 * t + 12.0 * c4 * t2 + 20.0 * c5 * t3 for _, _, c2, c3, c4, c5 in rows]
     return p, v, a
 
 
@@ -43,9 +58,10 @@ def smoothstep5(s):
 
     ``s`` a float or an array (evaluated elementwise). S, S', S'' are
     continuous at s = 0 and s = 1 (S' = S'' = 0 there), so a piecewise
-    function built from it and constants is C2.
+    function built from it and constants is C2. A float gives floats, without
+    numpy (several calls per tick).
     """
-    x = np.clip(s, 0.0, 1.0)
+    x = min(max(s, 0.0), 1.0) if isinstance(s, float) else np.clip(s, 0.0, 1.0)
     x2 = x * x
     return (x2 * x * (10.0 - 15.0 * x + 6.0 * x2),
             30.0 * x2 * (1.0 - x) ** 2,
@@ -76,14 +92,19 @@ class PiecewiseQuintic:
             for k in range(len(self.times) - 1)])  # (K-1, 6, d)
         self._end = (P[-1].copy(), V[-1].copy(), A[-1].copy())
         self._start = (P[0].copy(), V[0].copy(), A[0].copy())
+        # The same as Python floats for values() (quintic_values).
+        self._times = self.times.tolist()
+        self._rows = self.coeffs.tolist()
+        self._end_values = tuple(x.tolist() for x in self._end)
+        self._start_values = tuple(x.tolist() for x in self._start)
 
     @property
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
     def segment_index(self, t: float) -> int:
-        k = int(np.searchsorted(self.times, t, side="right")) - 1
-        return min(max(k, 0), len(self.coeffs) - 1)
+        k = bisect.bisect_right(self._times, t) - 1  # as np.searchsorted(side="right"), cheaper
+        return min(max(k, 0), len(self._rows) - 1)
 
     def positions(self, ts: np.ndarray) -> np.ndarray:
         """Positions (N, d) at times ``ts`` (N,) [s], vectorized; held outside the knots."""
@@ -94,9 +115,13 @@ class PiecewiseQuintic:
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(p, v, a) (d,) each at time ``t`` [s]."""
-        if t <= self.times[0]:
-            return self._start
-        if t >= self.times[-1]:
-            return self._end
+        return tuple(np.array(x) for x in self.values(t))
+
+    def values(self, t: float) -> tuple[list, list, list]:
+        """:meth:`__call__` as lists of d floats (bit-identical; the per-tick path)."""
+        if t <= self._times[0]:
+            return self._start_values
+        if t >= self._times[-1]:
+            return self._end_values
         k = self.segment_index(t)
-        return eval_quintic(self.coeffs[k], t - self.times[k])
+        return quintic_values(self._rows[k], t - self._times[k])
