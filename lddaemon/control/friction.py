@@ -11,6 +11,8 @@ coefficient (or a foot would have to pull).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # A normal force below this [N] counts as pulling (or no load): the ratio is infinite.
@@ -24,12 +26,19 @@ def friction_ratio(lam_W: np.ndarray, stance: np.ndarray, normals_W: np.ndarray)
     ``normals_W`` (4, 3) unit ground normals at the feet. ``inf`` if a stance
     foot's normal force is below MIN_NORMAL_FORCE.
     """
-    f = np.asarray(lam_W, dtype=float)[stance]
-    if len(f) == 0:
-        return 0.0
-    n = np.asarray(normals_W, dtype=float)[stance]
-    fn = np.einsum("ij,ij->i", f, n)
-    ft = np.linalg.norm(f - fn[:, None] * n, axis=1)
-    if np.any(fn < MIN_NORMAL_FORCE):
-        return float("inf")
-    return float(np.max(ft / fn))
+    # Scalar floats over the four feet: numpy's masking, einsum and norm on (4, 3) cost
+    # several times the arithmetic (this runs every tick).
+    worst = 0.0
+    for (fx, fy, fz), (nx, ny, nz), on in zip(np.asarray(lam_W, dtype=float).tolist(),
+                                              np.asarray(normals_W, dtype=float).tolist(),
+                                              np.asarray(stance, dtype=bool).tolist()):
+        if not on:
+            continue
+        fn = fx * nx + fy * ny + fz * nz
+        if fn < MIN_NORMAL_FORCE:
+            return float("inf")
+        tx, ty, tz = fx - fn * nx, fy - fn * ny, fz - fn * nz
+        ratio = math.sqrt(tx * tx + ty * ty + tz * tz) / fn
+        if not ratio <= worst:  # a nan propagates, as np.max would
+            worst = ratio
+    return worst

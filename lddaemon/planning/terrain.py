@@ -66,30 +66,56 @@ class HeightMap:
         gy = np.minimum(np.maximum((y - self.origin[1]) / self.resolution, 0.0), ny - 1.0)
         return gx, gy
 
-    def height_at(self, xy) -> np.ndarray | float:
-        """Bilinear ground height [m] at ``xy`` (..., 2) [m] of W."""
+    def _cells(self, xy):
+        """Flat index ``k`` of the lower-left cell corner and the bilinear weights
+        (w00, w10, w01, w11) of its corners k, k + 1, k + nx, k + nx + 1 at ``xy`` (..., 2)."""
         gx, gy = self._grid_coords(xy)
         ny, nx = self.heights.shape
         # gx, gy >= 0: truncation is the floor
         j0 = np.minimum(gx.astype(np.intp), nx - 2)
         i0 = np.minimum(gy.astype(np.intp), ny - 2)
         fx, fy = gx - j0, gy - i0
-        h = self._flat
-        k = i0 * nx + j0
-        z = ((1 - fx) * (1 - fy) * h[k] + fx * (1 - fy) * h[k + 1]
-             + (1 - fx) * fy * h[k + nx] + fx * fy * h[k + nx + 1])
+        ex, ey = 1 - fx, 1 - fy
+        return i0 * nx + j0, (ex * ey, fx * ey, ex * fy, fx * fy)
+
+    def height_at(self, xy) -> np.ndarray | float:
+        """Bilinear ground height [m] at ``xy`` (..., 2) [m] of W."""
+        k, (w00, w10, w01, w11) = self._cells(xy)
+        h, nx = self._flat, self.heights.shape[1]
+        z = w00 * h[k] + w10 * h[k + 1] + w01 * h[k + nx] + w11 * h[k + nx + 1]
         return float(z) if np.ndim(z) == 0 else z
 
+    @functools.cached_property
+    def _gradient(self) -> np.ndarray:
+        """(ny nx, 2) [m/m] dz/dx, dz/dy at the cells: central differences over one cell,
+        one-sided at the border (where the lookups clamp). Computed once per map: the
+        friction check asks for the normals under the feet every tick."""
+        h, d = self.heights, self.resolution
+        g = np.empty((*h.shape, 2))
+        for axis in (1, 0):  # x along the columns, y along the rows
+            ahead = np.take(h, np.r_[1:h.shape[axis], h.shape[axis] - 1], axis=axis)
+            behind = np.take(h, np.r_[0, 0:h.shape[axis] - 1], axis=axis)
+            g[..., 1 - axis] = (ahead - behind) / (2.0 * d)
+        return g.reshape(-1, 2)
+
     def normal_at(self, xy) -> np.ndarray:
-        """Unit ground normals (N, 3) in W at points ``xy`` (N, 2) [m], from central
-        differences of the height over one cell."""
+        """Unit ground normals (N, 3) in W at points ``xy`` (N, 2) [m]: the height's
+        gradient from central differences over one cell at the cells (:attr:`_gradient`),
+        bilinear between them (in the interior the same as the central differences of the
+        bilinear height at ``xy``, to rounding)."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        d = self.resolution
-        h = self.height_at(np.concatenate([xy + (d, 0.0), xy - (d, 0.0), xy + (0.0, d), xy - (0.0, d)]))
-        n = len(xy)
-        gx, gy = (h[:n] - h[n:2 * n]) / (2.0 * d), (h[2 * n:3 * n] - h[3 * n:]) / (2.0 * d)
-        normal = np.stack([-gx, -gy, np.ones(n)], axis=1)
-        return normal / np.linalg.norm(normal, axis=1, keepdims=True)
+        k, (w00, w10, w01, w11) = self._cells(xy)
+        g, nx = self._gradient, self.heights.shape[1]
+        grad = (w00[:, None] * g[k] + w10[:, None] * g[k + 1] + w01[:, None] * g[k + nx]
+                + w11[:, None] * g[k + nx + 1])
+        if self.view is not None:  # the gradient along the query's axes: R(theta)^T grad
+            c, s = np.cos(self.view[2]), np.sin(self.view[2])
+            grad = grad @ np.array([[c, -s], [s, c]])
+        normal = np.empty((len(xy), 3))
+        normal[:, :2] = -grad
+        normal[:, 2] = 1.0
+        normal /= np.sqrt(np.einsum("ij,ij->i", normal, normal))[:, None]
+        return normal
 
     def measures(self, xy, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Ground measures at points ``xy`` (N, 2) [m], from one batched lookup (the foothold

@@ -38,3 +38,21 @@ def test_a_pulling_foot_needs_infinite_friction_and_a_swing_foot_is_ignored():
     lam[2, 2] = -1.0
     assert friction_ratio(lam, STANCE, normals) == math.inf
     assert friction_ratio(lam, np.zeros(4, dtype=bool), normals) == 0.0
+
+
+# Against the array formula (einsum, norm) the scalar loop differs by rounding only.
+RATIO_TOL = 1e-12
+
+
+def test_ratio_matches_the_array_formula():
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        lam = rng.normal(size=(4, 3)) + [0.0, 0.0, 6.0]
+        normals = rng.normal(size=(4, 3)) * 0.2 + [0.0, 0.0, 1.0]
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        stance = rng.random(4) < 0.8
+        f, n = lam[stance], normals[stance]
+        fn = np.einsum("ij,ij->i", f, n)
+        want = (0.0 if len(f) == 0 else math.inf if np.any(fn < 1e-3)
+                else float(np.max(np.linalg.norm(f - fn[:, None] * n, axis=1) / fn)))
+        assert friction_ratio(lam, stance, normals) == pytest.approx(want, rel=RATIO_TOL, abs=RATIO_TOL)

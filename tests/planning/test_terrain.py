@@ -33,3 +33,43 @@ def test_a_step_is_an_edge_near_it_only():
     _, _, rough, edge = hm.measures(np.array([[0.1, 0.0], [0.0, 0.0], [0.2, 0.0]]), 0.015)
     assert edge[0] > 0.02 and rough[0] > 0.005
     np.testing.assert_allclose(edge[1:], 0.0, atol=PLANE_TOL)
+
+
+# Normals from the precomputed cell gradients against the central differences of the
+# bilinear height at the points themselves (the formula used before issue 16): the same
+# in the interior, to rounding.
+NORMAL_TOL = 1e-12
+
+
+def _normals_by_differences(hm: HeightMap, xy: np.ndarray) -> np.ndarray:
+    d, n = hm.resolution, len(xy)
+    h = hm.height_at(np.concatenate([xy + (d, 0.0), xy - (d, 0.0), xy + (0.0, d), xy - (0.0, d)]))
+    gx, gy = (h[:n] - h[n:2 * n]) / (2.0 * d), (h[2 * n:3 * n] - h[3 * n:]) / (2.0 * d)
+    normal = np.stack([-gx, -gy, np.ones(n)], axis=1)
+    return normal / np.linalg.norm(normal, axis=1, keepdims=True)
+
+
+def test_normals_match_central_differences_of_the_bilinear_height():
+    rng = np.random.default_rng(3)
+    hm = grid(lambda x, y: 0.02 * np.sin(7 * x) * np.cos(5 * y) + 0.01 * rng.normal(size=x.shape))
+    xy = rng.uniform(-0.48, 0.48, (200, 2))  # more than one cell from the border
+    np.testing.assert_allclose(hm.normal_at(xy), _normals_by_differences(hm, xy), atol=NORMAL_TOL)
+    # Through a turned view the normals are the map's, turned with the queries (the
+    # differences along turned axes of a bilinear map are not, but for a plane).
+    plane = grid(lambda x, y: 0.1 * x - 0.3 * y)
+    seen = plane.seen_through((np.array([0.05, -0.02]), np.array([0.01, 0.03]), 0.4))
+    xy = rng.uniform(-0.3, 0.3, (200, 2))
+    np.testing.assert_allclose(seen.normal_at(xy), _normals_by_differences(seen, xy), atol=NORMAL_TOL)
+
+
+def test_heights_are_the_bilinear_formula_bit_for_bit():
+    rng = np.random.default_rng(4)
+    hm = grid(lambda x, y: 0.03 * rng.normal(size=x.shape))
+    xy = rng.uniform(-0.6, 0.6, (500, 2))  # some outside: clamped to the border
+    gx, gy = hm._grid_coords(xy)
+    ny, nx = hm.heights.shape
+    j0, i0 = np.minimum(gx.astype(np.intp), nx - 2), np.minimum(gy.astype(np.intp), ny - 2)
+    fx, fy, h = gx - j0, gy - i0, hm.heights
+    want = ((1 - fx) * (1 - fy) * h[i0, j0] + fx * (1 - fy) * h[i0, j0 + 1]
+            + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
+    assert np.array_equal(hm.height_at(xy), want)
