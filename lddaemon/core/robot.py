@@ -28,6 +28,7 @@ Frames: W world (x forward, y left, z up), B trunk, F foot centre.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -171,7 +172,11 @@ def quat_wxyz_to_xyzw(quat: np.ndarray) -> np.ndarray:
 
 def rotation_from_quat_xyzw(quat: np.ndarray) -> np.ndarray:
     """Rotation matrix R_WB of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = quat / np.linalg.norm(quat)
+    # Python floats after the norm (as np.linalg.norm: the square root of the dot
+    # product): numpy's cost per scalar operation is several times the arithmetic.
+    quat = np.asarray(quat, dtype=float)
+    n = math.sqrt(float(np.dot(quat, quat)))
+    x, y, z, w = (c / n for c in quat.tolist())
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],

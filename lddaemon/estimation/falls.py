@@ -137,18 +137,16 @@ def feet_ground(p_WF: np.ndarray, contact: np.ndarray):
     (centre less FOOT_RADIUS); one or two, or feet in a line: their mean height;
     none: None.
     """
-    idx = np.flatnonzero(contact)
-    if len(idx) == 0:
+    feet = [p for p, c in zip(np.asarray(p_WF).tolist(), np.asarray(contact).tolist()) if c]
+    if not feet:
         return None
-    z = p_WF[idx, 2] - FOOT_RADIUS
-    if len(idx) < 3:
-        zm = float(np.mean(z))
+    k = len(feet)
+    x, y, z = [p[0] for p in feet], [p[1] for p in feet], [p[2] - FOOT_RADIUS for p in feet]
+    if k < 3:
+        zm = sum(z) / k  # as np.mean: summed in order (fewer than 8 values)
         return lambda xy: np.full(len(xy), zm)
     # The plane through the centroid from the 2x2 normal equations of the centred
     # points, in scalar floats: np.linalg.lstsq costs ~70 us here, every tick.
-    x, y = p_WF[idx, 0].tolist(), p_WF[idx, 1].tolist()
-    z = z.tolist()
-    k = len(z)
     mx, my, mz = sum(x) / k, sum(y) / k, sum(z) / k
     dx, dy, dz = [v - mx for v in x], [v - my for v in y], [v - mz for v in z]
     sxx, syy, sxy = sum(a * a for a in dx), sum(b * b for b in dy), sum(a * b for a, b in zip(dx, dy))
@@ -172,7 +170,11 @@ class FallDetector:
     def __init__(self, config: FallConfig, mass: float):
         self.config = config
         self.mass = mass
-        self._points = np.zeros((8, 3))  # trunk corners, knees [m, W]
+        # In B, then W: the trunk origin, the trunk box's bottom corners, the knees, the
+        # feet (13, 3) [m]; one transform for all of them.
+        self._points_B = np.zeros((13, 3))
+        self._points_B[1:5] = TRUNK_CORNERS_B
+        self._points_W = np.zeros((13, 3))
         self._radius = np.array([0.0] * 4 + [SHANK_RADIUS] * NUM_LEGS)
         self.signals = FallSignals()
         self.reset()
@@ -207,22 +209,22 @@ class FallDetector:
             sig.trunk_height = sig.clearance = sig.unsupported = math.nan
             sig.clearance_where = ""
             return None
-        pts = self._points
-        pts[:4] = TRUNK_CORNERS_B
-        pts[4:] = p_BK
-        pts[:] = pts @ R_WB.T + p_WB  # in W
-        p_WF = p_BF @ R_WB.T + p_WB
-        ground = self._ground(np.vstack([p_WB[None, :2], pts[:, :2]]), p_WF, contact, heightmap)
+        pts_B, pts = self._points_B, self._points_W
+        pts_B[5:9] = p_BK
+        pts_B[9:] = p_BF
+        np.matmul(pts_B, R_WB.T, out=pts)
+        pts += p_WB  # row 0: p_WB itself (the origin of B)
+        ground = self._ground(pts[:9, :2], pts[9:], contact, heightmap)
         if ground is None:
             sig.trunk_height = sig.clearance = math.nan
             sig.clearance_where = ""
         else:
             sig.trunk_height = float(p_WB[2] - ground[0])
-            clear = pts[:, 2] - self._radius - ground[1:]
+            clear = pts[1:9, 2] - self._radius - ground[1:]
             i = int(np.argmin(clear))
             sig.clearance, sig.clearance_where = float(clear[i]), _POINT_NAMES[i]
         f_z = float(R_WB[2] @ acc_B)  # vertical specific force in W [m/s^2]
-        sig.unsupported = (self.mass * f_z - float(np.sum(foot_force_W[:, 2]))) / (self.mass * GRAVITY)
+        sig.unsupported = (self.mass * f_z - sum(foot_force_W[:, 2].tolist())) / (self.mass * GRAVITY)
         ex = self.extremes
         ex["tilt_deg"] = max(ex["tilt_deg"], sig.tilt_deg)
         ex["unsupported"] = max(ex["unsupported"], sig.unsupported)

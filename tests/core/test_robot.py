@@ -289,3 +289,18 @@ def test_robot_config_per_joint_is_api_order():
     limits = config.per_joint("torque_limit")
     for leg in range(robot.NUM_LEGS):
         np.testing.assert_array_equal(limits[robot.leg_slice(leg)], [1.0, 2.0, 3.0])
+
+
+def test_rotation_from_quat_is_the_array_formula_bit_for_bit():
+    """The float path of rotation_from_quat_xyzw gives the array expression's values exactly
+    (the daemon's commands must not change with it; issue 16)."""
+    from lddaemon.core.robot import rotation_from_quat_xyzw
+
+    rng = np.random.default_rng(6)
+    for quat in rng.normal(size=(500, 4)):
+        x, y, z, w = quat / np.linalg.norm(quat)
+        want = np.array([
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+        assert np.array_equal(rotation_from_quat_xyzw(quat), want)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from lddaemon.core.robot import FOOT_RADIUS, GRAVITY, SHANK_RADIUS, TOTAL_MASS, TRUNK_HALF_SIZE
+from lddaemon.estimation.falls import TRUNK_CORNERS_B as TRUNK_CORNERS
 from lddaemon.estimation.falls import FallConfig, FallDetector, feet_ground, tilt_deg
 from lddaemon.planning.terrain import HeightMap
 
@@ -210,3 +211,44 @@ def test_config_rejects_bad_values(field, value):
     kw[field] = value
     with pytest.raises(ValueError, match=field):
         FallConfig(**kw)
+
+
+# The signals against a direct evaluation of their definitions (points to W one by one,
+# the least-squares plane of the contact feet by lstsq): rounding only.
+SIGNAL_TOL = 1e-12
+
+
+def test_signals_match_a_direct_evaluation():
+    rng = np.random.default_rng(7)
+    hm = HeightMap(np.array([-1.0, -1.0]), 0.02, 0.01 * rng.normal(size=(101, 101)))
+    for _ in range(100):
+        inputs = standing(R=rot_x(rng.normal(0.0, 0.1)) @ rot_y(rng.normal(0.0, 0.1)),
+                          stance=rng.random(4) < 0.85)
+        inputs["p_BF"] += rng.normal(0.0, 0.005, (4, 3))
+        inputs["p_WB"] += rng.normal(0.0, 0.05, 3)
+        det = FallDetector(CFG, TOTAL_MASS)
+        det.update(0.0, True, heightmap=hm, **inputs)
+        p, R = inputs["p_WB"], inputs["R_WB"]
+        corners = [p + R @ c for c in TRUNK_CORNERS]
+        knees = [p + R @ k for k in inputs["p_BK"]]
+        feet = np.array([p + R @ f for f in inputs["p_BF"]])[inputs["contact"]]
+        if len(feet) >= 3:
+            A = np.column_stack([np.ones(len(feet)), feet[:, :2]])
+            coef = np.linalg.lstsq(A, feet[:, 2] - FOOT_RADIUS, rcond=None)[0]
+            plane = lambda xy, coef=coef: coef[0] + coef[1] * xy[0] + coef[2] * xy[1]  # noqa: E731
+        elif len(feet):
+            plane = lambda xy, z=float(np.mean(feet[:, 2])) - FOOT_RADIUS: z  # noqa: E731
+        else:
+            continue
+
+        def ground(xy):
+            return min(plane(xy), hm.height_at(np.asarray(xy[:2])))  # noqa: B023
+
+        clearances = ([c[2] - ground(c) for c in corners]
+                      + [k[2] - SHANK_RADIUS - ground(k) for k in knees])
+        sig = det.signals
+        assert sig.trunk_height == pytest.approx(p[2] - ground(p), abs=SIGNAL_TOL)
+        assert sig.clearance == pytest.approx(min(clearances), abs=SIGNAL_TOL)
+        f_z = float(R[2] @ inputs["acc_B"])
+        assert sig.unsupported == pytest.approx(
+            (TOTAL_MASS * f_z - inputs["foot_force_W"][:, 2].sum()) / WEIGHT, abs=SIGNAL_TOL)
