@@ -33,8 +33,9 @@ returned. Results outside ``robot.Q_MIN``/``robot.Q_MAX`` raise
 :class:`UnreachableError`.
 
 Cost: :func:`leg_ik_motion` runs 4x per 10 ms control tick, on scalar
-``math`` and Python floats only (~10 us per leg); the array functions wrap the
-same scalar code.
+``math`` and Python floats only (~7 us per leg: the leg-plane foot and the roll's
+cosine and sine are computed once for the Jacobian and its derivative); the
+array functions wrap the same scalar code.
 """
 
 from __future__ import annotations
@@ -203,9 +204,15 @@ def shank_top_fk(leg: int, q_leg: np.ndarray) -> np.ndarray:
 
 def _jacobian(leg: int, q_rx: float, q_ry: float, q_kn: float) -> tuple[tuple[float, float, float], ...]:
     """Rows of :func:`leg_jacobian` as float triples."""
+    return _jacobian_at(leg, _plane(leg, q_ry, q_kn), math.cos(q_rx), math.sin(q_rx))
+
+
+def _jacobian_at(leg: int, plane: tuple[float, float, float, float], c: float,
+                 s: float) -> tuple[tuple[float, float, float], ...]:
+    """:func:`_jacobian` from the leg-plane foot ``plane`` (:func:`_plane`) and the cosine
+    ``c`` and sine ``s`` of the hip roll (shared with :func:`_jacobian_dot_qd_at`)."""
     _, _, _, d, _, _ = _CONST[leg]
-    x, z, fx, fz = _plane(leg, q_ry, q_kn)
-    c, s = math.cos(q_rx), math.sin(q_rx)
+    x, z, fx, fz = plane
     # Columns in the hip_rx frame, then rotated by Rx(q_rx):
     #   roll:  e_x x r = (0, -z, d);  pitch: e_y x (x, 0, z) = (z, 0, -x);  knee: (fz, 0, -fx).
     return ((0.0, z, fz),
@@ -221,8 +228,16 @@ def leg_jacobian(leg: int, q_leg: np.ndarray) -> np.ndarray:
 def _jacobian_dot_qd(leg: int, q_rx: float, q_ry: float, q_kn: float,
                      w_rx: float, w_ry: float, w_kn: float) -> tuple[float, float, float]:
     """:func:`leg_jacobian_dot_qd` on floats."""
+    return _jacobian_dot_qd_at(leg, _plane(leg, q_ry, q_kn), math.cos(q_rx), math.sin(q_rx),
+                               w_rx, w_ry, w_kn)
+
+
+def _jacobian_dot_qd_at(leg: int, plane: tuple[float, float, float, float], c: float, s: float,
+                        w_rx: float, w_ry: float, w_kn: float) -> tuple[float, float, float]:
+    """:func:`_jacobian_dot_qd` from the leg-plane foot and the hip roll's cosine and sine
+    (see :func:`_jacobian_at`)."""
     _, _, _, d, _, _ = _CONST[leg]
-    x, z, fx, fz = _plane(leg, q_ry, q_kn)
+    x, z, fx, fz = plane
     w_s = w_ry + w_kn
     # Leg-plane velocity and acceleration (zero qdd); d fx/ds = fz, d fz/ds = -fx.
     xd = z * w_ry + fz * w_kn
@@ -234,7 +249,6 @@ def _jacobian_dot_qd(leg: int, q_rx: float, q_ry: float, q_kn: float,
     #     = (xdd, -w_rx^2 d - 2 w_rx zd, -w_rx^2 z + zdd)
     ay = -w_rx * w_rx * d - 2.0 * w_rx * zd
     az = -w_rx * w_rx * z + zdd
-    c, s = math.cos(q_rx), math.sin(q_rx)
     return xdd, c * ay - s * az, s * ay + c * az
 
 
@@ -319,14 +333,15 @@ _Inverse = tuple[tuple[float, float, float], tuple[float, float, float],
                  tuple[float, float, float], float]
 
 
-def _inverse(leg: int, q_leg: tuple[float, float, float]) -> _Inverse:
+def _inverse(leg: int, q_leg: tuple[float, float, float],
+             J: tuple[tuple[float, float, float], ...] | None = None) -> _Inverse:
     """Rows ``(b x c, c x a, a x b)`` of ``det J(q_leg) J^-1`` and ``det`` (Cramer's rule, 3x3).
 
-    Cheaper than LAPACK here. Raises :class:`SingularLegError` when the
-    normalised determinant ``|det J| / prod |J_i|`` is below
-    :data:`SINGULARITY_TOLERANCE`.
+    ``J``: the Jacobian at ``q_leg`` if already made (:func:`_jacobian_at`). Cheaper
+    than LAPACK here. Raises :class:`SingularLegError` when the normalised
+    determinant ``|det J| / prod |J_i|`` is below :data:`SINGULARITY_TOLERANCE`.
     """
-    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = _jacobian(leg, *q_leg)
+    (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = _jacobian(leg, *q_leg) if J is None else J
     # Columns a, b, c of J; rows of J^-1 are (b x c, c x a, a x b) / det.
     bc = (b1 * c2 - b2 * c1, b2 * c0 - b0 * c2, b0 * c1 - b1 * c0)
     ca = (c1 * a2 - c2 * a1, c2 * a0 - c0 * a2, c0 * a1 - c1 * a0)
@@ -419,8 +434,11 @@ def leg_ik_motion(leg: int, p_BF_B, v_BF_B, a_BF_B) -> tuple[tuple[float, float,
     Jacobian is built and inverted once. Raises like them.
     """
     q = _ik(leg, p_BF_B)
-    inverse = _inverse(leg, q)
+    # The leg-plane foot and the roll's cosine and sine once, for J and Jdot qd alike.
+    plane = _plane(leg, q[1], q[2])
+    c, s = math.cos(q[0]), math.sin(q[0])
+    inverse = _inverse(leg, q, _jacobian_at(leg, plane, c, s))
     qd = _solve(inverse, *_floats3(v_BF_B))
-    jx, jy, jz = _jacobian_dot_qd(leg, *q, *qd)
+    jx, jy, jz = _jacobian_dot_qd_at(leg, plane, c, s, *qd)
     ax, ay, az = _floats3(a_BF_B)
     return q, qd, _solve(inverse, ax - jx, ay - jy, az - jz)

@@ -266,3 +266,21 @@ def test_clamped_motion_pulls_a_target_beyond_a_joint_limit_towards_the_hip():
         assert np.all(np.array(q) >= lo) and np.all(np.array(q) <= hi)
         p = leg_fk(leg, np.array(q))
         assert np.linalg.norm(p - wide) < 0.5 * np.linalg.norm(np.array(_SAFE_POINT[leg]) - wide)
+
+
+@pytest.mark.parametrize("leg", LEGS)
+def test_motion_in_one_pass_is_bit_identical_to_the_three_maps(leg):
+    """leg_ik_motion (the tick's path: the leg-plane foot and the roll's sine and cosine
+    computed once) returns exactly what leg_ik, leg_ik_velocity and leg_ik_acceleration do."""
+    from lddaemon.model.leg_ik import leg_ik_motion
+
+    rng = np.random.default_rng(10 + leg)
+    for q in sample_branch(leg, 300, rng):
+        if conditioning(leg, q) < 10 * leg_ik.SINGULARITY_TOLERANCE:
+            continue
+        p, v, a = leg_fk(leg, q), rng.normal(0.0, 0.2, 3), rng.normal(0.0, 2.0, 3)
+        q1, qd1, qdd1 = leg_ik_motion(leg, p, v, a)
+        q0 = leg_ik.leg_ik(leg, p)
+        assert list(q1) == q0.tolist()
+        assert list(qd1) == leg_ik_velocity(leg, q0, v).tolist()
+        assert list(qdd1) == leg_ik_acceleration(leg, q0, leg_ik_velocity(leg, q0, v), a).tolist()
