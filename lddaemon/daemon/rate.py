@@ -45,6 +45,7 @@ margin.
 
 from __future__ import annotations
 
+import bisect
 import gc
 import math
 import time
@@ -81,10 +82,11 @@ class TickTiming:
 class TimingStats:
     """Ring buffer of the last ``size`` samples (e.g. compute time [ms]) with percentiles.
 
-    :meth:`add` writes into a preallocated float64 array (no allocation);
-    :meth:`percentile` partitions a preallocated scratch copy in place, so it is
-    cheap enough (~10 us for 1000 samples) to call every tick. Percentiles use
-    numpy's default ("linear") definition over the samples held.
+    :meth:`add` writes into a preallocated float64 array and keeps the samples held
+    in a sorted list as well (one bisection and one move of at most ``size``
+    pointers, ~1 us for 1000 samples), so that :meth:`percentile` is two look-ups,
+    cheap enough to call every tick. Percentiles use numpy's default ("linear")
+    definition over the samples held; a NaN sample sorts as +inf.
     """
 
     def __init__(self, size: int = 1000) -> None:
@@ -92,11 +94,15 @@ class TimingStats:
             raise ValueError(f"TimingStats size must be >= 1, got {size}")
         self.size = size
         self._buf = np.zeros(size)
-        self._scratch = np.empty(size)
+        self._sorted: list[float] = []  # the samples held, ascending
         self._next = 0
         self.total = 0  # samples ever added
 
     def add(self, value: float) -> None:
+        value = float(value)
+        if self.total >= self.size:  # the oldest sample leaves the window
+            del self._sorted[bisect.bisect_left(self._sorted, _sort_key(float(self._buf[self._next])))]
+        bisect.insort(self._sorted, _sort_key(value))
         self._buf[self._next] = value
         self._next = (self._next + 1) % self.size
         self.total += 1
@@ -116,16 +122,13 @@ class TimingStats:
         n = len(self)
         if n == 0:
             return math.nan
-        a = self._scratch[:n]
-        np.copyto(a, self._buf[:n])
         h = (n - 1) * (q / 100.0)
         lo = int(math.floor(h))
         hi = min(lo + 1, n - 1)
-        a.partition(hi)  # a[hi] in place; everything below it is <= a[hi]
-        upper = float(a[hi])
+        upper = self._sorted[hi]
         if hi == lo:
             return upper
-        lower = float(a[:hi].max())  # the lo-th order statistic
+        lower = self._sorted[lo]
         return lower + (h - lo) * (upper - lower)
 
     def p50(self) -> float:
@@ -149,6 +152,12 @@ class TimingStats:
     def clear(self) -> None:
         self._next = 0
         self.total = 0
+        self._sorted.clear()
+
+
+def _sort_key(value: float) -> float:
+    """A sample as held in the sorted list: NaN as +inf (bisection needs an order)."""
+    return math.inf if math.isnan(value) else value
 
 
 class Pacer(Protocol):

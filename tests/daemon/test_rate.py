@@ -220,6 +220,12 @@ def test_timing_stats_percentiles_match_numpy(size, n):
     np.testing.assert_array_equal(stats.values(), held)
     for q in (0, 1, 25, 50, 90, 99, 99.9, 100):
         assert stats.percentile(q) == pytest.approx(np.percentile(held, q), rel=1e-12, abs=0)
+        # the interpolation between the same order statistics as before issue 16's sorted list
+        srt = np.sort(held)
+        h = (len(held) - 1) * (q / 100.0)
+        lo = int(math.floor(h))
+        hi = min(lo + 1, len(held) - 1)
+        assert stats.percentile(q) == (srt[hi] if hi == lo else srt[lo] + (h - lo) * (srt[hi] - srt[lo]))
     assert stats.p50() == pytest.approx(np.median(held), rel=1e-12)
     assert stats.max() == held.max() and stats.mean() == pytest.approx(held.mean())
     assert len(stats) == min(n, size) and stats.total == n
@@ -229,11 +235,11 @@ def test_timing_stats_percentiles_match_numpy(size, n):
 def test_timing_stats_empty_and_buffers_reused():
     stats = TimingStats(10)
     assert math.isnan(stats.p99()) and math.isnan(stats.max()) and math.isnan(stats.mean())
-    buf, scratch = stats._buf, stats._scratch
+    buf, held = stats._buf, stats._sorted
     for i in range(25):
         stats.add(float(i))
         stats.p99()
-    assert stats._buf is buf and stats._scratch is scratch  # nothing reallocated per tick
+    assert stats._buf is buf and stats._sorted is held and len(held) == 10  # nothing reallocated per tick
     stats.clear()
     assert len(stats) == 0
     with pytest.raises(ValueError):
