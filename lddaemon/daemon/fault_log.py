@@ -13,12 +13,13 @@ from __future__ import annotations
 import logging
 
 from lddaemon.daemon.rate import NS_PER_S
-from lddaemon.daemon.supervisor import Fault, Faults
+from lddaemon.daemon.supervisor import FAULT_BITS, Fault, Faults
 
 log = logging.getLogger("lddaemon")
 
 FAULT_LOG_REPEAT_S = 10.0  # [s] a quiet fault's start is logged at most once in this long
 QUIET_FAULTS = Fault.DEADLINE | Fault.FRICTION
+_QUIET_BITS = int(QUIET_FAULTS)
 
 
 class FaultLog:
@@ -33,11 +34,11 @@ class FaultLog:
         f, quiet = faults, self._logged
         if not (f.started or f.cleared):  # the usual tick: nothing to look at
             return
-        started = []
-        for bit in Fault:
-            if f.started & bit:
+        started, started_bits, cleared_bits = [], int(f.started), int(f.cleared)
+        for bit, b in FAULT_BITS:
+            if started_bits & b:
                 last, skipped = quiet.get(bit, (None, 0))
-                if bit & QUIET_FAULTS and last is not None and \
+                if b & _QUIET_BITS and last is not None and \
                         now_ns - last < FAULT_LOG_REPEAT_S * NS_PER_S:
                     quiet[bit] = (last, skipped + 1)
                     continue
@@ -45,6 +46,6 @@ class FaultLog:
                 started.append(bit.name + (f" (started {skipped} more times unlogged)" if skipped else ""))
         if started:
             log.warning("fault started: %s", ",".join(started))
-        cleared = [bit.name for bit in Fault if f.cleared & bit and quiet.get(bit, (None, 0))[1] == 0]
+        cleared = [bit.name for bit, b in FAULT_BITS if cleared_bits & b and quiet.get(bit, (None, 0))[1] == 0]
         if cleared:
             log.info("fault cleared: %s", ",".join(cleared))

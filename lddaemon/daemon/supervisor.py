@@ -52,12 +52,19 @@ class Fault(enum.IntFlag):
 
 
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
+_LATCHED_BITS = int(LATCHED)
 SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
                | Fault.ROBOT_KILLSWITCH)
 
 
+# (fault, its bit as an int), in declaration order: bit tests on ints, several per tick,
+# cost a fraction of IntFlag's operators (each builds a Fault).
+FAULT_BITS = tuple((f, int(f)) for f in Fault)
+
+
 def fault_names(faults: int) -> str:
-    return ",".join(f.name for f in Fault if faults & f)
+    bits = int(faults)
+    return ",".join(f.name for f, b in FAULT_BITS if bits & b)
 
 
 @dataclass
@@ -70,10 +77,11 @@ class Faults:
 
     def update(self, observed: Fault) -> None:
         """Set the faults observed this tick; latched faults stay until :meth:`reset`."""
-        new = Fault(observed | (self.active & LATCHED))
-        self.started = Fault(new & ~self.active)
-        self.cleared = Fault(self.active & ~new)
-        self.active = new
+        active = int(self.active)
+        new = int(observed) | (active & _LATCHED_BITS)  # on ints: see FAULT_BITS
+        self.started = Fault(new & ~active)
+        self.cleared = Fault(active & ~new)
+        self.active = Fault(new)
 
     def reset(self) -> None:
         """Operator RESET: drop latched faults (they re-latch if still observed)."""
