@@ -33,23 +33,33 @@ def quintic_coefficients(p0, v0, a0, p1, v1, a1, T: float) -> np.ndarray:
 
 def eval_quintic(c: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Position, velocity, acceleration (d,) each of coefficients ``c`` (6, d) at local time ``t``."""
-    return tuple(np.array(x) for x in quintic_values(np.asarray(c).tolist(), t))
+    return tuple(np.array(x) for x in quintic_values(quintic_rows(np.asarray(c)), t))
 
 
-def quintic_values(c: list, t: float) -> tuple[list, list, list]:
-    """:func:`eval_quintic` on floats: ``c`` the coefficients as nested lists (6 x d),
-    position, velocity and acceleration as lists of d floats.
+def quintic_rows(c: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    """Per dimension of coefficients ``c`` (6, d), the floats :func:`quintic_values` takes:
+    ``c_0 .. c_5`` and the derivatives' ``k c_k`` (velocity) and ``k (k - 1) c_k``
+    (acceleration), multiplied as the expressions of :func:`eval_quintic` do first
+    (``2.0 * c2 * t`` is ``(2.0 * c2) * t``), so the values stay bit-identical."""
+    return tuple((c0, c1, c2, c3, c4, c5, 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5,
+                  2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5)
+                 for c0, c1, c2, c3, c4, c5 in zip(*np.asarray(c, dtype=float).tolist()))
+
+
+def quintic_values(rows: tuple, t: float) -> tuple[list, list, list]:
+    """Position, velocity and acceleration (lists of d floats) at local time ``t`` of the
+    quintic of ``rows`` (:func:`quintic_rows`).
 
     The per-tick path (the COG spline, every 10 ms): numpy's per-operation cost on
     6-vectors is larger than the arithmetic. Each value is the same sum, in the same
     order, as the elementwise array expression, so the results are bit-identical.
     """
     t2, t3, t4, t5 = t * t, t**3, t**4, t**5
-    rows = tuple(zip(*c))
-    p = [c0 + c1 * t + c2 * t2 + c3 * t3 + c4 * t4 + c5 * t5 for c0, c1, c2, c3, c4, c5 in rows]
-    v = [c1 + 2.0 * c2 * t + 3.0 * c3 * t2 + 4.0 * c4 * t3 + 5.0 * c5 * t4
-         for _, c1, c2, c3, c4, c5 in rows]
-    a = [2.0 * c2 + 6.0 * c3 * t + 12.0 * c4 * t2 + 20.0 * c5 * t3 for _, _, c2, c3, c4, c5 in rows]
+    p, v, a = [], [], []
+    for c0, c1, c2, c3, c4, c5, v2, v3, v4, v5, a2, a3, a4, a5 in rows:
+        p.append(c0 + c1 * t + c2 * t2 + c3 * t3 + c4 * t4 + c5 * t5)
+        v.append(c1 + v2 * t + v3 * t2 + v4 * t3 + v5 * t4)
+        a.append(a2 + a3 * t + a4 * t2 + a5 * t3)
     return p, v, a
 
 
@@ -94,7 +104,7 @@ class PiecewiseQuintic:
         self._start = (P[0].copy(), V[0].copy(), A[0].copy())
         # The same as Python floats for values() (quintic_values).
         self._times = self.times.tolist()
-        self._rows = self.coeffs.tolist()
+        self._rows = [quintic_rows(c) for c in self.coeffs]
         self._end_values = tuple(x.tolist() for x in self._end)
         self._start_values = tuple(x.tolist() for x in self._start)
 
