@@ -48,6 +48,9 @@ _S = ldlcm.daemon_status_t
 # A plan for a lift-off is started this long [s] before it, in the planner process, so
 # that the tick does not carry its time (make bench: replan).
 REPLAN_LEAD_S = 0.03
+# Swings of a new plan made with it, in the planner process (the first two: a plan is
+# replaced at its second lift-off).
+SWINGS_MADE_AHEAD = 2
 # Walks again from its end to correct an arrival outside the tolerances at most this often.
 ARRIVAL_RETRIES = 2
 ARRIVAL_SETTLE_S = 0.5  # [s] the plan's end held before the arrival is judged
@@ -206,7 +209,7 @@ class Walker:
         if self.plan is not None:
             held = self.plan.cog_state(self.t)
             start = CogStart(held.p, np.zeros_like(held.p), np.zeros_like(held.p))
-            p_WF = self.plan.sample(self.t).p_WF
+            p_WF = self.plan.feet_at(self.t)
         else:
             self._view = (np.zeros(2), np.zeros(2), 0.0)
             self.drift = np.zeros(3)
@@ -236,13 +239,22 @@ class Walker:
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
         """``plan_walk(*args)`` and its CPU time [ms] (pure math); runs in the planner
-        process, or in this thread for a walk from rest (:meth:`start`)."""
+        process, or in this thread for a walk from rest (:meth:`start`). The swings of
+        the plan's first two steps (all a replanned plan uses) are made here too, not
+        in the tick that first samples them (~0.6 ms each); outside the time reported."""
         t0 = time.thread_time()
         try:
             out: WalkPlan | Exception = plan_walk(*args)
         except ValueError as e:  # UnreachableError, a degenerate stance
             out = e
-        return out, 1e3 * (time.thread_time() - t0)
+        ms = 1e3 * (time.thread_time() - t0)
+        if not isinstance(out, Exception):
+            try:
+                for step in [ph.step for ph in out.cog.phases if ph.swing_leg >= 0][:SWINGS_MADE_AHEAD]:
+                    out.swing(step)
+            except ValueError:  # raised again where the tick samples it, as without this
+                pass
+        return out, ms
 
     def _accept(self, result: tuple[WalkPlan | Exception, float]) -> WalkPlan | None:
         plan, self.replan_ms = result
@@ -331,8 +343,8 @@ class Walker:
                 plan.hold_foothold(step, xy)
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
-        self._update_drift(plan.sample(self.t).p_WF, p_WF, stood)
-        args = self._plan_args(plan.sample(ph.t0).p_WF, plan.cog_state(ph.t0), ph.swing_leg, speed,
+        self._update_drift(plan.feet_at(self.t), p_WF, stood)
+        args = self._plan_args(plan.feet_at(ph.t0), plan.cog_state(ph.t0), ph.swing_leg, speed,
                                heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
         self._job = (ph.t0, planner_process.submit(self._plan_job, args))
 
@@ -392,7 +404,7 @@ class Walker:
         self._retries += 1
         log.info("arrived %.1f mm and %.1f deg off the goal: stepping again to correct it", 1e3 * d,
                  math.degrees(e))
-        self._update_drift(self.plan.sample(self.t).p_WF, p_WF, full=True)
+        self._update_drift(self.plan.feet_at(self.t), p_WF, full=True)
         return self.start(p_WF, p_WB, yaw, speed, heightmap)
 
     def close(self) -> None:

@@ -260,6 +260,12 @@ class WalkPlan:
                            feet[leg], v_f[leg], a_f[leg])
         return feet, v_f, a_f
 
+    def feet_at(self, t: float) -> np.ndarray:
+        """The feet (4, 3) [m, W] of :meth:`sample` at ``t`` [s] (no swing map), without the
+        trunk and joint references it also solves for (a replanning's stance)."""
+        t = min(max(float(t), 0.0), self.duration)
+        return self._feet(t, self.phase_at(t))[0]
+
     def trunk_pose(self, t: float) -> tuple[float, float, float]:
         """The reference trunk's planar pose (x, y [m], yaw [rad]) at ``t`` [s], without the
         joint references :meth:`sample` also solves for."""
