@@ -46,7 +46,7 @@ import argparse
 import json
 import os
 import sys
-from collections import defaultdict
+from collections import Counter, defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/campaign_plots.py
@@ -207,6 +207,7 @@ def format_markdown(runs: list[dict], controllers=CONTROLLERS, heights=DEFAULT_H
     lines.append(_row(["paper sim, avg. tracking [mm]",
                        *(_fmt(PAPER_TRACKING_MM[idx[c]]) if PAPER_TRACKING_MM[idx[c]] is not None
                          else "fail" for c in controllers)]))
+    lines += ["", cause_table(ok, controllers, heights)]
     # The paper's table, same shape.
     lines += ["", "The paper's Table I a) (simulation, 10 repetitions each, all unanimous); "
               "X: cannot take a step; (F): no entry in the paper, failed at a lower height.\n",
@@ -235,6 +236,25 @@ def format_markdown(runs: list[dict], controllers=CONTROLLERS, heights=DEFAULT_H
     lines += ["", f"Agreement with the paper (pass vs. not pass, unanimous cells): {agree} of {total} cells."]
     if diffs:
         lines += ["", "Cells that differ:", ""] + [f"- {d}" for d in diffs]
+    return "\n".join(lines) + "\n"
+
+
+def cause_table(runs: list[dict], controllers, heights) -> str:
+    """Why the failed board runs failed (lddaemon/harness/failures.py, from the simulator's
+    truth), counted per cell; runs without a cause (made before it was recorded) as "?"."""
+    causes: dict[tuple, Counter] = defaultdict(Counter)
+    for r in runs:
+        if r["height_cm"] != FLAT and r["outcome"] != "P":
+            causes[(r["controller"], float(r["height_cm"]))][(r.get("failure") or {}).get("cause", "?")] += 1
+    lines = ["Failure causes of the runs that did not pass (counts; `failures.py`: tripped = a shank, "
+             "the trunk or a foot against a face; landed on edge; slipped off; tipped over after landing; "
+             "fell before the feature; stopped; blocked; stalled; none = walked its course but did "
+             "not cross by the table's test):\n", _row(["obstacle [cm]", *controllers]),
+             "|" + "---|" * (len(controllers) + 1)]
+    for h in heights:
+        cells = (", ".join(f"{k} {n}" for k, n in causes[(c, float(h))].most_common()) or "-"
+                 for c in controllers)
+        lines.append(_row([_height_label(h), *cells]))
     return "\n".join(lines) + "\n"
 
 

@@ -27,6 +27,7 @@ import json
 import os
 import statistics
 import sys
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
@@ -44,7 +45,8 @@ DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 # [m] truth trunk to goal for a pass: the daemon's own arrival test is 3 cm on its estimate
 # (config/daemon.yaml goal_tolerance_m); 2 cm more for the estimate's error against truth.
 PASS_POSITION_TOL_M = 0.05
-TABLE_COLUMNS = ("scenario", "controller", "passes", "fell", "blocked", "mean_speed_mps", "foothold_error_mm")
+TABLE_COLUMNS = ("scenario", "controller", "passes", "fell", "blocked", "mean_speed_mps", "foothold_error_mm",
+                 "failure_causes")
 RUN_COLUMNS = ("scenario", "controller", "seed", "passed", "falls", "reached", "final_position_error_m",
                "final_trunk_x_m", "distance_m", "mean_speed_mps", "foothold_error_mm", "walk_reason")
 
@@ -113,7 +115,8 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
     """One line per distinct ``key`` (in first-seen order): passes "k/N", the runs that fell
     and those that stopped safely in front of terrain they found no footholds on
     ("blocked"), mean speed [m/s] and mean foothold error in W [mm] over its runs (None
-    where no run measured it)."""
+    where no run measured it), and why the runs that did not pass ended (their
+    ``failure`` causes, lddaemon/harness/failures.py, counted; "?" for a run without one)."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(k) for k in key), []).append(r)
@@ -126,8 +129,15 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
                     "fell": sum(bool(r.get("falls")) for r in rs),
                     "blocked": sum(str(r.get("walk_reason", "")).startswith("blocked") for r in rs),
                     "mean_speed_mps": _mean(r.get("mean_speed_mps") for r in rs if "error" not in r),
-                    "foothold_error_mm": None if fh is None else round(fh, 1)})
+                    "foothold_error_mm": None if fh is None else round(fh, 1),
+                    "failure_causes": _causes(r for r in rs if not r.get("passed"))})
     return out
+
+
+def _causes(rows) -> str:
+    """"tripped 2, landed on edge 1" for ``rows``' failure causes ("-" for none)."""
+    counts = Counter((r.get("failure") or {}).get("cause", "?") for r in rows)
+    return ", ".join(f"{c} {n}" for c, n in counts.most_common()) or "-"
 
 
 def write(out: Path, rows: list[dict], table: str) -> None:

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import ldlcm
 import numpy as np
@@ -64,6 +65,7 @@ class WalkMonitor:
     # Touch-downs measured on truth (lddaemon/telemetry/footholds.py, shared with the dashboards).
     _judge: TouchdownJudge = field(default_factory=TouchdownJudge)
     _fallen: bool = False
+    fall_t: float | None = None  # [s] sim time of the first fall
     _truth_fallen: bool = False
     _fall_latched: bool = False
     _first_x: float | None = None
@@ -82,6 +84,8 @@ class WalkMonitor:
         fallen = self._truth_fallen or self._fall_latched
         if fallen and not self._fallen:
             self.falls += 1
+            if self.fall_t is None:
+                self.fall_t = self.t
         self._fallen = fallen
 
     @property
@@ -176,7 +180,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                       scenario_overrides: dict | None = None, max_sim_s: float | None = None,
                       stop_when_fallen: bool = True, planner_overrides: dict | None = None,
                       goal: tuple[float, float, float] | None = None,
-                      velocity: tuple[float, float, float, float] | None = None) -> dict:
+                      velocity: tuple[float, float, float, float] | None = None,
+                      recording=None) -> dict:
     """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
     The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
@@ -191,7 +196,10 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     the daemon in this one thread on one transport
     (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a
     seed whatever the load. ``planner_overrides``: dotted keys of
-    config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``.
+    config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``. ``recording``: a path
+    for a rerun recording of the run with the dashboards (``tools/record_run.py``). Over
+    memq the summary has ``failure``, why the run ended
+    (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts).
     """
     import dataclasses
     import threading
@@ -199,6 +207,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
     from lddaemon.daemon.config import load_configs
+    from lddaemon.harness import failures
+    from lddaemon.harness.failures import ContactLog
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
@@ -214,10 +224,17 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     tp = transport.Transport(url)
     monitor = WalkMonitor(tp)
     sender = WalkSender(tp, monitor, goal, velocity, cfgs.daemon.behaviour.balance_s) if sent_walk else None
+    recorder = None
+    if recording is not None:
+        from lddaemon.telemetry.recorder import TelemetryRecorder
+
+        recorder = TelemetryRecorder(tp, Path(recording))
 
     def poll() -> bool:
         """True when the run is over: the walk ended (and the robot stood on for
         AFTER_WALK_S, so that a fall at the very end is counted) or it fell."""
+        if recorder is not None:
+            recorder.poll()
         if sender is not None:
             sender.poll()
         if stop_when_fallen and monitor.falls > 0:
@@ -225,14 +242,20 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         return monitor.walked and monitor.t >= monitor.walk_t1 + AFTER_WALK_S
 
     if url.startswith("memq://"):
+        contacts = ContactLog()  # the simulator is in this thread: its contacts, for the cause
         try:
             for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
-                                   scenario_overrides=scenario_overrides):
+                                   scenario_overrides=scenario_overrides,
+                                   on_period=lambda pair: contacts.sample(pair.runner.sim)):
                 if poll():
                     break
         finally:
+            if recorder is not None:
+                recorder.close()
             tp.close()
-        return monitor.summary(controller)
+        summary = monitor.summary(controller)
+        summary["failure"] = failures.classify(contacts.events, monitor.fall_t, summary)
+        return summary
     stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(
         scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
@@ -251,6 +274,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         sim.join(10)
         daemon.join(10)
         tp.drain(0.0)
+        if recorder is not None:
+            recorder.close()
         tp.close()
     return monitor.summary(controller)
 

@@ -12,7 +12,7 @@ knows nothing of its controller and offers only its step-level API
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 from lddaemon.core.robot import RobotConfig
 from lddaemon.core.transport import Transport
@@ -91,14 +91,19 @@ def lockstep_pair(
     config: SimConfig | None = None,
     robot_config: RobotConfig | None = None,
     scenario_overrides: dict | None = None,
+    on_period: Callable[[LockstepPair], None] | None = None,
 ) -> Iterator[float]:
     """:class:`LockstepPair` period by period: yields the sim time [s] after each, so the
     caller can poll its own subscribers (their messages are already drained); stops
-    after ``duration_s`` of simulated time (None: when the caller stops iterating)."""
+    after ``duration_s`` of simulated time (None: when the caller stops iterating).
+    ``on_period(pair)`` after each period: a look at the simulator itself (truth the
+    wire does not carry, e.g. :class:`~lddaemon.harness.failures.ContactLog`)."""
     pair = LockstepPair(tp, cfgs, scenario, seed, config, robot_config, scenario_overrides)
     t = pair.runner.sim.t
     while duration_s is None or t < duration_s - 1e-9:
         t = pair.period()
+        if on_period is not None:
+            on_period(pair)
         yield t
     pair.finish()
 
