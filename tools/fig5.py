@@ -54,7 +54,8 @@ def record(controller: str, distance_m: float, settle_s: float, seconds: float, 
 
     def on_state(s: ldlcm.robot_state_t) -> None:
         if walk_t0 is not None and walk_t0 + settle_s <= s.utime * 1e-6 < walk_t0 + settle_s + seconds:
-            rows.append((s.utime * 1e-6 - walk_t0 - settle_s, list(s.q), list(s.q_d), list(s.tau), list(s.ff_d)))
+            rows.append((s.utime * 1e-6 - walk_t0 - settle_s, list(s.q), list(s.q_d), list(s.tau),
+                         list(s.ff_d)))
 
     tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, on_message=on_state)
     try:
@@ -72,7 +73,8 @@ def record(controller: str, distance_m: float, settle_s: float, seconds: float, 
     t = np.array([r[0] for r in rows])
     q, q_d, tau, ff = (np.array([r[k] for r in rows]) for k in (1, 2, 3, 4))
     fb = tau - ff
-    return {"controller": controller, "seed": seed, "t": t, "q": q, "q_d": q_d, "tau": tau, "ff": ff, "fb": fb,
+    return {"controller": controller, "seed": seed, "t": t, "q": q, "q_d": q_d, "tau": tau, "ff": ff,
+            "fb": fb,
             "knee_rms_ff": rms(ff[:, JOINT]), "knee_rms_fb": rms(fb[:, JOINT]),
             "knee_ratio": rms(ff[:, JOINT]) / rms(fb[:, JOINT]),
             "all_ratio": rms(ff) / rms(fb),
@@ -108,8 +110,8 @@ def plot(r: dict, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--controllers", nargs="*", default=["LG-F/ID", *(c for c in ID_CONTROLLERS if c != "LG-F/ID")],
-                   choices=ID_CONTROLLERS, help="the first is plotted")
+    p.add_argument("--controllers", nargs="*", choices=ID_CONTROLLERS, help="the first is plotted",
+                   default=["LG-F/ID", *(c for c in ID_CONTROLLERS if c != "LG-F/ID")])
     p.add_argument("--distance", type=float, default=1.5, help="walk length [m]")
     p.add_argument("--settle", type=float, default=3.0, help="[s] of walking before the window")
     p.add_argument("--seconds", type=float, default=6.0, help="[s] of the window")
@@ -120,16 +122,20 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for c in args.controllers:
         r = record(c, args.distance, args.settle, args.seconds, args.seed)
-        print(f"{c}: HR knee RMS feedforward {r['knee_rms_ff']:.3f} N m, feedback {r['knee_rms_fb']:.3f} N m, "
+        print(f"{c}: HR knee RMS feedforward {r['knee_rms_ff']:.3f} N m, "
+              f"feedback {r['knee_rms_fb']:.3f} N m, "
               f"ratio {r['knee_ratio']:.2f}; all joints {r['all_ratio']:.2f}; "
               f"knee tracking {r['knee_tracking_rms_deg']:.2f} deg RMS", flush=True)
         results.append(r)
     first = results[0]
-    figure = args.figure or robot.REPO_ROOT / "docs" / f"fig5_{first['controller'].lower().replace('/', '_')}.png"
+    name = first["controller"].lower().replace("/", "_")
+    figure = args.figure or robot.REPO_ROOT / "docs" / f"fig5_{name}.png"
     plot(first, figure)
-    keys = ("controller", "seed", "knee_rms_ff", "knee_rms_fb", "knee_ratio", "all_ratio", "knee_tracking_rms_deg")
+    keys = ("controller", "seed", "knee_rms_ff", "knee_rms_fb", "knee_ratio", "all_ratio",
+            "knee_tracking_rms_deg")
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"window_s": args.seconds, "settle_s": args.settle, "distance_m": args.distance,
+    args.out.write_text(json.dumps({"window_s": args.seconds, "settle_s": args.settle,
+                                    "distance_m": args.distance,
                                     "results": [{k: r[k] for k in keys} for r in results]}, indent=2) + "\n")
     print(f"fig5: wrote {figure} and {args.out}")
     return 0
