@@ -125,8 +125,17 @@ def test_telemetry_reads_only_the_kernel():
 def test_the_daemon_uses_only_the_kernel_and_the_math():
     allowed = ("lddaemon.core", "lddaemon.daemon", *(f"lddaemon.{p}" for p in PURE))
     for path in sources(PKG / "daemon"):
-        bad = {n for n in project_imports(path) if not any(within(n, a) for a in allowed)}
+        # The entry point dispatches `lddaemon replay` (and only that) to lddaemon/replay.py.
+        extra = ("lddaemon.replay",) if path.name == "main.py" else ()
+        bad = {n for n in project_imports(path) if not any(within(n, a) for a in (*allowed, *extra))
+               and n != "lddaemon"}
         assert not bad, f"{rel(path)} imports {sorted(bad)}"
+
+
+def test_replay_joins_the_daemon_and_the_telemetry_only():
+    allowed = ("lddaemon.core", "lddaemon.daemon", "lddaemon.telemetry")
+    bad = {n for n in project_imports(PKG / "replay.py") if not any(within(n, a) for a in allowed)}
+    assert not bad, f"lddaemon/replay.py imports {sorted(bad)}: not the harness, not the simulator"
 
 
 def test_no_collaborator_of_the_daemon_imports_its_loop():

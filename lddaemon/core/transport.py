@@ -31,11 +31,11 @@ import sys
 import tempfile
 import time
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from io import BytesIO
 from itertools import chain
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
 from urllib.parse import urlsplit, urlunsplit
 
 import lcm
@@ -315,6 +315,39 @@ def open_lcm(url: str):
         f"cannot open LCM at {url!r}: {error}" + (f" (liblcm: {lcm_said})" if lcm_said else "")
         + ". For udpm:// the host needs a multicast route (docs/lcm.md), or run inside tools/netns"
     ) from error
+
+
+class LogEvent(NamedTuple):
+    """One message of an LCM log: ``utime`` [us] the logger's receive time (its wall clock),
+    ``channel``, ``data`` the encoded message."""
+
+    utime: int
+    channel: str
+    data: bytes
+
+
+def read_log(path: str | os.PathLike) -> Iterator[LogEvent]:
+    """The events of an LCM log file (lcm-logger's format, tools/lcm_logger) in file order.
+    A missing or unreadable file: OSError, its text one line."""
+    try:
+        events = lcm.EventLog(str(path), "r")
+    except (OSError, ValueError) as e:
+        raise OSError(f"cannot read the LCM log {path}: {e}") from None
+    try:
+        for event in events:
+            yield LogEvent(event.timestamp, event.channel, event.data)
+    finally:
+        events.close()
+
+
+def write_log(path: str | os.PathLike, events: Iterable[LogEvent]) -> None:
+    """Write ``events`` as an LCM log file (what lcm-logger writes), replacing ``path``."""
+    log_file = lcm.EventLog(str(path), "w", overwrite=True)
+    try:
+        for event in events:
+            log_file.write_event(event.utime, event.channel, event.data)
+    finally:
+        log_file.close()
 
 
 class Transport:

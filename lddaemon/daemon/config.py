@@ -123,3 +123,12 @@ def load_configs(daemon_file: str = "daemon", overrides: dict | None = None) -> 
         controller=configlib.load(ControllerConfig, "controller"),
         planner=configlib.load(PlannerConfig, "planner"),
     )
+
+
+def cli_overrides(sets: list[str], controller: str | None = None) -> dict:
+    """The overrides of the command line: each ``--set KEY=VALUE``, and ``--controller NAME``
+    as ``controller``; :class:`~lddaemon.core.config.ConfigError` for a malformed one."""
+    overrides = configlib.parse_overrides(sets)
+    if controller:
+        overrides["controller"] = controller
+    return overrides

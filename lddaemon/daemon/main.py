@@ -2,6 +2,7 @@
 
     lddaemon [--config FILE] [--url URL] [--controller NAME] [--lockstep] [--set KEY=VALUE ...]
     lddaemon ctl {start,stop,estop,stand,reset,speed,controller,set,get,status,watch} ...
+    lddaemon replay LOG [--save FILE.rrd] [--no-daemon] [--check] [--set KEY=VALUE ...]
 
 Under systemd (Type=notify) it reports READY=1 after the first valid robot
 state and pings the watchdog while healthy. SIGTERM/SIGINT: publish a safe
@@ -18,7 +19,7 @@ from lddaemon.core import config as configlib
 from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
 from lddaemon.daemon import app
-from lddaemon.daemon.config import load_configs
+from lddaemon.daemon.config import cli_overrides, load_configs
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,12 +43,16 @@ def main(argv: list[str] | None = None) -> int:
         from lddaemon.daemon import ctl
 
         return ctl.main(argv[1:])
+    if argv and argv[0] == "replay":
+        # The one import of the entry point beyond the daemon: lddaemon/replay.py joins the
+        # daemon and the telemetry (tests/test_architecture.py allows exactly this).
+        from lddaemon import replay
+
+        return replay.main(argv[1:])
     args = build_parser().parse_args(argv)
     setup_logging(args.log_level)
     try:
-        overrides = configlib.parse_overrides(args.set)
-        if args.controller:
-            overrides["controller"] = args.controller
+        overrides = cli_overrides(args.set, args.controller)
         cfgs = load_configs(args.config, overrides)
     except configlib.ConfigError as e:
         logging.getLogger("lddaemon").error("bad configuration: %s", e)

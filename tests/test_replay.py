@@ -1,0 +1,112 @@
+"""`lddaemon replay LOG` (issue 18, item 5): an LCM log of a lockstep run back into the
+dashboards, and through a new daemon whose commands must equal the logged ones.
+
+The log is written the way lcm-logger writes one (lddaemon.core.transport.write_log), of
+every message on the shared memq:// transport of a lockstep run (simulator + daemon +
+operator), in the order they were published.
+"""
+
+from __future__ import annotations
+
+import ldlcm
+import numpy as np
+import pytest
+
+from lddaemon.core import robot, transport
+from lddaemon.daemon import main as daemon_main
+from lddaemon.daemon.config import load_configs
+from lddaemon.harness.lockstep import lockstep_pair
+from lddaemon.replay import COMPARED, compare
+from lddaemon.telemetry import dashboards as dash
+
+from .telemetry.test_recorder import Recording
+
+SIM_S = 4.0  # [s] stand-up, balance, a second of walking
+OVERRIDES = {"behaviour.auto_walk": True, "behaviour.balance_s": 0.5}
+SET = [arg for key, value in OVERRIDES.items() for arg in ("--set", f"{key}={str(value).lower()}")]
+OPERATOR_AT_S = 1.0  # [s] an operator command in the log: a speed change while standing up
+
+
+@pytest.fixture(scope="module")
+def lockstep_log(tmp_path_factory):
+    """(the LCM log of a short lockstep walk, its events)."""
+    path = tmp_path_factory.mktemp("replay") / "run.lcmlog"
+    tp = transport.Transport("memq://")
+    events: list[transport.LogEvent] = []
+    tp.lc.subscribe(".*", lambda channel, data: events.append(transport.LogEvent(len(events), channel, data)))
+    sent = False
+    for t in lockstep_pair(tp, load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
+        if t >= OPERATOR_AT_S and not sent:
+            cmd = ldlcm.operator_command_t()
+            cmd.seq, cmd.command, cmd.value = 1, cmd.SET_SPEED, 0.05
+            tp.publish(transport.CH_OPERATOR, cmd)
+            tp.drain(0.0)
+            sent = True
+    tp.close()
+    transport.write_log(path, events)
+    return path, events
+
+
+def _channel(events, channel):
+    return [e for e in events if e.channel == channel]
+
+
+def test_replaying_a_lockstep_log_gives_the_logged_commands(lockstep_log, tmp_path, capsys):
+    log_path, events = lockstep_log
+    assert _channel(events, transport.CH_OPERATOR), "the log holds an operator command"
+    rrd = tmp_path / "replayed.rrd"
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(rrd), "--check", *SET])
+    out = capsys.readouterr().out.splitlines()
+    assert rc == 0, out
+    n_commands = len({transport.decode(ldlcm.robot_command_t, e.data)[0].state_seq
+                      for e in _channel(events, transport.CH_COMMAND)})
+    assert n_commands > 0.9 * SIM_S / 0.01
+    assert out[1] == (f"replay: {n_commands} commands compared ({n_commands} logged, {n_commands} replayed, "
+                      "0 logged without a replayed answer): all equal")
+    # The dashboards: every logged state is in the recording.
+    states = [transport.decode(ldlcm.robot_state_t, e.data)[0] for e in _channel(events, transport.CH_STATE)]
+    t, q = Recording(rrd).scalars(dash.joint_path(robot.FR, robot.HIP_RY, "q"))
+    assert np.allclose(t, [s.utime * 1e-6 for s in states])
+    assert np.allclose(q, [s.q[robot.joint_index(robot.FR, robot.HIP_RY)] for s in states])
+    assert out[0].startswith(f"replay: {len(events)} messages from {log_path}; dashboards in {rrd} (")
+
+
+def test_another_configuration_gives_other_commands_and_says_where(lockstep_log, tmp_path, capsys):
+    log_path, _ = lockstep_log
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(tmp_path / "r.rrd"), "--check",
+                           "--controller", "HG-PD", *SET])
+    line = capsys.readouterr().out.splitlines()[1]
+    assert rc == 3
+    assert " differ; the first at state_seq " in line and "commands differing per field: " in line
+
+
+def test_no_daemon_rebuilds_the_dashboards_only(lockstep_log, tmp_path, capsys):
+    log_path, events = lockstep_log
+    rrd = tmp_path / "only.rrd"
+    assert daemon_main.main(["replay", str(log_path), "--save", str(rrd), "--no-daemon", "--check"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert len(out) == 1 and out[0].startswith(f"replay: {len(events)} messages")
+    n_status = len(_channel(events, transport.CH_STATUS))
+    assert len(Recording(rrd).scalars(dash.daemon_path("compute_ms"))[0]) == n_status
+
+
+def test_compare_reports_the_first_difference_and_unanswered_commands():
+    def command(seq, q0=0.0):
+        c = ldlcm.robot_command_t()
+        c.state_seq, c.utime = seq, 1000 * seq  # utime (host clock) is never compared
+        c.q_d = [q0] + [0.0] * (robot.NUM_JOINTS - 1)
+        return c
+
+    logged = [command(1), command(2, q0=0.5), command(3, q0=0.5), command(4)]
+    replayed = [command(1), command(1), command(2, q0=0.25), command(3, q0=0.5)]
+    replayed[0].utime = 99
+    r = compare(logged, replayed)
+    assert (r.logged, r.replayed, r.compared, r.differing, r.unanswered) == (4, 3, 3, 1, 1)
+    assert r.first == (2, {"q_d": 0.25}) and r.fields == {"q_d": 1}
+    assert "utime" not in COMPARED and "q_d" in COMPARED and "state_seq" in COMPARED
+
+
+def test_an_unreadable_log_is_one_line_and_exit_1(tmp_path, capsys):
+    assert daemon_main.main(["replay", str(tmp_path / "none.lcmlog")]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cannot read the LCM log" in err[0]
