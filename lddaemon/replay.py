@@ -11,12 +11,13 @@ LOG is an LCM log (``lcm-logger``, ``tools/lcm_logger``) of a run. Two things ha
 2. **The daemon, again.** A new daemon, configured as ``lddaemon`` would be with the same
    ``--config``, ``--controller`` and ``--set``, runs in lockstep over ``memq://`` on the
    log's robot states (LD_STATE), VICON poses (LD_MOCAP), height maps (LD_HEIGHTMAP) and
-   operator commands (LD_OPERATOR), in the log's order, one tick per state. Each command it
-   sends is compared with the logged LD_COMMAND that answered the same state
-   (``state_seq``), every field but ``utime`` (the host clock), exactly. For a log of a
-   lockstep run with the same configuration they are equal; for any other log (real time,
-   another configuration or version) the report says how many differ, where the first
-   does and by how much.
+   operator commands (LD_OPERATOR), in the log's order, one tick per state (a state logged
+   twice, the simulator's lockstep resend, is ticked once, as the daemon does). Each
+   command it sends is compared with the logged LD_COMMAND that answered the same state
+   (``state_seq``), every field but ``utime`` (the host clock), exactly (``seq`` counted
+   from the first compared command, see RELATIVE). For a log of a lockstep run with the
+   same configuration they are equal; for any other log (real time, another configuration
+   or version) the report says how many differ, where the first does and by how much.
 
 Prints one report line per part; exit 0, 1 on an unreadable log, 3 with ``--check`` when a
 command differs (or none could be compared). ``--no-daemon``: the dashboards only.
@@ -51,6 +52,10 @@ DAEMON_INPUTS = (transport.CH_STATE, transport.CH_MOCAP, transport.CH_HEIGHTMAP,
 # robot_command_t fields not compared: the host clock of the send.
 NOT_COMPARED = frozenset({"utime"})
 COMPARED = tuple(f for f in ldlcm.robot_command_t.__slots__ if f not in NOT_COMPARED)
+# Compared as counted from the first compared command: the daemon numbers every command it
+# sends, also those of its ticks before the first state (a live daemon started before the
+# robot), which a replay, one tick per state, does not run.
+RELATIVE = frozenset({"seq"})
 FLUSH_S = 1.0  # [s] of robot time between the recorder's flushes (no viewer waits on it)
 
 
@@ -80,9 +85,12 @@ def replay_daemon(events: list[transport.LogEvent], cfgs: Configs) -> list[ldlcm
                     continue
                 tp.publish_raw(event.channel, event.data)
                 tp.drain(0.0)
-                if event.channel == transport.CH_STATE and daemon.state_in.fresh:
-                    daemon.step(pacer, _no_wait)
-                    tp.drain(0.0)
+                if event.channel != transport.CH_STATE or not daemon.state_in.fresh:
+                    continue
+                if daemon.health.take_repeated_state():
+                    continue  # the simulator's resend (lockstep): the daemon answered it by a resend
+                daemon.step(pacer, _no_wait)
+                tp.drain(0.0)
         finally:
             daemon.close()
     return replayed
@@ -136,13 +144,20 @@ def _difference(a, b) -> float:
 def compare(logged_commands, replayed_commands) -> Comparison:
     logged, replayed = _by_state(logged_commands), _by_state(replayed_commands)
     result = Comparison(logged=len(logged), replayed=len(replayed))
+    offset: dict[str, float] = {}  # RELATIVE fields: logged minus replayed at the first compared
     for seq, want in sorted(logged.items()):
         got = replayed.get(seq)
         if got is None:
             result.unanswered += 1
             continue
         result.compared += 1
-        diffs = {name: d for name in COMPARED if (d := _difference(getattr(want, name), getattr(got, name)))}
+        if not offset:
+            offset = {name: getattr(want, name) - getattr(got, name) for name in RELATIVE}
+        diffs = {}
+        for name in COMPARED:
+            logged_value = getattr(want, name) - offset[name] if name in offset else getattr(want, name)
+            if d := _difference(logged_value, getattr(got, name)):
+                diffs[name] = d
         if diffs:
             result.differing += 1
             result.first = result.first or (seq, diffs)

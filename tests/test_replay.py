@@ -8,6 +8,11 @@ operator), in the order they were published.
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
+import time
+
 import ldlcm
 import numpy as np
 import pytest
@@ -19,7 +24,7 @@ from lddaemon.harness.lockstep import lockstep_pair
 from lddaemon.replay import COMPARED, compare
 from lddaemon.telemetry import dashboards as dash
 
-from .telemetry.test_recorder import Recording
+from .telemetry.test_recorder import LogLines, Recording
 
 SIM_S = 4.0  # [s] stand-up, balance, a second of walking
 OVERRIDES = {"behaviour.auto_walk": True, "behaviour.balance_s": 0.5}
@@ -100,9 +105,13 @@ def test_compare_reports_the_first_difference_and_unanswered_commands():
     logged = [command(1), command(2, q0=0.5), command(3, q0=0.5), command(4)]
     replayed = [command(1), command(1), command(2, q0=0.25), command(3, q0=0.5)]
     replayed[0].utime = 99
+    for offset, c in enumerate(logged):  # the live daemon had sent 18 commands before these
+        c.seq = 18 + offset
+    for c, seq in zip(replayed, (0, 0, 1, 3), strict=True):  # the last one is one too far
+        c.seq = seq
     r = compare(logged, replayed)
-    assert (r.logged, r.replayed, r.compared, r.differing, r.unanswered) == (4, 3, 3, 1, 1)
-    assert r.first == (2, {"q_d": 0.25}) and r.fields == {"q_d": 1}
+    assert (r.logged, r.replayed, r.compared, r.differing, r.unanswered) == (4, 3, 3, 2, 1)
+    assert r.first == (2, {"q_d": 0.25}) and r.fields == {"q_d": 1, "seq": 1}
     assert "utime" not in COMPARED and "q_d" in COMPARED and "state_seq" in COMPARED
 
 
@@ -110,3 +119,42 @@ def test_an_unreadable_log_is_one_line_and_exit_1(tmp_path, capsys):
     assert daemon_main.main(["replay", str(tmp_path / "none.lcmlog")]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cannot read the LCM log" in err[0]
+
+
+TWO_PROCESS_SIM_S = 3.0  # [s] of simulated time: stand-up and balancing
+START_S = 60.0  # [s] for a process to start on the loaded shared machine
+
+
+@pytest.mark.slow
+def test_a_two_process_lockstep_run_logged_by_lcm_logger_replays_equal(udpm_url, tmp_path, capsys):
+    """The README's case: sim-robot and lddaemon as two processes in lockstep over udpm, the
+    traffic recorded by tools/lcm_logger (the real lcm-logger), then replayed."""
+    log_path = tmp_path / "two.lcmlog"
+    started = []
+
+    def start(*cmd):
+        started.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
+        return started[-1]
+
+    try:
+        logger = start(str(robot.REPO_ROOT / "tools" / "lcm_logger"), f"--lcm-url={udpm_url}", "-f",
+                       str(log_path))
+        daemon = start(sys.executable, "-m", "lddaemon.daemon.main", "--url", udpm_url, "--lockstep", *SET)
+        LogLines(daemon).wait_for("lddaemon running", START_S)
+        time.sleep(0.5)  # the logger subscribed long since
+        sim = start(sys.executable, "-m", "sim_robot", "--url", udpm_url, "--clock", "lockstep",
+                    "--scenario", "flat", "--duration", str(TWO_PROCESS_SIM_S))
+        assert sim.wait(START_S + 120) == 0
+        for proc, sig in ((daemon, signal.SIGTERM), (logger, signal.SIGINT)):
+            proc.send_signal(sig)
+            proc.wait(30)
+    finally:
+        for proc in started:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(tmp_path / "two.rrd"), "--check", *SET])
+    line = capsys.readouterr().out.splitlines()[1]
+    assert rc == 0, line
+    compared = int(line.split("replay: ")[1].split(" commands compared")[0])
+    assert compared > 0.9 * TWO_PROCESS_SIM_S / 0.01 and line.endswith(": all equal")
