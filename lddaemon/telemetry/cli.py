@@ -4,8 +4,8 @@
                        [--dashboard overview|legs|timing] [--duration S] [--flush-s S]
                        [--viewer-port PORT] [--viewer-arg ARG ...]
 
-Subscribes to LD_STATE, LD_COMMAND, LD_MOCAP, LD_HEIGHTMAP, LD_STATUS and
-SIM_TRUTH and streams them (lddaemon.telemetry.recorder.TelemetryRecorder) with the
+Subscribes to LD_STATE, LD_COMMAND, LD_MOCAP, LD_HEIGHTMAP, LD_STATUS, SIM_TRUTH and
+SIM_TERRAIN and streams them (lddaemon.telemetry.recorder.TelemetryRecorder) with the
 dashboards (lddaemon.telemetry.dashboards) to a viewer and/or an .rrd file: --spawn
 starts a rerun viewer (its server bound to 127.0.0.1, port --viewer-port, options
 --viewer-arg, e.g. --viewer-arg=--renderer=vulkan for Mesa's software Vulkan) that
