@@ -167,7 +167,8 @@ def unperceived_boxes(true_height: np.ndarray, perceived_height: np.ndarray, x0:
 
 class _DrawnRobot:
     """One drawn robot: the URDF with visuals (robot_drawing) loaded by rerun under ``path``,
-    its frames prefixed; :meth:`send` poses it (X_WB and the 12 joint angles, API order)."""
+    its frames prefixed; :meth:`send_pose` and :meth:`send_joints` pose it (X_WB, and the 12
+    joint angles in API order)."""
 
     def __init__(self, rec: rr.RecordingStream, path: str):
         world, name = path.split("/")  # rerun's loader: entity prefix (one part) / robot name

@@ -346,6 +346,29 @@ def test_unperceived_boxes_span_the_difference_of_the_maps():
     assert np.allclose(half[order], [[0.01, 0.01, 0.015], [0.01, 0.01, 0.01]])
 
 
+def test_the_recorder_draws_what_the_map_does_not_show(tmp_path):
+    """LD_HEIGHTMAP flat, SIM_TERRAIN with a 3 cm block on four cells: four red boxes."""
+    def heightmap(h: np.ndarray) -> ldlcm.heightmap_t:
+        m = ldlcm.heightmap_t()
+        m.nx, m.ny, m.x0, m.y0, m.resolution = *h.shape, 0.5, -0.1, 0.02
+        m.height = h.tolist()
+        return m
+
+    flat = np.zeros((10, 11))
+    block = flat.copy()
+    block[4:6, 5:7] = 0.03
+    rrd = tmp_path / "terrain.rrd"
+    with transport.Transport("memq://") as tp:
+        recorder = TelemetryRecorder(tp, rrd)
+        tp.publish(transport.CH_SIM_TERRAIN, heightmap(block))
+        tp.publish(transport.CH_HEIGHTMAP, heightmap(flat))
+        recorder.poll(0.0)
+        recorder.close()
+    (centres,) = Recording(rrd).static_values(dash.UNPERCEIVED, "Boxes3D:centers")
+    assert np.allclose(sorted(map(tuple, centres)), [(0.58, 0.0, 0.015), (0.58, 0.02, 0.015),
+                                                     (0.6, 0.0, 0.015), (0.6, 0.02, 0.015)], atol=1e-6)
+
+
 def test_every_daemon_mode_has_a_lane_colour():
     assert set(MODE_COLORS) == {mode.name for mode in Mode}
 
