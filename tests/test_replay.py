@@ -60,7 +60,8 @@ def test_replaying_a_lockstep_log_gives_the_logged_commands(lockstep_log, tmp_pa
     log_path, events = lockstep_log
     assert _channel(events, transport.CH_OPERATOR), "the log holds an operator command"
     rrd = tmp_path / "replayed.rrd"
-    rc = daemon_main.main(["replay", str(log_path), "--save", str(rrd), "--check", *SET])
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(rrd), "--check", "--config", "daemon",
+                           *SET])
     out = capsys.readouterr().out.splitlines()
     assert rc == 0, out
     n_commands = len({transport.decode(ldlcm.robot_command_t, e.data)[0].state_seq

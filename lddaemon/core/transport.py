@@ -28,7 +28,6 @@ import os
 import select
 import struct
 import sys
-import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
@@ -276,19 +275,24 @@ def _stderr_while(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str
     liblcm writes its multi-line advice ("LCM requires a valid multicast route ...")
     straight to fd 2 when it cannot open udpm; we fold it into one line of our own.
     """
+    # A pipe, not a temporary file: the systemd units' ProtectSystem=strict leaves /tmp read-only
+    # (tests/test_systemd_units.py). Its write end does not block: advice beyond the pipe's
+    # buffer (64 KiB; liblcm's is < 1 KiB) would be cut, never hang the start-up.
     sys.stderr.flush()
     saved = os.dup(2)
-    with tempfile.TemporaryFile() as capture:
-        os.dup2(capture.fileno(), 2)
-        result, error = None, None
-        try:
-            result = fn()
-        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
-            error = e
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-        capture.seek(0)
+    read_end, write_end = os.pipe()
+    os.set_blocking(write_end, False)
+    os.dup2(write_end, 2)
+    os.close(write_end)
+    result, error = None, None
+    try:
+        result = fn()
+    except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
+        error = e
+    finally:
+        os.dup2(saved, 2)  # the last write end closes: the read below ends
+        os.close(saved)
+    with os.fdopen(read_end, "rb") as capture:
         text = capture.read().decode(errors="replace")
     return result, error, text
 
