@@ -114,7 +114,12 @@ def test_fresh_namespace_passes_exit_code_and_stdin_and_stops_what_is_left(env):
 def test_a_signal_to_tools_netns_reaches_the_command(env):
     p = subprocess.Popen([NETNS, "sleep", "2718.28"], env=env)
     deadline = time.monotonic() + 10
-    while not pids_of("sleep 2718.28") and time.monotonic() < deadline:
+    # The sleep itself (its command line starts so), not the namespace's shell, whose command
+    # line ends in "sleep 2718.28" too and exists before its traps are set: a signal then
+    # killed the shell (-15, not 143) on a fast start.
+    while not [pid for pid in pids_of("sleep 2718.28")
+               if Path(f"/proc/{pid}/cmdline").read_bytes().startswith(b"sleep\0")] \
+            and time.monotonic() < deadline:
         time.sleep(0.05)
     p.send_signal(signal.SIGTERM)
     assert p.wait(10) == 128 + signal.SIGTERM
