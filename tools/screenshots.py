@@ -38,7 +38,7 @@ from websockets.sync.client import connect
 
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.telemetry import dashboards
-from lddaemon.telemetry.viewer import rerun_executable, viewer_url
+from lddaemon.telemetry.viewer import rerun_executable, viewer_url, wait_for_port
 
 APPLICATION_ID = "lddaemon"  # the recorder's (TelemetryRecorder application_id)
 START_S = 60.0  # [s] for the viewer and the browser to open their ports on a loaded machine
@@ -61,16 +61,9 @@ def free_port() -> int:
 
 
 def wait_port(port: int, proc: subprocess.Popen, what: str) -> None:
-    deadline = time.monotonic() + START_S
-    while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", port), 0.2).close()
-            return
-        except OSError:
-            if proc.poll() is not None:
-                raise ScreenshotError(f"{what} exited at start (code {proc.returncode})") from None
-            time.sleep(0.2)
-    raise ScreenshotError(f"{what} did not open port {port} within {START_S:.0f} s")
+    why = wait_for_port(port, proc, START_S)
+    if why is not None:
+        raise ScreenshotError(f"{what} {why}")
 
 
 class DevTools:

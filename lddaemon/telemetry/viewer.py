@@ -66,6 +66,20 @@ def _accepts(host: str, port: int, timeout_s: float) -> bool:
         return False
 
 
+def wait_for_port(port: int, proc: subprocess.Popen | None, timeout_s: float,
+                  host: str = VIEWER_BIND) -> str | None:
+    """Wait until ``host:port`` accepts a TCP connection (a server ``proc`` opens it): None, or
+    why not, one line ("exited (code N)" or "did not open port P within S s")."""
+    deadline = time.monotonic() + timeout_s
+    while not _accepts(host, port, 0.2):
+        if proc is not None and proc.poll() is not None:
+            return f"exited (code {proc.returncode})"
+        if time.monotonic() > deadline:
+            return f"did not open port {port} within {timeout_s:.0f} s"
+        time.sleep(0.1)
+    return None
+
+
 def spawn_viewer(port: int = VIEWER_PORT, extra_args: tuple[str, ...] = (),
                  timeout_s: float = VIEWER_START_S) -> subprocess.Popen | None:
     """Start ``rerun --port PORT --bind 127.0.0.1 EXTRA_ARGS`` and wait for its port.
@@ -82,17 +96,15 @@ def spawn_viewer(port: int = VIEWER_PORT, extra_args: tuple[str, ...] = (),
         raise ViewerError("no `rerun` executable (it comes with the rerun-sdk package: pip install -e .)")
     cmd = [exe, "--port", str(port), "--bind", VIEWER_BIND, "--expect-data-soon", *extra_args]
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.monotonic() + timeout_s
-    while not _accepts(VIEWER_BIND, port, 0.2):
-        if proc.poll() is not None:
-            raise ViewerError(
-                f"the rerun viewer exited at start (code {proc.returncode}; its messages are above). "
-                "Without a display use the web viewer: `rerun --serve-web --bind 127.0.0.1`, then "
-                "--connect; with software OpenGL only, try --viewer-arg=--renderer=vulkan")
-        if time.monotonic() > deadline:
-            proc.terminate()
-            raise ViewerError(f"the rerun viewer did not open port {port} within {timeout_s:.0f} s")
-        time.sleep(0.1)
+    why = wait_for_port(port, proc, timeout_s)
+    if why is not None and proc.poll() is not None:
+        raise ViewerError(
+            f"the rerun viewer exited at start (code {proc.returncode}; its messages are above). "
+            "Without a display use the web viewer: `rerun --serve-web --bind 127.0.0.1`, then "
+            "--connect; with software OpenGL only, try --viewer-arg=--renderer=vulkan")
+    if why is not None:
+        proc.terminate()
+        raise ViewerError(f"the rerun viewer {why}")
     return proc
 
 

@@ -54,16 +54,8 @@ def free_port() -> int:
 
 
 def wait_port(port: int, proc: subprocess.Popen | None = None, timeout_s: float = START_S) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", port), 0.2).close()
-            return
-        except OSError:
-            if proc is not None and proc.poll() is not None:
-                raise AssertionError(f"exited with {proc.returncode} before opening port {port}") from None
-            time.sleep(0.1)
-    raise AssertionError(f"port {port} not open within {timeout_s:.0f} s")
+    why = viewer.wait_for_port(port, proc, timeout_s)
+    assert why is None, f"port {port}: {why}"
 
 
 def listen_address(port: int) -> str:
