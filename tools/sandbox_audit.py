@@ -164,7 +164,7 @@ def findings(program: str, t: Trace) -> list[str]:
         out.append(f"MemoryDenyWriteExecute: {t.write_exec_maps} W+X mappings, "
                    f"{t.exec_mprotects} mprotect(PROT_EXEC)")
     if unit.get("ProtectSystem", ["no"])[-1] == "strict":
-        # /tmp itself: O_TMPFILE (an unnamed file in the unit's PrivateTmp)
+        # /tmp itself: O_TMPFILE, an unnamed file in the unit's PrivateTmp (tempfile.TemporaryFile)
         if bad := sorted(p for p in t.written
                          if p != "/tmp" and not p.startswith(("/tmp/", "/dev/", "/proc/self/"))):
             out.append(f"ProtectSystem=strict: opened for writing {bad}")

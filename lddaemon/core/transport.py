@@ -30,14 +30,18 @@ import os
 import select
 import struct
 import sys
-import tempfile
 import time
+<<<<<<< HEAD
 from collections import Counter, deque
 from collections.abc import Callable
+=======
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+>>>>>>> operator-tools
 from dataclasses import dataclass, field
 from io import BytesIO
 from itertools import chain
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NamedTuple, TypeVar
 from urllib.parse import urlsplit, urlunsplit
 
 import lcm
@@ -345,19 +349,24 @@ def _stderr_while(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str
     liblcm writes its multi-line advice ("LCM requires a valid multicast route ...")
     straight to fd 2 when it cannot open udpm; we fold it into one line of our own.
     """
+    # A pipe, not a temporary file: the systemd units' ProtectSystem=strict leaves /tmp read-only
+    # (tests/test_systemd_units.py). Its write end does not block: advice beyond the pipe's
+    # buffer (64 KiB; liblcm's is < 1 KiB) would be cut, never hang the start-up.
     sys.stderr.flush()
     saved = os.dup(2)
-    with tempfile.TemporaryFile() as capture:
-        os.dup2(capture.fileno(), 2)
-        result, error = None, None
-        try:
-            result = fn()
-        except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
-            error = e
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-        capture.seek(0)
+    read_end, write_end = os.pipe()
+    os.set_blocking(write_end, False)
+    os.dup2(write_end, 2)
+    os.close(write_end)
+    result, error = None, None
+    try:
+        result = fn()
+    except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
+        error = e
+    finally:
+        os.dup2(saved, 2)  # the last write end closes: the read below ends
+        os.close(saved)
+    with os.fdopen(read_end, "rb") as capture:
         text = capture.read().decode(errors="replace")
     return result, error, text
 
@@ -384,6 +393,39 @@ def open_lcm(url: str):
         f"cannot open LCM at {url!r}: {error}" + (f" (liblcm: {lcm_said})" if lcm_said else "")
         + ". For udpm:// the host needs a multicast route (docs/lcm.md), or run inside tools/netns"
     ) from error
+
+
+class LogEvent(NamedTuple):
+    """One message of an LCM log: ``utime`` [us] the logger's receive time (its wall clock),
+    ``channel``, ``data`` the encoded message."""
+
+    utime: int
+    channel: str
+    data: bytes
+
+
+def read_log(path: str | os.PathLike) -> Iterator[LogEvent]:
+    """The events of an LCM log file (lcm-logger's format, tools/lcm_logger) in file order.
+    A missing or unreadable file: OSError, its text one line."""
+    try:
+        events = lcm.EventLog(str(path), "r")
+    except (OSError, ValueError) as e:
+        raise OSError(f"cannot read the LCM log {path}: {e}") from None
+    try:
+        for event in events:
+            yield LogEvent(event.timestamp, event.channel, event.data)
+    finally:
+        events.close()
+
+
+def write_log(path: str | os.PathLike, events: Iterable[LogEvent]) -> None:
+    """Write ``events`` as an LCM log file (what lcm-logger writes), replacing ``path``."""
+    log_file = lcm.EventLog(str(path), "w", overwrite=True)
+    try:
+        for event in events:
+            log_file.write_event(event.utime, event.channel, event.data)
+    finally:
+        log_file.close()
 
 
 class Transport:
