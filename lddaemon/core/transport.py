@@ -31,13 +31,8 @@ import select
 import struct
 import sys
 import time
-<<<<<<< HEAD
 from collections import Counter, deque
-from collections.abc import Callable
-=======
-from collections import Counter
 from collections.abc import Callable, Iterable, Iterator
->>>>>>> operator-tools
 from dataclasses import dataclass, field
 from io import BytesIO
 from itertools import chain
