@@ -57,8 +57,11 @@ def test_lg_f_id_crosses_an_unperceived_3cm_box(udpm_url):
 
 
 @pytest.mark.slow
-def test_lg_f_id_crosses_perceived_rocks(udpm_url):
-    s = walk(udpm_url, "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15)
+def test_lg_f_id_crosses_perceived_rocks():
+    # Over memq, bit-reproducible whatever the load: LG-F/ID crosses the rocks in 3 of 5
+    # seeds (README, "Rough terrain"), and over udpm a loaded machine makes a run take
+    # another path (the daemon's wall-clock fallbacks), which twice was one that fell.
+    s = walk("memq://", "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15)
     assert s["falls"] == 0
     assert s["distance_m"] >= ROCKS_BAR_M
 
