@@ -31,7 +31,7 @@ def friction_ratio(lam_W: np.ndarray, stance: np.ndarray, normals_W: np.ndarray)
     worst = 0.0
     for (fx, fy, fz), (nx, ny, nz), on in zip(np.asarray(lam_W, dtype=float).tolist(),
                                               np.asarray(normals_W, dtype=float).tolist(),
-                                              np.asarray(stance, dtype=bool).tolist()):
+                                              np.asarray(stance, dtype=bool).tolist(), strict=True):
         if not on:
             continue
         fn = fx * nx + fy * ny + fz * nz

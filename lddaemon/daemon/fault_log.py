@@ -46,6 +46,7 @@ class FaultLog:
                 started.append(bit.name + (f" (started {skipped} more times unlogged)" if skipped else ""))
         if started:
             log.warning("fault started: %s", ",".join(started))
-        cleared = [bit.name for bit, b in FAULT_BITS if cleared_bits & b and quiet.get(bit, (None, 0))[1] == 0]
+        cleared = [bit.name for bit, b in FAULT_BITS
+                   if cleared_bits & b and quiet.get(bit, (None, 0))[1] == 0]
         if cleared:
             log.info("fault cleared: %s", ",".join(cleared))

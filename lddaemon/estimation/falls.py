@@ -137,7 +137,7 @@ def feet_ground(p_WF: np.ndarray, contact: np.ndarray):
     (centre less FOOT_RADIUS); one or two, or feet in a line: their mean height;
     none: None.
     """
-    feet = [p for p, c in zip(np.asarray(p_WF).tolist(), np.asarray(contact).tolist()) if c]
+    feet = [p for p, c in zip(np.asarray(p_WF).tolist(), np.asarray(contact).tolist(), strict=True) if c]
     if not feet:
         return None
     k = len(feet)
@@ -149,8 +149,10 @@ def feet_ground(p_WF: np.ndarray, contact: np.ndarray):
     # points, in scalar floats: np.linalg.lstsq costs ~70 us here, every tick.
     mx, my, mz = sum(x) / k, sum(y) / k, sum(z) / k
     dx, dy, dz = [v - mx for v in x], [v - my for v in y], [v - mz for v in z]
-    sxx, syy, sxy = sum(a * a for a in dx), sum(b * b for b in dy), sum(a * b for a, b in zip(dx, dy))
-    sxz, syz = sum(a * c for a, c in zip(dx, dz)), sum(b * c for b, c in zip(dy, dz))
+    sxx, syy = sum(a * a for a in dx), sum(b * b for b in dy)
+    sxy = sum(a * b for a, b in zip(dx, dy, strict=True))
+    sxz = sum(a * c for a, c in zip(dx, dz, strict=True))
+    syz = sum(b * c for b, c in zip(dy, dz, strict=True))
     det = sxx * syy - sxy * sxy
     if det <= 1e-12 * max(sxx * syy, 1e-30):  # feet in a line: their mean height
         return lambda xy: np.full(len(xy), mz)

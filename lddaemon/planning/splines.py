@@ -43,7 +43,7 @@ def quintic_rows(c: np.ndarray) -> tuple[tuple[float, ...], ...]:
     (``2.0 * c2 * t`` is ``(2.0 * c2) * t``), so the values stay bit-identical."""
     return tuple((c0, c1, c2, c3, c4, c5, 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5,
                   2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5)
-                 for c0, c1, c2, c3, c4, c5 in zip(*np.asarray(c, dtype=float).tolist()))
+                 for c0, c1, c2, c3, c4, c5 in zip(*np.asarray(c, dtype=float).tolist(), strict=True))
 
 
 def quintic_values(rows: tuple, t: float) -> tuple[list, list, list]:

@@ -237,7 +237,8 @@ def test_signals_match_a_direct_evaluation():
             coef = np.linalg.lstsq(A, feet[:, 2] - FOOT_RADIUS, rcond=None)[0]
             plane = lambda xy, coef=coef: coef[0] + coef[1] * xy[0] + coef[2] * xy[1]  # noqa: E731
         elif len(feet):
-            plane = lambda xy, z=float(np.mean(feet[:, 2])) - FOOT_RADIUS: z  # noqa: E731
+            z_mean = float(np.mean(feet[:, 2])) - FOOT_RADIUS
+            plane = lambda xy, z=z_mean: z  # noqa: E731
         else:
             continue
 
