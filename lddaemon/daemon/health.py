@@ -82,6 +82,11 @@ class Observation:
     robot_seen: bool
 
 
+def _map_key(msg: ldlcm.heightmap_t) -> tuple:
+    """The grid a heightmap_t describes (not its stamp): equal keys, equal maps."""
+    return (msg.nx, msg.ny, msg.x0, msg.y0, msg.resolution, msg.height)
+
+
 class HealthMonitor:
     """The observe step of a tick (see the module docstring).
 
@@ -105,6 +110,7 @@ class HealthMonitor:
         self.safety = safety
         self.lockstep = lockstep
         self.heightmap: HeightMap | None = None
+        self._map_key: tuple | None = None  # the grid of the heightmap_t it was made from
         self.last_state: ldlcm.robot_state_t | None = None
         self.reordered_states = 0  # states that arrived after a newer one (dropped)
         self.last_mocap_frame = -1
@@ -135,7 +141,8 @@ class HealthMonitor:
             self.last_state = state
         observed |= self._take_mocap()
         hm = self.heightmap_in.take()
-        if hm is not None:
+        if hm is not None and _map_key(hm) != self._map_key:  # a static map is resent each second:
+            self._map_key = _map_key(hm)  # keep the map made from it (and its cached normals)
             grid = protocol.height_grid_from_message(hm)  # None if degenerate: flat
             self.heightmap = None if grid is None else HeightMap(grid.origin, grid.resolution, grid.heights)
 

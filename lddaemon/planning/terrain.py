@@ -9,6 +9,7 @@ bilinear; outside the grid the nearest border cell is used.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,36 +87,57 @@ class HeightMap:
         return float(z) if np.ndim(z) == 0 else z
 
     @functools.cached_property
-    def _gradient(self) -> np.ndarray:
-        """(ny nx, 2) [m/m] dz/dx, dz/dy at the cells: central differences over one cell,
-        one-sided at the border (where the lookups clamp). Computed once per map: the
-        friction check asks for the normals under the feet every tick."""
+    def _gradient(self) -> list[tuple[float, float]]:
+        """(dz/dx, dz/dy) [m/m] per cell, in the flat order of ``heights``: central
+        differences over one cell, one-sided at the border (where the lookups clamp).
+        Computed once per map (the friction check asks for the normals under the feet
+        every tick), as floats for :meth:`normal_at`."""
         h, d = self.heights, self.resolution
         g = np.empty((*h.shape, 2))
         for axis in (1, 0):  # x along the columns, y along the rows
             ahead = np.take(h, np.r_[1:h.shape[axis], h.shape[axis] - 1], axis=axis)
             behind = np.take(h, np.r_[0, 0:h.shape[axis] - 1], axis=axis)
             g[..., 1 - axis] = (ahead - behind) / (2.0 * d)
-        return g.reshape(-1, 2)
+        return [tuple(row) for row in g.reshape(-1, 2).tolist()]
 
     def normal_at(self, xy) -> np.ndarray:
         """Unit ground normals (N, 3) in W at points ``xy`` (N, 2) [m]: the height's
         gradient from central differences over one cell at the cells (:attr:`_gradient`),
         bilinear between them (in the interior the same as the central differences of the
-        bilinear height at ``xy``, to rounding)."""
-        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
-        k, (w00, w10, w01, w11) = self._cells(xy)
-        g, nx = self._gradient, self.heights.shape[1]
-        grad = (w00[:, None] * g[k] + w10[:, None] * g[k + 1] + w01[:, None] * g[k + nx]
-                + w11[:, None] * g[k + nx + 1])
-        if self.view is not None:  # the gradient along the query's axes: R(theta)^T grad
-            c, s = np.cos(self.view[2]), np.sin(self.view[2])
-            grad = grad @ np.array([[c, -s], [s, c]])
-        normal = np.empty((len(xy), 3))
-        normal[:, :2] = -grad
-        normal[:, 2] = 1.0
-        normal /= np.sqrt(np.einsum("ij,ij->i", normal, normal))[:, None]
-        return normal
+        bilinear height at ``xy``, to rounding); through a view, turned with the queries.
+
+        On Python floats, point by point, for the few points of a tick (the feet):
+        numpy's per-operation cost on four points is larger than the arithmetic. The cell
+        and its weights are those of :meth:`_cells`.
+        """
+        g, (ny, nx) = self._gradient, self.heights.shape
+        ox, oy = self.origin.tolist()
+        res = self.resolution
+        view = self.view
+        if view is not None:
+            (tx, ty), (fx0, fy0) = np.asarray(view[0], dtype=float).tolist(), \
+                np.asarray(view[1], dtype=float).tolist()
+            c, s = math.cos(view[2]), math.sin(view[2])
+        normals = []
+        for x, y in np.asarray(xy, dtype=float).reshape(-1, 2).tolist():
+            if view is not None:
+                x, y = x - fx0, y - fy0
+                x, y = tx + c * x - s * y, ty + s * x + c * y
+            gx = min(max((x - ox) / res, 0.0), nx - 1.0)
+            gy = min(max((y - oy) / res, 0.0), ny - 1.0)
+            j0, i0 = min(int(gx), nx - 2), min(int(gy), ny - 2)
+            fx, fy = gx - j0, gy - i0
+            ex, ey = 1 - fx, 1 - fy
+            k = i0 * nx + j0
+            (a0, b0), (a1, b1), (a2, b2), (a3, b3) = g[k], g[k + 1], g[k + nx], g[k + nx + 1]
+            w00, w10, w01, w11 = ex * ey, fx * ey, ex * fy, fx * fy
+            dzx = w00 * a0 + w10 * a1 + w01 * a2 + w11 * a3
+            dzy = w00 * b0 + w10 * b1 + w01 * b2 + w11 * b3
+            if view is not None:  # along the query's axes: R(theta)^T grad
+                dzx, dzy = c * dzx + s * dzy, -s * dzx + c * dzy
+            n = math.sqrt(dzx * dzx + dzy * dzy + 1.0)
+            normals.append((-dzx / n, -dzy / n, 1.0 / n))
+        return np.array(normals).reshape(-1, 3)
 
     def measures(self, xy, radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Ground measures at points ``xy`` (N, 2) [m], from one batched lookup (the foothold

@@ -52,3 +52,25 @@ def test_a_command_this_daemon_did_not_send_is_a_fault(alone):
         st = protocol.new_state(seq=k, utime=10_000 * (k + 1))
         st.command_seq = applied
         assert bool(alone.status_after(st).faults & Fault.FOREIGN_COMMAND) == (applied == 10**9)
+
+
+def test_a_resent_map_is_kept_a_changed_one_replaces_it(alone):
+    """The simulator resends its static height map every second: the same grid keeps the
+    map made from it (its normals are computed once, issue 16); another grid replaces it."""
+    import numpy as np
+
+    from lddaemon.core import transport
+    from sim_robot.protocol import heightmap_msg
+
+    health, heights = alone.daemon.health, np.zeros((20, 30))
+
+    def deliver(k: int, h: np.ndarray):
+        alone.tp.publish(transport.CH_HEIGHTMAP, heightmap_msg(-0.5, -0.5, 0.05, h, k, k))
+        alone.status_after(protocol.new_state(seq=k, utime=10_000 * (k + 1)))
+        return health.heightmap
+
+    first = deliver(0, heights)
+    assert first is not None and deliver(1, heights) is first  # resent: kept
+    heights[3, 4] = 0.02
+    changed = deliver(2, heights)
+    assert changed is not first and changed.heights[4, 3] == np.float32(0.02)
