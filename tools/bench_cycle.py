@@ -27,6 +27,11 @@ after every ``CAT_EVERY``-th measured tick, outside its compute time;
 ``compute_all_terms_us`` is their median), so that the load of the machine
 cancels out. Targets 40 and 80.
 
+``compute_cpu_*``: the same ticks in the daemon thread's CPU time (``time.thread_time``
+from the pacer's wake-up to ``tick_done``), without the time the thread waits for a
+core: on a loaded machine the wall-clock compute is mostly that wait (reported, not
+gated; the targets are on the wall-clock compute, as issue 16 words them).
+
 Targets, checked in ``targets``: compute p99 < 20 % of the period
 (``COMPUTE_P99_TARGET_MS``, 0.5 ms on the dev machine), RSS growth <= 1 MiB
 over 10,000 walking ticks, and the two ratios.
@@ -83,6 +88,8 @@ class _Recorder:
         self.time_cat = time_cat
         self.cat_us: list[float] = []  # per-call computeAllTerms [us], one per timing
         self.compute = np.zeros(ticks)
+        self.compute_cpu = np.zeros(ticks)  # the daemon thread's CPU time over the same span [ms]
+        self.cpu0_ns = 0  # thread time at the pacer's wake-up
         self.lateness = np.zeros(ticks)
         self.daemon = None
         self.walking = 0  # walking ticks seen
@@ -105,6 +112,7 @@ class _Recorder:
         if k == 0:
             self.rss0, self.t0 = _rss_bytes(), time.monotonic()
         self.compute[k] = pacer.last_compute_ms
+        self.compute_cpu[k] = (time.thread_time_ns() - self.cpu0_ns) / 1e6
         self.lateness[k] = pacer.timing.lateness_ms
         if self.time_cat and k % CAT_EVERY == 0:
             self.cat_us.append(_cat_us(self.daemon.model))
@@ -143,6 +151,11 @@ def _instrumented(recorder: _Recorder):
 
     def recording(base):
         class Recording(base):
+            def wait(self, *args, **kwargs):
+                timing = super().wait(*args, **kwargs)
+                recorder.cpu0_ns = time.thread_time_ns()
+                return timing
+
             def tick_done(self, now_ns=None):
                 was_in_tick = self._in_tick
                 ms = super().tick_done(now_ns)
@@ -205,14 +218,16 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
                 raise RuntimeError(message)
             print(f"[bench_cycle] {message}", file=sys.stderr)
             recorder.rss1, recorder.t1 = _rss_bytes(), time.monotonic()
-    c, lat = recorder.compute[:n], recorder.lateness[:n]
+    c, lat, cpu = recorder.compute[:n], recorder.lateness[:n], recorder.compute_cpu[:n]
     r3 = lambda x: round(float(x), 3)  # noqa: E731
     cat = {}
     if recorder.cat_us:
         cat_ms = 1e-3 * float(np.median(recorder.cat_us))
         cat = {"compute_all_terms_us": r3(1e3 * cat_ms),
                "compute_p50_over_cat": round(float(np.percentile(c, 50)) / cat_ms, 1),
-               "compute_p99_over_cat": round(float(np.percentile(c, 99)) / cat_ms, 1)}
+               "compute_p99_over_cat": round(float(np.percentile(c, 99)) / cat_ms, 1),
+               "compute_cpu_p50_over_cat": round(float(np.percentile(cpu, 50)) / cat_ms, 1),
+               "compute_cpu_p99_over_cat": round(float(np.percentile(cpu, 99)) / cat_ms, 1)}
     return {**cat,
         "mode": clock,
         "ticks": n,
@@ -222,6 +237,8 @@ def _run(clock: str, distance: float, warmup: int, ticks: int, partial_ok: bool 
         "compute_p99_ms": r3(np.percentile(c, 99)),
         "compute_max_ms": r3(c.max()),
         "compute_mean_ms": r3(c.mean()),
+        "compute_cpu_p50_ms": r3(np.percentile(cpu, 50)),
+        "compute_cpu_p99_ms": r3(np.percentile(cpu, 99)),
         "lateness_p50_ms": r3(np.percentile(lat, 50)),
         "lateness_p99_ms": r3(np.percentile(lat, 99)),
         "lateness_max_ms": r3(lat.max()),
