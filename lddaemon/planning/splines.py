@@ -128,7 +128,8 @@ class PiecewiseQuintic:
         return tuple(np.array(x) for x in self.values(t))
 
     def values(self, t: float) -> tuple[list, list, list]:
-        """:meth:`__call__` as lists of d floats (bit-identical; the per-tick path)."""
+        """:meth:`__call__` as lists of d floats (bit-identical; the per-tick path). Read
+        only: outside the knots the lists are the path's own."""
         if t <= self._times[0]:
             return self._start_values
         if t >= self._times[-1]:
