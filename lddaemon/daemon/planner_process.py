@@ -48,12 +48,30 @@ def _write_frame(stream, data: bytes) -> None:
     stream.flush()
 
 
+# A request (the stance, the COG state, the config, the height map: ~70 kB with the demo
+# course's map) fits in the pipe: the tick that sends it never waits for the worker to read.
+PIPE_BYTES = 1 << 20
+_F_SETPIPE_SZ = 1031  # fcntl command (Linux)
+
+
+def _grow_pipe(stream) -> None:
+    """Ask for a pipe buffer of PIPE_BYTES on ``stream`` (Linux; elsewhere, or refused, the
+    default stays: the send then waits for the worker to read the rest)."""
+    try:
+        import fcntl
+
+        fcntl.fcntl(stream.fileno(), _F_SETPIPE_SZ, PIPE_BYTES)
+    except (ImportError, OSError):
+        pass
+
+
 class PlannerProcess:
     """A worker process and the futures of the requests sent to it, answered in order."""
 
     def __init__(self):
         self._proc = subprocess.Popen([sys.executable, "-m", __name__], stdin=subprocess.PIPE,
                                       stdout=subprocess.PIPE, close_fds=True)
+        _grow_pipe(self._proc.stdin)
         self._pending: collections.deque[Future] = collections.deque()
         self._lock = threading.Lock()
         self.alive = True

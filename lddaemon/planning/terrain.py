@@ -46,6 +46,18 @@ class HeightMap:
         object.__setattr__(self, "origin", np.asarray(self.origin, dtype=float).reshape(2))
         object.__setattr__(self, "_flat", h.ravel())  # for the lookups' flat indexing
 
+    def __getstate__(self) -> dict:
+        # Sent to the planner process at every replanning: without what is derived from
+        # the heights (the flat view, the cached gradient), half the bytes.
+        state = self.__dict__.copy()
+        state.pop("_flat", None)
+        state.pop("_gradient", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        object.__setattr__(self, "_flat", self.heights.ravel())
+
     @classmethod
     def flat(cls, z: float = 0.0, center=(0.0, 0.0), size: float = 4.0,
              resolution: float = 0.01) -> HeightMap:

@@ -73,3 +73,17 @@ def test_heights_are_the_bilinear_formula_bit_for_bit():
     want = ((1 - fx) * (1 - fy) * h[i0, j0] + fx * (1 - fy) * h[i0, j0 + 1]
             + (1 - fx) * fy * h[i0 + 1, j0] + fx * fy * h[i0 + 1, j0 + 1])
     assert np.array_equal(hm.height_at(xy), want)
+
+
+def test_a_pickled_map_is_the_same_map_without_its_derived_arrays():
+    import pickle
+
+    rng = np.random.default_rng(8)
+    hm = grid(lambda x, y: 0.02 * rng.normal(size=x.shape))
+    hm.normal_at(np.zeros((1, 2)))  # caches the gradient
+    data = pickle.dumps(hm.seen_through((np.zeros(2), np.ones(2), 0.3)))
+    back = pickle.loads(data)
+    assert len(data) < 1.2 * hm.heights.nbytes  # the heights once
+    xy = rng.uniform(-0.6, 0.6, (50, 2))
+    assert np.array_equal(back.height_at(xy), hm.seen_through(back.view).height_at(xy))
+    assert np.array_equal(pickle.loads(pickle.dumps(hm)).normal_at(xy), hm.normal_at(xy))
