@@ -43,7 +43,7 @@ def quintic_rows(c: np.ndarray) -> tuple[tuple[float, ...], ...]:
     (``2.0 * c2 * t`` is ``(2.0 * c2) * t``), so the values stay bit-identical."""
     return tuple((c0, c1, c2, c3, c4, c5, 2.0 * c2, 3.0 * c3, 4.0 * c4, 5.0 * c5,
                   2.0 * c2, 6.0 * c3, 12.0 * c4, 20.0 * c5)
-                 for c0, c1, c2, c3, c4, c5 in zip(*np.asarray(c, dtype=float).tolist()))
+                 for c0, c1, c2, c3, c4, c5 in zip(*np.asarray(c, dtype=float).tolist(), strict=True))
 
 
 def quintic_values(rows: tuple, t: float) -> tuple[list, list, list]:
@@ -128,7 +128,8 @@ class PiecewiseQuintic:
         return tuple(np.array(x) for x in self.values(t))
 
     def values(self, t: float) -> tuple[list, list, list]:
-        """:meth:`__call__` as lists of d floats (bit-identical; the per-tick path)."""
+        """:meth:`__call__` as lists of d floats (bit-identical; the per-tick path). Read
+        only: outside the knots the lists are the path's own."""
         if t <= self._times[0]:
             return self._start_values
         if t >= self._times[-1]:
