@@ -24,7 +24,7 @@ swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowe
 swing_move_delay: 0.5         # 0.5: start moving when half lifted (1.0: lift fully first; slower, worse on the course)
 swing_move_delay_relief: 0.75 # over perceived relief: more vertical (LG-F/ID, seeds 0-2: step 0 -> 2, slope 2 -> 3 of 3; on flat-mapped course and box_3cm 0.75 lost 2 of 6)
 swing_relief: 0.01            # [m] relief under a swing (end heights, hull above the chord) beyond which it counts
-swing_step_height: 0.0        # [m] least swing top above the higher end, for unperceived steps (0: off)
+swing_step_height: 0.05        # [m] least swing top above the higher end where the map shows no relief: the margin for unperceived obstacles (docs/planning.md, "Swing policy"; 0: off)
 terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
 foothold_search_step: 0.005   # [m] candidate grid spacing

@@ -51,8 +51,8 @@ class PlannerConfig:
     phase before the foot starts moving horizontally (1: straight up, across,
     straight down), ``swing_move_delay_relief`` the same over perceived relief of
     more than ``swing_relief`` [m] (:func:`~lddaemon.planning.swing.perceived_relief`);
-    ``swing_step_height`` [m] least height of the swing top above the higher end,
-    the margin for unperceived obstacles;
+    ``swing_step_height`` [m] least height of the swing top above the higher end where
+    the perceived relief is at most ``swing_relief``, the margin for unperceived obstacles;
     ``terrain_profile_samples`` samples of the profile.
 
     Foothold search (only with a height map): ``foothold_search_radius`` [m],
