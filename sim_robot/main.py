@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import gc
 import logging
+import random
 import signal
 import threading
 import time
@@ -25,6 +26,7 @@ from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
 
 from lddaemon.core import config as configlib
 from lddaemon.core.logsetup import setup_logging
+from lddaemon.core.protocol import new_id
 from lddaemon.core.robot import RobotConfig
 from lddaemon.core.transport import (
     CH_COMMAND,
@@ -73,6 +75,9 @@ class SimRunner:
     ):
         self.cfg, self.clock = cfg, clock
         self.sim = SimRobot(cfg, robot_cfg, scenario, seed)
+        # This robot's boot id (robot_state_t.boot_id): random per start in real time; in
+        # lockstep from the seed, so that a run is reproducible to the byte.
+        self.boot_id = random.Random(seed).getrandbits(62) | 1 if clock == "lockstep" else new_id()
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, 1]).spawn(2)]
         if clock == "lockstep":
             # The host answers in zero simulated time, so a state's way up and
@@ -190,6 +195,7 @@ class SimRunner:
             len(self.down),
             self.cfg.cpu_temperature,
             self._state,
+            self.boot_id,
         )
         self.state_seq += 1
         return msg

@@ -42,6 +42,7 @@ def command_from_msg(msg: robot_command_t) -> ServoCommand:
         reenable=bool(msg.reenable),
         seq=int(msg.seq),
         utime=int(msg.utime),
+        session=int(msg.session),
     )
 
 
@@ -51,6 +52,7 @@ def command_to_msg(
     """Inverse of :func:`command_from_msg` (used by tests and the benchmark client)."""
     m = robot_command_t()
     m.utime, m.seq, m.state_seq, m.state_utime = utime, seq, state_seq, state_utime
+    m.session = cmd.session
     m.reenable = int(cmd.reenable)
     m.servo_type = [int(x) for x in cmd.servo_type]
     for name in ("q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max"):
@@ -69,11 +71,13 @@ def state_msg(
     queued_packets: int,
     cpu_temperature: float,
     out: robot_state_t | None = None,
+    boot_id: int = 0,
 ) -> robot_state_t:
     """robot_state_t of the robot now (sensor sample of the latest tick).
 
     ``status_extra`` adds flags the runner owns (none today; KILLSWITCH would be one).
     ``out``: a message to fill (reused by the runner: it encodes at once), else a new one.
+    ``boot_id``: this robot's (the runner's, chosen at its start).
     """
     servo = sim.servo
     m = robot_state_t() if out is None else out
@@ -81,6 +85,8 @@ def state_msg(
     m.seq = seq
     m.command_seq = servo.applied_seq
     m.command_utime = servo.applied_utime
+    m.boot_id = boot_id
+    m.session = 0 if servo.session is None else servo.session
     sim.battery.update(sim.t, servo.tau)
     status = robot_state_t.CALIBRATED | status_extra
     if servo.frozen:
@@ -95,6 +101,8 @@ def state_msg(
     m.joint_flags = servo.joint_flags(sim.q_meas)
     m.skipped_cycles = skipped_cycles
     m.late_packets = servo.late_packets
+    m.foreign_commands = servo.foreign_commands
+    m.seq_jumps = servo.seq_jumps
     m.queued_packets = queued_packets
     m.battery_voltage = sim.battery.voltage
     m.battery_current = sim.battery.current

@@ -31,13 +31,17 @@ import numpy as np
 from lddaemon.core.protocol import (  # noqa: F401
     AT_MOTION_LIMIT,
     CARTESIAN,
+    FOREIGN,
     INDEPENDENT,
+    LATE,
     LIMP,
     PD,
+    SEQ_JUMP,
     TAU_LIMIT_DEFAULT,
     TORQUE,
     TORQUE_SATURATED,
     USER_LIMIT,
+    command_admission,
     command_refusal,
 )
 from lddaemon.core.robot import NUM_JOINTS, NUM_LEGS
@@ -68,6 +72,7 @@ class ServoCommand:
     reenable: bool = False
     seq: int = -1
     utime: int = -1
+    session: int = 0
 
 
 def pd_hold(q_hold: np.ndarray, k: float, b: float) -> ServoCommand:
@@ -285,6 +290,9 @@ class Servo:
         self.refused = False  # COMMAND_REFUSED: the last command was refused
         self.refuse_reason: str | None = None
         self.late_packets = 0
+        self.session: int | None = None  # the host session obeyed (None: none yet)
+        self.foreign_commands = 0  # refused: another session
+        self.seq_jumps = 0  # refused: seq too far ahead
         self.freezes = 0
         self.frozen_at = np.nan
         self.tau[:] = 0.0
@@ -300,15 +308,25 @@ class Servo:
     def receive(self, cmd: ServoCommand, t: float) -> bool:
         """A command arrives at robot time ``t``; True if it is now in force.
 
-        A command whose seq is not newer than the one in force is late (reordered
-        by the link) and dropped, except a ``reenable`` command while FROZEN: that
-        is a host taking control again, possibly a restarted one whose seq starts
-        over (without this, a restarted host, or one stray command with a high seq,
-        would lock the robot out of every later command for good).
+        Who may move the robot (the kernel's ``command_admission``, docs/lcm.md): the
+        first command binds the robot to its session; afterwards a command of another
+        session is refused (``foreign_commands``), one of the session whose seq is not
+        newer than the one in force is late (a replay, reordered by the link:
+        ``late_packets``), one more than MAX_SEQ_JUMP ahead is refused (``seq_jumps``).
+        A ``reenable`` command while FROZEN is a host taking control again, possibly a
+        restarted one with a new session whose seq starts over: it binds the robot to
+        its session whatever its seq (without this, a restarted host would be locked
+        out for good).
         """
-        rejoin = cmd.reenable and self.mode == self.FROZEN
-        if cmd.seq >= 0 and cmd.seq <= self.applied_seq and not rejoin:
-            self.late_packets += 1  # overtaken by a newer command on the link
+        admission = command_admission(self.session, self.applied_seq, self.mode == self.FROZEN,
+                                      cmd.session, cmd.seq, cmd.reenable)
+        if admission is not None:
+            if admission == LATE:
+                self.late_packets += 1
+            elif admission == FOREIGN:
+                self.foreign_commands += 1
+            elif admission == SEQ_JUMP:
+                self.seq_jumps += 1
             return False
         reason = command_refusal(cmd)  # the robot's rule, shared with the kernel
         if reason is not None:
@@ -321,6 +339,7 @@ class Servo:
         self._set(cmd)
         self.last_command_time = t
         self.applied_seq, self.applied_utime = cmd.seq, cmd.utime
+        self.session = cmd.session
         return True
 
     def check_watchdog(self, t: float, q: np.ndarray) -> None:

@@ -63,7 +63,7 @@ from ldlcm import daemon_status_t as S
 from ldlcm import operator_command_t as Op
 from ldlcm import robot_state_t as RS
 
-from lddaemon.core import transport
+from lddaemon.core import protocol, transport
 from lddaemon.core.robot import CONFIG_DIR, REPO_ROOT
 from lddaemon.daemon.supervisor import SAFE_FAULTS, fault_names
 from lddaemon.harness.rig import (
@@ -96,6 +96,10 @@ MAX_OUTAGE_MODE_CHANGES = 3
 FLOOD_RATE_FRACTION = 0.8
 # [s] after the robot first reports UNDERVOLTAGE, for the daemon to show it and end the walk
 UNDERVOLTAGE_REACTION_S = 5.0
+UNDERVOLTAGE_WAIT_S = 20.0  # [s] from the walk's start, for the battery of 8a to run low
+# [s] after the walk ended, for the daemon to sit the robot down and go limp (the sit-down
+# takes behaviour.sit_s; the rest is margin for the loaded machine)
+UNDERVOLTAGE_LIMP_S = 10.0
 
 
 @dataclass
@@ -819,10 +823,12 @@ def f_malformed(c: Campaign) -> list[Result]:
                 # transport rejects; a decodable command with a negative gain is refused.
                 if kind == "out_of_range":
                     msg = ldlcm.robot_command_t.decode(malformed_packet(ch, "out_of_range")[0])
-                    # ahead of the daemon's seq: refused, not counted as a late packet; several,
-                    # as the flag clears with the next accepted command (see 8b)
+                    # of the daemon's session, ahead of its seq (within MAX_SEQ_JUMP): refused,
+                    # not dropped as late or foreign first; several, as the flag clears with
+                    # the next accepted command (see 8b)
+                    msg.session = rig.listener.commands[-1][1].session
                     for i in range(10):  # 7 ms apart: each at another phase of the 10 ms cycle
-                        msg.seq = rig.listener.commands[-1][1].seq + 1000 + i
+                        msg.seq = rig.listener.commands[-1][1].seq + protocol.MAX_SEQ_JUMP // 2 + i
                         msg.utime = time.monotonic_ns() // 1000  # a sender's own time stamps
                         rig.inject_robot.publish(ch, msg)
                         time.sleep(0.007)
@@ -927,10 +933,10 @@ def f_malformed(c: Campaign) -> list[Result]:
 # --- foreign publishers --------------------------------------------------------------------------------
 
 def f_foreign_limp(c: Campaign) -> Result:
-    res = Result("6a", "foreign host publishes LIMP commands on LD_COMMAND, seq ahead, 100 Hz for 0.5 s",
-                 "standing", "udpm",
-                 "the daemon notices commands in force that are not its own (robot_state_t.command_seq) "
-                 "and reports it; the robot is back under the daemon's control when they stop")
+    res = Result("6a", "foreign host (another session) publishes LIMP commands on LD_COMMAND, seq ahead, "
+                       "100 Hz for 0.5 s", "standing", "udpm",
+                 "the robot refuses them (another session: robot_state_t.foreign_commands) and stays "
+                 "under the daemon's control; the daemon reports FOREIGN_COMMAND")
     rig = c.get_rig(RigOptions(), "standing", fresh=True)  # a clean log: every drop reason logged
     m = rig.mark()
     cmd = ldlcm.robot_command_t.decode(rig.listener.commands[-1][1].encode())
@@ -939,6 +945,7 @@ def f_foreign_limp(c: Campaign) -> Result:
     cmd.b = [0.0] * 12
     cmd.ff_d = [0.0] * 12
     cmd.force_gain = [[[0.0] * 3 for _ in range(3)] for _ in range(4)]
+    cmd.session = protocol.new_id()  # another host's session
     seq0 = 10**9
     for i in range(50):
         cmd.seq = seq0 + i
@@ -957,16 +964,18 @@ def f_foreign_limp(c: Campaign) -> Result:
                if "dropping message" in ln]
     if dropped:
         res.measured["daemon_dropped"] = dropped
-    res.kind = "foreign_command"  # detected: robot_state_t.command_seq names a seq never sent
+    states = rig.listener.states[m.states:]
+    if len(states) > 1:
+        res.measured["robot_refused_foreign"] = states[-1][1].foreign_commands - states[0][1].foreign_commands
+    res.kind = "foreign_command"  # detected: FOREIGN_COMMAND (refusals counted, or a session not ours)
     res.detection = (f"flags seen: {','.join(flags) or '-'}"
-                     + (" (the lock-out froze the robot)" if frozen else ""))
+                     + (" (the robot froze meanwhile)" if frozen else ""))
     res.log_line = fault_line(daemon_log_since(rig, m))
     recover(rig, clear, res)
     common(res, rig, m, c)
     res.notes = (("the robot applied the foreign commands" if foreign is not None else
                   "the robot did not apply the foreign commands")
-                 + ("; it froze afterwards (the daemon's commands were late: lower seq)" if frozen else "")
-                 + "; the daemon cannot stop another host from commanding the robot")
+                 + ("; it froze afterwards" if frozen else ""))
     return res
 
 
@@ -1086,13 +1095,17 @@ def f_daemon_stall(c: Campaign) -> Result:
 # --- robot-side flags ---------------------------------------------------------------------------------
 
 def f_undervoltage(c: Campaign) -> Result:
-    res = Result("8a", "robot reports UNDERVOLTAGE (sim --set battery.v_full=6.7 "
+    # v_full 7.2 V drains to v_min (6.6 V) in ~10 s, less the pack's internal drop: after the
+    # rig has stood up and started walking (a low battery refuses the stand-up), within
+    # UNDERVOLTAGE_WAIT_S of the walk's start.
+    res = Result("8a", "robot reports UNDERVOLTAGE (sim --set battery.v_full=7.2 "
                        "--set battery.drain_rate=0.05)", "walking", "udpm",
-                 "the daemon shows the robot's fault and stops the walk (sit down), as for a dying battery")
-    rig = c.get_rig(RigOptions(sim_sets=("battery.v_full=6.7", "battery.drain_rate=0.05")), "walking",
+                 "the daemon shows the robot's fault, finishes the step, sits down and goes limp")
+    rig = c.get_rig(RigOptions(sim_sets=("battery.v_full=7.2", "battery.drain_rate=0.05")), "walking",
                     fresh=True)
     m = rig.mark()
-    hit = first_state(rig, Mark(0, 0, 0, 0, 0, 0, 0), lambda s: s.status & RS.UNDERVOLTAGE, 10.0)
+    hit = first_state(rig, Mark(0, 0, 0, 0, 0, 0, 0), lambda s: s.status & RS.UNDERVOLTAGE,
+                      UNDERVOLTAGE_WAIT_S)
     res.measured["undervoltage_reported"] = hit is not None
     if hit is not None:
         # From the first state with the flag: the daemon's fault, and whether the walk ended.
@@ -1110,6 +1123,12 @@ def f_undervoltage(c: Campaign) -> Result:
         if ended is not None:
             res.measured["walk_ended_ms"] = round((ended[0] - hit[0]) / 1e6, 1)
             res.measured["mode_after"] = ended[1].mode_name
+            i1 = next(i for i, (t, _) in enumerate(rig.listener.statuses) if t >= ended[0])
+            limp = first_status(rig, m, lambda st: st.mode == S.LIMP, UNDERVOLTAGE_LIMP_S, after=i1)
+            res.measured["went_limp"] = limp is not None
+            res.measured["modes_after"] = modes_since(rig, m)
+            if limp is not None:
+                res.measured["limp_ms"] = round((limp[0] - hit[0]) / 1e6, 1)
     st = rig.listener.last_status()
     res.measured.update(battery_voltage=round(rig.listener.states[-1][1].battery_voltage, 3),
                         daemon_mode=st.mode_name, daemon_faults=st.fault_names)
@@ -1138,7 +1157,8 @@ def f_command_refused(c: Campaign) -> Result:
     m = rig.mark()
     msg = ldlcm.robot_command_t.decode(rig.listener.commands[-1][1].encode())
     msg.k = [-1.0] * 12
-    seq0 = msg.seq + 1000  # a refused command does not advance the robot's seq: any lead will do
+    # a refused command does not advance the robot's seq: any lead within MAX_SEQ_JUMP will do
+    seq0 = msg.seq + protocol.MAX_SEQ_JUMP // 2
     # The flag lasts until the next accepted command (<= 10 ms): a state shows it only if it
     # is sampled in between. One refusal alone is often never reported; send ten.
     shown = 0
@@ -1532,14 +1552,18 @@ def _j_flood(r: Result) -> Judgement:
 
 
 def _j_foreign_command(r: Result) -> Judgement:
-    # Judged on the daemon's side: the foreign LIMP commands are obeyed by the robot (nothing
-    # on the robot's side refuses another host yet), so a fall is their effect, not a reaction.
+    # The robot must refuse another session's commands (docs/lcm.md, "Who may move the
+    # robot"); one that obeys them is a GAP of the protocol, a fall then its effect.
     detected = "FOREIGN_COMMAND" in r.measured["flags_seen"]
-    bad = [x for x in _healthy_after(r) if x != "fell"]
-    fell = "; the robot fell (it obeyed the foreign LIMP)" if r.fell else ""
+    obeyed = bool(r.measured["robot_applied_foreign"])
+    bad = [x for x in _healthy_after(r) if x != "fell" or not obeyed]
+    fell = "; the robot fell (it obeyed the foreign LIMP)" if r.fell and obeyed else ""
     if bad:
         return detected, "BUG", ", ".join(bad) + fell
-    return detected, ("ok" if detected else "GAP"), ("detected" if detected else "not detected") + fell
+    if obeyed:
+        return detected, "GAP", "the robot obeyed another host" + fell
+    return detected, ("ok" if detected else "GAP"), ("refused and detected" if detected
+                                                     else "refused, not detected")
 
 
 def _j_second_daemon(r: Result) -> Judgement:
@@ -1568,7 +1592,9 @@ def _j_undervoltage(r: Result) -> Judgement:
         return False, "GAP", "not detected"
     if not m["walk_ended"]:
         return True, "GAP", "shown, but the walk went on (no reaction)"
-    return True, "ok", "shown and the walk ended"
+    if not m.get("went_limp"):
+        return True, "GAP", "the walk ended, but the robot did not sit and go limp"
+    return True, "ok", "shown; the walk ended, the robot sat down and went limp"
 
 
 def _j_command_refused(r: Result) -> Judgement:

@@ -41,7 +41,10 @@ class daemon_status_t(object):
     No fresh robot_state_t within the configured age.
     """
     BAD_INPUT = 2
-    """ A message was rejected this tick (non-finite / out of range). """
+    """
+    A message was rejected this tick (by the transport, or by the stream rules:
+    a replayed, reordered, jumping or foreign state / VICON frame / height map).
+    """
     STALE_MOCAP = 4
     """ No fresh trunk pose from motion capture. """
     FALL = 8
@@ -55,18 +58,32 @@ class daemon_status_t(object):
     DEADLINE = 128
     """ The last tick overran its period. """
     ROBOT_UNDERVOLTAGE = 256
-    """ The robot reports UNDERVOLTAGE (battery low; reported, the walk goes on). """
+    """
+    The robot reports UNDERVOLTAGE (battery low): the walk stops at its next stop
+    point, the robot sits down and goes limp, no stand-up while it lasts.
+    """
     ROBOT_KILLSWITCH = 512
     """ The robot reports its KILLSWITCH (motor power cut): SAFE. """
     ROBOT_REFUSED = 1024
     """ The robot refused the last command (a daemon bug: reported and logged). """
     FOREIGN_COMMAND = 2048
-    """ The robot applies a command this daemon did not send (another host commands it). """
+    """
+    Another host commands the robot: it obeys another session, applies a seq this
+    daemon did not send, or refused commands of another session or jumping seq
+    (docs/lcm.md, "Who may move the robot").
+    """
     FRICTION = 4096
     """
     Eq. 7's predicted contact forces need more friction than the controller's
     friction_coefficient at a stance foot (`friction_ratio`; reported, the walk goes on).
     """
+    ROBOT_SATURATED = 8192
+    """
+    The robot flags TORQUE_SATURATED on a joint (robot_state_t.joint_flags):
+    its motors cannot give what the controller asks (reported, not SAFE).
+    """
+    ROBOT_AT_LIMIT = 16384
+    """ The robot flags AT_MOTION_LIMIT on a joint (reported, not SAFE). """
     GOAL_NONE = 0
     """ Where the walk goes. No goal (balancing, or never sent one). """
     GOAL_ACTIVE = 1

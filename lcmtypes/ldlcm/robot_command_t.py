@@ -20,12 +20,17 @@ class robot_command_t(object):
     a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "state_seq", "state_utime", "reenable", "servo_type", "q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max", "leg_mode", "force_gain", "f_d"]
+    __slots__ = ["utime", "seq", "session", "state_seq", "state_utime", "reenable", "servo_type", "q_d", "qd_d", "ff_d", "k", "b", "tau_d", "tau_min", "tau_max", "leg_mode", "force_gain", "f_d"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "double", "double", "double", "int8_t", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "int8_t", "double", "double", "double", "double", "double", "double", "double", "double", "int8_t", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, [12], [12], [12], [12], [12], [12], [12], [12], [12], [4], [4, 3, 3], [4, 3]]
+    __dimensions__ = [None, None, None, None, None, None, [12], [12], [12], [12], [12], [12], [12], [12], [12], [4], [4, 3, 3], [4, 3]]
 
+    MAX_SEQ_JUMP = 100
+    """
+    The farthest a command's seq may be ahead of the seq in force (1 s of
+    commands at 100 Hz); a command further ahead is refused.
+    """
     LIMP = 0
     """ Motor off, zero torque. """
     PD = 1
@@ -46,7 +51,17 @@ class robot_command_t(object):
 
         self.seq = 0
         """
-        Command sequence number, +1 per published command.
+        Command sequence number, +1 per published command. The robot applies a
+        command of its session only if seq is greater than the seq in force and at
+        most MAX_SEQ_JUMP ahead of it (docs/lcm.md, "Who may move the robot").
+        LCM Type: int64_t
+        """
+
+        self.session = 0
+        """
+        The host session that sent it: a random id the host chooses at its start
+        (non-zero), the same in all its commands. The robot obeys one session: the
+        one that enabled it (robot_state_t.session).
         LCM Type: int64_t
         """
 
@@ -66,7 +81,8 @@ class robot_command_t(object):
         """
         1: leave the FROZEN state (the host has noticed the freeze and is in
         control again). The robot stays FROZEN, ignoring set points, until a
-        command with reenable = 1 arrives. 0 otherwise.
+        command with reenable = 1 arrives; that command binds the robot to its
+        session, whatever its seq. 0 otherwise.
         LCM Type: int8_t
         """
 
@@ -164,7 +180,7 @@ class robot_command_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqqb", self.utime, self.seq, self.state_seq, self.state_utime, self.reenable))
+        buf.write(struct.pack(">qqqqqb", self.utime, self.seq, self.session, self.state_seq, self.state_utime, self.reenable))
         buf.write(struct.pack('>12b', *self.servo_type[:12]))
         buf.write(struct.pack('>12d', *self.q_d[:12]))
         buf.write(struct.pack('>12d', *self.qd_d[:12]))
@@ -194,7 +210,7 @@ class robot_command_t(object):
     @staticmethod
     def _decode_one(buf):
         self = robot_command_t()
-        self.utime, self.seq, self.state_seq, self.state_utime, self.reenable = struct.unpack(">qqqqb", buf.read(33))
+        self.utime, self.seq, self.session, self.state_seq, self.state_utime, self.reenable = struct.unpack(">qqqqqb", buf.read(41))
         self.servo_type = struct.unpack('>12b', buf.read(12))
         self.q_d = struct.unpack('>12d', buf.read(96))
         self.qd_d = struct.unpack('>12d', buf.read(96))
@@ -218,7 +234,7 @@ class robot_command_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if robot_command_t in parents: return 0
-        tmphash = (0x40349d091d3d5f5b) & 0xffffffffffffffff
+        tmphash = (0xa5499697c128ba7e) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

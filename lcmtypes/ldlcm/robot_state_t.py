@@ -19,11 +19,11 @@ class robot_state_t(object):
     finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "command_seq", "command_utime", "status", "joint_flags", "skipped_cycles", "late_packets", "queued_packets", "battery_voltage", "battery_current", "cpu_temperature", "imu_quat", "imu_gyro", "imu_acc", "q", "qd", "tau", "q_d", "qd_d", "ff_d", "foot_force", "proximity"]
+    __slots__ = ["utime", "seq", "command_seq", "command_utime", "boot_id", "session", "status", "joint_flags", "skipped_cycles", "late_packets", "foreign_commands", "seq_jumps", "queued_packets", "battery_voltage", "battery_current", "cpu_temperature", "imu_quat", "imu_gyro", "imu_acc", "q", "qd", "tau", "q_d", "qd_d", "ff_d", "foot_force", "proximity"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int32_t", "int8_t", "int32_t", "int32_t", "int32_t", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int32_t", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, [12], None, None, None, None, None, None, [4], [3], [3], [12], [12], [12], [12], [12], [12], [4, 3], None]
+    __dimensions__ = [None, None, None, None, None, None, None, [12], None, None, None, None, None, None, None, None, [4], [3], [3], [12], [12], [12], [12], [12], [12], [4, 3], None]
 
     CALIBRATED = 1
     """ Joint encoders calibrated. """
@@ -69,6 +69,21 @@ class robot_state_t(object):
         LCM Type: int64_t
         """
 
+        self.boot_id = 0
+        """
+        This robot's boot id: a random non-zero id chosen when the robot (its
+        bridge, the simulator) starts, the same in all its states until it
+        restarts. The host takes states of one boot id only.
+        LCM Type: int64_t
+        """
+
+        self.session = 0
+        """
+        The host session the robot obeys (robot_command_t.session of the command
+        that enabled it); 0 before any command.
+        LCM Type: int64_t
+        """
+
         self.status = 0
         """
         Bit set of the flags above.
@@ -90,6 +105,20 @@ class robot_state_t(object):
         self.late_packets = 0
         """
         Commands that arrived after a newer one had been applied (cumulative).
+        LCM Type: int32_t
+        """
+
+        self.foreign_commands = 0
+        """
+        Commands refused because they came from another session than the one
+        the robot obeys (cumulative since start).
+        LCM Type: int32_t
+        """
+
+        self.seq_jumps = 0
+        """
+        Commands of the robot's session refused because their seq was more than
+        robot_command_t.MAX_SEQ_JUMP ahead of the seq in force (cumulative).
         LCM Type: int32_t
         """
 
@@ -197,9 +226,9 @@ class robot_state_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqqi", self.utime, self.seq, self.command_seq, self.command_utime, self.status))
+        buf.write(struct.pack(">qqqqqqi", self.utime, self.seq, self.command_seq, self.command_utime, self.boot_id, self.session, self.status))
         buf.write(struct.pack('>12b', *self.joint_flags[:12]))
-        buf.write(struct.pack(">iiiddd", self.skipped_cycles, self.late_packets, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature))
+        buf.write(struct.pack(">iiiiiddd", self.skipped_cycles, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature))
         buf.write(struct.pack('>4d', *self.imu_quat[:4]))
         buf.write(struct.pack('>3d', *self.imu_gyro[:3]))
         buf.write(struct.pack('>3d', *self.imu_acc[:3]))
@@ -226,9 +255,9 @@ class robot_state_t(object):
     @staticmethod
     def _decode_one(buf):
         self = robot_state_t()
-        self.utime, self.seq, self.command_seq, self.command_utime, self.status = struct.unpack(">qqqqi", buf.read(36))
+        self.utime, self.seq, self.command_seq, self.command_utime, self.boot_id, self.session, self.status = struct.unpack(">qqqqqqi", buf.read(52))
         self.joint_flags = struct.unpack('>12b', buf.read(12))
-        self.skipped_cycles, self.late_packets, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature = struct.unpack(">iiiddd", buf.read(36))
+        self.skipped_cycles, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature = struct.unpack(">iiiiiddd", buf.read(44))
         self.imu_quat = struct.unpack('>4d', buf.read(32))
         self.imu_gyro = struct.unpack('>3d', buf.read(24))
         self.imu_acc = struct.unpack('>3d', buf.read(24))
@@ -247,7 +276,7 @@ class robot_state_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if robot_state_t in parents: return 0
-        tmphash = (0x7d4490631f380005) & 0xffffffffffffffff
+        tmphash = (0x464a0a31fe312ae5) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -10,6 +10,11 @@ the reference for every field's unit, frame, sign and array order):
 * **Constructors** ``new_command()``, ``new_state()``, ``new_mocap()`` with
   safe defaults, and :func:`command_refusal`, the robot's own rule for
   refusing a whole command.
+* **Who may move the robot** (docs/lcm.md): :func:`command_admission`, the robot's
+  rule for whose commands it applies (one session, sequence numbers that advance by at
+  most ``MAX_SEQ_JUMP``), and :class:`StreamGuard`, the host's rule for the streams it
+  reads (one source, numbers and time stamps that advance together);
+  :func:`new_id` for session and boot ids.
 * **numpy <-> message helpers** for the hot path: :class:`StateArrays` /
   :func:`state_to_arrays` (preallocated, filled in place), :func:`fill_state`,
   :func:`fill_command`; and :class:`HeightGrid` / :func:`height_grid_from_message`,
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 import math
 import operator
+import secrets
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -72,6 +78,11 @@ TEMPERATURE_RANGE = (-40.0, 150.0)
 POSITION_MAX = 100.0
 # Height map size [cells]: 10 m x 10 m at 1 cm; bounds the receiver's memory.
 HEIGHTMAP_MAX_CELLS = 1_000_000
+# Height maps a receiver decodes per second at most [1/s] (Transport max_rate_hz): the map
+# comes at 1 Hz and is large (the simulator's: ~17 KB, ~0.6 ms to decode and validate here);
+# a flood beyond this is dropped undecoded (the live fuzz at 1,000/s starved the daemon's
+# loop to 25 Hz). A perception node may publish up to 10 Hz.
+HEIGHTMAP_MAX_RATE_HZ = 20.0
 # Longest operator name (controller or parameter path) [characters].
 NAME_MAX = 256
 
@@ -396,6 +407,117 @@ VALIDATORS: dict[type, Validator] = {
     daemon_status_t: validate_daemon_status,
 }
 """Validator of each type (sim_truth_t has none: it is never an input to the controller)."""
+
+
+# --- who may move the robot ---------------------------------------------------------
+# The rules of docs/lcm.md, "Who may move the robot"; the simulated robot's servo and the
+# daemon's health monitor apply them, and a hardware bridge must do the same.
+
+MAX_SEQ_JUMP = robot_command_t.MAX_SEQ_JUMP
+# Why the robot drops a command before its content is looked at (robot_state_t counters)
+FOREIGN, LATE, SEQ_JUMP = "foreign", "late", "seq_jump"
+
+
+def new_id() -> int:
+    """A random non-zero 62-bit id: a host's session, a robot's boot id."""
+    return secrets.randbits(62) | 1
+
+
+def command_admission(bound_session: int | None, applied_seq: int, frozen: bool, session: int, seq: int,
+                      reenable: bool) -> str | None:
+    """The robot's rule for a command of ``session`` with ``seq``: None if it may be
+    applied (then the robot obeys ``session``), else FOREIGN, LATE or SEQ_JUMP.
+
+    ``bound_session``: the session the robot obeys (None: none yet, it takes the first
+    command's); ``applied_seq``: the seq in force; ``frozen``: its watchdog fired. A
+    frozen robot is taken by a command with ``reenable``, of any session and seq (a
+    restarted host). Otherwise only the bound session is obeyed, and its seq must be
+    greater than the seq in force (else LATE: a replay or a reordered packet) and at most
+    :data:`MAX_SEQ_JUMP` ahead (else SEQ_JUMP).
+    """
+    if bound_session is None or (frozen and reenable):
+        return None
+    if session != bound_session:
+        return FOREIGN
+    if seq <= applied_seq:
+        return LATE
+    if seq > applied_seq + MAX_SEQ_JUMP:
+        return SEQ_JUMP
+    return None
+
+
+# Why the host drops a message of a stream (StreamGuard)
+OTHER_SOURCE, OLD, JUMP = "other_source", "old", "jump"
+
+
+class StreamGuard:
+    """The host's rule for one stream (robot states, VICON frames, height maps).
+
+    Messages carry a source id (``robot_state_t.boot_id``; 0 where the type has none), a
+    number (``seq``, ``frame_number``) and a time stamp (``utime`` [us]). A message is
+    taken if it comes from the source locked onto and both its number and its time stamp
+    are greater than those of the last one taken; with ``period_s`` (one message per
+    period, as robot states) they must also advance together: the time advance within
+    ``JUMP_TOLERANCE`` of (number advance x period), plus ``JUMP_SLACK_S``. Else it is
+    dropped: OTHER_SOURCE, OLD (a replay, a reordered packet) or JUMP, counted in
+    ``dropped``.
+
+    The first message locks the guard onto its source. ``relock_after`` dropped messages
+    in a row that form a stream of their own (one source, advancing) are a restarted
+    sender (a new boot id, a VICON system counting from 0 again) or the stream after a
+    forged jump: the guard takes the last of them, counted in ``relocks``. While the
+    locked sender is alive its messages interleave with any other stream, which then
+    never gets that far.
+    """
+
+    JUMP_TOLERANCE = 0.5  # [-] of the expected time advance (a lost message is still one period)
+    JUMP_SLACK_S = 0.05  # [s] rounding of time stamps, a sender's scheduling
+
+    def __init__(self, relock_after: int, period_s: float | None = None):
+        self.relock_after = relock_after
+        self.period_s = period_s
+        self.source: int | None = None
+        self.number = self.utime = 0
+        self.dropped: dict[str, int] = {OTHER_SOURCE: 0, OLD: 0, JUMP: 0}
+        self.relocks = 0
+        self._run: tuple[int, int, int] | None = None  # source, number, utime of the last drop
+        self._run_length = 0
+
+    def _follows(self, number0: int, utime0: int, number: int, utime: int) -> str | None:
+        if number <= number0 or utime <= utime0:
+            return OLD
+        if self.period_s is not None:
+            expected = (number - number0) * self.period_s
+            if abs((utime - utime0) * 1e-6 - expected) > self.JUMP_TOLERANCE * expected + self.JUMP_SLACK_S:
+                return JUMP
+        return None
+
+    def admit(self, source: int, number: int, utime: int) -> str | None:
+        """None if the message is taken (a relock included), else why it is dropped. The
+        last message taken again (same source, number and time stamp: a lockstep resend)
+        is taken: its receiver knows it is no news."""
+        if source == self.source and number == self.number and utime == self.utime:
+            return None
+        if self.source is None:
+            reason = None
+        elif source != self.source:
+            reason = OTHER_SOURCE
+        else:
+            reason = self._follows(self.number, self.utime, number, utime)
+        if reason is not None:
+            run = self._run
+            if run is not None and run[0] == source and self._follows(run[1], run[2], number, utime) is None:
+                self._run_length += 1
+            else:
+                self._run_length = 1
+            self._run = (source, number, utime)
+            if self._run_length < self.relock_after:
+                self.dropped[reason] += 1
+                return reason
+            self.relocks += 1
+        self.source, self.number, self.utime = source, number, utime
+        self._run, self._run_length = None, 0
+        return None
 
 
 # --- constructors ---------------------------------------------------------------

@@ -76,7 +76,10 @@ NON_FINITE = "non_finite"  # NaN or inf in a float field
 OUT_OF_RANGE = "out_of_range"  # the subscription's validator refused a value
 HANDLER_ERROR = "handler_error"  # a validator or on_message callback raised (a bug on our side)
 INCONSISTENT = "inconsistent"  # the seq / time stamp of a recent message, other content
-REASONS = (TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE, OUT_OF_RANGE, HANDLER_ERROR, INCONSISTENT)
+STREAM = "stream"  # the subscriber's stream rule refused it (a replay, another source: protocol.StreamGuard)
+FLOOD = "flood"  # beyond the subscription's rate budget: dropped before decoding
+REASONS = (TRUNCATED, FINGERPRINT, DECODE_ERROR, NON_FINITE, OUT_OF_RANGE, HANDLER_ERROR, INCONSISTENT,
+           STREAM, FLOOD)
 
 # Fields that name one message of a sender (type name -> fields): a legitimate sender never
 # sends two *different* messages with the same value of any of them, so a message that
@@ -326,6 +329,10 @@ class _Subscription:
     on_message: Callable[[Any], None] | None
     lcm_sub: Any = field(default=None, repr=False)
     recent: _Recent | None = None
+    guard: Validator | None = None
+    max_rate_hz: float | None = None  # token bucket: rate and capacity (1 s of it)
+    tokens: float = 0.0
+    tokens_ns: int = 0
 
 
 class TransportOpenError(OSError):
@@ -403,18 +410,26 @@ class Transport:
     # -- receiving ---------------------------------------------------------
 
     def subscribe(self, channel: str, msg_type: type[M], validator: Validator | None = None,
-                  on_message: Callable[[M], None] | None = None) -> Inbox[M]:
+                  on_message: Callable[[M], None] | None = None, guard: Validator | None = None,
+                  max_rate_hz: float | None = None) -> Inbox[M]:
         """Subscribe ``channel`` as ``msg_type``; returns its :class:`Inbox`.
 
         ``validator(msg)`` returns None to accept or a short reason to refuse
         (counted as OUT_OF_RANGE; see lddaemon.core.protocol). ``on_message`` is
         called for every accepted message, in arrival order (for channels
-        where every message matters, e.g. operator commands).
+        where every message matters, e.g. operator commands). ``guard(msg)``, last,
+        is the subscriber's stateful stream rule (None to take the message, else a
+        reason, counted as STREAM): it runs as each message arrives, so that a
+        refused one never replaces the newest taken in the inbox. ``max_rate_hz``: a
+        budget for a slow channel of large messages (the height map): beyond it (a
+        bucket of one second's worth) a message is dropped before it is decoded, as
+        FLOOD, so that a flood costs at most that many decodes per second.
         """
         _type_info(msg_type)  # fail at start-up, not on the first message, if not an LCM type
         inbox: Inbox[M] = Inbox(channel, msg_type, validator)
         keys = SEQUENCE_FIELDS.get(msg_type.__name__)
-        sub = _Subscription(inbox, on_message, recent=_Recent(keys) if keys else None)
+        sub = _Subscription(inbox, on_message, recent=_Recent(keys) if keys else None, guard=guard,
+                            max_rate_hz=max_rate_hz, tokens=max_rate_hz or 0.0, tokens_ns=self.clock_ns())
 
         def handler(_channel: str, data: bytes) -> None:
             self._handle(sub, data)
@@ -427,6 +442,9 @@ class Transport:
     def _handle(self, sub: _Subscription, data: bytes) -> None:
         # Runs inside lc.handle(): must never raise.
         inbox = sub.inbox
+        if sub.max_rate_hz is not None and not self._within_budget(sub):
+            self._reject(inbox.channel, FLOOD, f"more than {sub.max_rate_hz:g} messages/s")
+            return
         msg, reason, detail = decode(inbox.msg_type, data)
         if msg is None:
             self._reject(inbox.channel, reason or DECODE_ERROR, detail)
@@ -445,6 +463,15 @@ class Transport:
             if clash is not None:
                 self._reject(inbox.channel, INCONSISTENT, f"{clash} already seen with other content")
                 return
+        if sub.guard is not None:
+            try:
+                refused = sub.guard(msg)
+            except Exception as e:  # noqa: BLE001 - a guard must never break the drain
+                self._reject(inbox.channel, HANDLER_ERROR, f"guard raised {e!r}")
+                return
+            if refused is not None:
+                self._reject(inbox.channel, STREAM, str(refused))
+                return
         inbox.msg = msg
         inbox.recv_ns = self.clock_ns()
         inbox.count += 1
@@ -454,6 +481,17 @@ class Transport:
                 sub.on_message(msg)
             except Exception as e:  # noqa: BLE001 - a callback must never break the drain
                 self._reject(inbox.channel, HANDLER_ERROR, f"on_message raised {e!r}")
+
+    def _within_budget(self, sub: _Subscription) -> bool:
+        """Take a token of ``sub``'s bucket (refilled at max_rate_hz, holding 1 s of it)."""
+        now = self.clock_ns()
+        rate = sub.max_rate_hz
+        sub.tokens = min(rate, sub.tokens + (now - sub.tokens_ns) * 1e-9 * rate)
+        sub.tokens_ns = now
+        if sub.tokens < 1.0:
+            return False
+        sub.tokens -= 1.0
+        return True
 
     def _reject(self, channel: str, reason: str, detail: str) -> None:
         key = (channel, reason)

@@ -41,7 +41,7 @@ from lddaemon.daemon.behaviour import Behaviour
 from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.config import Configs, load_configs
 from lddaemon.daemon.fault_log import FaultLog
-from lddaemon.daemon.health import HealthMonitor, Observation
+from lddaemon.daemon.health import HealthMonitor, Observation, StreamRules
 from lddaemon.daemon.operator import OperatorDesk
 from lddaemon.daemon.realtime import setup_realtime
 from lddaemon.daemon.sdnotify import Notifier
@@ -57,6 +57,7 @@ log = logging.getLogger("lddaemon")
 
 # Lockstep: wall time without a robot state after which it counts as stale [s].
 LOCKSTEP_STALE_S = 2.0
+LOCKSTEP_SESSION = 1  # the session id of a lockstep daemon (reproducible runs)
 PLANNER_SWITCH_INTERVAL_S = 0.0005  # [s] GIL hand-over to the loop from other threads
 
 
@@ -74,9 +75,13 @@ class Daemon:
         d, b = cfgs.daemon, cfgs.daemon.behaviour
         self.notifier = notifier or Notifier()
         self.period = d.period_s
-        self.state_in = tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, protocol.validate_robot_state)
-        mocap_in = tp.subscribe(transport.CH_MOCAP, ldlcm.mocap_t, protocol.validate_mocap)
-        heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t, protocol.validate_heightmap)
+        streams = StreamRules(self.period)  # one robot; numbers and time stamps advance (docs/lcm.md)
+        self.state_in = tp.subscribe(transport.CH_STATE, ldlcm.robot_state_t, protocol.validate_robot_state,
+                                     guard=streams.state)
+        mocap_in = tp.subscribe(transport.CH_MOCAP, ldlcm.mocap_t, protocol.validate_mocap,
+                                guard=streams.mocap)
+        heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t, protocol.validate_heightmap,
+                                    guard=streams.heightmap, max_rate_hz=protocol.HEIGHTMAP_MAX_RATE_HZ)
         self.requests = Requests()
         self.model = RigidBodyModel(cfgs.robot)
         self.estimator = TrunkEstimator(d.estimator)
@@ -90,10 +95,13 @@ class Daemon:
                                      self.estimator, ControllerSpec.parse(d.controller), b)
         tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
                      on_message=self.operator.on_command)
+        # This daemon's session (docs/lcm.md, "Who may move the robot"), in every command;
+        # fixed in lockstep so that a run is reproducible to the byte.
+        self.session = LOCKSTEP_SESSION if lockstep else protocol.new_id()
         self.health = HealthMonitor(tp, self.state_in, mocap_in, heightmap_in, self.estimator, self.model,
                                     self.wbc, self.supervisor, FallDetector(d.fall, self.model.total_mass),
-                                    d.safety, lockstep)
-        self.command = CommandWriter(tp, d.safety, self.wbc.tau_limit)
+                                    d.safety, lockstep, self.session, streams)
+        self.command = CommandWriter(tp, d.safety, self.wbc.tau_limit, self.session)
         posture = PostureMove(cfgs.planner, b, ControllerSpec.parse(d.standup_controller), self.period)
         self.behaviour = Behaviour(self.model, self.walker, posture, self.operator, self.command,
                                    self.supervisor)
@@ -182,8 +190,10 @@ class Daemon:
         self.command.fill_servo(out)
 
     def _publish_command(self, now_ns: int) -> None:
-        # Re-enable a frozen robot only while our own inputs are healthy.
-        self.command.publish(now_ns, self.health.last_state, reenable=self.health.was_frozen and self.healthy)
+        # Re-enable a frozen robot only while our own inputs are healthy, and not one that
+        # another live host commands (a second daemon must not take it: docs/lcm.md).
+        reenable = self.health.was_frozen and self.healthy and self.health.may_take_over(now_ns)
+        self.command.publish(now_ns, self.health.last_state, reenable=reenable)
 
     def _log_ignored_requests(self) -> None:
         """An operator START / STAND / STOP that arrives in SAFE is not acted on (nor kept for
@@ -309,7 +319,6 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
         daemon._publish_command(time.monotonic_ns())
         daemon.close()
         log.info("stopped after %d ticks; safe command published", daemon.tick_count)
-        log.info("inputs dropped: %s; reordered states %d", tp.rejected_summary(),
-                 daemon.health.reordered_states)
+        log.info("inputs dropped: %s | %s", tp.rejected_summary(), daemon.health.streams.summary())
         tp.close()
     return 0

@@ -25,13 +25,15 @@ class CommandWriter:
 
     ``tau_limit`` (12,) [N m]: the joints' torque limits, sent as ``tau_max`` and
     their negation as ``tau_min``. ``hold_q`` (12,) [rad]: the posture held by
-    LIMP's set point and the damped hold.
+    LIMP's set point and the damped hold. ``session``: the daemon's session id.
     """
 
-    def __init__(self, tp: transport.Transport, safety: SafetyConfig, tau_limit: np.ndarray):
+    def __init__(self, tp: transport.Transport, safety: SafetyConfig, tau_limit: np.ndarray,
+                 session: int = 0):
         self.tp = tp
         self.safety = safety
         self.msg = protocol.new_command()
+        self.msg.session = session  # the daemon's, in every command (docs/lcm.md)
         self.seq = 0  # of the last command published
         self.hold_q = np.zeros(NUM_JOINTS)
         self._tau_max = tau_limit

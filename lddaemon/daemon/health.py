@@ -8,11 +8,16 @@ the faults observed this tick, for the supervisor to decide on:
 * the inputs: STALE_STATE (robot state older than ``safety.state_timeout_ms``),
   STALE_MOCAP (trunk pose older than ``safety.mocap_timeout_ms`` while the robot
   should stand), BAD_INPUT (a message refused by the transport's validation, or
-  a VICON pose rejected as an outlier); a state overtaken on the link by a newer
-  one is dropped (``reordered_states``);
+  a VICON pose rejected as an outlier, a state, VICON frame or height map dropped
+  by the stream rules: docs/lcm.md, "Who may move the robot"): the daemon locks onto one
+  robot (its boot id) and takes states, frames and maps only while their numbers and
+  time stamps advance (``protocol.StreamGuard``; a replay, a reordered packet, another
+  robot, a forged jump are dropped, counted in ``dropped_summary``);
 * the robot's own flags: ROBOT_FROZEN (its watchdog; counted in
   ``watchdog_freezes``), ROBOT_UNDERVOLTAGE, ROBOT_KILLSWITCH, ROBOT_REFUSED,
-  and FOREIGN_COMMAND (it applied a command this daemon never sent);
+  ROBOT_SATURATED and ROBOT_AT_LIMIT (a joint's TORQUE_SATURATED / AT_MOTION_LIMIT),
+  and FOREIGN_COMMAND (it obeys another session, applied a command this daemon never
+  sent, or counts refused foreign or jumping commands: someone else is commanding it);
 * FALL (lddaemon/estimation/falls.py), logged once with its criterion;
 * FRICTION: the friction eq. 7's forces need (measured after the previous
   tick's control, :meth:`HealthMonitor.measure_friction`) beyond the
@@ -42,10 +47,16 @@ from lddaemon.planning.terrain import HeightMap
 
 log = logging.getLogger("lddaemon")
 
-# [s] of robot time: a state at most this much older than the last one used was
-# reordered by the link (jitter of tens of ms) and is dropped; an older one is a
-# restarted robot whose clock began again.
-REORDER_WINDOW_S = 0.5
+# Dropped messages in a row that form a stream of their own (one source, advancing) after
+# which it is taken (protocol.StreamGuard): a restarted robot or VICON, or the stream
+# after a forged jump. 10 states = 0.1 s at 100 Hz; 10 height maps = 10 s at 1 Hz (with 3 a
+# replay of the few maps of the last seconds, in order, was taken: found by the live fuzz).
+RELOCK_STATES = 10
+RELOCK_MOCAP_FRAMES = 10
+RELOCK_HEIGHTMAPS = 10
+# [s] a robot seen running for another session this recently is that host's: not re-enabled
+# (taken over) by this daemon when it freezes (a live host's robot freezes in a stall).
+TAKEOVER_QUIET_S = 2.0
 # Modes in which the robot should be standing: the fall criteria beyond tilt are armed
 # (standing up starts sitting or lying; sitting down ends low by design).
 FALL_ARMED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
@@ -61,11 +72,19 @@ _ROBOT_FLAG_FAULTS = ((ldlcm.robot_state_t.UNDERVOLTAGE, Fault.ROBOT_UNDERVOLTAG
 _UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 
 
-def _robot_faults(status: int) -> Fault:
+def _robot_faults(status: int, joint_flags) -> Fault:
+    """The daemon faults of the robot's status flags and its joints' flags (12,)."""
     f = Fault(0)
     for flag, fault in _ROBOT_FLAG_FAULTS:
         if status & flag:
             f |= fault
+    any_flags = 0
+    for flags in joint_flags:
+        any_flags |= flags
+    if any_flags & ldlcm.robot_state_t.TORQUE_SATURATED:
+        f |= Fault.ROBOT_SATURATED
+    if any_flags & ldlcm.robot_state_t.AT_MOTION_LIMIT:
+        f |= Fault.ROBOT_AT_LIMIT
     return f
 
 
@@ -92,22 +111,28 @@ class HealthMonitor:
     ``supervisor``'s mode arms the checks of the standing modes.
     ``lockstep``: the robot waits for our command, a fresh state is never late
     and the VICON latency is the sender's alone. ``heightmap``: the perceived
-    terrain last received (None: flat).
+    terrain last received (None: flat). ``session``: this daemon's session id (commands);
+    ``streams``: the stream rules the three inboxes were subscribed with (their drops).
     """
 
     def __init__(self, tp: transport.Transport, state_in: transport.Inbox, mocap_in: transport.Inbox,
                  heightmap_in: transport.Inbox, estimator: TrunkEstimator, model: RigidBodyModel,
                  wbc: WholeBodyController, supervisor: Supervisor, falls: FallDetector,
-                 safety: SafetyConfig, lockstep: bool):
+                 safety: SafetyConfig, lockstep: bool, session: int = 0, streams: StreamRules | None = None):
         self.tp, self.state_in, self.mocap_in, self.heightmap_in = tp, state_in, mocap_in, heightmap_in
         self.estimator, self.model, self.wbc, self.supervisor = estimator, model, wbc, supervisor
         self.falls = falls
         self.safety = safety
         self.lockstep = lockstep
+        self.session = session
+        self.streams = streams or StreamRules(0.01)
+        self.last_mocap_frame = -1
+        self.heightmap_key: tuple[int, int] | None = None  # seq, utime of the map in use
+        self._refused = (0, 0)  # the robot's foreign_commands, seq_jumps in the last state taken
+        self.other_host_ns: int | None = None  # last state of the robot running for another session
         self.heightmap: HeightMap | None = None
         self.last_state: ldlcm.robot_state_t | None = None
-        self.reordered_states = 0  # states that arrived after a newer one (dropped)
-        self.last_mocap_frame = -1
+        self.state_recv_ns = 0  # host receive time of last_state
         self.mocap_recv_ns = 0
         self.mocap_sender_latency = 0.0
         self.rejected_seen = 0
@@ -129,20 +154,27 @@ class HealthMonitor:
         """
         observed = Fault.DEADLINE if overran else Fault(0)
         state = self.state_in.take()
-        if state is not None and self._is_reordered(state):
-            state = None  # an older state overtaken on the link: this tick has none
+        last = self.last_state
+        if state is not None and last is not None and (state.boot_id, state.seq, state.utime) == (
+                last.boot_id, last.seq, last.utime):
+            state = None  # the state in use again (a resend, a replay of it): no news
         if state is not None:
+            if self._refusals_grew(state):
+                observed |= Fault.FOREIGN_COMMAND  # the robot refused someone's commands
             self.last_state = state
+            self.state_recv_ns = self.state_in.recv_ns
         observed |= self._take_mocap()
         hm = self.heightmap_in.take()
-        if hm is not None:
+        if hm is not None and (hm.seq, hm.utime) != self.heightmap_key:  # not the map in use again
+            self.heightmap_key = (hm.seq, hm.utime)
             grid = protocol.height_grid_from_message(hm)  # None if degenerate: flat
             self.heightmap = None if grid is None else HeightMap(grid.origin, grid.resolution, grid.heights)
 
         if self.tp.rejected_total != self.rejected_seen:
             self.rejected_seen = self.tp.rejected_total
             observed |= Fault.BAD_INPUT
-        state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_in.recv_ns) / 1e6
+        # from the last state *taken*: a stream of dropped ones (a replay) is no robot
+        state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_recv_ns) / 1e6
         if self.lockstep and state is not None:
             state_age_ms = 0.0  # the simulator waits for us: a fresh state is never late
         if state_age_ms > self.safety.state_timeout_ms:
@@ -158,9 +190,11 @@ class HealthMonitor:
                                                   np.asarray(s.foot_force), mocap_latency, self.model.R_WL)
             else:
                 est = self.estimator.estimate
-            observed |= _robot_faults(s.status)
-            if s.command_seq > sent_seq:  # a seq this daemon never sent
-                observed |= Fault.FOREIGN_COMMAND
+            observed |= _robot_faults(s.status, s.joint_flags)
+            if s.command_seq > sent_seq or s.session not in (0, self.session):
+                observed |= Fault.FOREIGN_COMMAND  # it obeys another host
+                if state is not None and not s.status & ldlcm.robot_state_t.FROZEN:
+                    self.other_host_ns = self.state_recv_ns  # ... which is commanding it now
             frozen = bool(s.status & ldlcm.robot_state_t.FROZEN)
             if frozen:
                 observed |= Fault.ROBOT_FROZEN
@@ -199,21 +233,20 @@ class HealthMonitor:
             self.mocap_sender_latency = max(0.0, (mocap.utime - mocap.capture_utime) * 1e-6)
         return Fault(0)
 
-    def _is_reordered(self, state: ldlcm.robot_state_t) -> bool:
-        """True (counted in ``reordered_states``) for a state older than the last one used,
-        by at most REORDER_WINDOW_S of robot time: link jitter delivered it late. An
-        older one still is a restarted robot (its clock starts again) and is taken."""
-        last = self.last_state
-        if last is None:
-            return False
-        age_us = last.utime - state.utime
-        if 0 < age_us <= REORDER_WINDOW_S * 1e6 or (age_us == 0 and state.seq == last.seq):
-            self.reordered_states += 1
-            if self.reordered_states == 1:
-                log.warning("robot state %d arrived after state %d: dropped (counted from now on)",
-                            state.seq, last.seq)
-            return True
-        return False
+    def _refusals_grew(self, state: ldlcm.robot_state_t) -> bool:
+        """True if the robot refused commands of another session or with a jumping seq since
+        the last state taken (someone else sends it commands)."""
+        now = (state.foreign_commands, state.seq_jumps)
+        same_robot = self.last_state is not None and self.last_state.boot_id == state.boot_id
+        grew = same_robot and (now[0] > self._refused[0] or now[1] > self._refused[1])
+        self._refused = now
+        return grew
+
+    def may_take_over(self, now_ns: int) -> bool:
+        """False while another session has commanded the robot within TAKEOVER_QUIET_S: a
+        second daemon does not re-enable (take) a robot that froze under a live host;
+        a restarted one (the old host gone quiet) does."""
+        return self.other_host_ns is None or now_ns - self.other_host_ns > TAKEOVER_QUIET_S * 1e9
 
     def take_repeated_state(self) -> bool:
         """Lockstep: True (and consumed) if the fresh state is one already controlled.
@@ -261,3 +294,52 @@ class HealthMonitor:
         normals = _UP if self.heightmap is None else self.heightmap.normal_at(p[:, :2])
         self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
                                   ldlcm.daemon_status_t.FRICTION_RATIO_PULL)
+
+
+class StreamRules:
+    """The daemon's stream rules for LD_STATE, LD_MOCAP, LD_HEIGHTMAP (docs/lcm.md, "Who may
+    move the robot"): one :class:`protocol.StreamGuard` each, run by the transport as each
+    message arrives (``Transport.subscribe(guard=...)``): a refused one is counted (STREAM)
+    and never replaces the newest taken. ``period_s``: the host period (one robot state
+    per period). The first drop of each kind and every relock are logged."""
+
+    def __init__(self, period_s: float):
+        self.state_guard = protocol.StreamGuard(RELOCK_STATES, period_s)
+        self.mocap_guard = protocol.StreamGuard(RELOCK_MOCAP_FRAMES)
+        self.heightmap_guard = protocol.StreamGuard(RELOCK_HEIGHTMAPS)
+
+    def state(self, msg: ldlcm.robot_state_t) -> str | None:
+        return _admit(self.state_guard, msg.boot_id, msg.seq, msg.utime, "robot state", "robot boot id")
+
+    def mocap(self, msg: ldlcm.mocap_t) -> str | None:
+        return _admit(self.mocap_guard, 0, msg.frame_number, msg.utime, "VICON frame", "VICON")
+
+    def heightmap(self, msg: ldlcm.heightmap_t) -> str | None:
+        return _admit(self.heightmap_guard, 0, msg.seq, msg.utime, "height map", "height map sender")
+
+    def summary(self) -> str:
+        """What the rules dropped, as one line (logged at exit)."""
+        parts = []
+        for name, g in (("states", self.state_guard), ("VICON frames", self.mocap_guard),
+                        ("height maps", self.heightmap_guard)):
+            counts = " ".join(f"{k}={n}" for k, n in g.dropped.items())
+            parts.append(f"{name} {counts} relocks={g.relocks}")
+        return "stream rules dropped " + "; ".join(parts)
+
+
+def _admit(guard: protocol.StreamGuard, source: int, number: int, utime: int, what: str, sender: str
+           ) -> str | None:
+    """``guard``'s verdict on a message, with its log lines: the first drop of each reason,
+    the stream locked onto and every relock."""
+    locked, relocks = guard.source, guard.relocks
+    reason = guard.admit(source, number, utime)
+    if reason is not None:
+        if guard.dropped[reason] == 1:
+            log.warning("%s %d dropped: %s (counted from now on)", what, number, reason)
+        return f"{reason} ({what} {number})"
+    if locked is None:
+        log.info("%s %x: locked onto", sender, source)
+    elif guard.relocks != relocks:
+        log.warning("%s %x, %s %d taken after %d dropped in a row: a restarted sender, or the stream "
+                    "after a jump", sender, source, what, number, guard.relock_after)
+    return None

@@ -57,7 +57,7 @@ class StatusReport:
         st.rejected_messages = self.tp.rejected_total
         st.watchdog_freezes = h.watchdog_freezes
         st.state_age_ms = (-1.0 if h.last_state is None
-                           else max(0.0, (now_ns - h.state_in.recv_ns) / 1e6))
+                           else max(0.0, (now_ns - h.state_recv_ns) / 1e6))
         if b.plan_ref is not None:
             ph = w.plan.phase_at(w.t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg

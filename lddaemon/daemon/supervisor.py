@@ -51,7 +51,17 @@ class Fault(enum.IntFlag):
     FRICTION = _S.FRICTION
 
 
+    ROBOT_SATURATED = _S.ROBOT_SATURATED
+    ROBOT_AT_LIMIT = _S.ROBOT_AT_LIMIT
+
+
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
+# The robot's battery is low: finish the step, sit down, go limp; no stand-up meanwhile.
+LOW_POWER = Fault.ROBOT_UNDERVOLTAGE
+# [s] of UNDERVOLTAGE without a break before it counts as a low battery: under the peak
+# torques of a stand-up the pack's voltage sags below its minimum for a state or two
+# (10 ms measured in simulation, config/sim.yaml battery.r_internal); a dying one stays low.
+LOW_POWER_AFTER_S = 0.5
 SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
                | Fault.ROBOT_KILLSWITCH)
 
@@ -105,7 +115,10 @@ class Supervisor:
     (a fall or e-stop ends limp; a stale state keeps the damped hold);
     ``resume_s``: a stale state that recovers within this time (a process or
     link stall) returns to the interrupted mode, whose plan was paused; a
-    longer outage stands the robot up again from wherever it is.
+    longer outage stands the robot up again from wherever it is. While the
+    robot reports UNDERVOLTAGE (LOW_POWER, for LOW_POWER_AFTER_S without a
+    break) a walk stops at the end of its step, the robot sits down and goes
+    limp, and it is not stood up again.
     """
 
     auto_stand: bool
@@ -116,6 +129,7 @@ class Supervisor:
     resume_s: float = 0.5
     mode: Mode = Mode.WAITING
     resume_mode: Mode | None = None  # mode interrupted by a stale state
+    low_power_s: float = 0.0  # how long LOW_POWER has been active without a break
     mode_time: float = 0.0
     faults: Faults = field(default_factory=Faults)
     entered: bool = True  # True on the first tick of a mode
@@ -141,6 +155,8 @@ class Supervisor:
         self.entered = False
         self.mode_time += dt
         active = self.faults.active
+        self.low_power_s = self.low_power_s + dt if active & LOW_POWER else 0.0
+        low_power = self.low_power_s >= LOW_POWER_AFTER_S
 
         if active & SAFE_FAULTS:
             only_stale = not (active & SAFE_FAULTS & ~Fault.STALE_STATE)
@@ -164,27 +180,29 @@ class Supervisor:
                 self.resume_mode = None
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.WAITING:
-            if robot_seen and (self.auto_stand or req.stand or req.start):
+            if robot_seen and not low_power and (self.auto_stand or req.stand or req.start):
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.LIMP:
             if req.reset and robot_seen:
                 self._go(Mode.WAITING)
-            elif robot_seen and (req.stand or req.start):
+            elif robot_seen and not low_power and (req.stand or req.start):
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.STANDING_UP:
-            if standup_done:
+            if low_power:
+                self._go(Mode.SITTING)
+            elif standup_done:
                 self._go(Mode.BALANCING)
         elif self.mode == Mode.BALANCING:
-            if req.stop:
+            if req.stop or low_power:
                 self._go(Mode.SITTING)
             elif req.start or (self.auto_walk and self.mode_time >= self.balance_s):
                 self._go(Mode.WALKING)
                 self.auto_walk = False  # the automatic course runs once
         elif self.mode == Mode.WALKING:
             if walk_done:
-                self._go(Mode.SITTING if self.sit_after_walk else Mode.BALANCING)
-            elif req.stop:
-                self._go(Mode.STOPPING)
+                self._go(Mode.SITTING if self.sit_after_walk or low_power else Mode.BALANCING)
+            elif req.stop or low_power:
+                self._go(Mode.STOPPING)  # finishes the step, then BALANCING sits down
         elif self.mode == Mode.STOPPING:
             if stop_point_reached or walk_done:
                 self._go(Mode.BALANCING)

@@ -13,6 +13,7 @@ daemon sent stayed within the robot's limits.
 from __future__ import annotations
 
 import math
+import os
 import random
 import re
 import struct
@@ -269,28 +270,39 @@ def measure(rig: Rig, m: Mark, channel: str, phase: str, kinds: Counter, t_end_n
         out_of_limits_example=f"seq {bad[0][0]}: {bad[0][1]}" if bad else "")
 
 
-_DROPPED = re.compile(r"inputs dropped: (.*?)(?:; reordered states (\d+))?$", re.M)
+_DROPPED = re.compile(r"inputs dropped: (.*)$", re.M)
 
 
-def dropped_at_exit(log_text: str) -> tuple[dict[str, dict[str, int]], int | None]:
-    """The exit line ``inputs dropped: ...`` of lddaemon or sim-robot as
-    {channel: {reason: count}} and the daemon's reordered states (None for the robot)."""
+def dropped_at_exit(log_text: str) -> tuple[dict[str, dict[str, int]], str]:
+    """The exit line ``inputs dropped: ...`` of lddaemon or sim-robot: the transport's drops
+    as {channel: {reason: count}}, and what follows " | " (the daemon's stream rules)."""
     found = _DROPPED.findall(log_text)
     if not found:
-        return {}, None
-    text, reordered = found[-1]
+        return {}, ""
+    text, _, streams = found[-1].partition(" | ")
     out: dict[str, dict[str, int]] = {}
     if text != "none":
         for part in text.split("; "):
             ch, *pairs = part.split(" ")
             out[ch] = {k: int(v) for k, v in (p.split("=") for p in pairs)}
-    return out, (int(reordered) if reordered else None)
+    return out, streams
+
+
+CPU_BASELINE_S = 1.0  # [s] the daemon's CPU use measured this long before each fuzz
+
+
+def process_cpu_s(pid: int) -> float:
+    """User + system CPU time [s] of process ``pid`` so far (/proc/PID/stat)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
 def fuzz_rig(url: str, workdir: Path, channels: list[str], phases: list[str], packets: int,
-             rate_hz: float, seed: int, tau_limit: np.ndarray) -> list[dict]:
+             rate_hz: float, seed: int, tau_limit: np.ndarray,
+             rates_hz: dict[str, float] | None = None) -> list[dict]:
     """A fresh :class:`Rig` on ``url``; in each phase ("standing", "walking") each channel
-    fuzzed in turn with ``packets`` at ``rate_hz``. Returns one row per (phase, channel):
+    fuzzed in turn with ``packets`` at ``rate_hz`` (``rates_hz``: another rate for some
+    channels). Returns one row per (phase, channel):
     the :class:`FuzzMeasure` as a dict, plus each process's exit code and its drops by
     channel and reason (its exit line, all phases together)."""
     rig = Rig(url, workdir, RigOptions(daemon_sets=(f"behaviour.walk_distance_m={WALK_DISTANCE_M}",))).start()
@@ -302,16 +314,24 @@ def fuzz_rig(url: str, workdir: Path, channels: list[str], phases: list[str], pa
                 if phase == "walking" and rig.listener.last_status().mode != S.WALKING:
                     rig.walk()
                 rig.wait_healthy(10.0)
+                cpu0, t0 = process_cpu_s(rig.daemon.pid), time.monotonic()
+                time.sleep(CPU_BASELINE_S)
+                cpu1, t1 = process_cpu_s(rig.daemon.pid), time.monotonic()
                 m = rig.mark()
-                kinds = fz.run(channel, packets, rate_hz)
-                rows.append(asdict(measure(rig, m, channel, phase, kinds, time.monotonic_ns(),
-                                           fz.forged, tau_limit)))
+                kinds = fz.run(channel, packets, (rates_hz or {}).get(channel, rate_hz))
+                cpu2, t2 = process_cpu_s(rig.daemon.pid), time.monotonic()
+                row = asdict(measure(rig, m, channel, phase, kinds, time.monotonic_ns(), fz.forged,
+                                     tau_limit))
+                # the daemon's CPU use (share of one core) before and during the fuzz
+                row.update(daemon_cpu_before=round((cpu1 - cpu0) / (t1 - t0), 3),
+                           daemon_cpu_during=round((cpu2 - cpu1) / (t2 - t1), 3))
+                rows.append(row)
         daemon_rc, sim_rc = rig.daemon.stop(), rig.sim.stop()
-        daemon_drops, reordered = dropped_at_exit(rig.daemon.log_text())
+        daemon_drops, streams = dropped_at_exit(rig.daemon.log_text())
         robot_drops, _ = dropped_at_exit(rig.sim.log_text())
         for row in rows:
             row.update(daemon_exit_code=daemon_rc, robot_exit_code=sim_rc,
-                       daemon_dropped_by_reason=daemon_drops, daemon_reordered_states=reordered,
+                       daemon_dropped_by_reason=daemon_drops, daemon_stream_drops=streams,
                        robot_dropped_by_reason=robot_drops)
     finally:
         fz.close()

@@ -221,3 +221,36 @@ def test_command_channel_constant_matches_the_lcm_comment():
 
     text = (REPO_ROOT / "lcmtypes" / "robot_command_t.lcm").read_text()
     assert f"channel {CH_COMMAND}" in text
+
+
+def test_a_guard_refusal_is_counted_and_never_replaces_the_newest_message(tr):
+    """A stream rule (protocol.StreamGuard) runs as each message arrives: a replay published
+    after a real message is counted as STREAM and the inbox keeps the real one."""
+    guard = protocol.StreamGuard(relock_after=10)
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t,
+                         guard=lambda m: guard.admit(m.boot_id, m.seq, m.utime))
+    for seq in (1, 2, 3):
+        tr.publish(CH_STATE, protocol.new_state(seq=seq, utime=10_000 * seq))
+    tr.publish(CH_STATE, protocol.new_state(seq=1, utime=10_000))  # a replay, last in the drain
+    tr.drain()
+    assert inbox.take().seq == 3
+    assert tr.rejected == {transport.STREAM: 1} and guard.dropped[protocol.OLD] == 1
+
+
+def test_a_rate_budget_drops_a_flood_before_decoding():
+    """max_rate_hz: a bucket of one second's worth, refilled at the rate; beyond it FLOOD."""
+    now = [0]
+    tr = Transport("memq://", clock_ns=lambda: now[0])
+    try:
+        inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t, max_rate_hz=5.0)
+        for seq in range(1, 9):
+            tr.publish(CH_STATE, protocol.new_state(seq=seq, utime=seq))
+        tr.drain()
+        assert inbox.count == 5 and tr.rejected == {transport.FLOOD: 3}
+        now[0] += 400_000_000  # 0.4 s: two tokens
+        for seq in range(9, 13):
+            tr.publish(CH_STATE, protocol.new_state(seq=seq, utime=seq))
+        tr.drain()
+        assert inbox.count == 7 and tr.rejected[transport.FLOOD] == 5
+    finally:
+        tr.close()

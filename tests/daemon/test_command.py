@@ -39,13 +39,14 @@ def test_the_safe_command_is_limp_before_any_state_then_holds_the_measured_postu
         c = inbox.take()
         assert harness.is_hold_command(c, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
         assert (c.seq, c.state_seq, c.state_utime, c.reenable) == (2, 7, 70_000, 1)
+        w.resend()  # lockstep: the same message again (a refilled one with the same seq would
+        tp.drain(0.0)  # be dropped by the robot's transport as inconsistent)
+        again = inbox.take()
+        assert again is not None and again.encode() == c.encode()  # not stamped again
         # The posture stays held: the next hold without a posture, and LIMP's set point.
         w.fill_hold()
         assert harness.is_hold_command(w.msg, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
         w.fill_limp()
         assert list(w.msg.q_d) == list(state.q) and not any(w.msg.k) and not any(w.msg.b)
-        w.resend()
-        tp.drain(0.0)
-        assert inbox.take().seq == 2  # not stamped again
     finally:
         tp.close()

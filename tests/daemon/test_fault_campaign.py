@@ -46,7 +46,7 @@ from ldlcm import daemon_status_t as S
 from ldlcm import operator_command_t as Op
 from ldlcm import robot_state_t as RS
 
-from lddaemon.core import transport
+from lddaemon.core import protocol, transport
 from lddaemon.core.robot import CONFIG_DIR, Q_MAX, Q_MIN
 from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
@@ -79,8 +79,11 @@ VICON_OUTAGE_S = 0.4  # [s] > safety.mocap_timeout_ms (100 ms) with margin
 FLAP_OUTAGE_S = 0.6  # [s] long enough that a stall of the loaded VM cannot hide the flapping
 # [ms] after the cut: timeout 100 - frame period 10 - VICON latency 5 - 5 margin
 MOCAP_EARLIEST_SAFE_MS = 80.0
-REFUSED_SEQ_AHEAD = 1000  # a refused command does not advance the robot's seq: any lead will do
+# a refused command does not advance the robot's seq: any lead within MAX_SEQ_JUMP will do
+REFUSED_SEQ_AHEAD = protocol.MAX_SEQ_JUMP // 2
 REFUSED_COUNT = 10
+FOREIGN_COUNT = 20  # half of another session, half with a seq far ahead
+REFUSAL_TIMEOUT_S = 5.0  # [s] counted in the next state (10 ms); generous for the loaded VM
 CONFIG_EXIT_TIMEOUT_S = 60.0  # [s] a bad config must stop the program (imports on a loaded VM)
 WALK_S = 1.0  # [s] of walking before STOP and after the second START
 
@@ -229,24 +232,39 @@ def test_command_burst_freezes_the_robot_and_the_daemon_reenables_it(rig):
     assert not any(tr.fallen for _, tr in ls.truths[m.truths:])
 
 
-def test_foreign_commands_with_a_higher_seq_do_not_lock_the_robot_out(rig):
-    """A stray host's commands with seq far ahead: the robot obeys them, then drops the
-    daemon's (lower seq) as late and freezes; the daemon's re-enable must take it back."""
+def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
+    """docs/lcm.md, "Who may move the robot": commands of another session (another host)
+    and copies of the daemon's own with a seq far ahead (a stray or forged packet) are
+    refused by the running robot and counted in its state; it never applies them, keeps
+    the daemon's, does not freeze; the daemon reports FOREIGN_COMMAND."""
     ls = rig.listener
     m = rig.mark()
-    foreign = ldlcm.robot_command_t.decode(ls.commands[-1][1].encode())  # a posture hold
-    for i in range(10):
-        foreign.seq, foreign.utime = 10**9 + i, time.monotonic_ns() // 1000  # another host's clock
+    foreign = ldlcm.robot_command_t.decode(ls.commands[-1][1].encode())
+    foreign.servo_type = [ldlcm.robot_command_t.LIMP] * 12  # would drop the robot
+    own_session = foreign.session
+    for i in range(FOREIGN_COUNT):
+        foreign.utime = time.monotonic_ns() // 1000  # another host's clock
+        foreign.session, foreign.seq = (own_session + 1, 10 + i) if i % 2 else (own_session, 10**9 + i)
         rig.inject_robot.publish(transport.CH_COMMAND, foreign)
         time.sleep(0.01)
-    wait_until(lambda: any(s.command_seq >= 10**9 for _, s in ls.states[m.states:]), 2.0,
-               "the robot to apply a foreign command")
-    rig.wait_truth(lambda tr: tr.frozen, FREEZE_TIMEOUT_S, "the lock-out to freeze the robot",
-                   after=m.truths)
-    assert rig.wait_healthy(RECOVER_TIMEOUT_S, modes=(S.BALANCING,)) is not None, \
-        f"the daemon never got the robot back: {status_line(ls.last_status())}\n{rig.logs()}"
-    last = ls.states[-1][1]
-    assert last.command_seq < 10**9 and not last.status & RS.FROZEN  # the daemon's commands again
+    states = wait_until(lambda: [s for _, s in ls.states[m.states:]
+                                 if s.foreign_commands > 0 and s.seq_jumps > 0], REFUSAL_TIMEOUT_S,
+                        "the robot to count both kinds of refused command")
+    first = ls.states[m.states][1]
+
+    def refused() -> tuple[int, int]:
+        last = ls.states[-1][1]
+        return last.foreign_commands - first.foreign_commands, last.seq_jumps - first.seq_jumps
+
+    try:
+        wait_until(lambda: min(refused()) >= FOREIGN_COUNT // 2, REFUSAL_TIMEOUT_S,
+                   "every refused command counted")
+    except AssertionError as e:
+        raise AssertionError(f"{e}: (foreign, seq jumps) counted {refused()}") from None
+    assert states and all(s.session == own_session for _, s in ls.states[m.states:])
+    assert all(s.command_seq < 10**9 for _, s in ls.states[m.states:])  # never applied
+    rig.wait_status(lambda st: st.faults & S.FOREIGN_COMMAND, 2.0, "FOREIGN_COMMAND", after=m.statuses)
+    assert not any(tr.frozen or tr.fallen for _, tr in ls.truths[m.truths:])
 
 
 def test_vicon_outage_goes_safe_then_stands_up_again(rig):

@@ -8,26 +8,85 @@ from __future__ import annotations
 
 from ldlcm import robot_state_t
 
-from lddaemon.core import protocol
-from lddaemon.daemon.health import REORDER_WINDOW_S
+from lddaemon.core import protocol, transport
+from lddaemon.daemon.health import RELOCK_STATES, TAKEOVER_QUIET_S
 from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault
+from lddaemon.harness.rig import valid_message
 
 
-def test_a_state_overtaken_on_the_link_is_dropped_a_restarted_robot_is_not(alone):
+def _state(seq: int, boot_id: int = 7, period_us: int = 10_000):
+    """A state of robot ``boot_id``, one per period: utime = (seq + 1) periods."""
+    st = protocol.new_state(seq=seq, utime=period_us * (seq + 1))
+    st.boot_id = boot_id
+    return st
+
+
+def test_a_state_overtaken_on_the_link_or_replayed_is_dropped(alone):
     """Newest by robot time wins, not newest received (docs/faults.md, bug 8): with link
-    jitter a state can arrive after a newer one; the estimator would see time go back."""
+    jitter a state can arrive after a newer one; a replay (a recording played back) is an
+    old state too. Both are dropped and counted, BAD_INPUT for that tick."""
     health = alone.daemon.health
+    for seq in range(10, 13):
+        alone.status_after(_state(seq))
+    got = alone.status_after(_state(11))  # reordered by the link, or replayed
+    assert health.last_state.seq == 12 and health.streams.state_guard.dropped[protocol.OLD] == 1
+    assert got.faults & Fault.BAD_INPUT
+    alone.status_after(_state(2))  # a replay from long ago
+    assert health.last_state.seq == 12 and health.streams.state_guard.dropped[protocol.OLD] == 2
+    assert not alone.status_after(_state(13)).faults & Fault.BAD_INPUT
+    assert health.last_state.seq == 13
 
-    def deliver(seq: int, utime_us: int) -> None:
-        alone.status_after(protocol.new_state(seq=seq, utime=utime_us))
 
-    deliver(10, 100_000)
-    deliver(9, 90_000)  # 10 ms older: reordered by the link
-    assert health.last_state.seq == 10 and health.reordered_states == 1
-    deliver(11, 110_000)
-    assert health.last_state.seq == 11
-    deliver(0, 110_000 - round(2 * REORDER_WINDOW_S * 1e6))  # the robot restarted: its clock too
-    assert health.last_state.seq == 0 and health.reordered_states == 1
+def test_a_state_whose_seq_and_time_do_not_advance_together_is_dropped(alone):
+    """A forged (or multiply corrupted) state far ahead would make every real one look old:
+    seq and utime must advance together (one state per period)."""
+    health = alone.daemon.health
+    for seq in range(5):
+        alone.status_after(_state(seq))
+    jump = _state(5)
+    jump.utime += 10**9  # 1000 s ahead with the next seq
+    alone.status_after(jump)
+    ahead = _state(10**6)
+    ahead.utime = _state(5).utime  # seq a million ahead, the time of the next state
+    alone.status_after(ahead)
+    assert health.streams.state_guard.dropped[protocol.JUMP] == 2 and health.last_state.seq == 4
+    alone.status_after(_state(7))  # two states lost on the link: still consistent
+    assert health.last_state.seq == 7
+
+
+def test_the_daemon_locks_onto_one_robot_and_follows_a_restarted_one(alone):
+    """States of another boot id are dropped while the robot in use is alive (they
+    interleave with its own); after RELOCK_STATES of them in a row (the robot restarted,
+    its clock and seq from 0) the daemon takes the new robot."""
+    health = alone.daemon.health
+    for seq in range(100, 110):
+        alone.status_after(_state(seq))
+        alone.status_after(_state(seq - 100, boot_id=8))  # another robot on the URL
+    assert health.streams.state_guard.dropped[protocol.OTHER_SOURCE] == 10 and health.last_state.boot_id == 7
+    for seq in range(10, 10 + RELOCK_STATES):  # only the other one from now on
+        alone.status_after(_state(seq, boot_id=8))
+    assert health.last_state.boot_id == 8 and health.last_state.seq == 10 + RELOCK_STATES - 1
+    assert health.streams.state_guard.relocks == 1
+
+
+def test_replayed_vicon_frames_and_height_maps_are_dropped(alone):
+    health = alone.daemon.health
+    tp = alone.tp
+    for seq in range(3):
+        m = valid_message(transport.CH_MOCAP, seq)
+        m.frame_number, m.utime = 100 + seq, 10_000 * (seq + 1)
+        tp.publish(transport.CH_MOCAP, m)
+        h = valid_message(transport.CH_HEIGHTMAP, (50, 60, 40)[seq])  # the third is older
+        h.utime = (10**7, 2 * 10**7, 10**6)[seq]
+        tp.publish(transport.CH_HEIGHTMAP, h)
+        alone.status_after(_state(seq))
+    old = valid_message(transport.CH_MOCAP, 1)
+    old.frame_number, old.utime = 101, 20_000  # a replay of the second frame
+    tp.publish(transport.CH_MOCAP, old)
+    got = alone.status_after(_state(3))
+    assert health.streams.mocap_guard.dropped[protocol.OLD] == 1 and got.faults & Fault.BAD_INPUT
+    maps = health.streams.heightmap_guard
+    assert maps.dropped[protocol.OLD] == 1 and maps.number == 60
 
 
 def test_the_robots_own_fault_flags_become_daemon_faults(alone):
@@ -52,3 +111,43 @@ def test_a_command_this_daemon_did_not_send_is_a_fault(alone):
         st = protocol.new_state(seq=k, utime=10_000 * (k + 1))
         st.command_seq = applied
         assert bool(alone.status_after(st).faults & Fault.FOREIGN_COMMAND) == (applied == 10**9)
+
+
+def test_a_robot_obeying_or_refusing_another_session_is_a_fault(alone):
+    """FOREIGN_COMMAND while the robot obeys another session than this daemon's, and on the
+    state where its count of refused foreign or jumping commands grew (someone else
+    commands it; the robot refused them)."""
+    own = alone.daemon.session
+    cases = [  # (session echoed, foreign_commands, seq_jumps) -> FOREIGN_COMMAND
+        ((0, 0, 0), False), ((own, 0, 0), False), ((own + 1, 0, 0), True), ((own, 0, 0), False),
+        ((own, 3, 0), True), ((own, 3, 0), False), ((own, 3, 1), True), ((own, 3, 1), False)]
+    for k, ((session, foreign, jumps), expected) in enumerate(cases):
+        st = _state(k)
+        st.session, st.foreign_commands, st.seq_jumps = session, foreign, jumps
+        assert bool(alone.status_after(st).faults & Fault.FOREIGN_COMMAND) == expected, k
+
+
+def test_joint_saturation_and_motion_limits_show_as_faults(alone):
+    """issue 17 item 7: a joint's TORQUE_SATURATED / AT_MOTION_LIMIT (robot_state_t.joint_flags)
+    show as ROBOT_SATURATED / ROBOT_AT_LIMIT, reported, not SAFE."""
+    assert not (Fault.ROBOT_SATURATED | Fault.ROBOT_AT_LIMIT) & SAFE_FAULTS
+    for k, (flag, fault) in enumerate(((robot_state_t.TORQUE_SATURATED, Fault.ROBOT_SATURATED),
+                                       (robot_state_t.AT_MOTION_LIMIT, Fault.ROBOT_AT_LIMIT),
+                                       (0, Fault(0)))):
+        st = _state(k)
+        st.joint_flags = [0] * 7 + [flag] + [0] * 4
+        got = Fault(alone.status_after(st).faults) & (Fault.ROBOT_SATURATED | Fault.ROBOT_AT_LIMIT)
+        assert got == fault, k
+
+
+def test_a_robot_another_live_host_commands_is_not_taken_over(alone):
+    """A second daemon does not re-enable a robot that froze while another session commanded
+    it (TAKEOVER_QUIET_S); once that host has been quiet longer it may (a restart)."""
+    health = alone.daemon.health
+    assert health.may_take_over(0)
+    st = _state(0)
+    st.session = alone.daemon.session + 1  # running for another host
+    alone.status_after(st)
+    t = health.state_recv_ns
+    assert not health.may_take_over(t + 1)
+    assert health.may_take_over(t + round((TAKEOVER_QUIET_S + 0.1) * 1e9))

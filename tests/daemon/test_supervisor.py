@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from lddaemon.daemon.supervisor import Fault, Faults, Mode, Requests, Supervisor
+from lddaemon.daemon.supervisor import LOW_POWER_AFTER_S, Fault, Faults, Mode, Requests, Supervisor
 
 DT = 0.01
 NO_FAULT = Fault(0)
@@ -107,3 +107,38 @@ def test_long_outage_stands_up_again():
     for _ in range(100):  # 1 s
         step(sv, Fault.STALE_STATE)
     assert step(sv) == Mode.STANDING_UP
+
+
+def test_undervoltage_finishes_the_step_sits_and_goes_limp():
+    """issue 17 item 7: a low battery ends the walk at its next stop point (the step in
+    flight is finished), the robot sits down and goes limp, and it is not stood up again
+    while the robot reports UNDERVOLTAGE (for LOW_POWER_AFTER_S: a sag under peak torque is
+    not a low battery)."""
+    low = Fault.ROBOT_UNDERVOLTAGE
+    n_low = round(LOW_POWER_AFTER_S / DT)
+    sv = make(auto_walk=False, sit_after_walk=False)
+    step(sv)
+    assert step(sv, low) == Mode.STANDING_UP  # a sag: stands up on
+    step(sv, standup_done=True)
+    assert step(sv, req=Requests(start=True)) == Mode.WALKING
+    for _ in range(3):  # sags with breaks between them
+        assert all(step(sv, low) == Mode.WALKING for _ in range(n_low - 1))
+        assert step(sv) == Mode.WALKING
+    assert all(step(sv, low) == Mode.WALKING for _ in range(n_low - 1))
+    assert step(sv, low) == Mode.STOPPING
+    assert all(step(sv, low) == Mode.STOPPING for _ in range(10))  # the step goes on
+    assert step(sv, low, stop_point_reached=True) == Mode.BALANCING
+    assert step(sv, low) == Mode.SITTING
+    assert step(sv, low, sit_done=True) == Mode.LIMP
+    assert step(sv, low, req=Requests(stand=True)) == Mode.LIMP  # refused while the battery is low
+    assert step(sv, req=Requests(stand=True)) == Mode.STANDING_UP  # charged (or replaced)
+    assert all(step(sv, low) == Mode.STANDING_UP for _ in range(n_low - 1))
+    assert step(sv, low) == Mode.SITTING  # not while standing up either
+    # a walk that reaches its goal as the battery runs low sits down too
+    sv = make(auto_walk=False, sit_after_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(start=True))
+    for _ in range(n_low - 1):
+        step(sv, low)
+    assert step(sv, low, walk_done=True) == Mode.SITTING

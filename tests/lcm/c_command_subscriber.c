@@ -44,6 +44,7 @@ static void on_command(const lcm_recv_buf_t *rbuf, const char *channel,
     printf("channel %s\n", channel);
     printf("utime %lld\n", (long long) msg->utime);
     printf("seq %lld\n", (long long) msg->seq);
+    printf("session %lld\n", (long long) msg->session);
     printf("state_seq %lld\n", (long long) msg->state_seq);
     printf("state_utime %lld\n", (long long) msg->state_utime);
     printf("reenable %d\n", msg->reenable);

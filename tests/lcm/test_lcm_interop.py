@@ -146,6 +146,7 @@ def test_c_subscriber_receives_a_command_published_from_python(c_subscriber, udp
     rng = np.random.default_rng(7)
     cmd = protocol.new_command(seq=123456789012, utime=987654321)
     cmd.state_seq, cmd.state_utime, cmd.reenable = 42, 1_700_000_000_000_001, 1
+    cmd.session = protocol.new_id()
     protocol.fill_command(cmd, servo_type=rng.integers(0, 3, 12), q_d=rng.uniform(-1, 1, 12),
                           qd_d=rng.normal(0, 1, 12), ff_d=rng.normal(0, 0.3, 12),
                           k=rng.uniform(0, 20, 12), b=rng.uniform(0, 1, 12),
@@ -167,7 +168,7 @@ def test_c_subscriber_receives_a_command_published_from_python(c_subscriber, udp
     assert proc.returncode == 0, err
     got = _parse_c_output(out)
     assert got["channel"] == [CH_COMMAND]
-    for name in ("utime", "seq", "state_seq", "state_utime", "reenable"):
+    for name in ("utime", "seq", "session", "state_seq", "state_utime", "reenable"):
         assert int(got[name][0]) == getattr(cmd, name), name
     for name in ("servo_type", "leg_mode"):
         assert [int(v) for v in got[name]] == list(getattr(cmd, name)), name

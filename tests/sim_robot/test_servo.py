@@ -4,7 +4,7 @@ robot-side command checks and the watchdog state machine."""
 import numpy as np
 import pytest
 
-from lddaemon.core.protocol import command_refusal
+from lddaemon.core.protocol import MAX_SEQ_JUMP, command_refusal
 from lddaemon.core.robot import NUM_JOINTS, Q_MAX, Q_MIN
 from sim_robot.servo import (
     AT_MOTION_LIMIT,
@@ -129,9 +129,10 @@ def make_servo():
     return Servo(LIMIT, Q_MIN, Q_MAX, TIMEOUT, 3.0, 0.05, 0.01)
 
 
-def pd_command(seq, reenable=False):
+def pd_command(seq, reenable=False, session=0):
     return ServoCommand(
-        servo_type=np.full(12, PD, np.int8), k=np.full(12, 5.0), seq=seq, reenable=reenable
+        servo_type=np.full(12, PD, np.int8), k=np.full(12, 5.0), seq=seq, reenable=reenable,
+        session=session,
     )
 
 
@@ -166,6 +167,35 @@ def test_late_packet_dropped():
     assert servo.receive(pd_command(5), 0.0)
     assert not servo.receive(pd_command(4), 0.0)
     assert servo.late_packets == 1 and servo.applied_seq == 5
+
+
+def test_the_robot_obeys_the_session_that_enabled_it():
+    """docs/lcm.md, "Who may move the robot": the first command binds the robot to its
+    session; another session's commands are refused and counted while it runs, also with
+    reenable; once it is FROZEN a reenable command of any session takes it."""
+    servo = make_servo()
+    assert servo.receive(pd_command(10, session=111), 0.0) and servo.session == 111
+    assert not servo.receive(pd_command(11, session=222), 0.0)
+    assert not servo.receive(pd_command(12, reenable=True, session=222), 0.0)
+    assert servo.foreign_commands == 2 and servo.applied_seq == 10 and servo.session == 111
+    assert servo.receive(pd_command(11, session=111), 0.005)
+    servo.update(0.2, np.zeros(12), np.zeros(12), np.zeros((4, 3)))  # no command: frozen
+    assert servo.frozen
+    assert not servo.receive(pd_command(1, session=222), 0.2) and servo.frozen  # no reenable
+    assert servo.receive(pd_command(1, reenable=True, session=222), 0.2)  # a host taking over
+    assert servo.session == 222 and servo.applied_seq == 1 and not servo.frozen
+    assert not servo.receive(pd_command(12, session=111), 0.2) and servo.foreign_commands == 4
+
+
+def test_a_seq_far_ahead_is_refused_a_replay_is_late():
+    servo = make_servo()
+    assert servo.receive(pd_command(100, session=5), 0.0)
+    assert not servo.receive(pd_command(100 + MAX_SEQ_JUMP + 1, session=5), 0.0)
+    assert servo.seq_jumps == 1 and servo.applied_seq == 100
+    assert not servo.receive(pd_command(100, session=5), 0.0)  # a replay of the one in force
+    assert servo.late_packets == 1
+    assert servo.receive(pd_command(100 + MAX_SEQ_JUMP, session=5), 0.0)  # lost commands: in bounds
+    assert servo.applied_seq == 100 + MAX_SEQ_JUMP
 
 
 def test_motion_limit_flag():

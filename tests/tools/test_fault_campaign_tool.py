@@ -13,25 +13,15 @@ from __future__ import annotations
 
 import ast
 import copy
-import importlib.util
 import json
-import sys
 
 import pytest
 
 from lddaemon.core import robot
 
+from .tool_module import load_tool
 
-def _load(name: str):
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, robot.REPO_ROOT / "tools" / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-fc = _load("fault_campaign")
+fc = load_tool("fault_campaign")
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +66,8 @@ def test_no_case_sets_a_verdict_or_detected_itself():
 
 
 def _undervoltage(**measured) -> fc.Result:
-    base = {"undervoltage_reported": True, "daemon_showed_undervoltage": True, "walk_ended": True}
+    base = {"undervoltage_reported": True, "daemon_showed_undervoltage": True, "walk_ended": True,
+            "went_limp": True}
     return fc.Result("8a", "undervoltage", "walking", "udpm", "-", fell=False, daemon_survived=True,
                      kind="undervoltage", measured={**base, **measured})
 
@@ -84,6 +75,7 @@ def _undervoltage(**measured) -> fc.Result:
 @pytest.mark.parametrize("measured, fell, verdict", [
     ({}, False, "ok"),
     ({"walk_ended": False}, False, "GAP"),
+    ({"went_limp": False}, False, "GAP"),
     ({"daemon_showed_undervoltage": False, "walk_ended": False}, False, "GAP"),
     ({}, True, "BUG"),
     ({"undervoltage_reported": False}, False, "ERROR"),

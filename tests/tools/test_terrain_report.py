@@ -7,28 +7,17 @@ asserted here; the walks themselves are tested in tests/test_walking.py.
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 
 import pytest
 
-from lddaemon.core import robot
 from lddaemon.harness import campaign
 from sim_robot.scenarios import GOAL_PAST_M, load_scenario, scenario_names
 
+from .tool_module import load_tool
 
-def _load(name: str):
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, robot.REPO_ROOT / "tools" / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-report = _load("terrain_report")
-sweep = _load("terrain_sweep")
+report = load_tool("terrain_report")
+sweep = load_tool("terrain_sweep")
 
 
 def row(passed=True, **kw) -> dict:

@@ -1,0 +1,129 @@
+"""Live fuzz: broken packets on every channel the daemon and the simulated robot read.
+
+For each channel (LD_STATE, LD_MOCAP, LD_HEIGHTMAP, LD_OPERATOR into the daemon, LD_COMMAND
+into the robot) a fresh pair of real processes (lddaemon.harness.rig.Rig, udpm) stands the
+robot up; the fuzzer then publishes ``--packets`` packets on the channel at ``--rate``
+while the robot stands, and again while it walks: random bytes, a right fingerprint before
+random bytes, truncations, bit flips, overwrites, trailing bytes and replays of the real
+messages it hears, real messages of another type, NaN / inf / extremes in any float,
+absurd counts and enum codes (lddaemon.harness.fuzz.KINDS). Measured per channel and phase:
+the loop's rate (whole run and slowest second), the longest gap between statuses, deadline
+misses, what the receivers counted (the daemon's rejected_messages; the robot's late
+commands and refusals; per reason from each process's exit line), modes, faults, freezes,
+falls, and whether every command the daemon sent stayed within the robot's limits.
+
+    tools/netns .venv/bin/python tools/fuzz.py                       # 100,000 per channel and phase
+    tools/netns .venv/bin/python tools/fuzz.py --packets 2000 --channels LD_STATE
+
+Writes ``--out`` (JSON, default out/fuzz.json) and the table beside it (.md). The verdict of
+a row is derived from its measurements (:func:`verdict`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from lddaemon.core import config as configlib
+from lddaemon.core import transport
+from lddaemon.core.robot import REPO_ROOT, RobotConfig
+from lddaemon.harness.fuzz import CHANNEL_TYPES, FuzzMeasure, fuzz_rig
+
+OUT = REPO_ROOT / "out" / "fuzz.json"
+PORT0 = 27400
+# The slowest 1 s window of statuses during the fuzz against the rate in the 2 s before it:
+# "the loop keeps its rate". Relative, because the shared 2-core machine alone moves the rate
+# (44-82 Hz at a load average of 14, docs/faults.md); the absolute rates are in the table.
+MIN_RATE_FRACTION = 0.9
+# [ms] the longest gap between two statuses: three periods (the state timeout is 30 ms).
+MAX_GAP_MS = 30.0
+
+
+def verdict(r: FuzzMeasure) -> tuple[str, str]:
+    """("ok" | "BUG", why) from the measurements of a row alone."""
+    bad = []
+    if not r.daemon_alive:
+        bad.append("daemon died")
+    if not r.sim_alive:
+        bad.append("robot died")
+    if r.fell:
+        bad.append("fell")
+    if r.commands_out_of_limits:
+        bad.append(f"{r.commands_out_of_limits} commands out of limits")
+    if r.tick_rate_min_hz < MIN_RATE_FRACTION * r.tick_rate_before_hz:
+        bad.append(f"loop {r.tick_rate_min_hz:.0f} Hz in its slowest second "
+                   f"({r.tick_rate_before_hz:.0f} Hz before)")
+    if r.max_status_gap_ms > MAX_GAP_MS:
+        bad.append(f"status gap {r.max_status_gap_ms:.0f} ms")
+    if r.phase == "walking" and "WALKING" not in r.modes:
+        bad.append("never walking")
+    return ("BUG" if bad else "ok"), ", ".join(bad) or "-"
+
+
+def markdown(rows: list[dict]) -> str:
+    """The table: one line per (channel, phase), the verdict judged from the row."""
+    head = ("| channel | phase | packets | rate [Hz] | loop [Hz]: before / mean / slowest s | longest "
+            "gap [ms] | daemon CPU [cores]: before / during | dropped (daemon / robot, both phases, by "
+            "reason) | late cmds | modes | faults | freezes | fell | cmds out of limits | verdict |")
+    lines = [head, "|" + "---|" * 15]
+    for r in rows:
+        v, why = verdict(_measure(r))
+        ch = r["channel"]
+        drops = " ".join(f"{k}={n}" for k, n in r["daemon_dropped_by_reason"].get(ch, {}).items())
+        rdrops = " ".join(f"{k}={n}" for k, n in r["robot_dropped_by_reason"].get(ch, {}).items())
+        rate = f"{r['tick_rate_before_hz']:.0f} / {r['tick_rate_hz']:.1f} / {r['tick_rate_min_hz']:.0f}"
+        lines.append(
+            f"| {ch} | {r['phase']} | {r['packets']} | {r['packets'] / r['duration_s']:.0f} | {rate} | "
+            f"{r['max_status_gap_ms']:.0f} | {r['daemon_cpu_before']:.2f} / {r['daemon_cpu_during']:.2f} | "
+            f"{drops or '-'} / {rdrops or '-'} | {r['late_commands']} | "
+            f"{' > '.join(r['modes'])} | {','.join(r['faults_seen']) or '-'} | {r['robot_freezes']} | "
+            f"{'yes' if r['fell'] else 'no'} | {r['commands_out_of_limits']} of {r['commands_checked']} | "
+            f"**{v}**{'' if v == 'ok' else ': ' + why} |")
+    return "\n".join(lines)
+
+
+def _measure(row: dict) -> FuzzMeasure:
+    fields = FuzzMeasure.__dataclass_fields__
+    return FuzzMeasure(**{k: v for k, v in row.items() if k in fields})
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--packets", type=int, default=100_000, help="per channel and phase")
+    p.add_argument("--rate", type=float, default=2000.0, help="packets per second")
+    p.add_argument("--channels", nargs="*", default=list(CHANNEL_TYPES), choices=list(CHANNEL_TYPES))
+    p.add_argument("--phases", nargs="*", default=["standing", "walking"], choices=["standing", "walking"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--workdir", type=Path, default=None, help="the processes' logs (default: a temp dir)")
+    args = p.parse_args(argv)
+    # this process's own transports hear the fuzz too (they drop it, counted): no log lines
+    logging.getLogger(transport.__name__).setLevel(logging.ERROR)
+    workdir = args.workdir or Path(tempfile.mkdtemp(prefix="fuzz_"))
+    tau_limit = configlib.load(RobotConfig, "robot").per_joint("torque_limit")
+    rows: list[dict] = []
+    started = time.monotonic()
+    for i, ch in enumerate(args.channels):
+        print(f"[{time.monotonic() - started:7.1f} s] {ch}: {args.packets} packets x {len(args.phases)} "
+              f"phases at {args.rate:.0f}/s ...", flush=True)
+        rows += fuzz_rig(transport.udpm_url(PORT0 + i), workdir / ch, [ch], args.phases, args.packets,
+                         args.rate, args.seed + i, tau_limit)
+        for r in rows[-len(args.phases):]:
+            print("   ", r["phase"], *verdict(_measure(r)), flush=True)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps({"rows": rows, "packets": args.packets, "rate_hz": args.rate,
+                                    "wall_time_s": round(time.monotonic() - started, 1),
+                                    "workdir": str(workdir)}, indent=1) + "\n")
+    table = markdown(rows)
+    args.out.with_suffix(".md").write_text(table + "\n")
+    print(table)
+    return 0 if all(verdict(_measure(r))[0] == "ok" for r in rows) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
