@@ -12,7 +12,7 @@ misses, what the receivers counted (the daemon's rejected_messages; the robot's 
 commands and refusals; per reason from each process's exit line), modes, faults, freezes,
 falls, and whether every command the daemon sent stayed within the robot's limits.
 
-    tools/netns .venv/bin/python tools/fuzz.py                       # 100,000 per channel and phase
+    tools/netns .venv/bin/python tools/fuzz.py        # 100,000 per channel and phase at 1,000/s, ~20 min
     tools/netns .venv/bin/python tools/fuzz.py --packets 2000 --channels LD_STATE
 
 Writes ``--out`` (JSON, default out/fuzz.json) and the table beside it (.md). The verdict of
@@ -72,8 +72,12 @@ def markdown(rows: list[dict]) -> str:
             "reason) | late cmds | modes | faults | freezes | fell | cmds out of limits | verdict |")
     lines = [head, "|" + "---|" * 15]
     for r in rows:
-        v, why = verdict(_measure(r))
         ch = r["channel"]
+        if "error" in r:  # no fuzz: the rig could not walk (what the fuzz before it left)
+            lines.append(f"| {ch} | {r['phase']} | - | - | - | - | - | - | - | - | - | - | - | - | "
+                         f"**BUG**: {_cell(r['error'][:160])} |")
+            continue
+        v, why = verdict(_measure(r))
         drops = " ".join(f"{k}={n}" for k, n in r["daemon_dropped_by_reason"].get(ch, {}).items())
         rdrops = " ".join(f"{k}={n}" for k, n in r["robot_dropped_by_reason"].get(ch, {}).items())
         rate = f"{r['tick_rate_before_hz']:.0f} / {r['tick_rate_hz']:.1f} / {r['tick_rate_min_hz']:.0f}"
@@ -87,6 +91,17 @@ def markdown(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def row_verdict(row: dict) -> tuple[str, str]:
+    """:func:`verdict` of a stored row; a row without a fuzz (the rig could not walk) is a BUG."""
+    if "error" in row:
+        return "BUG", row["error"][:160]
+    return verdict(_measure(row))
+
+
 def _measure(row: dict) -> FuzzMeasure:
     fields = FuzzMeasure.__dataclass_fields__
     return FuzzMeasure(**{k: v for k, v in row.items() if k in fields})
@@ -95,7 +110,7 @@ def _measure(row: dict) -> FuzzMeasure:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--packets", type=int, default=100_000, help="per channel and phase")
-    p.add_argument("--rate", type=float, default=2000.0, help="packets per second")
+    p.add_argument("--rate", type=float, default=1000.0, help="packets per second")
     p.add_argument("--channels", nargs="*", default=list(CHANNEL_TYPES), choices=list(CHANNEL_TYPES))
     p.add_argument("--phases", nargs="*", default=["standing", "walking"], choices=["standing", "walking"])
     p.add_argument("--seed", type=int, default=0)
@@ -114,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
         rows += fuzz_rig(transport.udpm_url(PORT0 + i), workdir / ch, [ch], args.phases, args.packets,
                          args.rate, args.seed + i, tau_limit)
         for r in rows[-len(args.phases):]:
-            print("   ", r["phase"], *verdict(_measure(r)), flush=True)
+            print("   ", r["phase"], *row_verdict(r), flush=True)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps({"rows": rows, "packets": args.packets, "rate_hz": args.rate,
                                     "wall_time_s": round(time.monotonic() - started, 1),
@@ -122,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(rows)
     args.out.with_suffix(".md").write_text(table + "\n")
     print(table)
-    return 0 if all(verdict(_measure(r))[0] == "ok" for r in rows) else 1
+    return 0 if all(row_verdict(r)[0] == "ok" for r in rows) else 1
 
 
 if __name__ == "__main__":

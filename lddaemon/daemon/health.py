@@ -91,7 +91,7 @@ def _robot_faults(status: int, joint_flags) -> Fault:
 @dataclass
 class Observation:
     """What one tick observed. ``state``: the robot state that arrived this tick (None if
-    none, or dropped as reordered); ``est``: the trunk estimate (None before any robot
+    none, or the state in use again); ``est``: the trunk estimate (None before any robot
     state); ``faults``: the faults observed; ``robot_seen``: a fresh robot state and a
     trunk pose, the robot can be controlled."""
 

@@ -52,6 +52,7 @@ OTHER_CHANNEL = {transport.CH_STATE: transport.CH_COMMAND, transport.CH_MOCAP: t
 # [s] how far back a replay reaches: beyond the daemon's 0.5 s reorder window
 REPLAY_HISTORY_S = 3.0
 WALK_DISTANCE_M = 20.0  # [m] the walk of the walking phase: longer than any fuzz (0.08 m/s)
+RECORD_RATE_HZ = 300.0  # [1/s] messages per channel the fuzzer decodes to find real ones
 RATE_BEFORE_S = 2.0  # [s] the loop's rate before a fuzz, for comparison (the machine's load)
 
 
@@ -109,7 +110,10 @@ class LiveFuzzer:
         self.forged: set[int] = set()  # hashes of those that are no real message
         self.history: dict[str, deque[tuple[int, bytes]]] = {ch: deque() for ch in CHANNEL_TYPES}
         for ch, t in CHANNEL_TYPES.items():
-            self.tp.subscribe(ch, t, on_message=self._recorder(ch))
+            # a budget: this process hears its own flood too, and decoding all of it would
+            # take the CPU the processes under test need (2 shared cores); a sample of the
+            # real traffic is enough to copy from
+            self.tp.subscribe(ch, t, on_message=self._recorder(ch), max_rate_hz=RECORD_RATE_HZ)
 
     def _recorder(self, channel: str):
         def record(msg) -> None:
@@ -312,7 +316,11 @@ def fuzz_rig(url: str, workdir: Path, channels: list[str], phases: list[str], pa
         for phase in phases:
             for channel in channels:
                 if phase == "walking" and rig.listener.last_status().mode != S.WALKING:
-                    rig.walk()
+                    try:
+                        rig.walk()
+                    except AssertionError as e:  # a measurement: the fuzz before broke the rig
+                        rows.append({"channel": channel, "phase": phase, "error": str(e)[:300]})
+                        continue
                 rig.wait_healthy(10.0)
                 cpu0, t0 = process_cpu_s(rig.daemon.pid), time.monotonic()
                 time.sleep(CPU_BASELINE_S)
@@ -329,7 +337,7 @@ def fuzz_rig(url: str, workdir: Path, channels: list[str], phases: list[str], pa
         daemon_rc, sim_rc = rig.daemon.stop(), rig.sim.stop()
         daemon_drops, streams = dropped_at_exit(rig.daemon.log_text())
         robot_drops, _ = dropped_at_exit(rig.sim.log_text())
-        for row in rows:
+        for row in rows:  # per process, all phases together (its exit line)
             row.update(daemon_exit_code=daemon_rc, robot_exit_code=sim_rc,
                        daemon_dropped_by_reason=daemon_drops, daemon_stream_drops=streams,
                        robot_dropped_by_reason=robot_drops)

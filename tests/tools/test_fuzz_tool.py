@@ -40,3 +40,9 @@ def test_the_table_has_a_line_per_row():
     lines = fz.markdown([_row(), _row(phase="standing", fell=True)]).splitlines()
     assert len(lines) == 4 and lines[2].endswith("**ok** |") and "**BUG**: fell" in lines[3]
     assert "truncated=900" in lines[2]
+
+
+def test_a_row_whose_rig_could_not_walk_is_a_bug():
+    row = {"channel": "LD_STATE", "phase": "walking", "error": "not WALKING 10 s after START"}
+    assert fz.row_verdict(row)[0] == "BUG" and fz.row_verdict(_row())[0] == "ok"
+    assert "**BUG**: not WALKING" in fz.markdown([row]).splitlines()[-1]
