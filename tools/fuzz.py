@@ -32,7 +32,7 @@ from pathlib import Path
 from lddaemon.core import config as configlib
 from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT, RobotConfig
-from lddaemon.harness.fuzz import CHANNEL_TYPES, FuzzMeasure, fuzz_rig
+from lddaemon.harness.fuzz import BASELINE, CHANNEL_TYPES, FuzzMeasure, fuzz_rig
 
 OUT = REPO_ROOT / "out" / "fuzz.json"
 PORT0 = 27400
@@ -75,7 +75,7 @@ def markdown(rows: list[dict]) -> str:
         ch = r["channel"]
         if "error" in r:  # no fuzz: the rig could not walk (what the fuzz before it left)
             lines.append(f"| {ch} | {r['phase']} | - | - | - | - | - | - | - | - | - | - | - | - | "
-                         f"**BUG**: {_cell(r['error'][:160])} |")
+                         f"**BUG**: {_cell(r['error'].split(';')[0][:120])} |")
             continue
         v, why = verdict(_measure(r))
         drops = " ".join(f"{k}={n}" for k, n in r["daemon_dropped_by_reason"].get(ch, {}).items())
@@ -85,10 +85,16 @@ def markdown(rows: list[dict]) -> str:
             f"| {ch} | {r['phase']} | {r['packets']} | {r['packets'] / r['duration_s']:.0f} | {rate} | "
             f"{r['max_status_gap_ms']:.0f} | {r['daemon_cpu_before']:.2f} / {r['daemon_cpu_during']:.2f} | "
             f"{drops or '-'} / {rdrops or '-'} | {r['late_commands']} | "
-            f"{' > '.join(r['modes'])} | {','.join(r['faults_seen']) or '-'} | {r['robot_freezes']} | "
+            f"{_modes(r['modes'])} | {','.join(r['faults_seen']) or '-'} | {r['robot_freezes']} | "
             f"{'yes' if r['fell'] else 'no'} | {r['commands_out_of_limits']} of {r['commands_checked']} | "
             f"**{v}**{'' if v == 'ok' else ': ' + why} |")
     return "\n".join(lines)
+
+
+def _modes(modes: list[str]) -> str:
+    """The modes a row went through, each once in order of first entry, and how often it changed."""
+    seen = list(dict.fromkeys(modes))
+    return ", ".join(seen) + (f" ({len(modes) - 1} changes)" if len(modes) > 1 else "")
 
 
 def _cell(text: str) -> str:
@@ -111,7 +117,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--packets", type=int, default=100_000, help="per channel and phase")
     p.add_argument("--rate", type=float, default=1000.0, help="packets per second")
-    p.add_argument("--channels", nargs="*", default=list(CHANNEL_TYPES), choices=list(CHANNEL_TYPES))
+    p.add_argument("--channels", nargs="*", default=list(CHANNEL_TYPES), choices=[*CHANNEL_TYPES, BASELINE],
+                   help=f"'{BASELINE}': the control, the same time with nothing sent")
     p.add_argument("--phases", nargs="*", default=["standing", "walking"], choices=["standing", "walking"])
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", type=Path, default=OUT)

@@ -56,8 +56,8 @@ class CommandWriter:
     def fill_hold(self, q: np.ndarray | None = None) -> None:
         """Damped PD hold of ``q`` (12,) [rad], held from now on, or of the posture held
         (``hold_q``) without ``q``; no feedforward, no force control."""
-        if q is not None:
-            self.hold_q[:] = q
+        if q is not None:  # within the joint limits: a measured posture may lie a little beyond
+            np.clip(q, robot.Q_MIN, robot.Q_MAX, out=self.hold_q)
         s = self.safety
         self._fill_uniform(ldlcm.robot_command_t.PD, self.hold_q, s.hold_kp, s.hold_kd)
 

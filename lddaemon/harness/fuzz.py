@@ -45,6 +45,7 @@ CHANNEL_TYPES = {
     transport.CH_OPERATOR: ldlcm.operator_command_t,
     transport.CH_COMMAND: ldlcm.robot_command_t,
 }
+BASELINE = "baseline"  # a "channel" on which nothing is sent: the control run of the same length
 # A real message of another type, for "wrong_type"
 OTHER_CHANNEL = {transport.CH_STATE: transport.CH_COMMAND, transport.CH_MOCAP: transport.CH_STATE,
                  transport.CH_HEIGHTMAP: transport.CH_MOCAP, transport.CH_OPERATOR: transport.CH_COMMAND,
@@ -144,8 +145,12 @@ class LiveFuzzer:
 
     def run(self, channel: str, packets: int, rate_hz: float) -> Counter:
         """Publish ``packets`` broken packets on ``channel`` at ``rate_hz``; returns the
-        count of each kind sent. Real traffic is taken in between (newest first)."""
+        count of each kind sent. Real traffic is taken in between (newest first).
+        ``channel`` BASELINE: nothing is sent for as long (the control run)."""
         kinds: Counter[str] = Counter()
+        if channel == BASELINE:
+            time.sleep(packets / rate_hz)
+            return kinds
         other_ch = OTHER_CHANNEL[channel]
         period_ns = int(NS / rate_hz)
         t_next = time.monotonic_ns()

@@ -50,3 +50,18 @@ def test_the_safe_command_is_limp_before_any_state_then_holds_the_measured_postu
         assert list(w.msg.q_d) == list(state.q) and not any(w.msg.k) and not any(w.msg.b)
     finally:
         tp.close()
+
+
+def test_the_hold_of_a_posture_beyond_the_joint_limits_stays_within_them():
+    """A measured posture may lie a little beyond a limit (a fallen robot, encoder overshoot:
+    the live fuzz found hip_rx at -0.602 rad, limit -0.6); the hold command never does."""
+    w, inbox, tp = writer_and_inbox()
+    try:
+        q = (robot.Q_MIN - 0.01).copy()
+        q[1::3] = robot.Q_MAX[1::3] + 0.01
+        w.fill_hold(q)
+        assert (w.q_d >= robot.Q_MIN).all() and (w.q_d <= robot.Q_MAX).all()
+        np.testing.assert_array_equal(w.q_d[0::3], robot.Q_MIN[0::3])
+        np.testing.assert_array_equal(w.q_d[1::3], robot.Q_MAX[1::3])
+    finally:
+        tp.close()
