@@ -164,7 +164,9 @@ def findings(program: str, t: Trace) -> list[str]:
         out.append(f"MemoryDenyWriteExecute: {t.write_exec_maps} W+X mappings, "
                    f"{t.exec_mprotects} mprotect(PROT_EXEC)")
     if unit.get("ProtectSystem", ["no"])[-1] == "strict":
-        if bad := sorted(p for p in t.written if not p.startswith(("/tmp/", "/dev/", "/proc/self/"))):
+        # "/tmp" itself: an O_TMPFILE open (tempfile.TemporaryFile: transport.open_lcm's stderr capture)
+        if bad := sorted(p for p in t.written
+                         if p != "/tmp" and not p.startswith(("/tmp/", "/dev/", "/proc/self/"))):
             out.append(f"ProtectSystem=strict: opened for writing {bad}")
     if unit.get("ProcSubset", ["all"])[-1] == "pid" and t.proc_files:
         out.append(f"ProcSubset=pid: read {sorted(t.proc_files)}")
