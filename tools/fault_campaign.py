@@ -1015,14 +1015,14 @@ def f_second_daemon(c: Campaign, workdir: Path) -> Result:
                                                 if late1 > late0 else "")
     res.log_line = first_line or second_line
     common(res, rig, m, c)
-    # Both daemons publish LD_STATUS and nothing in it says which one sent it: their statuses
-    # interleave (so would `lddaemon ctl status`), and the mode sequence mixes the two.
-    res.measured["modes"] = (f"two daemons' statuses interleave on LD_STATUS (no sender field): "
-                             f"{mode_changes_since(rig, m)} apparent mode changes")
+    # Both daemons publish LD_STATUS; daemon_status_t.session tells them apart.
+    res.measured["status_sessions"] = len({st.session for _, st in rig.statuses_since(m)})
+    res.measured["modes"] = (f"two daemons' statuses interleave on LD_STATUS: "
+                             f"{mode_changes_since(rig, m)} mode changes across both")
     recover(rig, time.monotonic_ns(), res)
-    res.notes = ("the two LD_STATUS streams interleave with nothing to tell them apart (no sender id)"
-                 + ("; the robot dropped the second daemon's commands as late (its seq is lower)"
-                    if late1 > late0 else ""))
+    res.notes = (f"the two LD_STATUS streams interleave, told apart by their session "
+                 f"({res.measured['status_sessions']} sessions seen)"
+                 + ("; the robot dropped commands as late meanwhile" if late1 > late0 else ""))
     return res
 
 

@@ -160,7 +160,7 @@ def format_status(s: ldlcm.daemon_status_t) -> str:
     faults = f"0x{s.faults:04x} {s.fault_names}" if s.faults else "none"
     leg = f" leg {s.swing_leg}" if s.swing_leg >= 0 else ""
     return "\n".join([
-        f"{tp.CH_STATUS}  tick {s.tick}  seq {s.seq}  utime {s.utime}",
+        f"{tp.CH_STATUS}  tick {s.tick}  seq {s.seq}  utime {s.utime}  session {s.session:x}",
         f"  mode        {mode} ({s.mode})",
         f"  controller  {s.controller or '-'}",
         f"  faults      {faults}",

@@ -42,6 +42,7 @@ class StatusReport:
         st.utime = now_ns // 1000
         st.seq = tick
         st.tick = tick
+        st.session = h.session
         st.mode = int(sv.mode)
         st.mode_name = sv.mode.name
         st.faults = int(sv.faults.active)

@@ -118,11 +118,12 @@ def test_a_robot_obeying_or_refusing_another_session_is_a_fault(alone):
     state where its count of refused foreign or jumping commands grew (someone else
     commands it; the robot refused them)."""
     own = alone.daemon.session
+    assert alone.status_after(_state(100)).session == own != 0  # its statuses name it
     cases = [  # (session echoed, foreign_commands, seq_jumps) -> FOREIGN_COMMAND
         ((0, 0, 0), False), ((own, 0, 0), False), ((own + 1, 0, 0), True), ((own, 0, 0), False),
         ((own, 3, 0), True), ((own, 3, 0), False), ((own, 3, 1), True), ((own, 3, 1), False)]
     for k, ((session, foreign, jumps), expected) in enumerate(cases):
-        st = _state(k)
+        st = _state(101 + k)
         st.session, st.foreign_commands, st.seq_jumps = session, foreign, jumps
         assert bool(alone.status_after(st).faults & Fault.FOREIGN_COMMAND) == expected, k
 
