@@ -52,6 +52,11 @@ REALTIME_SETS = ["--set", "realtime.enabled=true"]
 PRIVATE_DEVICES = ("/dev/null", "/dev/zero", "/dev/full", "/dev/random", "/dev/urandom", "/dev/tty",
                    "/dev/shm", "/dev/pts", "/dev/ptmx", "/dev/stdin", "/dev/stdout", "/dev/stderr",
                    "/dev/fd", "/dev/log")
+# /proc files a program may fail to open under ProcSubset=pid without harm: glibc's malloc
+# reads overcommit_memory when it shrinks a thread's heap (check_may_shrink_heap) and takes
+# a failed open as "not strict overcommit" (it then frees with MADV_DONTNEED); seen in some
+# runs of lddaemon (a thread's arena), not in others: make test failed on it once.
+PROC_HARMLESS = frozenset({"/proc/sys/vm/overcommit_memory"})
 # The loop's hot calls (>95% of the trace at 100 Hz): not traced, so that strace slows the
 # programs less; each is still checked against the filter as if it had been seen.
 HOT_CALLS = ("pselect6", "select", "poll", "ppoll", "recvmsg", "recvfrom", "sendmsg", "sendto", "read",
@@ -168,8 +173,8 @@ def findings(program: str, t: Trace) -> list[str]:
         if bad := sorted(p for p in t.written
                          if p != "/tmp" and not p.startswith(("/tmp/", "/dev/", "/proc/self/"))):
             out.append(f"ProtectSystem=strict: opened for writing {bad}")
-    if unit.get("ProcSubset", ["all"])[-1] == "pid" and t.proc_files:
-        out.append(f"ProcSubset=pid: read {sorted(t.proc_files)}")
+    if unit.get("ProcSubset", ["all"])[-1] == "pid" and (read := sorted(t.proc_files - PROC_HARMLESS)):
+        out.append(f"ProcSubset=pid: read {read}")
     if unit.get("PrivateDevices", ["no"])[-1] == "yes":
         if bad := sorted(p for p in t.devices if not p.startswith(PRIVATE_DEVICES)):
             out.append(f"PrivateDevices: opened {bad}")
