@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
+    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -41,7 +41,10 @@ class daemon_status_t(object):
     No fresh robot_state_t within the configured age.
     """
     BAD_INPUT = 2
-    """ A message was rejected this tick (non-finite / out of range). """
+    """
+    A message was rejected this tick (by the transport, or by the stream rules:
+    a replayed, reordered, jumping or foreign state / VICON frame / height map).
+    """
     STALE_MOCAP = 4
     """ No fresh trunk pose from motion capture. """
     FALL = 8
@@ -55,18 +58,32 @@ class daemon_status_t(object):
     DEADLINE = 128
     """ The last tick overran its period. """
     ROBOT_UNDERVOLTAGE = 256
-    """ The robot reports UNDERVOLTAGE (battery low; reported, the walk goes on). """
+    """
+    The robot reports UNDERVOLTAGE (battery low): the walk stops at its next stop
+    point, the robot sits down and goes limp, no stand-up while it lasts.
+    """
     ROBOT_KILLSWITCH = 512
     """ The robot reports its KILLSWITCH (motor power cut): SAFE. """
     ROBOT_REFUSED = 1024
     """ The robot refused the last command (a daemon bug: reported and logged). """
     FOREIGN_COMMAND = 2048
-    """ The robot applies a command this daemon did not send (another host commands it). """
+    """
+    Another host commands the robot: it obeys another session, applies a seq this
+    daemon did not send, or refused commands of another session or jumping seq
+    (docs/lcm.md, "Who may move the robot").
+    """
     FRICTION = 4096
     """
     Eq. 7's predicted contact forces need more friction than the controller's
     friction_coefficient at a stance foot (`friction_ratio`; reported, the walk goes on).
     """
+    ROBOT_SATURATED = 8192
+    """
+    The robot flags TORQUE_SATURATED on a joint (robot_state_t.joint_flags):
+    its motors cannot give what the controller asks (reported, not SAFE).
+    """
+    ROBOT_AT_LIMIT = 16384
+    """ The robot flags AT_MOTION_LIMIT on a joint (reported, not SAFE). """
     GOAL_NONE = 0
     """ Where the walk goes. No goal (balancing, or never sent one). """
     GOAL_ACTIVE = 1
@@ -100,6 +117,13 @@ class daemon_status_t(object):
         self.tick = 0
         """
         Control tick number since start (skipped ticks count).
+        LCM Type: int64_t
+        """
+
+        self.session = 0
+        """
+        The sending daemon's session id (its robot_command_t.session, docs/lcm.md):
+        two daemons on one URL publish statuses that interleave; this tells them apart.
         LCM Type: int64_t
         """
 
@@ -289,7 +313,7 @@ class daemon_status_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqb", self.utime, self.seq, self.tick, self.mode))
+        buf.write(struct.pack(">qqqqb", self.utime, self.seq, self.tick, self.session, self.mode))
         __mode_name_encoded = self.mode_name.encode('utf-8')
         buf.write(struct.pack('>I', len(__mode_name_encoded)+1))
         buf.write(__mode_name_encoded)
@@ -333,7 +357,7 @@ class daemon_status_t(object):
     @staticmethod
     def _decode_one(buf):
         self = daemon_status_t()
-        self.utime, self.seq, self.tick, self.mode = struct.unpack(">qqqb", buf.read(25))
+        self.utime, self.seq, self.tick, self.session, self.mode = struct.unpack(">qqqqb", buf.read(33))
         __mode_name_len = struct.unpack('>I', buf.read(4))[0]
         self.mode_name = buf.read(__mode_name_len)[:-1].decode('utf-8', 'replace')
         __controller_len = struct.unpack('>I', buf.read(4))[0]
@@ -358,7 +382,7 @@ class daemon_status_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0xc2fc06d1fea99de2) & 0xffffffffffffffff
+        tmphash = (0xb04bc84965a03822) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

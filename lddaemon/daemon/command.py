@@ -25,13 +25,15 @@ class CommandWriter:
 
     ``tau_limit`` (12,) [N m]: the joints' torque limits, sent as ``tau_max`` and
     their negation as ``tau_min``. ``hold_q`` (12,) [rad]: the posture held by
-    LIMP's set point and the damped hold.
+    LIMP's set point and the damped hold. ``session``: the daemon's session id.
     """
 
-    def __init__(self, tp: transport.Transport, safety: SafetyConfig, tau_limit: np.ndarray):
+    def __init__(self, tp: transport.Transport, safety: SafetyConfig, tau_limit: np.ndarray,
+                 session: int = 0):
         self.tp = tp
         self.safety = safety
         self.msg = protocol.new_command()
+        self.msg.session = session  # the daemon's, in every command (docs/lcm.md)
         self.seq = 0  # of the last command published
         self.hold_q = np.zeros(NUM_JOINTS)
         self._tau_max = tau_limit
@@ -54,8 +56,8 @@ class CommandWriter:
     def fill_hold(self, q: np.ndarray | None = None) -> None:
         """Damped PD hold of ``q`` (12,) [rad], held from now on, or of the posture held
         (``hold_q``) without ``q``; no feedforward, no force control."""
-        if q is not None:
-            self.hold_q[:] = q
+        if q is not None:  # within the joint limits: a measured posture may lie a little beyond
+            np.clip(q, robot.Q_MIN, robot.Q_MAX, out=self.hold_q)
         s = self.safety
         self._fill_uniform(ldlcm.robot_command_t.PD, self.hold_q, s.hold_kp, s.hold_kd)
 

@@ -39,14 +39,29 @@ def test_the_safe_command_is_limp_before_any_state_then_holds_the_measured_postu
         c = inbox.take()
         assert harness.is_hold_command(c, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
         assert (c.seq, c.state_seq, c.state_utime, c.reenable) == (2, 7, 70_000, 1)
-        w.resend()  # the same message again (the robot side drops another with the same seq)
-        tp.drain(0.0)
+        w.resend()  # lockstep: the same message again (a refilled one with the same seq would
+        tp.drain(0.0)  # be dropped by the robot's transport as inconsistent)
         again = inbox.take()
-        assert again.seq == 2 and again.encode() == c.encode()  # not stamped again
+        assert again is not None and again.encode() == c.encode()  # not stamped again
         # The posture stays held: the next hold without a posture, and LIMP's set point.
         w.fill_hold()
         assert harness.is_hold_command(w.msg, state.q, SAFETY.hold_kp, SAFETY.hold_kd)
         w.fill_limp()
         assert list(w.msg.q_d) == list(state.q) and not any(w.msg.k) and not any(w.msg.b)
+    finally:
+        tp.close()
+
+
+def test_the_hold_of_a_posture_beyond_the_joint_limits_stays_within_them():
+    """A measured posture may lie a little beyond a limit (a fallen robot, encoder overshoot:
+    the live fuzz found hip_rx at -0.602 rad, limit -0.6); the hold command never does."""
+    w, inbox, tp = writer_and_inbox()
+    try:
+        q = (robot.Q_MIN - 0.01).copy()
+        q[1::3] = robot.Q_MAX[1::3] + 0.01
+        w.fill_hold(q)
+        assert (w.q_d >= robot.Q_MIN).all() and (w.q_d <= robot.Q_MAX).all()
+        np.testing.assert_array_equal(w.q_d[0::3], robot.Q_MIN[0::3])
+        np.testing.assert_array_equal(w.q_d[1::3], robot.Q_MAX[1::3])
     finally:
         tp.close()
