@@ -25,6 +25,7 @@ swing_move_delay: 0.5         # 0.5: start moving when half lifted (1.0: lift fu
 swing_move_delay_relief: 0.75 # over perceived relief: more vertical (LG-F/ID, seeds 0-2: step 0 -> 2, slope 2 -> 3 of 3; on flat-mapped course and box_3cm 0.75 lost 2 of 6)
 swing_relief: 0.01            # [m] relief under a swing (end heights, hull above the chord) beyond which it counts
 swing_step_height: 0.05        # [m] least swing top above the higher end where the map shows no relief: the margin for unperceived obstacles (docs/planning.md, "Swing policy"; 0: off)
+swing_flat_relief: 0.003       # [m] perceived relief under a swing up to which the map counts as flat (its noise) for swing_step_height
 terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
 foothold_search_step: 0.005   # [m] candidate grid spacing

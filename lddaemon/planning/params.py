@@ -52,7 +52,8 @@ class PlannerConfig:
     straight down), ``swing_move_delay_relief`` the same over perceived relief of
     more than ``swing_relief`` [m] (:func:`~lddaemon.planning.swing.perceived_relief`);
     ``swing_step_height`` [m] least height of the swing top above the higher end where
-    the perceived relief is at most ``swing_relief``, the margin for unperceived obstacles;
+    the perceived relief is at most ``swing_flat_relief`` [m] (the map shows flat ground,
+    to its noise), the margin for unperceived obstacles;
     ``terrain_profile_samples`` samples of the profile.
 
     Foothold search (only with a height map): ``foothold_search_radius`` [m],
@@ -88,6 +89,7 @@ class PlannerConfig:
     swing_move_delay_relief: float
     swing_relief: float
     swing_step_height: float
+    swing_flat_relief: float
     terrain_profile_samples: int
     foothold_search_radius: float
     foothold_search_step: float
@@ -113,7 +115,8 @@ class PlannerConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "m_s", "g",
-                     "swing_clearance", "swing_step_height", "swing_relief", "foothold_search_radius",
+                     "swing_clearance", "swing_step_height", "swing_flat_relief", "swing_relief",
+                     "foothold_search_radius",
                      "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",
                      "max_foothold_cost", "shank_clearance"):
             if getattr(self, name) < 0.0:

@@ -32,6 +32,7 @@ The top height ``Z`` is the smallest value with
 ``z(s) >= H(u(s)) + FOOT_RADIUS + swing_clearance`` for every s at which the
 foot moves horizontally (``0 < u < 1``), checked on a dense grid of s, and
 at least ``swing_step_height`` above the higher end where the map shows no relief
+(``swing_flat_relief``)
 (the margin for unperceived obstacles, which no height map shows; over perceived relief
 the swing is shaped by what is perceived alone).
 
@@ -167,11 +168,10 @@ class SwingTrajectory:
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
         self.relief = perceived_relief(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
-        over_relief = self.relief > cfg.swing_relief
         # The margin for unperceived obstacles where the map shows flat ground; over relief the
         # swing follows what is perceived (docs/planning.md, "Swing policy").
-        self.step_height = 0.0 if over_relief else cfg.swing_step_height
-        delay = cfg.swing_move_delay_relief if over_relief else cfg.swing_move_delay
+        self.step_height = cfg.swing_step_height if self.relief <= cfg.swing_flat_relief else 0.0
+        delay = cfg.swing_move_delay_relief if self.relief > cfg.swing_relief else cfg.swing_move_delay
         self.a = cfg.swing_lift_fraction * delay  # horizontal motion on [a, 1 - a]
         self.Z = self._top_height()
 
