@@ -7,15 +7,12 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
 
-from lddaemon.core import transport as tp
-
-from .test_ctl import Responder
+from .test_ctl import udpm_daemon  # noqa: F401  (the stand-in daemon, a fixture)
 
 BIN = Path(sys.executable).parent
 NO_ROUTE = "no multicast route in this network namespace"
@@ -44,34 +41,12 @@ def test_no_multicast_route_is_one_line(argv):
     assert NO_ROUTE in lines[0] and "tools/netns" in lines[0] and "Traceback" not in lines[0]
 
 
-@pytest.fixture
-def status_stream():
-    """A stand-in daemon publishing its status at 100 Hz over udpm (in this namespace)."""
-    try:
-        t = tp.Transport(tp.DEFAULT_URL)
-    except OSError as e:
-        pytest.skip(f"udpm unavailable (run under tools/netns): {e}")
-    daemon = Responder(t)
-    stop = threading.Event()
-
-    def loop() -> None:
-        while not stop.is_set():
-            t.drain(0.01)
-            daemon.publish_status()
-
-    th = threading.Thread(target=loop, daemon=True)
-    th.start()
-    yield
-    stop.set()
-    th.join(2)
-    t.close()
-
-
 @pytest.mark.parametrize("pipeline", [
     "lddaemon ctl status | head -3",
     "lddaemon ctl watch --count 4 | head -1",  # the second print meets a closed pipe
 ])
-def test_ctl_in_a_pipe_that_closes_early(status_stream, pipeline):
+@pytest.mark.usefixtures("udpm_daemon")
+def test_ctl_in_a_pipe_that_closes_early(pipeline):
     t0 = time.monotonic()
     r = subprocess.run(["bash", "-o", "pipefail", "-c", f"{BIN}/{pipeline}"], capture_output=True,
                        text=True, timeout=30)

@@ -3,23 +3,16 @@ campaign (two stand-ups of a second of simulated time)."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import pytest
 
-from lddaemon.core import robot
 from lddaemon.harness.campaign import Run
+
+from .tool_module import load_tool
 
 
 @pytest.fixture(scope="module")
 def bench():
-    path = robot.REPO_ROOT / "tools" / "bench_campaign.py"
-    spec = importlib.util.spec_from_file_location("bench_campaign", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["bench_campaign"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("bench_campaign")
 
 
 def test_the_subset_is_48_table1_runs_of_every_controller(bench):

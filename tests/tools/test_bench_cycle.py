@@ -6,20 +6,14 @@ the speed targets themselves are `make bench`'s, never a timed unit test's.
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
 
-from lddaemon.core import robot
+from .tool_module import load_tool
 
 
 @pytest.fixture(scope="module")
 def bench():
-    path = robot.REPO_ROOT / "tools" / "bench_cycle.py"
-    spec = importlib.util.spec_from_file_location("bench_cycle", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("bench_cycle")
 
 
 @pytest.mark.slow

@@ -5,20 +5,14 @@ A smoke test of the tool: replanning itself is tested in tests/planning and test
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
 
-from lddaemon.core import robot
+from .tool_module import load_tool
 
 
 @pytest.fixture(scope="module")
 def bench():
-    path = robot.REPO_ROOT / "tools" / "bench_replan.py"
-    spec = importlib.util.spec_from_file_location("bench_replan", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("bench_replan")
 
 
 def test_stats_keys_and_order(bench):

@@ -3,18 +3,11 @@ counts, and that both figures are written."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-
 import pytest
 
-from lddaemon.core import robot
+from .tool_module import load_tool
 
-_spec = importlib.util.spec_from_file_location("campaign_plots",
-                                               robot.REPO_ROOT / "tools" / "campaign_plots.py")
-plots = importlib.util.module_from_spec(_spec)
-sys.modules["campaign_plots"] = plots
-_spec.loader.exec_module(plots)
+plots = load_tool("campaign_plots")
 
 # Reference values of the Wilson score 95 % interval (z = 1.96) as commonly tabulated, 4 decimals
 # (0 of 10: upper 0.2775, where the normal approximation gives the empty [0, 0]).

@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
 
-from lddaemon.core import robot
+from .tool_module import load_tool
 
 
 @pytest.fixture(scope="module")
 def fig5():
-    spec = importlib.util.spec_from_file_location("fig5", robot.REPO_ROOT / "tools" / "fig5.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_tool("fig5")
 
 
 @pytest.mark.slow

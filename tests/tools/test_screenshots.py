@@ -3,10 +3,8 @@ recording through rerun's web viewer in headless chromium, and its one-line erro
 
 from __future__ import annotations
 
-import importlib.util
 import io
 import shutil
-import sys
 from pathlib import Path
 
 import ldlcm
@@ -17,10 +15,9 @@ from PIL import Image
 from lddaemon.core import robot, transport
 from lddaemon.telemetry.recorder import TelemetryRecorder
 
-_spec = importlib.util.spec_from_file_location("screenshots", robot.REPO_ROOT / "tools" / "screenshots.py")
-screenshots = importlib.util.module_from_spec(_spec)
-sys.modules["screenshots"] = screenshots
-_spec.loader.exec_module(screenshots)
+from .tool_module import load_tool
+
+screenshots = load_tool("screenshots")
 
 SIZE = (800, 600)  # [px] a small window: SwiftShader draws it faster
 N = 20  # robot states in the recording

@@ -4,9 +4,7 @@ row must carry what the table needs."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 
 import ldlcm
 import pytest
@@ -15,10 +13,9 @@ from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.core import robot
 from lddaemon.harness.experiment import WalkMonitor
 
-_spec = importlib.util.spec_from_file_location("table1", robot.REPO_ROOT / "tools" / "table1.py")
-table1 = importlib.util.module_from_spec(_spec)
-sys.modules["table1"] = table1
-_spec.loader.exec_module(table1)
+from .tool_module import load_tool
+
+table1 = load_tool("table1")
 
 END = table1.BOARD_END_X  # 0.40: the board spans x = 0.30 .. 0.40 m
 
