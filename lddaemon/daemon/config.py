@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
 from lddaemon.core import config as configlib
 from lddaemon.core.robot import RobotConfig
-from lddaemon.daemon.parameters import SPEED_RANGE, WALK_DISTANCE_RANGE
+from lddaemon.daemon.parameters import PARAMETERS
 from lddaemon.daemon.realtime import RealtimeConfig
 from lddaemon.estimation.estimator import EstimatorConfig
 from lddaemon.estimation.falls import FallConfig
@@ -76,11 +76,12 @@ class BehaviourConfig:
     def __post_init__(self):
         if not (self.standup_s > 0 and self.sit_s > 0 and self.balance_s >= 0):
             raise ValueError("standup_s and sit_s must be > 0, balance_s >= 0")
-        if not WALK_DISTANCE_RANGE[0] <= self.walk_distance_m <= WALK_DISTANCE_RANGE[1]:
-            raise ValueError(f"walk_distance_m must be in [{WALK_DISTANCE_RANGE[0]:g}, "
-                             f"{WALK_DISTANCE_RANGE[1]:g}] m")
-        if not SPEED_RANGE[0] < self.speed_mps <= SPEED_RANGE[1]:
-            raise ValueError(f"speed_mps must be in ({SPEED_RANGE[0]}, {SPEED_RANGE[1]}] m/s")
+        # The run-time parameters' own check: one bound for the config and `ctl set`.
+        for key, parameter in (("walk_distance_m", "walk_distance"), ("speed_mps", "speed")):
+            try:
+                PARAMETERS[parameter].check(getattr(self, key))
+            except ValueError as e:
+                raise ValueError(f"{key}: {e}") from None
         if not (self.goal_tolerance_m > 0 and self.goal_tolerance_deg > 0):
             raise ValueError("goal_tolerance_m and goal_tolerance_deg must be > 0")
 
