@@ -208,10 +208,12 @@ def frozen_truths_since(rig: Rig, m: Mark) -> int:
 
 
 def log_line(text: str, *needles: str) -> str:
-    """The first line of ``text`` holding every needle (without its timestamp), else ''."""
+    """The first line of ``text`` holding every needle (without its timestamp, the checkout's
+    path as ``<repo>``: the doc reads the same from any clone), else ''."""
     for line in text.splitlines():
         if all(n in line for n in needles):
-            return line.split(" ", 1)[1] if line[:4].isdigit() else line
+            line = line.split(" ", 1)[1] if line[:4].isdigit() else line
+            return line.replace(str(REPO_ROOT), "<repo>")
     return ""
 
 
@@ -1287,10 +1289,10 @@ def f_config_startup(c: Campaign, workdir: Path) -> list[Result]:
             p.kill()
             text, rc = p.communicate()[0], None
         lines = [ln for ln in text.splitlines() if ln.strip()]
-        error = next((ln for ln in lines if all(n in ln for n in needles)), "")
+        error = log_line(text, *needles)
         res = Result(cid, f"bad config at start-up: {what}", "start-up", "process (no robot)",
                      "exit code 2 at once, one error line naming the file and the key")
-        res.log_line = (error.split(" ", 1)[1] if error[:4].isdigit() else error)[:300]
+        res.log_line = error[:300]
         res.detection = f"exit code {rc}"
         res.measured.update(exit_code=rc, traceback="Traceback" in text, output_lines=len(lines),
                             exit_s=round(time.monotonic() - t0, 2), error_names_file_and_key=bool(error))
