@@ -207,8 +207,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
     from lddaemon.daemon.config import load_configs
-    from lddaemon.harness import failures
-    from lddaemon.harness.failures import ContactLog
+    from lddaemon.harness.failures import ContactLog, classify
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
@@ -254,7 +253,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                 recorder.close()
             tp.close()
         summary = monitor.summary(controller)
-        summary["failure"] = failures.classify(contacts.events, monitor.fall_t, summary)
+        summary["failure"] = classify(contacts.events, monitor.fall_t, summary)
         return summary
     stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(

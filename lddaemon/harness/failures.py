@@ -74,22 +74,27 @@ class ContactLog:
     """
 
     events: list[ContactEvent] = field(default_factory=list)
-    _parts: dict | None = None  # robot geom id -> (part, leg, body id)
-    _features: dict | None = None  # terrain geom id -> (name, perceived)
+    _parts: dict | None = None  # robot geom id -> (part, leg)
+    _bodies: dict = field(default_factory=dict)  # (part, leg) -> its body id
+    _features: dict = field(default_factory=dict)  # terrain geom id -> name
+    _perceived: dict = field(default_factory=dict)  # terrain geom name -> in the height map
     _now: dict = field(default_factory=dict)  # (part, leg, feature) -> where (last seen)
 
     def _index(self, sim) -> None:
         m = sim.model
-        self._parts = {m.geom(TRUNK_GEOM).id: ("trunk", -1, int(m.geom_bodyid[m.geom(TRUNK_GEOM).id]))}
-        for leg in range(robot.NUM_LEGS):
-            for part, name in (("foot", foot_geom_name(leg)), ("shank", shank_geom_name(leg))):
-                g = m.geom(name).id
-                self._parts[g] = (part, leg, int(m.geom_bodyid[g]))
-        self._features = {}
+        named = [("trunk", -1, TRUNK_GEOM)] + [(part, leg, name(leg)) for leg in range(robot.NUM_LEGS)
+                                               for part, name in (("foot", foot_geom_name),
+                                                                  ("shank", shank_geom_name))]
+        self._parts = {}
+        for part, leg, name in named:
+            g = m.geom(name).id
+            self._parts[g] = (part, leg)
+            self._bodies[(part, leg)] = int(m.geom_bodyid[g])
         for g in range(m.ngeom):
             name = m.geom(g).name
             if name.startswith("terrain_"):
-                self._features[g] = (name, bool(sim.scenario.features[_feature_key(name, sim)].perceived))
+                self._features[g] = name
+                self._perceived[name] = bool(sim.scenario.features[_feature_key(name, sim)].perceived)
 
     def sample(self, sim) -> None:
         """Record what changed since the last period (``sim``: the SimRobot)."""
@@ -100,31 +105,29 @@ class ContactLog:
         for i in range(d.ncon):
             c = d.contact[i]
             g1, g2 = int(c.geom[0]), int(c.geom[1])
-            part, feat = (self._parts.get(g1), self._features.get(g2))
-            if part is None or feat is None:
-                part, feat, g_feat = self._parts.get(g2), self._features.get(g1), g1
+            for g_part, g_feat in ((g1, g2), (g2, g1)):  # the robot's geom may come first or second
+                part, feat = self._parts.get(g_part), self._features.get(g_feat)
+                if part is not None and feat is not None:
+                    break
             else:
-                g_feat = g2
-            if part is None or feat is None:
                 continue
-            key = (part[0], part[1], feat[0])
+            key = (*part, feat)
             where = _where(m, d, g_feat, np.array(c.pos), float(abs(c.frame[2])))
             # Several contact points of one pair: the worst place counts (face > edge > top).
-            if key not in seen or _RANK[where] > _RANK[seen[key][0]]:
-                seen[key] = (where, feat[1], part[2])
+            if key not in seen or _RANK[where] > _RANK[seen[key]]:
+                seen[key] = where
         t = float(sim.t)
-        for key, (where, perceived, _body) in seen.items():
+        for key, where in seen.items():
             if key not in self._now:
-                self.events.append(ContactEvent(t, True, key[0], key[1], key[2], where, 0.0, perceived))
+                self.events.append(ContactEvent(t, True, *key, where, 0.0, self._perceived[key[2]]))
             self._now[key] = where
         for key in [k for k in self._now if k not in seen]:
             part, leg, feature = key
-            body = next(b for p, lg, b in self._parts.values() if (p, lg) == (part, leg))
             vel = np.zeros(6)
-            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, body, vel, 0)  # [rot, lin] in W
-            perceived = next(p for n, p in self._features.values() if n == feature)
+            mujoco.mj_objectVelocity(m, d, mujoco.mjtObj.mjOBJ_BODY, self._bodies[(part, leg)], vel, 0)
+            # vel: [rotation, translation] in W
             self.events.append(ContactEvent(t, False, part, leg, feature, self._now.pop(key),
-                                            float(vel[5]), perceived))
+                                            float(vel[5]), self._perceived[feature]))
 
 
 _RANK = {"top": 0, "edge": 1, "face": 2}
