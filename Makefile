@@ -16,7 +16,7 @@ ifdef OUT
 DEMO_ARGS += --out $(OUT)
 endif
 
-.PHONY: demo test bench lint lcmtypes spy-jar clean table1 table1-quick
+.PHONY: demo test bench lint lcmtypes spy-jar clean table1 table1-b table1-quick
 
 $(STAMP): pyproject.toml
 	@echo "make: creating $(VENV) and installing the project into it (a minute or more the first time)"
@@ -48,6 +48,10 @@ TABLE1_ARGS ?=
 QUICK := --controllers HG-PD MG-F/ID LG-F/ID LG-ID --heights 2 4 6 --repeats 2 --no-flat
 table1: $(STAMP)
 	nice -n 10 $(PY) tools/table1.py $(TABLE1_ARGS)
+
+# Table I b) in spirit: the daemon's model wrong on purpose, 2/4/6/7 cm, 10 seeds: out/table1_b.*
+table1-b: $(STAMP)
+	nice -n 10 $(PY) tools/table1.py --panel b $(TABLE1_ARGS)
 
 # 4 controllers x 3 heights x 2 seeds (24 runs): out/table1_quick.*
 table1-quick: $(STAMP)

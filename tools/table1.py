@@ -38,6 +38,14 @@ Writes, beside ``--out`` (``out/table1.json``: every run's row with its verdict)
 values, retries and errors) and two figures, ``_pass_rate.png`` (pass rate against height
 per controller, Wilson 95 % interval over the seeds) and ``_heatmap.png`` (the table).
 ``make table1`` is the full table, ``make table1-quick`` 4 controllers x 3 heights x 2 seeds.
+
+``--panel b`` (``make table1-b``) is the paper's Table I b) in spirit: the paper's lower
+panel is its real robot, run on "a not high quality" model; here the daemon's model is
+made wrong on purpose (:mod:`lddaemon.model.model_error`, :data:`TABLE1B_MODEL_ERROR`: each
+link's mass and inertia off by up to 10 %, its COM by up to 3 mm per axis, the drives'
+rotor inertia, damping and friction estimates off by up to 50 %), drawn anew per seed while
+the simulator stays true; heights 2, 4, 6, 7 cm, 10 seeds, counts out of 10 as in the
+paper; ``out/table1_b.*``. ``--model-error KEY=VALUE`` sets other bounds for either panel.
 """
 
 from __future__ import annotations
@@ -61,6 +69,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SCENARIO = "box_3cm"
 FLAT = "flat"  # height key of the flat-ground runs
 DEFAULT_HEIGHTS_CM = (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 6.5, 7.0)  # the paper's rows
+PANEL_B_HEIGHTS_CM = (2.0, 4.0, 6.0, 7.0)  # the rows of the paper's Table I b)
+#: The wrong model of ``--panel b`` (lddaemon.model.model_error.ModelError bounds).
+TABLE1B_MODEL_ERROR = {"mass": 0.10, "com_m": 0.003, "drive": 0.5}
 
 
 def _board_geometry() -> tuple[float, float]:
@@ -261,10 +272,14 @@ def cause_table(runs: list[dict], controllers, heights) -> str:
 # ----------------------------------------------------------------------------- runs
 
 def make_runs(controllers, heights, seeds, course_m: float = 0.8, speed_mps: float = 0.08, flat: bool = True,
-              continue_after_fall: bool = False, planner_overrides: dict | None = None) -> list[Run]:
+              continue_after_fall: bool = False, planner_overrides: dict | None = None,
+              model_error: dict | None = None) -> list[Run]:
     """The campaign's runs, seed by seed (so a stopped campaign leaves whole repetitions),
-    then height (``FLAT`` first when ``flat``), then controller in the paper's order."""
+    then height (``FLAT`` first when ``flat``), then controller in the paper's order.
+    ``model_error``: the daemon's wrong model's bounds (run_lockstep_walk), drawn per seed."""
     walk = {"distance_m": course_m, "speed_mps": speed_mps, "stop_when_fallen": not continue_after_fall}
+    if model_error:
+        walk["model_error"] = dict(model_error)
     runs = []
     for seed in seeds:
         for h in ([FLAT] if flat else []) + [float(h) for h in heights]:
@@ -316,7 +331,11 @@ def write_report(rows: list[dict], sessions: list[dict], md_path: Path, controll
             "runs_ok": sum(not r.get("error") for r in rows),
             "runs_error": sum(bool(r.get("error")) for r in rows),
             "distance_m": last.get("distance_m"), "speed_mps": last.get("speed_mps")}
-    text = "# Table I a) reproduced in simulation\n\n" + format_markdown(rows, controllers, heights, meta)
+    model_error = last.get("model_error")
+    text = ("# Table I a) reproduced in simulation\n\n" if not model_error else
+            "# Table I b) in spirit: the daemon's model wrong, the simulator true\n\n"
+            f"Model error (lddaemon/model/model_error.py), drawn per seed: {model_error}.\n\n")
+    text += format_markdown(rows, controllers, heights, meta)
     walls = [r["wall_s"] for r in rows if r.get("wall_s") is not None]
     if walls:
         text += (f"\nWall time per run: mean {sum(walls) / len(walls):.1f} s, max {max(walls):.1f} s "
@@ -342,7 +361,9 @@ def write_plots(rows: list[dict], out_stem: Path, controllers=CONTROLLERS, heigh
     board = [r for r in rows if r["height_cm"] != FLAT]
     present = [c for c in controllers if any(r["controller"] == c for r in board)]
     hs = [float(h) for h in heights if any(r["height_cm"] == float(h) for r in board)]
-    title = "Table I a) in simulation: the unperceived board" + (f" ({subtitle})" if subtitle else "")
+    panel = ("b) in spirit (the daemon's model wrong)" if any(r["walk"].get("model_error") for r in board)
+             else "a)")
+    title = f"Table I {panel} in simulation: the unperceived board" + (f" ({subtitle})" if subtitle else "")
     a = campaign_plots.plot_pass_rate(board, Path(f"{out_stem}_pass_rate.png"), "height_cm", groups=present,
                                       panel_of=lambda c: c.split("-")[0] + " gains", title=title,
                                       xlabel="board height [cm]")
@@ -362,8 +383,15 @@ def _subtitle(rows: list[dict], sessions: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--panel", choices=("a", "b"), default="a",
+                   help="a: Table I a) (the true model); b: the daemon's model wrong (TABLE1B_MODEL_ERROR), "
+                        "heights 2 4 6 7, out/table1_b.json by default")
     p.add_argument("--controllers", nargs="*", default=list(CONTROLLERS))
-    p.add_argument("--heights", nargs="*", type=float, default=list(DEFAULT_HEIGHTS_CM), help="[cm]")
+    p.add_argument("--heights", nargs="*", type=float, default=None,
+                   help=f"[cm] (default: a {list(DEFAULT_HEIGHTS_CM)}, b {list(PANEL_B_HEIGHTS_CM)})")
+    p.add_argument("--model-error", nargs="*", default=None, metavar="KEY=VALUE",
+                   help="the daemon's model wrong: bounds mass=FRACTION com_m=METRES drive=FRACTION "
+                        f"(default: none for a, {TABLE1B_MODEL_ERROR} for b)")
     p.add_argument("--repeats", type=int, default=10, help="seeds first-seed .. first-seed + repeats - 1")
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--no-flat", dest="flat", action="store_false",
@@ -381,13 +409,28 @@ def main(argv: list[str] | None = None) -> int:
                    help="do not end a run at the first fall (a knee touching the board counts as one)")
     p.add_argument("--planner-set", nargs="*", default=[], metavar="KEY=VALUE",
                    help="config/planner.yaml overrides, e.g. swing_clearance=0.05 (a sensitivity study)")
-    p.add_argument("--out", type=Path, default=ROOT / "out" / "table1.json",
+    p.add_argument("--out", type=Path, default=None,
                    help="the judged rows; beside it the campaign log (.jsonl), the table (.md) and the "
                         "plots (_pass_rate.png, _heatmap.png)")
     p.add_argument("--report", action="store_true",
                    help="only re-write the table and the plots from the campaign log")
     p.add_argument("--no-plots", dest="plots", action="store_false")
     args = p.parse_args(argv)
+    panel_b = args.panel == "b"
+    if args.heights is None:
+        args.heights = list(PANEL_B_HEIGHTS_CM if panel_b else DEFAULT_HEIGHTS_CM)
+    if args.out is None:
+        args.out = ROOT / "out" / ("table1_b.json" if panel_b else "table1.json")
+    from lddaemon.core.config import ConfigError, parse_overrides
+    from lddaemon.harness.experiment import model_error_of
+
+    try:
+        model_error = (parse_overrides(args.model_error) if args.model_error is not None
+                       else dict(TABLE1B_MODEL_ERROR) if panel_b else None)
+        if model_error:
+            model_error_of(model_error, 0)  # bad bounds fail here, not in every run
+    except (ConfigError, ValueError, TypeError) as e:
+        p.error(f"--model-error: {e}")
     unknown = set(args.controllers) - set(CONTROLLERS)
     if unknown:
         p.error(f"unknown controllers {sorted(unknown)}; valid: {', '.join(CONTROLLERS)}")
@@ -410,14 +453,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.transport == "udpm" and os.environ.get("LDD_NETNS") != "1":
         print("udpm: run inside the private network namespace: tools/netns ... (see README)", file=sys.stderr)
         return 2
-    from lddaemon.core.config import parse_overrides
-
     planner_overrides = parse_overrides(args.planner_set)
     runs = make_runs(controllers, args.heights, range(args.first_seed, args.first_seed + args.repeats),
-                     args.distance, args.speed, args.flat, args.continue_after_fall, planner_overrides)
+                     args.distance, args.speed, args.flat, args.continue_after_fall, planner_overrides,
+                     model_error)
     meta = {"tool": "tools/table1.py", "distance_m": args.distance, "speed_mps": args.speed,
             "scenario": SCENARIO, "continue_after_fall": args.continue_after_fall,
-            "planner_overrides": planner_overrides, "board_x_m": [BOARD_START_X, BOARD_END_X],
+            "planner_overrides": planner_overrides, "model_error": model_error,
+            "board_x_m": [BOARD_START_X, BOARD_END_X],
             "pass_criterion": "no fall and, at the end, trunk x and every foot (x - foot radius) "
                               "beyond the board's far edge (truth)"}
     res = campaign.run_campaign(runs, log_path, judge=campaign_judge, transport=args.transport,

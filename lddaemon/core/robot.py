@@ -43,6 +43,7 @@ JOINTS = ("HIP_RX", "HIP_RY", "KNEE_RY")
 NUM_LEGS = len(LEGS)
 JOINTS_PER_LEG = len(JOINTS)
 NUM_JOINTS = NUM_LEGS * JOINTS_PER_LEG
+NUM_BODIES = 1 + NUM_JOINTS  # the trunk and one link per joint (the URDF's fixed links merged)
 FL, FR, HL, HR = range(NUM_LEGS)
 HIP_RX, HIP_RY, KNEE_RY = range(JOINTS_PER_LEG)
 

@@ -83,9 +83,14 @@ class Daemon:
         heightmap_in = tp.subscribe(transport.CH_HEIGHTMAP, ldlcm.heightmap_t, protocol.validate_heightmap,
                                     guard=streams.heightmap, max_rate_hz=protocol.HEIGHTMAP_MAX_RATE_HZ)
         self.requests = Requests()
-        self.model = RigidBodyModel(cfgs.robot)
+        robot_cfg, wrong = cfgs.robot, None
+        if cfgs.model_error is not None and not cfgs.model_error.is_zero:
+            wrong = cfgs.model_error.draw(robot.NUM_BODIES)
+            robot_cfg = wrong.robot_config(cfgs.robot)
+            log.warning("the controller's model is deliberately wrong: %s", cfgs.model_error.describe())
+        self.model = RigidBodyModel(robot_cfg, wrong)
         self.estimator = TrunkEstimator(d.estimator)
-        self.wbc = WholeBodyController(self.model, cfgs.robot, cfgs.controller)
+        self.wbc = WholeBodyController(self.model, robot_cfg, cfgs.controller)
         self.supervisor = Supervisor(auto_stand=b.auto_stand, auto_walk=b.auto_walk,
                                      sit_after_walk=b.sit_after_walk, balance_s=b.balance_s,
                                      limp_after_s=d.safety.limp_after_s, resume_s=d.safety.resume_within_s)

@@ -16,6 +16,7 @@ from lddaemon.daemon.parameters import PARAMETERS
 from lddaemon.daemon.realtime import RealtimeConfig
 from lddaemon.estimation.estimator import EstimatorConfig
 from lddaemon.estimation.falls import FallConfig
+from lddaemon.model.model_error import ModelError
 from lddaemon.planning.params import PlannerConfig
 
 
@@ -114,6 +115,9 @@ class Configs:
     robot: RobotConfig
     controller: ControllerConfig
     planner: PlannerConfig
+    #: An experiment's deliberately wrong controller model (the simulator stays true);
+    #: never set from YAML: a robot's daemon runs on its best model.
+    model_error: ModelError | None = None
 
 
 def load_configs(daemon_file: str = "daemon", overrides: dict | None = None) -> Configs:

@@ -41,6 +41,7 @@ import numpy as np
 
 from lddaemon.core import robot, transport
 from lddaemon.daemon.walking import integrate_twist
+from lddaemon.model.model_error import ModelError
 from lddaemon.telemetry.footholds import TouchdownJudge
 
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
@@ -181,7 +182,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                       stop_when_fallen: bool = True, planner_overrides: dict | None = None,
                       goal: tuple[float, float, float] | None = None,
                       velocity: tuple[float, float, float, float] | None = None,
-                      recording=None) -> dict:
+                      recording=None, model_error: dict | None = None) -> dict:
     """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
     The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
@@ -197,7 +198,10 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a
     seed whatever the load. ``planner_overrides``: dotted keys of
     config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``. ``recording``: a path
-    for a rerun recording of the run with the dashboards (``tools/record_run.py``). Over
+    for a rerun recording of the run with the dashboards (``tools/record_run.py``).
+    ``model_error``: the daemon's model deliberately wrong, the simulator true: the bounds of
+    :class:`lddaemon.model.model_error.ModelError` (``mass``, ``com_m``, ``drive``), drawn
+    with the run's ``seed`` unless the dict names its own. Over
     memq the summary has ``failure``, why the run ended
     (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts).
     """
@@ -218,6 +222,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
+    if model_error:
+        cfgs = dataclasses.replace(cfgs, model_error=model_error_of(model_error, seed))
     if max_sim_s is None:
         max_sim_s = walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
@@ -277,6 +283,15 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
             recorder.close()
         tp.close()
     return monitor.summary(controller)
+
+
+def model_error_of(bounds: dict, seed: int):
+    """:class:`~lddaemon.model.model_error.ModelError` of ``bounds`` (``mass``, ``com_m``,
+    ``drive``, optionally ``seed``; else ``seed``), ValueError naming what is wrong."""
+    known = {"mass", "com_m", "drive", "seed"}
+    if set(bounds) - known:
+        raise ValueError(f"model_error: unknown keys {sorted(set(bounds) - known)} (known: {sorted(known)})")
+    return ModelError(**{"seed": seed, **bounds})
 
 
 # [s] of simulated time a run goes on after the walk ended, standing (falls count).

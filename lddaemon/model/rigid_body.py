@@ -25,6 +25,7 @@ import pinocchio as pin
 
 from lddaemon.core import robot
 from lddaemon.core.robot import JointOrdering, RobotConfig
+from lddaemon.model.model_error import ModelErrorDraw
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -48,10 +49,13 @@ class RigidBodyModel:
 
     ``robot_config``: if given, its per-joint ``rotor_inertia`` [kg m^2]
     (reflected through the gear) is added as armature to the joint diagonal of
-    ``M``, as the simulator does.
+    ``M``, as the simulator does. ``inertia_error``: a deliberately wrong model
+    (:mod:`lddaemon.model.model_error`) applied to the bodies' inertias; the
+    drive part of that error is the caller's (in ``robot_config``).
     """
 
-    def __init__(self, robot_config: RobotConfig | None = None):
+    def __init__(self, robot_config: RobotConfig | None = None,
+                 inertia_error: ModelErrorDraw | None = None):
         self.model = pin.buildModelFromUrdf(str(robot.URDF_PATH), pin.JointModelFreeFlyer())
         if self.model.nq != robot.NQ or self.model.nv != robot.NV:
             raise ValueError(f"{robot.URDF_PATH}: Pinocchio model has nq={self.model.nq}, "
@@ -73,6 +77,8 @@ class RigidBodyModel:
             rotor_inertia = robot_config.per_joint("rotor_inertia")  # API order
             armature[robot.NV_BASE:] = self.ordering.to_engine(rotor_inertia)
             self.model.armature = armature
+        if inertia_error is not None:
+            self._perturb_inertias(inertia_error)
         self.data = self.model.createData()
 
         self.foot_frame_ids = tuple(self._frame_id(name) for name in robot.FOOT_NAMES)
@@ -97,6 +103,17 @@ class RigidBodyModel:
         self._lower = np.tri(nv, k=-1, dtype=bool)  # strictly lower triangle of M
         self._leg_frames = tuple(zip(self.foot_frame_ids, self.lower_leg_frame_ids, strict=True))
         self.update(self.q, self.v)
+
+    def _perturb_inertias(self, error: ModelErrorDraw) -> None:
+        """Each body's inertia (joints 1.. in order: the trunk, then the links) as ``error`` has it."""
+        bodies = self.model.njoints - 1
+        if bodies != robot.NUM_BODIES or len(error.mass_scale) != bodies:
+            raise ValueError(f"model error drawn for {len(error.mass_scale)} bodies; the model has "
+                             f"{bodies}, the robot module says {robot.NUM_BODIES}")
+        for i in range(bodies):
+            inertia = self.model.inertias[i + 1]
+            mass, lever, rot = error.perturb_inertia(i, inertia.mass, inertia.lever, inertia.inertia)
+            self.model.inertias[i + 1] = pin.Inertia(mass, lever, rot)
 
     def _frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
