@@ -1,8 +1,17 @@
-"""The daemon's tick: operator requests are consumed by the tick they arrive in."""
+"""The daemon's tick: operator requests are consumed by the tick they arrive in; its model."""
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
+import pytest
+
+from lddaemon.core import robot, transport
+from lddaemon.daemon import app
+from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import Fault, Mode
+from lddaemon.model.model_error import ModelError
 
 
 def test_an_operator_request_in_safe_is_not_kept_and_is_logged(alone, caplog):
@@ -16,3 +25,23 @@ def test_an_operator_request_in_safe_is_not_kept_and_is_logged(alone, caplog):
         daemon.tick(1_000_000)
     assert "operator start ignored: SAFE" in caplog.text
     assert not daemon.requests.start
+
+
+def test_a_deliberately_wrong_model_reaches_the_controller_and_is_logged(caplog):
+    """Configs.model_error (an experiment's; the simulator stays true): the daemon's dynamics
+    model and the drive losses it compensates are the drawn wrong robot, and the log says so."""
+    cfgs = load_configs("daemon")
+    error = ModelError(mass=0.2, com_m=0.003, drive=0.5, seed=4)
+    tp = transport.Transport("memq://")
+    with caplog.at_level("WARNING", logger="lddaemon"):
+        daemon = app.Daemon(dataclasses.replace(cfgs, model_error=error), tp)
+    try:
+        assert "deliberately wrong" in caplog.text and "seed 4" in caplog.text
+        wrong = error.draw(robot.NUM_BODIES)
+        assert daemon.model.total_mass != pytest.approx(robot.TOTAL_MASS, rel=1e-3)
+        np.testing.assert_allclose(daemon.wbc.joint_damping,
+                                   wrong.robot_config(cfgs.robot).per_joint("damping"), rtol=1e-15)
+        assert not np.allclose(daemon.wbc.joint_damping, cfgs.robot.per_joint("damping"))
+    finally:
+        daemon.close()
+        tp.close()

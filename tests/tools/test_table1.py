@@ -139,6 +139,20 @@ def test_the_runs_are_the_grid_seed_by_seed_with_the_board_height_overridden():
     assert board.kwargs()["distance_m"] == 0.8 and board.kwargs()["stop_when_fallen"] is True
 
 
+def test_panel_b_runs_carry_the_wrong_model_and_bad_bounds_are_refused(capsys):
+    runs = table1.make_runs(["LG-F/ID"], table1.PANEL_B_HEIGHTS_CM, range(1), flat=False,
+                            model_error=table1.TABLE1B_MODEL_ERROR)
+    assert [r.tags["height_cm"] for r in runs] == [2.0, 4.0, 6.0, 7.0]
+    assert all(r.kwargs()["model_error"] == table1.TABLE1B_MODEL_ERROR for r in runs)
+    # The wrong model is part of what a run is: another bound, another run (and log key).
+    other = table1.make_runs(["LG-F/ID"], [2.0], range(1), flat=False, model_error={"mass": 0.2})
+    assert other[0].key != runs[0].key
+    for bad in (["mass=2"], ["weight=0.1"], ["mass"]):
+        with pytest.raises(SystemExit):
+            table1.main(["--panel", "b", "--model-error", *bad, "--out", "/nonexistent/t.json"])
+        assert "--model-error" in capsys.readouterr().err
+
+
 def _record(run, summary=None, error=None, attempt=1):
     return {"key": run.key, "label": run.label, "run": run.spec(), "attempt": attempt, "summary": summary,
             "error": error, "wall_s": 5.0, "host": "h", "pid": 1}
