@@ -20,6 +20,7 @@ import random
 import signal
 import threading
 import time
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -230,11 +231,15 @@ class SimRunner:
         if self._truth_due:
             self.publish_truth()
 
-    def advance_period(self) -> None:
-        """Lockstep: one host period of servo ticks (commands delivered by the link)."""
+    def advance_period(self, on_tick: Callable[[SimRobot], None] | None = None) -> None:
+        """Lockstep: one host period of servo ticks (commands delivered by the link);
+        ``on_tick(sim)`` after each: a look at the physics at the servo rate (an
+        experiment's measurement; it must not change the simulation)."""
         n = self.ticks_per_period
         for i in range(n):
             self.tick(defer_truth=i == n - 1)
+            if on_tick is not None:
+                on_tick(self.sim)
 
     # --- clocks -------------------------------------------------------------------
     def run_lockstep(self, duration_s: float | None, stop: threading.Event) -> None:

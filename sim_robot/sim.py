@@ -391,6 +391,13 @@ class SimRobot:
                         fallen = dist < KNEE_CONTACT_RADIUS
         return force_W, foot_contact, fallen
 
+    def leg_contact_force_W(self) -> np.ndarray:
+        """(4, 3) true force of the terrain on each lower leg, foot and shank together, in W
+        [N] (a shank against an obstacle's face too, which no foot sensor sees)."""
+        self._post_constraint()
+        f = self.data.cfrc_ext
+        return f[self.foot_body, 3:6] + f[self.lower_body, 3:6]
+
     def foot_positions_W(self) -> np.ndarray:
         """(4, 3) foot centres p_WF in W [m]."""
         return self.data.xpos[self.foot_body].copy()

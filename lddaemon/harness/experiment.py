@@ -182,7 +182,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                       stop_when_fallen: bool = True, planner_overrides: dict | None = None,
                       goal: tuple[float, float, float] | None = None,
                       velocity: tuple[float, float, float, float] | None = None,
-                      recording=None, model_error: dict | None = None) -> dict:
+                      recording=None, model_error: dict | None = None,
+                      controller_overrides: dict | None = None) -> dict:
     """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
     The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
@@ -201,17 +202,22 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     for a rerun recording of the run with the dashboards (``tools/record_run.py``).
     ``model_error``: the daemon's model deliberately wrong, the simulator true: the bounds of
     :class:`lddaemon.model.model_error.ModelError` (``mass``, ``com_m``, ``drive``), drawn
-    with the run's ``seed`` unless the dict names its own. Over
+    with the run's ``seed`` unless the dict names its own. ``controller_overrides``: keys of
+    config/controller.yaml, e.g. ``{"k_F": 0.2}``. Over
     memq the summary has ``failure``, why the run ended
-    (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts).
+    (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts), and
+    ``impact``, the peaks after the first unexpected contact
+    (:func:`lddaemon.harness.impacts.impact_summary`).
     """
     import dataclasses
     import threading
 
+    from lddaemon.control.controllers import ControllerConfig
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
     from lddaemon.daemon.config import load_configs
     from lddaemon.harness.failures import ContactLog, classify
+    from lddaemon.harness.impacts import ImpactLog, impact_summary
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
@@ -222,6 +228,9 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
+    if controller_overrides:
+        cfgs = dataclasses.replace(cfgs, controller=configlib.load(ControllerConfig, "controller",
+                                                                   controller_overrides))
     if model_error:
         cfgs = dataclasses.replace(cfgs, model_error=model_error_of(model_error, seed))
     if max_sim_s is None:
@@ -248,10 +257,12 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
 
     if url.startswith("memq://"):
         contacts = ContactLog()  # the simulator is in this thread: its contacts, for the cause
+        impacts = ImpactLog()
         try:
             for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
                                    scenario_overrides=scenario_overrides,
-                                   on_period=lambda pair: contacts.sample(pair.runner.sim)):
+                                   on_period=lambda pair: contacts.sample(pair.runner.sim),
+                                   on_tick=impacts.sample):
                 if poll():
                     break
         finally:
@@ -260,6 +271,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
             tp.close()
         summary = monitor.summary(controller)
         summary["failure"] = classify(contacts.events, monitor.fall_t, summary)
+        summary["impact"] = impact_summary(contacts.events, impacts)
         return summary
     stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(

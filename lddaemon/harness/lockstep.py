@@ -20,6 +20,7 @@ from lddaemon.daemon import app, rate
 from lddaemon.daemon.config import Configs
 from sim_robot.main import SimRunner, load_inputs
 from sim_robot.scenarios import Scenario
+from sim_robot.sim import SimRobot
 from sim_robot.sim_config import SimConfig
 
 log = logging.getLogger(__name__)
@@ -65,15 +66,16 @@ class LockstepPair:
         )
         self.runner.start_lockstep()
 
-    def period(self) -> float:
-        """One host period; returns the sim time [s] after it."""
+    def period(self, on_tick: Callable[[SimRobot], None] | None = None) -> float:
+        """One host period; returns the sim time [s] after it. ``on_tick(sim)``: after each
+        servo tick of the period (``SimRunner.advance_period``)."""
         tp, daemon = self.tp, self.daemon
         self.runner.publish_state()
         tp.drain(0.0)
         if daemon.state_in.fresh:
             daemon.step(self.pacer, no_wait)
             tp.drain(0.0)
-        self.runner.advance_period()
+        self.runner.advance_period(on_tick)
         return self.runner.sim.t
 
     def finish(self) -> None:
@@ -92,16 +94,18 @@ def lockstep_pair(
     robot_config: RobotConfig | None = None,
     scenario_overrides: dict | None = None,
     on_period: Callable[[LockstepPair], None] | None = None,
+    on_tick: Callable[[SimRobot], None] | None = None,
 ) -> Iterator[float]:
     """:class:`LockstepPair` period by period: yields the sim time [s] after each, so the
     caller can poll its own subscribers (their messages are already drained); stops
     after ``duration_s`` of simulated time (None: when the caller stops iterating).
     ``on_period(pair)`` after each period: a look at the simulator itself (truth the
-    wire does not carry, e.g. :class:`~lddaemon.harness.failures.ContactLog`)."""
+    wire does not carry, e.g. :class:`~lddaemon.harness.failures.ContactLog`); ``on_tick(sim)``
+    after each servo tick (:class:`~lddaemon.harness.impacts.ImpactLog`)."""
     pair = LockstepPair(tp, cfgs, scenario, seed, config, robot_config, scenario_overrides)
     t = pair.runner.sim.t
     while duration_s is None or t < duration_s - 1e-9:
-        t = pair.period()
+        t = pair.period(on_tick)
         if on_period is not None:
             on_period(pair)
         yield t
