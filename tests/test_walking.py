@@ -56,16 +56,22 @@ def test_lg_f_id_crosses_an_unperceived_3cm_box(udpm_url):
     assert s["distance_m"] >= 1.0
 
 
+#: Seeds of the straight rocks walk and how many must cross. One seed's outcome is a knife
+#: edge: lockstep over memq repeats a run bit for bit on one machine, but another CPU (its
+#: SIMD code paths in numpy and MuJoCo round differently) can take another path: seed 0
+#: fell at 0.49 m (a hind shank on the rocks' near edge) in session 6 and crossed on the
+#: machine of session 7. The claim is the majority, which both machines showed.
+ROCKS_SEEDS = (0, 1, 2)
+ROCKS_MIN_CROSSED = 2
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="seed 0 of this straight 1.65 m walk falls at 0.49 m since the swing "
-                   "policy's margin for unperceived obstacles (a hind shank trips on the rocks' near edge); "
-                   "seeds 1-4 cross, and the walks to the scenario's goal cross 5/5 (README)")
-def test_lg_f_id_crosses_perceived_rocks():
+def test_lg_f_id_crosses_perceived_rocks_in_most_seeds():
     # Over memq, bit-reproducible whatever the load (over udpm a loaded machine makes a run
     # take another path, the daemon's wall-clock fallbacks, which twice was one that fell).
-    s = walk("memq://", "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15)
-    assert s["falls"] == 0
-    assert s["distance_m"] >= ROCKS_BAR_M
+    runs = [walk("memq://", "LG-F/ID", "rocks", ROCKS_BAR_M + 0.15, seed=seed) for seed in ROCKS_SEEDS]
+    crossed = [s["falls"] == 0 and s["distance_m"] >= ROCKS_BAR_M for s in runs]
+    assert sum(crossed) >= ROCKS_MIN_CROSSED, [(s["distance_m"], s["falls"]) for s in runs]
 
 
 # Issue bars for walks to a goal: the truth trunk within 3 cm and 5 deg of it.
