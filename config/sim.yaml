@@ -73,3 +73,10 @@ initial:
   hip_rx: 0.0
   hip_ry: 0.6
   knee_ry: -1.2
+
+# External pushes on the trunk (PushConfig): none in normal runs; for push tests and
+# tools/push_sweep.py, e.g. --set 'pushes=[{trigger: time, at: 2.3, impulse_W: [0.0, 1.0, 0.0], duration: 0.1}]'
+# trigger: time (at [s] simulated) or distance (at [m]: the trunk this far from where it was
+# set down, truth); impulse_W [N s] in W, delivered as a constant force over duration [s]
+# (a whole number of 2.5 ms servo periods), at the trunk's centre of mass.
+pushes: []

@@ -12,7 +12,9 @@ Timing of one tick (robot time t -> t + 2.5 ms): the servo computes the
 torque from the sensor sample taken at t; the torque is held (zero-order
 hold) over ``substeps`` physics steps; then the sensors sample the new state
 at t + 2.5 ms. Foot forces come from the contact solution of the last
-physics step (at most one physics step, 0.833 ms, old).
+physics step (at most one physics step, 0.833 ms, old). A configured push
+(config/sim.yaml ``pushes``, :mod:`sim_robot.pushes`) is written into the
+trunk's ``xfrc_applied`` (force at its centre of mass, W) for the tick's steps.
 
 Speed (the per-tick Python work is a large part of a tick, ~14 us of physics
 per step): views onto the MuJoCo arrays the loop reads and writes are made
@@ -42,6 +44,7 @@ from lddaemon.core.robot import (
     quat_wxyz_to_xyzw,
 )
 
+from .pushes import PushSchedule
 from .scenarios import Scenario
 from .sensors import Battery, FootForceSensors, Imu, JointEncoders, Vicon
 from .servo import X_F, X_Q, X_QD, Servo, ServoCommand, new_sample
@@ -171,6 +174,9 @@ class SimRobot:
         self._w_WB_B = d.qvel[3:6]  # free joint: angular velocity in B
         self._a_WB_W = d.qacc[0:3]  # free joint: linear acceleration in W
         self._rne_tick = -1  # tick at which cfrc_ext was last computed
+        # config/sim.yaml pushes: the force on the trunk at its centre of mass, world axes
+        self._push_f_W = d.xfrc_applied[self.trunk_id, 0:3]
+        self.pushes: PushSchedule | None = None  # set by reset() when pushes are configured
         self.reset()
 
     # --- set-up ---------------------------------------------------------------
@@ -205,7 +211,8 @@ class SimRobot:
 
         ``q_api`` (12,) joint angles (default: the reset posture ``initial`` of
         config/sim.yaml). The trunk is yawed by ``start.yaw_deg`` and pitched
-        parallel to a sloped floor. Servo back to INITIAL (LIMP), clock to 0.
+        parallel to a sloped floor. Servo back to INITIAL (LIMP), clock to 0, the
+        configured pushes (:attr:`pushes`) not yet started.
         """
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
@@ -236,6 +243,8 @@ class SimRobot:
         mujoco.mj_forward(m, d)
         self._rne_tick = -1
         self.tick = 0
+        if self.cfg.pushes:
+            self.pushes = PushSchedule(self.cfg.pushes, self.cfg.servo_period, (st.x, st.y))
         self.servo.reset()
         self._seed_sensors()
         self._sample_sensors()
@@ -262,6 +271,8 @@ class SimRobot:
         tau = servo.update_sample(self.tick * self._servo_period, self._x)
         if self._ctrl is None:
             self.data.ctrl[self.act_id] = tau
+        if self.pushes is not None:
+            self._push_f_W[:] = self.pushes.force_W(self.tick, self.data.qpos)
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._sample_sensors()

@@ -8,6 +8,7 @@ otherwise.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -173,6 +174,37 @@ class InitialConfig:
 
 
 @dataclass(frozen=True)
+class PushConfig:
+    """A push: a constant force on the trunk at its centre of mass, in W, for ``duration``.
+
+    It starts at the first servo tick at or after ``at``: the simulated time [s] with
+    ``trigger: time``, or the trunk's horizontal distance [m] (truth, in W) from where the
+    robot was set down with ``trigger: distance`` (a push mid-walk, wherever the walk
+    is then). The force is ``impulse_W / duration``; ``duration`` must be a whole number
+    of servo periods (checked in :class:`SimConfig`), so the impulse is delivered exactly.
+    The daemon is told nothing: the push is felt only through the robot's sensors.
+    """
+
+    trigger: Literal["time", "distance"]
+    at: float  # [s] simulated time, or [m] trunk distance from its reset position
+    impulse_W: tuple[float, float, float]  # [N s] in W
+    duration: float  # [s]
+
+    def __post_init__(self):
+        _check(math.isfinite(self.at) and self.at >= 0.0, "at", self.at, "must be >= 0")
+        _check(all(math.isfinite(j) for j in self.impulse_W), "impulse_W", self.impulse_W,
+               "must be finite")
+        _check(math.isfinite(self.duration) and self.duration > 0.0, "duration", self.duration,
+               "must be > 0")
+
+    @property
+    def force_W(self) -> tuple[float, float, float]:
+        """[N] in W, held over ``duration``."""
+        fx, fy, fz = self.impulse_W
+        return (fx / self.duration, fy / self.duration, fz / self.duration)
+
+
+@dataclass(frozen=True)
 class SimConfig:
     servo_rate_hz: float  # on-board servo rate (400 Hz)
     host_period: float  # host control period (0.01 s); one state per period
@@ -189,6 +221,7 @@ class SimConfig:
     vicon: ViconConfig
     battery: BatteryConfig
     initial: InitialConfig
+    pushes: tuple[PushConfig, ...] = ()  # external pushes on the trunk (none by default)
 
     def __post_init__(self):
         _check(self.servo_rate_hz > 0, "servo_rate_hz", self.servo_rate_hz, "must be > 0")
@@ -204,6 +237,14 @@ class SimConfig:
         _check(self.truth_rate_hz > 0, "truth_rate_hz", self.truth_rate_hz, "must be > 0")
         _check(self.heightmap_period > 0, "heightmap_period", self.heightmap_period, "must be > 0")
         _nonneg(self, "motion_limit_margin")
+        for i, push in enumerate(self.pushes):
+            ticks = push.duration * self.servo_rate_hz
+            _check(
+                abs(ticks - round(ticks)) < 1e-6 and round(ticks) >= 1,
+                f"pushes[{i}].duration",
+                push.duration,
+                f"must be a whole number of servo periods ({1e3 / self.servo_rate_hz:g} ms)",
+            )
 
     @property
     def servo_period(self) -> float:
