@@ -181,7 +181,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                       stop_when_fallen: bool = True, planner_overrides: dict | None = None,
                       goal: tuple[float, float, float] | None = None,
                       velocity: tuple[float, float, float, float] | None = None,
-                      recording=None) -> dict:
+                      recording=None, sim_overrides: dict | None = None) -> dict:
     """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
     The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
@@ -200,6 +200,9 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     for a rerun recording of the run with the dashboards (``tools/record_run.py``). Over
     memq the summary has ``failure``, why the run ended
     (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts).
+    ``sim_overrides``: dotted keys of config/sim.yaml for the simulator, e.g. ``{"pushes":
+    [...]}``; over memq, with pushes, the summary has ``push_start_s`` (when each started,
+    None if it never did).
     """
     import dataclasses
     import threading
@@ -211,6 +214,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
+    from sim_robot.sim_config import SimConfig
 
     sent_walk = goal is not None or velocity is not None
     cfgs = load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
@@ -218,6 +222,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
+    sim_cfg = configlib.load(SimConfig, "sim", sim_overrides) if sim_overrides else None
     if max_sim_s is None:
         max_sim_s = walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
@@ -242,10 +247,16 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
 
     if url.startswith("memq://"):
         contacts = ContactLog()  # the simulator is in this thread: its contacts, for the cause
+        sims = []  # and its pushes
+
+        def look(pair) -> None:
+            contacts.sample(pair.runner.sim)
+            if not sims:
+                sims.append(pair.runner.sim)
         try:
             for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
-                                   scenario_overrides=scenario_overrides,
-                                   on_period=lambda pair: contacts.sample(pair.runner.sim)):
+                                   config=sim_cfg, scenario_overrides=scenario_overrides,
+                                   on_period=look):
                 if poll():
                     break
         finally:
@@ -254,11 +265,13 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
             tp.close()
         summary = monitor.summary(controller)
         summary["failure"] = classify(contacts.events, monitor.fall_t, summary)
+        if sims and sims[0].pushes is not None:
+            summary["push_start_s"] = sims[0].pushes.started_s
         return summary
     stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(
         scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
-        stop_event=stop, scenario_overrides=scenario_overrides))
+        stop_event=stop, scenario_overrides=scenario_overrides, config=sim_cfg))
     daemon = threading.Thread(target=app.run, name="lddaemon", kwargs=dict(
         cfgs=cfgs, url=url, lockstep=True, stop_event=stop))
     sim.start()
