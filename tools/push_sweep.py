@@ -224,7 +224,8 @@ def write_report(rows: list[dict], sessions: list[dict], md_path: Path, controll
                  doc_path: Path | None = None) -> str:
     starts = [s["session"] for s in sessions if "session" in s]
     commits = sorted({s.get("commit", "?")[:12] for s in starts})
-    dirty = any(s.get("git_status_short") for s in starts)
+    dirty = any(not line.startswith("??") for s in starts  # untracked files aside
+                for line in (s.get("git_status_short") or "").splitlines())
     argv = " ".join(starts[-1].get("argv", [])) if starts else "?"
     ends = [s["session_end"] for s in sessions if "session_end" in s]
     walls = [r["wall_s"] for r in rows if r.get("wall_s") is not None]
