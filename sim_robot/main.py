@@ -1,6 +1,7 @@
 """sim-robot: a simulated LittleDog that speaks the robot's own LCM messages.
 
-Subscribes LD_COMMAND (robot_command_t); publishes LD_STATE (robot_state_t,
+Subscribes LD_COMMAND (robot_command_t) and, for an operator's pushes on the trunk,
+SIM_PUSH (sim_push_t, simulator only, tools/push.py); publishes LD_STATE (robot_state_t,
 one per 10 ms host period), LD_MOCAP (mocap_t, VICON rate), LD_HEIGHTMAP
 (heightmap_t, perceived terrain only), SIM_TERRAIN (heightmap_t, all terrain, for
 telemetry) and SIM_TRUTH (sim_truth_t, for tests and
@@ -23,7 +24,7 @@ import time
 from typing import Literal
 
 import numpy as np
-from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_truth_t
+from ldlcm import mocap_t, robot_command_t, robot_state_t, sim_push_t, sim_truth_t
 
 from lddaemon.core import config as configlib
 from lddaemon.core.logsetup import setup_logging
@@ -33,6 +34,7 @@ from lddaemon.core.transport import (
     CH_COMMAND,
     CH_HEIGHTMAP,
     CH_MOCAP,
+    CH_SIM_PUSH,
     CH_SIM_TERRAIN,
     CH_SIM_TRUTH,
     CH_STATE,
@@ -42,7 +44,14 @@ from lddaemon.core.transport import (
 )
 
 from .link import LinkQueue
-from .protocol import command_from_msg, heightmap_msg, mocap_msg, state_msg, truth_msg
+from .protocol import (
+    command_from_msg,
+    heightmap_msg,
+    mocap_msg,
+    push_refusal,
+    state_msg,
+    truth_msg,
+)
 from .scenarios import Scenario, load_scenario, scenario_names
 from .sim import SimRobot
 from .sim_config import LinkDirection, SimConfig
@@ -54,6 +63,9 @@ Clock = Literal["realtime", "lockstep"]
 # and keeps simulating the missed ticks back to back (it catches up, it does
 # not drift and does not skip simulated time).
 STALL_LOG_S = 0.1
+# SIM_PUSH messages taken per second at most (more are dropped as FLOOD): a person pushes a
+# few times a minute; a flood must not grow the push list without bound.
+PUSH_MAX_RATE_HZ = 10.0
 
 
 class SimRunner:
@@ -97,6 +109,14 @@ class SimRunner:
         self.cmd_inbox = self.transport.subscribe(
             CH_COMMAND, robot_command_t, on_message=self._on_command
         )
+        # An operator's push (tools/push.py): simulator only, never on the robot's channels.
+        self.transport.subscribe(
+            CH_SIM_PUSH,
+            sim_push_t,
+            validator=lambda m: push_refusal(m, cfg.servo_rate_hz),
+            on_message=self._on_push,
+            max_rate_hz=PUSH_MAX_RATE_HZ,
+        )
         self.ticks_per_period = cfg.ticks_per_host_period
         self.truth_every = max(1, round(cfg.servo_rate_hz / cfg.truth_rate_hz))
         self.heightmap_every = max(1, round(cfg.heightmap_period * cfg.servo_rate_hz))
@@ -127,6 +147,11 @@ class SimRunner:
         # would depend on the machine's load. state_seq < 0: a host that does not echo.
         if msg.state_seq < 0 or msg.state_seq == self.state_seq - 1:
             self._new_command = True
+
+    def _on_push(self, msg: sim_push_t) -> None:
+        self.sim.push_now(msg.impulse_W, msg.duration)
+        log.info("SIM_PUSH %d: %s N s in W over %g s from t = %.3f s", msg.seq, list(msg.impulse_W),
+                 msg.duration, self.sim.t)
 
     @property
     def answered(self) -> bool:

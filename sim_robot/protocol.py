@@ -1,20 +1,25 @@
 """The robot's wire messages: LCM structs <-> the simulator's numpy world.
 
 Only the robot's own messages (lcmtypes/robot_command_t, robot_state_t,
-mocap_t, heightmap_t) plus the simulator-only sim_truth_t. Arrays are API
+mocap_t, heightmap_t) plus the simulator-only sim_truth_t and sim_push_t. Arrays are API
 order on both sides (lddaemon.core.robot), so no reordering happens here.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from ldlcm import heightmap_t, mocap_t, robot_command_t, robot_state_t, sim_truth_t
+from ldlcm import heightmap_t, mocap_t, robot_command_t, robot_state_t, sim_push_t, sim_truth_t
 
 from lddaemon.core.robot import NUM_LEGS
 
 from .sensors import ViconFrame
 from .servo import ServoCommand
 from .sim import SimRobot
+from .sim_config import push_duration_problem
+
+# Bounds of an operator's push (SIM_PUSH): beyond them a message is a mistake, refused.
+MAX_PUSH_S = 1.0  # [s]
+MAX_PUSH_IMPULSE_N_S = 20.0  # [N s] per axis: 7 m/s on the 2.75 kg robot, over anything it survives
 
 
 def command_from_msg(msg: robot_command_t) -> ServoCommand:
@@ -169,3 +174,25 @@ def heightmap_msg(
     m.x0, m.y0, m.resolution = x0, y0, resolution
     m.height = heights.astype(np.float32).tolist()
     return m
+
+
+def push_msg(impulse_W, duration: float, seq: int, utime: int) -> sim_push_t:
+    """A sim_push_t: ``impulse_W`` (3,) [N s] in W over ``duration`` [s], sent at ``utime`` [us]."""
+    m = sim_push_t()
+    m.utime, m.seq = int(utime), int(seq)
+    m.impulse_W = [float(j) for j in impulse_W]
+    m.duration = float(duration)
+    return m
+
+
+def push_refusal(msg: sim_push_t, servo_rate_hz: float) -> str | None:
+    """Why the simulator refuses an operator's push (None: it takes it). Non-finite numbers
+    never get here (the transport drops them)."""
+    if not 0.0 < msg.duration <= MAX_PUSH_S:
+        return f"duration {msg.duration} s: must be in (0, {MAX_PUSH_S}]"
+    problem = push_duration_problem(msg.duration, servo_rate_hz)
+    if problem is not None:
+        return f"duration {msg.duration} s: {problem}"
+    if max(abs(j) for j in msg.impulse_W) > MAX_PUSH_IMPULSE_N_S:
+        return f"impulse_W {list(msg.impulse_W)} N s: beyond +-{MAX_PUSH_IMPULSE_N_S} per axis"
+    return None

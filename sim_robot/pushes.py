@@ -24,13 +24,24 @@ class PushSchedule:
     """
 
     def __init__(self, pushes: tuple[PushConfig, ...], servo_period: float, p0_W):
-        self.pushes = pushes
+        self.pushes: list[PushConfig] = []
         self._period = servo_period
-        self._ticks = [round(p.duration / servo_period) for p in pushes]
-        self._force = [np.array(p.force_W) for p in pushes]
+        self._ticks: list[int] = []
+        self._force: list[np.ndarray] = []
         self._p0 = (float(p0_W[0]), float(p0_W[1]))
-        self._start_tick: list[int | None] = [None] * len(pushes)
+        self._start_tick: list[int | None] = []
+        self._live: list[int] = []  # the pushes not yet over: the only ones a tick looks at
         self._out = np.zeros(3)
+        for p in pushes:
+            self.add(p)
+
+    def add(self, push: PushConfig) -> None:
+        """One more push (an operator's, SIM_PUSH), after the others."""
+        self.pushes.append(push)
+        self._ticks.append(round(push.duration / self._period))
+        self._force.append(np.array(push.force_W))
+        self._start_tick.append(None)
+        self._live.append(len(self.pushes) - 1)
 
     @property
     def started_s(self) -> list[float | None]:
@@ -49,11 +60,14 @@ class PushSchedule:
         The returned array is reused: copy it to keep it."""
         out = self._out
         out[:] = 0.0
-        for i, start in enumerate(self._start_tick):
+        for i in tuple(self._live):
+            start = self._start_tick[i]
             if start is None:
                 if not self._due(i, tick, p_WB):
                     continue
                 self._start_tick[i] = start = tick
             if tick < start + self._ticks[i]:
                 out += self._force[i]
+            else:
+                self._live.remove(i)
         return out

@@ -48,7 +48,7 @@ from .pushes import PushSchedule
 from .scenarios import Scenario
 from .sensors import Battery, FootForceSensors, Imu, JointEncoders, Vicon
 from .servo import X_F, X_Q, X_QD, Servo, ServoCommand, new_sample
-from .sim_config import SimConfig
+from .sim_config import PushConfig, SimConfig
 from .world import (
     GROUP_PERCEIVED,
     GROUP_UNPERCEIVED,
@@ -176,7 +176,6 @@ class SimRobot:
         self._rne_tick = -1  # tick at which cfrc_ext was last computed
         # config/sim.yaml pushes: the force on the trunk at its centre of mass, world axes
         self._push_f_W = d.xfrc_applied[self.trunk_id, 0:3]
-        self.pushes: PushSchedule | None = None  # set by reset() when pushes are configured
         self.reset()
 
     # --- set-up ---------------------------------------------------------------
@@ -243,8 +242,8 @@ class SimRobot:
         mujoco.mj_forward(m, d)
         self._rne_tick = -1
         self.tick = 0
-        if self.cfg.pushes:
-            self.pushes = PushSchedule(self.cfg.pushes, self.cfg.servo_period, (st.x, st.y))
+        self.pushes: PushSchedule | None = (  # config/sim.yaml pushes, then SIM_PUSH's
+            PushSchedule(self.cfg.pushes, self.cfg.servo_period, (st.x, st.y)) if self.cfg.pushes else None)
         self.servo.reset()
         self._seed_sensors()
         self._sample_sensors()
@@ -276,6 +275,15 @@ class SimRobot:
         mujoco.mj_step(self.model, self.data, nstep=self.substeps)
         self.tick += 1
         self._sample_sensors()
+
+    def push_now(self, impulse_W, duration: float) -> None:
+        """Push the trunk from the next servo tick: ``impulse_W`` (3,) [N s] in W over
+        ``duration`` [s] (a whole number of servo periods; an operator's push, SIM_PUSH)."""
+        push = PushConfig("time", self.t, tuple(float(j) for j in impulse_W), duration)
+        if self.pushes is None:
+            st = self.scenario.start
+            self.pushes = PushSchedule((), self.cfg.servo_period, (st.x, st.y))
+        self.pushes.add(push)
 
     def step(self, ticks: int) -> None:
         for _ in range(ticks):

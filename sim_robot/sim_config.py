@@ -173,6 +173,15 @@ class InitialConfig:
     knee_ry: float
 
 
+def push_duration_problem(duration: float, servo_rate_hz: float) -> str | None:
+    """Why ``duration`` [s] cannot be a push's (None if it can): it must be a whole number of
+    servo periods, at least one."""
+    ticks = duration * servo_rate_hz
+    if abs(ticks - round(ticks)) < 1e-6 and round(ticks) >= 1:
+        return None
+    return f"must be a whole number of servo periods ({1e3 / servo_rate_hz:g} ms)"
+
+
 @dataclass(frozen=True)
 class PushConfig:
     """A push: a constant force on the trunk at its centre of mass, in W, for ``duration``.
@@ -238,13 +247,8 @@ class SimConfig:
         _check(self.heightmap_period > 0, "heightmap_period", self.heightmap_period, "must be > 0")
         _nonneg(self, "motion_limit_margin")
         for i, push in enumerate(self.pushes):
-            ticks = push.duration * self.servo_rate_hz
-            _check(
-                abs(ticks - round(ticks)) < 1e-6 and round(ticks) >= 1,
-                f"pushes[{i}].duration",
-                push.duration,
-                f"must be a whole number of servo periods ({1e3 / self.servo_rate_hz:g} ms)",
-            )
+            problem = push_duration_problem(push.duration, self.servo_rate_hz)
+            _check(problem is None, f"pushes[{i}].duration", push.duration, str(problem))
 
     @property
     def servo_period(self) -> float:

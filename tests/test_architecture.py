@@ -18,7 +18,7 @@
   the source (every module, transitively through the package's own imports) and
   on what importing them loads.
 * The controller never reads simulator truth: the daemon does not subscribe
-  to SIM_TRUTH or SIM_TERRAIN and no module of lddaemon/daemon names them.
+  to SIM_TRUTH, SIM_TERRAIN or SIM_PUSH and no module of lddaemon/daemon names them.
 
 Imports are read from the source with ``ast`` (a lazy import inside a function
 counts too); ``from a.b import c`` counts as importing both ``a.b`` and ``a.b.c``.
@@ -197,7 +197,7 @@ def test_the_daemon_never_reads_simulator_truth():
     tp = transport.Transport("memq://")
     app.Daemon(load_configs(), tp)
     assert transport.CH_STATE in tp.channels
-    for channel in (transport.CH_SIM_TRUTH, transport.CH_SIM_TERRAIN):
+    for channel in (transport.CH_SIM_TRUTH, transport.CH_SIM_TERRAIN, transport.CH_SIM_PUSH):
         assert channel not in tp.channels
         for path in (PKG / "daemon").glob("*.py"):
             assert channel not in path.read_text(), f"{path.name} mentions {channel}"

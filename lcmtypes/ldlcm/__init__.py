@@ -11,4 +11,5 @@ from .operator_command_t import operator_command_t as operator_command_t
 from .param_reply_t import param_reply_t as param_reply_t
 from .robot_command_t import robot_command_t as robot_command_t
 from .robot_state_t import robot_state_t as robot_state_t
+from .sim_push_t import sim_push_t as sim_push_t
 from .sim_truth_t import sim_truth_t as sim_truth_t

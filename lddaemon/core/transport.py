@@ -69,6 +69,8 @@ CH_SIM_TRUTH = "SIM_TRUTH"  # sim_truth_t, simulator -> tests/telemetry only
 # heightmap_t, simulator -> telemetry only: the terrain as it is, perceived or not (LD_HEIGHTMAP's
 # grid and rate); the dashboards draw what the daemon was not shown.
 CH_SIM_TERRAIN = "SIM_TERRAIN"
+# sim_push_t, operator (tools/push.py) -> simulator only: push the simulated trunk now.
+CH_SIM_PUSH = "SIM_PUSH"
 
 # Reasons a message is dropped (keys of Transport.rejected).
 TRUNCATED = "truncated"  # packet shorter than the type needs

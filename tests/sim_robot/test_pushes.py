@@ -96,3 +96,63 @@ def test_pushes_set_from_the_command_line():
     assert cfg.pushes == (PushConfig("distance", 0.1, (0.0, 1.5, 0.0), 0.1),)
     assert cfg.pushes[0].force_W == pytest.approx((0.0, 15.0, 0.0))
     assert config.load(SimConfig, "sim").pushes == ()  # the shipped file: none
+
+
+# --- an operator's push: SIM_PUSH (tools/push.py) --------------------------------------------
+
+def runner_on(url: str, sim_cfg, robot_cfg):
+    from lddaemon.core import transport
+    from sim_robot.main import SimRunner
+
+    tp = transport.Transport(url)
+    return tp, SimRunner(sim_cfg, robot_cfg, load_scenario("flat"), "lockstep", tp, seed=0)
+
+
+def test_sim_push_pushes_from_the_next_tick_and_bad_ones_are_refused(sim_cfg, robot_cfg):
+    from lddaemon.core import transport
+    from sim_robot.protocol import MAX_PUSH_IMPULSE_N_S, push_msg
+
+    tp, runner = runner_on("memq://", sim_cfg, robot_cfg)
+    sim = runner.sim
+    runner.advance_period()  # t = 10 ms
+    for impulse, duration in (((0.0, 1.0, 0.0), 0.0), ((0.0, 1.0, 0.0), 0.101), ((0.0, 1.0, 0.0), 2.0),
+                              ((MAX_PUSH_IMPULSE_N_S + 1.0, 0.0, 0.0), 0.1)):
+        tp.publish(transport.CH_SIM_PUSH, push_msg(impulse, duration, seq=1, utime=0))
+    tp.publish(transport.CH_SIM_PUSH, push_msg((0.0, 1.5, 0.0), 0.05, seq=2, utime=0))
+    tp.drain(0.0)
+    assert tp.rejected_by_channel[(transport.CH_SIM_PUSH, transport.OUT_OF_RANGE)] == 4
+    assert sim.pushes is not None and sim.pushes.started_s == [None]
+    f = sim.data.xfrc_applied[sim.trunk_id]
+    applied = []
+    for _ in range(30):
+        sim.step_tick()
+        applied.append(f[1])
+    np.testing.assert_array_equal(applied, [30.0] * 20 + [0.0] * 10)  # 1.5 N s / 0.05 s, 20 ticks
+    assert sim.pushes.started_s == [0.01]
+    sim.reset()
+    assert sim.pushes is None  # a reset forgets the operator's pushes (none configured)
+    tp.close()
+
+
+
+def test_a_flood_on_sim_push_is_cut_to_the_budget(sim_cfg, robot_cfg):
+    from lddaemon.core import transport
+    from sim_robot.main import PUSH_MAX_RATE_HZ
+    from sim_robot.protocol import push_msg
+
+    tp, runner = runner_on("memq://", sim_cfg, robot_cfg)
+    good = push_msg((0.0, 0.5, 0.0), 0.1, seq=1, utime=0).encode()
+    rng = np.random.default_rng(0)
+    for i in range(2000):  # bit flips and random bytes, and the message itself
+        data = bytearray(good)
+        if i % 3 == 0:
+            data[rng.integers(len(data))] ^= 1 << int(rng.integers(8))
+        elif i % 3 == 1:
+            data = bytearray(rng.bytes(int(rng.integers(1, 2 * len(good)))))
+        tp.publish_raw(transport.CH_SIM_PUSH, bytes(data))
+    tp.drain(0.0)
+    taken = len(runner.sim.pushes.pushes)
+    assert 1 <= taken <= PUSH_MAX_RATE_HZ + 1  # one second's budget (and a token refilled meanwhile)
+    assert tp.rejected[transport.FLOOD] > 1000
+    runner.advance_period()  # and the simulator steps on
+    tp.close()
