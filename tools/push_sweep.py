@@ -259,6 +259,15 @@ W, forward (+x, the walking direction) or lateral (+y, to the left). The daemon 
 - **survived**: the push applied, no fall (truth: trunk or a knee on the ground, or the daemon's
   FALL latch) until the run ended, at least {SURVIVE_S} s after the push (the walk's end and
   {AFTER_WALK_S} s standing), and the daemon in BALANCING, WALKING or STOPPING at the end.
+
+Limits of the method: "standing" is a push before the walk (the lockstep walk has no way to
+keep the daemon from its automatic walk), so a standing run must recover and then walk off;
+only +x and +y were pushed (not backward or to the right: the crawl's leg order is not
+left-right symmetric, so -y may differ); one duration ({DURATION_S} s), through the centre of
+mass (no torque); flat ground only; the walking push comes at one distance, so at one phase of
+the crawl per controller and seed; the grid's step is the table's resolution; the daemon's
+model is the simulator's (README, "Estimates"), so the LG controllers' numbers are for a
+perfect model.
 """
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from lddaemon.core import config
 from sim_robot.sim_config import SimConfig
 
@@ -69,6 +71,7 @@ def test_the_tables(tmp_path):
         tmp_path / "doc.md").read_text()
 
 
+@pytest.mark.slow  # four lockstep runs: 5-16 s here
 def test_the_tool_end_to_end_on_pushes_nobody_survives(tmp_path):
     out = tmp_path / "ps.json"
     assert push_sweep.main(["--controllers", "HG-PD", "--impulses", "8", "--seeds", "1", "--jobs", "2",
