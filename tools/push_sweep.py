@@ -1,6 +1,6 @@
 """Pushes: the largest impulse on the trunk each controller survives, standing and walking.
 
-    nice -n 10 .venv/bin/python tools/push_sweep.py            # the sweep (about 9 min on 2 cores)
+    nice -n 10 .venv/bin/python tools/push_sweep.py            # 252 runs: 12 min on 2 loaded cores
     nice -n 10 .venv/bin/python tools/push_sweep.py --quick    # 3 impulses, 1 seed (about 1 min)
     .venv/bin/python tools/push_sweep.py --report              # the tables again from out/push_sweep.jsonl
     .venv/bin/python tools/push_sweep.py --doc docs/pushes.md  # ... and the committed page
@@ -95,7 +95,8 @@ def survival(row: dict) -> tuple[bool, str]:
     after = row["sim_time_s"] - start  # a run ends at its fall
     if row.get("falls", 0):
         seen = ("the daemon latched FALL" if "FALL" in (row.get("final_faults") or "").split(",")
-                else f"not seen by the daemon, in {row.get('final_mode')}")
+                else f"the daemon, in {row.get('final_mode')}, had not latched FALL when the run "
+                     "stopped at the simulator's fall")
         return False, f"fell {after:.2f} s after the push ({seen})"
     if after < SURVIVE_S - 1e-9:
         return False, f"the run ended {after:.2f} s after the push, under {SURVIVE_S:g} s"

@@ -38,7 +38,7 @@ def test_survival_needs_the_push_no_fall_time_after_it_and_the_daemon_in_control
     ok, why = push_sweep.survival(row(falls=1, sim_time_s=2.55, final_mode="SAFE", final_faults="FALL"))
     assert not ok and why == "fell 0.25 s after the push (the daemon latched FALL)"
     ok, why = push_sweep.survival(row(falls=1, sim_time_s=5.0, final_mode="WALKING"))
-    assert not ok and "not seen by the daemon" in why
+    assert not ok and "the daemon, in WALKING, had not latched FALL" in why
     assert not push_sweep.survival(row(push_start_s=[None], sim_time_s=2.0))[0]
     assert "under 2 s" in push_sweep.survival(row(sim_time_s=3.5))[1]  # ended too soon to tell
     assert "SAFE" in push_sweep.survival(row(final_mode="SAFE"))[1]
