@@ -272,6 +272,12 @@ perfect model.
 """
 
 
+def grid(quick: bool, impulses=None, seeds: int | None = None) -> tuple[tuple[float, ...], range]:
+    """The impulses [N s] and seeds of a sweep: the default one, ``--quick``'s, or as given."""
+    impulses = tuple(impulses or (QUICK_IMPULSES_N_S if quick else DEFAULT_IMPULSES_N_S))
+    return impulses, range(seeds if seeds is not None else (1 if quick else 3))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--controllers", nargs="*", default=list(CONTROLLERS), choices=CONTROLLERS)
@@ -286,8 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--report", action="store_true", help="only re-write the tables from the campaign log")
     p.add_argument("--doc", type=Path, default=None, help="also write the page (docs/pushes.md)")
     args = p.parse_args(argv)
-    impulses = args.impulses or (QUICK_IMPULSES_N_S if args.quick else DEFAULT_IMPULSES_N_S)
-    seeds = range(args.seeds if args.seeds is not None else (1 if args.quick else 3))
+    impulses, seeds = grid(args.quick, args.impulses, args.seeds)
     controllers = [c for c in CONTROLLERS if c in args.controllers]
     md_path, log_path = args.out.with_suffix(".md"), args.out.with_suffix(".jsonl")
 

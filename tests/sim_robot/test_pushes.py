@@ -156,3 +156,11 @@ def test_a_flood_on_sim_push_is_cut_to_the_budget(sim_cfg, robot_cfg):
     assert tp.rejected[transport.FLOOD] > 1000
     runner.advance_period()  # and the simulator steps on
     tp.close()
+
+
+def test_sim_robot_set_with_a_bad_push_stops_naming_the_key(caplog):
+    from sim_robot.main import main
+
+    bad = "pushes=[{trigger: when, at: 1.0, impulse_W: [0, 1, 0], duration: 0.1}]"
+    assert main(["--set", bad, "--duration", "0.01"]) == 2  # before any transport is opened
+    assert "key 'pushes[0].trigger': 'when' is not one of" in caplog.text

@@ -33,6 +33,15 @@ def test_runs_cover_the_grid_and_their_pushes_load():
         assert p.impulse_W == tuple(1.0 * u for u in push_sweep.DIRECTIONS[r.tags["direction"]])
 
 
+def test_the_default_and_quick_sweeps():
+    impulses, seeds = push_sweep.grid(quick=False)
+    assert len(push_sweep.make_runs(push_sweep.CONTROLLERS, impulses, seeds)) == 252  # docs/pushes.md
+    impulses, seeds = push_sweep.grid(quick=True)
+    assert impulses == push_sweep.QUICK_IMPULSES_N_S and list(seeds) == [0]
+    assert len(push_sweep.make_runs(push_sweep.CONTROLLERS, impulses, seeds)) == 36
+    assert push_sweep.grid(quick=True, impulses=[8.0], seeds=2) == ((8.0,), range(2))
+
+
 def test_survival_needs_the_push_no_fall_time_after_it_and_the_daemon_in_control():
     assert push_sweep.survival(row()) == (True, "went on 5.3 s after the push, ended BALANCING")
     ok, why = push_sweep.survival(row(falls=1, sim_time_s=2.55, final_mode="SAFE", final_faults="FALL"))
