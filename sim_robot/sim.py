@@ -174,7 +174,7 @@ class SimRobot:
         self._w_WB_B = d.qvel[3:6]  # free joint: angular velocity in B
         self._a_WB_W = d.qacc[0:3]  # free joint: linear acceleration in W
         self._rne_tick = -1  # tick at which cfrc_ext was last computed
-        # config/sim.yaml pushes: the force on the trunk at its centre of mass, world axes
+        # the pushes' force on the trunk at its centre of mass, world axes (config/sim.yaml, SIM_PUSH)
         self._push_f_W = d.xfrc_applied[self.trunk_id, 0:3]
         self.reset()
 
@@ -242,8 +242,8 @@ class SimRobot:
         mujoco.mj_forward(m, d)
         self._rne_tick = -1
         self.tick = 0
-        self.pushes: PushSchedule | None = (  # config/sim.yaml pushes, then SIM_PUSH's
-            PushSchedule(self.cfg.pushes, self.cfg.servo_period, (st.x, st.y)) if self.cfg.pushes else None)
+        # config/sim.yaml's pushes, then SIM_PUSH's (None: no push, no per-tick work)
+        self.pushes: PushSchedule | None = self._push_schedule() if self.cfg.pushes else None
         self.servo.reset()
         self._seed_sensors()
         self._sample_sensors()
@@ -279,11 +279,14 @@ class SimRobot:
     def push_now(self, impulse_W, duration: float) -> None:
         """Push the trunk from the next servo tick: ``impulse_W`` (3,) [N s] in W over
         ``duration`` [s] (a whole number of servo periods; an operator's push, SIM_PUSH)."""
-        push = PushConfig("time", self.t, tuple(float(j) for j in impulse_W), duration)
         if self.pushes is None:
-            st = self.scenario.start
-            self.pushes = PushSchedule((), self.cfg.servo_period, (st.x, st.y))
-        self.pushes.add(push)
+            self.pushes = self._push_schedule()
+        self.pushes.add(PushConfig("time", self.t, tuple(float(j) for j in impulse_W), duration))
+
+    def _push_schedule(self) -> PushSchedule:
+        """config/sim.yaml's pushes, from where the robot is set down."""
+        st = self.scenario.start
+        return PushSchedule(self.cfg.pushes, self.cfg.servo_period, (st.x, st.y))
 
     def step(self, ticks: int) -> None:
         for _ in range(ticks):
