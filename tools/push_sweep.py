@@ -1,7 +1,7 @@
 """Pushes: the largest impulse on the trunk each controller survives, standing and walking.
 
     nice -n 10 .venv/bin/python tools/push_sweep.py            # 252 runs: 12 min on 2 loaded cores
-    nice -n 10 .venv/bin/python tools/push_sweep.py --quick    # 3 impulses, 1 seed (about 1 min)
+    nice -n 10 .venv/bin/python tools/push_sweep.py --quick    # 36 runs: 3 impulses, 1 seed, 1.3 min
     .venv/bin/python tools/push_sweep.py --report              # the tables again from out/push_sweep.jsonl
     .venv/bin/python tools/push_sweep.py --doc docs/pushes.md  # ... and the committed page
 
@@ -159,10 +159,10 @@ def format_tables(rows: list[dict], controllers=CONTROLLERS) -> str:
     keys = [(s, d) for s in STATES for d in DIRECTIONS]
     top = impulses[-1] if impulses else None
     lines = [f"Largest impulse survived at every seed ({len(seeds)} seeds: {', '.join(map(str, seeds))}), "
-             f"and every smaller one of the grid, [N s] (the trunk's speed change it alone would give "
-             f"the {TOTAL_MASS:.2f} kg robot, J / m, in m/s). `< {impulses[0] if impulses else '?'}`: "
-             f"not even the smallest; `>= {top}`: the grid's largest; in brackets a larger impulse "
-             "that every seed survived above a failure.\n",
+             f"and every smaller one of the grid, [N s] (in parentheses J / m, the speed it gives the "
+             f"whole {TOTAL_MASS:.2f} kg robot). `< {impulses[0] if impulses else '?'}`: not even the "
+             f"smallest; `>= {top}`: the grid's largest; in square brackets a larger impulse that every "
+             "seed survived above a failure.\n",
              _row(["controller", *(f"{s} {d}" for s, d in keys)]), "|" + "---|" * (len(keys) + 1)]
     for c in controllers:
         texts = []
