@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from .test_table1 import _record, summary
 from .tool_module import load_tool
 
@@ -39,3 +41,17 @@ def test_the_report_counts_passes_and_averages_the_peaks(tmp_path):
     assert "| LG-F/ID | 5 | 55.0 | 90.0 |" in md  # mean peak pitch rate [deg/s]
     assert "| LG-F/ID | 5 | tripped 1 | tripped 2 |" in md
     assert (tmp_path / "k_pass_rate.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.slow
+def test_one_real_run_has_its_gain_and_the_impact(tmp_path):
+    out = tmp_path / "k.json"
+    assert kf_sweep.main(["--controllers", "LG-F/ID", "--heights", "5", "--k-F", "0.2", "--repeats", "1",
+                          "--jobs", "1", "--progress", "none", "--no-plots", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["walk"]["controller_overrides"] == {"k_F": 0.2} and row["k_F"] == 0.2
+    # A 5 cm unperceived board is met by some part of the robot before the run ends.
+    impact = row["impact"]
+    assert impact is not None and impact["peak_force_N"] > 0.0
+    assert impact["part"] in ("foot", "shank", "trunk")
+    assert "| LG-F/ID | 5 |" in out.with_suffix(".md").read_text()

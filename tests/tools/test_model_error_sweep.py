@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from .test_table1 import _record
 from .tool_module import load_tool
 
@@ -43,3 +45,14 @@ def test_the_report_from_the_log(tmp_path):
     assert "| LG-F/ID | 1/1 | 0/1 |" in md
     assert "| LG-F/ID | 8.0 | - |" in md  # a fallen run's foothold error is not averaged
     assert "| LG-F/ID | - | fell, no feature touched 1 |" in md
+
+
+@pytest.mark.slow
+def test_one_real_walk_on_a_wrong_model(tmp_path):
+    out = tmp_path / "m.json"
+    assert sweep.main(["--controllers", "LG-F/ID", "--levels", "0.2", "--repeats", "1", "--distance", "0.4",
+                       "--jobs", "1", "--progress", "none", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["walk"]["model_error"] == {"mass": 0.2, "com_m": 0.003, "drive": 0.5}
+    assert row["passed"] == sweep.judge(row, 0.4)[0]
+    assert row["foothold_error_mm"] is not None  # it stood up and stepped

@@ -201,3 +201,17 @@ def test_one_real_run_over_udpm_has_the_fields_the_table_needs(tmp_path, udpm_ur
         assert key in row, key
     assert len(row["final_feet_x_m"]) == robot.NUM_LEGS
     assert row["outcome"] in ("P", "F", "X") and row["reason"]
+
+
+@pytest.mark.slow
+def test_panel_b_end_to_end_a_real_run_on_the_wrong_model(tmp_path, capsys):
+    """`make table1-b`'s path with one real lockstep run (memq): the run carries the bounds,
+    the report says the model was wrong, and the run's summary has its failure and impact."""
+    out = tmp_path / "b.json"
+    assert table1.main(["--panel", "b", "--controllers", "LG-ID", "--heights", "4", "--repeats", "1",
+                        "--no-flat", "--jobs", "1", "--progress", "none", "--no-plots",
+                        "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["walk"]["model_error"] == table1.TABLE1B_MODEL_ERROR and row["height_cm"] == 4.0
+    assert row["outcome"] in ("P", "F", "S", "X") and "failure" in row and "impact" in row
+    assert "the daemon's model wrong" in out.with_suffix(".md").read_text()
