@@ -43,6 +43,9 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
 from lddaemon.core import transport
@@ -126,25 +129,27 @@ class Progress:
         print(f"demo: t = {self.monitor.t:5.1f} s  {text}", file=self.out, flush=True)
 
 
-def out_dir(requested: Path | None) -> Path:
-    """``--out`` as given (saying when it holds a run that is overwritten), or a new
-    time-stamped directory under out/demo with out/demo/latest pointing at it."""
+def out_dir(requested: Path | None, root: Path | None = None, outputs=OUTPUTS) -> Path:
+    """``--out`` as given (saying which of ``outputs`` it holds and are overwritten), or a
+    new time-stamped directory under ``root`` (default out/demo) with ``root/latest``
+    pointing at it."""
+    root = DEMO_ROOT if root is None else root
     if requested is not None:
-        old = [name for name in OUTPUTS if (requested / name).exists()]
+        old = [name for name in outputs if (requested / name).exists()]
         if old:
-            print(f"demo: overwriting {', '.join(old)} in {requested}")
+            print(f"{root.name}: overwriting {', '.join(old)} in {requested}")
         requested.mkdir(parents=True, exist_ok=True)
         return requested
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
-    out = DEMO_ROOT / stamp
+    out = root / stamp
     n = 1
-    while out.exists():  # two demos in the same second
+    while out.exists():  # two runs in the same second
         n += 1
-        out = DEMO_ROOT / f"{stamp}-{n}"
+        out = root / f"{stamp}-{n}"
     out.mkdir(parents=True)
-    latest = DEMO_ROOT / "latest"
+    latest = root / "latest"
     if latest.is_symlink() or not latest.exists():
-        tmp = DEMO_ROOT / f".latest-{os.getpid()}"
+        tmp = root / f".latest-{os.getpid()}"
         tmp.unlink(missing_ok=True)
         tmp.symlink_to(out.name)
         tmp.replace(latest)  # atomic: a reader sees the old run or the new one
@@ -159,46 +164,70 @@ def run_over(monitor: WalkMonitor) -> bool:
     return bool(monitor.falls) and monitor.t > (monitor.walk_t0 or 0.0) + AFTER_FALL_S
 
 
-def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:
-    """Two real processes over udpm; returns 0 if both behaved."""
-    sender = goal_sender(args, tp, monitor)
+@dataclass
+class RobotProcesses:
+    """``sim-robot`` and ``lddaemon`` as two real processes (see :func:`robot_processes`)."""
+
+    sim: subprocess.Popen
+    daemon: subprocess.Popen
+    clean_exit: bool = True  # after the context: both ended on SIGTERM with code 0
+
+    def running(self) -> bool:
+        return self.sim.poll() is None and self.daemon.poll() is None
+
+
+@contextmanager
+def robot_processes(args, url: str | None = None) -> Iterator[RobotProcesses]:
+    """``sim-robot`` in real time (``args.scenario``, ``args.seed``) and ``lddaemon``
+    (``args.controller``, :func:`daemon_overrides`) on ``url`` (default: the transport's
+    own), their output in ``args.out``/sim.log and daemon.log. On leaving the context both
+    get SIGTERM (SIGKILL after 10 s); ``clean_exit`` says whether both ended cleanly."""
     py = sys.executable
+    url_args = [] if url is None else ["--url", url]
     sim_cmd = [py, "-m", "sim_robot", "--clock", "realtime", "--scenario", args.scenario,
-               "--seed", str(args.seed)]
+               "--seed", str(args.seed), *url_args]
     sets = [f"--set={k}={v}" for k, v in daemon_overrides(args).items() if k != "controller"]
-    daemon_cmd = [py, "-m", "lddaemon", "--controller", args.controller, *sets]
+    daemon_cmd = [py, "-m", "lddaemon", "--controller", args.controller, *sets, *url_args]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     with open(args.out / "sim.log", "w") as sim_log, open(args.out / "daemon.log", "w") as daemon_log:
-        sim = subprocess.Popen(sim_cmd, stdout=sim_log, stderr=subprocess.STDOUT, env=env)
-        daemon = subprocess.Popen(daemon_cmd, stdout=daemon_log, stderr=subprocess.STDOUT, env=env)
-        bound = sim_time_bound(args)
-        # The simulated clock bounds the run; the wall clock only catches a process that
-        # hangs before it publishes (real time: simulated and wall time advance alike).
-        deadline = time.monotonic() + PROCESS_START_S + bound
-        rc = 0
+        procs = RobotProcesses(
+            sim=subprocess.Popen(sim_cmd, stdout=sim_log, stderr=subprocess.STDOUT, env=env),
+            daemon=subprocess.Popen(daemon_cmd, stdout=daemon_log, stderr=subprocess.STDOUT, env=env))
         try:
-            while time.monotonic() < deadline and monitor.t < bound and not run_over(monitor):
-                recorder.poll(0.05)
-                sender.poll()
-                progress.poll()
-                if sim.poll() is not None or daemon.poll() is not None:
-                    print(f"demo: a process exited early; see {args.out}/*.log", file=sys.stderr)
-                    rc = 1
-                    break
-            recorder.poll(0.05)
+            yield procs
         finally:
-            for proc in (daemon, sim):
+            for proc in (procs.daemon, procs.sim):
                 if proc.poll() is None:
                     proc.send_signal(signal.SIGTERM)
-            for proc in (daemon, sim):
+            for proc in (procs.daemon, procs.sim):
                 try:
                     code = proc.wait(timeout=10)
                 except subprocess.TimeoutExpired:
                     proc.kill()
                     code = -9
                 if code not in (0, -signal.SIGTERM):
-                    rc = 1
-        return rc
+                    procs.clean_exit = False
+
+
+def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:
+    """Two real processes over udpm; returns 0 if both behaved."""
+    sender = goal_sender(args, tp, monitor)
+    with robot_processes(args) as procs:
+        bound = sim_time_bound(args)
+        # The simulated clock bounds the run; the wall clock only catches a process that
+        # hangs before it publishes (real time: simulated and wall time advance alike).
+        deadline = time.monotonic() + PROCESS_START_S + bound
+        early_exit = False
+        while time.monotonic() < deadline and monitor.t < bound and not run_over(monitor):
+            recorder.poll(0.05)
+            sender.poll()
+            progress.poll()
+            if not procs.running():
+                print(f"demo: a process exited early; see {args.out}/*.log", file=sys.stderr)
+                early_exit = True
+                break
+        recorder.poll(0.05)
+    return 1 if early_exit or not procs.clean_exit else 0
 
 
 def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:

@@ -302,11 +302,15 @@ def walk_time_bound(distance_m: float, speed_mps: float, goal, velocity) -> floa
 
 class WalkSender:
     """Sends a GOTO or VELOCITY once the robot has balanced for ``balance_s`` [s] (truth
-    clock), and gives the monitor the goal in W (a twist's end pose from the truth trunk)."""
+    clock), and gives the monitor the goal in W (a twist's end pose from the truth trunk).
+    ``seq``: the command's sequence number (a sender after another one takes the next: the
+    transport drops a repeated one as a replay)."""
 
-    def __init__(self, tp: transport.Transport, monitor: WalkMonitor, goal, velocity, balance_s: float):
+    def __init__(self, tp: transport.Transport, monitor: WalkMonitor, goal, velocity, balance_s: float,
+                 seq: int = 1):
         self.tp, self.monitor = tp, monitor
         self.goal, self.velocity, self.balance_s = goal, velocity, balance_s
+        self.seq = seq
         self._balancing_since: float | None = None
         self.sent = False
 
@@ -321,8 +325,14 @@ class WalkSender:
             self._balancing_since = m.t
         if m.t - self._balancing_since < self.balance_s:
             return
+        self.send()
+
+    def send(self) -> None:
+        """Send now, whatever the mode (:meth:`poll` waits for the balance first); needs a
+        truth message for a VELOCITY's end pose."""
+        m = self.monitor
         c = ldlcm.operator_command_t()
-        c.seq, c.utime = 1, 0
+        c.seq, c.utime = self.seq, 0
         c.twist, c.pose = [0.0] * 3, [0.0] * 3
         if self.goal is not None:
             c.command = c.GOTO
