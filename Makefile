@@ -16,7 +16,7 @@ ifdef OUT
 DEMO_ARGS += --out $(OUT)
 endif
 
-.PHONY: demo test bench lint lcmtypes spy-jar clean table1 table1-quick
+.PHONY: demo test bench soak lint lcmtypes spy-jar clean table1 table1-quick
 
 $(STAMP): pyproject.toml
 	@echo "make: creating $(VENV) and installing the project into it (a minute or more the first time)"
@@ -40,6 +40,13 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(NETNS) $(PY) tools/bench.py
+
+# Soak (issue 17 item 8): the robot walks back and forth in real time, two processes, for
+# 30 minutes by default; out/soak/<UTC>/soak.json. `SOAK_ARGS='--duration 300'` for another
+# length (docs/faults.md, "Soak").
+SOAK_ARGS ?=
+soak: $(STAMP)
+	$(NETNS) $(PY) -m lddaemon.harness.soak $(SOAK_ARGS)
 
 # Table I a) (tools/table1.py, a campaign on every core; `TABLE1_ARGS=--resume` continues
 # an interrupted one, `TABLE1_ARGS='--scheduler tcp://HOST:8786'` runs it on a Dask cluster):
