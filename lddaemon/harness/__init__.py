@@ -10,7 +10,9 @@
 * :mod:`~lddaemon.harness.campaign`: grids of those walks, each forked, logged as JSON
   lines, retried once, resumable, on every core or a Dask cluster (Table I, the terrain
   report and sweeps, the walk report);
-* :mod:`~lddaemon.harness.demo`: ``make demo``.
+* :mod:`~lddaemon.harness.demo`: ``make demo``;
+* :mod:`~lddaemon.harness.soak`: ``make soak``, the demo's two processes walking back and
+  forth in real time for 30 minutes, measured.
 
 Only the harness joins the two sides: it is the one part of ``lddaemon`` that
 imports ``sim_robot`` and reads ``SIM_TRUTH`` (tests/test_architecture.py).

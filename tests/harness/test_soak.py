@@ -1,5 +1,5 @@
 """The soak (issue 17 item 8): its 60 s form, two real processes in real time over udpm,
-and the RSS measurement it rests on.
+the RSS measurement it rests on and its goal sequencing (against a stand-in monitor).
 
 The 60 s form asserts what must hold on any machine (no fall, both processes alive, a
 goal reached, the RSS sampled, the summary complete and its verdict the one its
@@ -9,11 +9,15 @@ measurements give), not zero deadline misses: on a loaded machine those measure 
 from __future__ import annotations
 
 import json
+import math
 import os
 import subprocess
 
+import ldlcm
 import pytest
+from ldlcm import daemon_status_t as S
 
+from lddaemon.core import transport
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.harness import soak
 
@@ -83,3 +87,55 @@ def test_make_soak_passes_soak_args():
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert "tools/netns .venv/bin/python -m lddaemon.harness.soak --duration 300" in r.stdout
+
+
+class _Monitor:
+    """What GoalCycle reads of a WalkMonitor: the last status and truth, the truth clock."""
+
+    def __init__(self):
+        self.t, self.goal = 0.0, None
+        self.truth = ldlcm.sim_truth_t()
+        self.truth.qpos = [0.0, 0.0, 0.12, 1.0, 0.0, 0.0, 0.0] + [0.0] * 12
+        self.status = ldlcm.daemon_status_t()
+        self.set(S.BALANCING, S.GOAL_NONE, (0.0, 0.0, 0.0))
+
+    def set(self, mode, goal_state, goal):
+        self.status.mode, self.status.goal_state, self.status.goal = mode, goal_state, list(goal)
+
+    def truth_yaw(self) -> float:
+        return 0.0
+
+
+def test_goals_alternate_an_old_end_is_not_the_new_goals_and_a_timed_out_goal_is_followed_at_once():
+    with transport.Transport("memq://") as tp:
+        sent = []
+        tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, on_message=sent.append)
+        m = _Monitor()
+        goals = soak.GoalCycle(tp, m, distance_m=1.0, speed_mps=0.08, log=lambda text: None)
+
+        def advance(t):
+            m.t = t
+            goals.poll()
+            tp.drain(0.0)
+
+        advance(0.5)
+        advance(1.6)  # balanced for more than BALANCE_S: the first goal goes out
+        assert [(c.seq, list(c.pose)) for c in sent] == [(1, [1.0, 0.0, 0.0])]
+        m.set(S.WALKING, S.GOAL_ACTIVE, (1.0, 0.0, 0.0))
+        advance(5.0)
+        m.set(S.BALANCING, S.GOAL_REACHED, (1.0, 0.0, 0.0))
+        advance(20.0)
+        assert goals.legs[0].result == "reached"
+        advance(20.5)
+        advance(21.6)  # balanced for BALANCE_S again: the second goal, back at the start facing backward
+        assert (sent[-1].seq, sent[-1].pose[2]) == (2, pytest.approx(math.pi))
+        advance(22.0)  # the status still shows the first goal's end: not the second's
+        assert goals.legs[1].result == "running"
+        m.set(S.WALKING, S.GOAL_ACTIVE, (0.0, 0.0, -math.pi))  # the daemon wraps the yaw
+        bound = goals.legs[1].bound_s
+        advance(21.6 + bound + 0.1)  # still walking past its bound
+        assert goals.legs[1].result == "timed out"
+        assert len(sent) == 3 and sent[-1].seq == 3 and list(sent[-1].pose) == [1.0, 0.0, 0.0]
+        assert goals.legs[2].t_sent == m.t  # sent at once, whatever the mode
+        assert goals.counts() == {"goals_sent": 3, "goals_reached": 1, "goals_abandoned": 0,
+                                  "goals_timed_out": 1, "distance_m": 0.0}
