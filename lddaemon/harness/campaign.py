@@ -517,9 +517,9 @@ def comparable(summary: Mapping | None) -> dict | None:
     if summary is None:
         return None
     out = {k: v for k, v in summary.items() if k not in LOAD_DEPENDENT_FIELDS}
-    if isinstance(out.get("final_faults"), str):
-        out["final_faults"] = ",".join(f for f in out["final_faults"].split(",")
-                                       if f and f not in LOAD_DEPENDENT_FAULTS)
+    for key in ("final_faults", "faults_seen"):
+        if isinstance(out.get(key), str):
+            out[key] = ",".join(f for f in out[key].split(",") if f and f not in LOAD_DEPENDENT_FAULTS)
     return out
 
 

@@ -18,7 +18,8 @@ Metrics (all from truth unless named):
   trunk (truth trunk vs ``daemon_status_t.trunk_target``): how well the leg
   put the foot where the plan wanted it relative to the body;
 * ``cycles``: completed crawl cycles (four touch-downs each);
-* timing and fault counters from the last daemon status;
+* timing and fault counters from the last daemon status; ``faults_seen``: every fault
+  any status showed (names, comma separated);
 * for a walk to a goal (``run_lockstep_walk(goal=...)`` or ``velocity=...``):
   ``reached`` (the daemon reported GOAL_REACHED), ``final_position_error_m``
   and ``final_yaw_error_deg`` (truth trunk against the goal, or against the
@@ -40,6 +41,7 @@ import ldlcm
 import numpy as np
 
 from lddaemon.core import robot, transport
+from lddaemon.daemon.supervisor import fault_names
 from lddaemon.daemon.walking import integrate_twist
 from lddaemon.telemetry.footholds import TouchdownJudge
 
@@ -74,6 +76,7 @@ class WalkMonitor:
     # truth trunk xy while walking (every truth message).
     touchdowns: list = field(default_factory=list)
     trunk_path: list = field(default_factory=list)
+    faults_seen: int = 0  # union of daemon_status_t.faults over the run
 
     def __post_init__(self):
         self.tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t, on_message=self._on_truth)
@@ -117,6 +120,7 @@ class WalkMonitor:
         if s.mode in WALK_OVER_MODES and self.walk_t0 is not None and self.walk_t1 is None:
             self.walk_t1 = self.t
             self.walked = True
+        self.faults_seen |= s.faults
         self._fall_latched = bool(s.faults & ldlcm.daemon_status_t.FALL)
         self._count_fall()
         self._judge.on_status(self.t, s.swing_leg, s.touchdown_target, s.trunk_target)
@@ -163,6 +167,7 @@ class WalkMonitor:
             "rejected_messages": int(s.rejected_messages) if s else 0,
             "final_mode": s.mode_name if s else "none",
             "final_faults": s.fault_names if s else "",
+            "faults_seen": fault_names(self.faults_seen),
             # Where the robot ended (truth, last SIM_TRUTH): for pass criteria such as
             # "all four feet beyond the obstacle" (tools/table1.py).
             "final_yaw_deg": round(math.degrees(self.truth_yaw()), 2) if self.truth else None,
@@ -181,7 +186,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                       stop_when_fallen: bool = True, planner_overrides: dict | None = None,
                       goal: tuple[float, float, float] | None = None,
                       velocity: tuple[float, float, float, float] | None = None,
-                      recording=None) -> dict:
+                      recording=None, sim_overrides: dict | None = None) -> dict:
     """Stand up and walk with ``controller`` on ``scenario``, in lockstep.
 
     The walk: ``distance_m`` straight ahead (the daemon's automatic walk); or,
@@ -197,7 +202,8 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     (:func:`lddaemon.harness.lockstep.lockstep_pair`), bit-reproducible for a
     seed whatever the load. ``planner_overrides``: dotted keys of
     config/planner.yaml, e.g. ``{"swing_clearance": 0.05}``. ``recording``: a path
-    for a rerun recording of the run with the dashboards (``tools/record_run.py``). Over
+    for a rerun recording of the run with the dashboards (``tools/record_run.py``).
+    ``sim_overrides``: dotted keys of config/sim.yaml, e.g. ``{"link.to_robot.loss": 0.2}``. Over
     memq the summary has ``failure``, why the run ended
     (:func:`lddaemon.harness.failures.classify`, from the simulator's contacts).
     """
@@ -211,6 +217,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.harness.lockstep import lockstep_pair
     from lddaemon.planning.params import PlannerConfig
     from sim_robot import main as sim_main
+    from sim_robot.sim_config import SimConfig
 
     sent_walk = goal is not None or velocity is not None
     cfgs = load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
@@ -218,6 +225,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
                                        "behaviour.speed_mps": speed_mps})
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
+    sim_cfg = configlib.load(SimConfig, "sim", sim_overrides) if sim_overrides else None
     if max_sim_s is None:
         max_sim_s = walk_time_bound(distance_m, speed_mps, goal, velocity)
     tp = transport.Transport(url)
@@ -244,7 +252,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         contacts = ContactLog()  # the simulator is in this thread: its contacts, for the cause
         try:
             for _ in lockstep_pair(tp, cfgs, scenario=scenario, duration_s=max_sim_s, seed=seed,
-                                   scenario_overrides=scenario_overrides,
+                                   config=sim_cfg, scenario_overrides=scenario_overrides,
                                    on_period=lambda pair: contacts.sample(pair.runner.sim)):
                 if poll():
                     break
@@ -257,7 +265,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
         return summary
     stop = threading.Event()
     sim = threading.Thread(target=sim_main.run, name="sim_robot", kwargs=dict(
-        scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
+        config=sim_cfg, scenario=scenario, clock="lockstep", url=url, duration_s=max_sim_s, seed=seed,
         stop_event=stop, scenario_overrides=scenario_overrides))
     daemon = threading.Thread(target=app.run, name="lddaemon", kwargs=dict(
         cfgs=cfgs, url=url, lockstep=True, stop_event=stop))
