@@ -15,6 +15,22 @@ safety:
   limp_after_s: 3.0            # SAFE after a fall / e-stop -> LIMP after this long
   resume_within_s: 0.5         # stale state recovered within this -> carry on (stalls of 40-120 ms)
 
+# The link's quality (lddaemon/daemon/link.py; LinkConfig), running means in robot time:
+# state loss (gaps in the state's seq), command loss (the robot's skipped_cycles: periods
+# without a command) and the round trip (state sample -> the command it asked for applied).
+# DEGRADED: the walk stops at its next stop point and stands; LOST: the robot sits down.
+# Measured in lockstep on flat ground (docs/faults.md, "Loss and latency"): 20 % loss walks,
+# 60 % command loss falls within seconds if it walks on. The running mean over 0.5 s
+# reaches 0.35 within 0.35 s at 60 % loss; at 20 % it strays by about +-0.04 (one sigma).
+link:
+  window_s: 0.5                # [s] time constant of the running means (robot time)
+  degraded_loss: 0.35          # [1] state or command loss above this -> LINK_DEGRADED
+  lost_loss: 0.5               # [1] above this -> LINK_LOST (sit down)
+  clear_loss: 0.25             # [1] both below this (and the round trip below clear_rtt_ms) ...
+  recover_s: 1.0               # [s] ... for this long: good again (the walk goes on)
+  degraded_rtt_ms: 100.0       # [ms] round trip above this -> LINK_DEGRADED (20 ms each way: ~50)
+  clear_rtt_ms: 80.0           # [ms]
+
 # Fall detection (lddaemon/estimation/falls.py; FallConfig). A criterion that fires latches
 # FALL: SAFE, then LIMP after safety.limp_after_s; one log line names it and its value.
 # Only what the real robot reports is used (VICON pose, joint encoders, foot force

@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
+    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "state_loss", "command_loss", "link_rtt_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "double", "double", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -84,6 +84,18 @@ class daemon_status_t(object):
     """
     ROBOT_AT_LIMIT = 16384
     """ The robot flags AT_MOTION_LIMIT on a joint (reported, not SAFE). """
+    LINK_DEGRADED = 32768
+    """
+    The link is degraded: state_loss or command_loss above the daemon's
+    link.degraded_loss, or link_rtt_ms above link.degraded_rtt_ms (config/daemon.yaml):
+    a walk stops at its next stop point and stands; none starts while it lasts.
+    """
+    LINK_LOST = 65536
+    """
+    The link is lost: a loss above link.lost_loss: the robot sits down (after the
+    step in flight) and is not stood up while it lasts. Both clear once the link has
+    been good for link.recover_s; a walk they stopped then goes on.
+    """
     GOAL_NONE = 0
     """ Where the walk goes. No goal (balancing, or never sent one). """
     GOAL_ACTIVE = 1
@@ -212,6 +224,28 @@ class daemon_status_t(object):
         LCM Type: double
         """
 
+        self.state_loss = 0.0
+        """
+        The link's quality, running means over the daemon's link.window_s of robot time
+        (lddaemon/daemon/link.py). Part of the robot's periods whose state never reached
+        the daemon (gaps in robot_state_t.seq) [1], 0..1.
+        LCM Type: double
+        """
+
+        self.command_loss = 0.0
+        """
+        Part of the robot's periods in which it received no command
+        (robot_state_t.skipped_cycles) [1], 0..1.
+        LCM Type: double
+        """
+
+        self.link_rtt_ms = 0.0
+        """
+        Round trip [ms, robot clock]: from the robot's sample of a state to its first
+        state showing the command computed from it applied; 0 before the first.
+        LCM Type: double
+        """
+
         self.phase = ""
         """
         Planner phase: "four_leg", "swing_HL", ...
@@ -327,7 +361,7 @@ class daemon_status_t(object):
         buf.write(struct.pack('>I', len(__fault_names_encoded)+1))
         buf.write(__fault_names_encoded)
         buf.write(b"\0")
-        buf.write(struct.pack(">ddddqqqqd", self.period_ms, self.lateness_ms, self.compute_ms, self.compute_p99_ms, self.deadline_misses, self.skipped_ticks, self.rejected_messages, self.watchdog_freezes, self.state_age_ms))
+        buf.write(struct.pack(">ddddqqqqdddd", self.period_ms, self.lateness_ms, self.compute_ms, self.compute_p99_ms, self.deadline_misses, self.skipped_ticks, self.rejected_messages, self.watchdog_freezes, self.state_age_ms, self.state_loss, self.command_loss, self.link_rtt_ms))
         __phase_encoded = self.phase.encode('utf-8')
         buf.write(struct.pack('>I', len(__phase_encoded)+1))
         buf.write(__phase_encoded)
@@ -365,7 +399,7 @@ class daemon_status_t(object):
         self.faults = struct.unpack(">i", buf.read(4))[0]
         __fault_names_len = struct.unpack('>I', buf.read(4))[0]
         self.fault_names = buf.read(__fault_names_len)[:-1].decode('utf-8', 'replace')
-        self.period_ms, self.lateness_ms, self.compute_ms, self.compute_p99_ms, self.deadline_misses, self.skipped_ticks, self.rejected_messages, self.watchdog_freezes, self.state_age_ms = struct.unpack(">ddddqqqqd", buf.read(72))
+        self.period_ms, self.lateness_ms, self.compute_ms, self.compute_p99_ms, self.deadline_misses, self.skipped_ticks, self.rejected_messages, self.watchdog_freezes, self.state_age_ms, self.state_loss, self.command_loss, self.link_rtt_ms = struct.unpack(">ddddqqqqdddd", buf.read(96))
         __phase_len = struct.unpack('>I', buf.read(4))[0]
         self.phase = buf.read(__phase_len)[:-1].decode('utf-8', 'replace')
         self.swing_leg, self.step_progress, self.speed, self.distance = struct.unpack(">bddd", buf.read(25))
@@ -382,7 +416,7 @@ class daemon_status_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0xb04bc84965a03822) & 0xffffffffffffffff
+        tmphash = (0x70d0ad38bc9a6810) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -42,6 +42,7 @@ from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.config import Configs, load_configs
 from lddaemon.daemon.fault_log import FaultLog
 from lddaemon.daemon.health import HealthMonitor, Observation, StreamRules
+from lddaemon.daemon.link import LinkQuality
 from lddaemon.daemon.operator import OperatorDesk
 from lddaemon.daemon.realtime import setup_realtime
 from lddaemon.daemon.sdnotify import Notifier
@@ -100,7 +101,8 @@ class Daemon:
         self.session = LOCKSTEP_SESSION if lockstep else protocol.new_id()
         self.health = HealthMonitor(tp, self.state_in, mocap_in, heightmap_in, self.estimator, self.model,
                                     self.wbc, self.supervisor, FallDetector(d.fall, self.model.total_mass),
-                                    d.safety, lockstep, self.session, streams)
+                                    d.safety, LinkQuality(d.link, self.period), lockstep, self.session,
+                                    streams)
         self.command = CommandWriter(tp, d.safety, self.wbc.tau_limit, self.session)
         posture = PostureMove(cfgs.planner, b, ControllerSpec.parse(d.standup_controller), self.period)
         self.behaviour = Behaviour(self.model, self.walker, posture, self.operator, self.command,
@@ -194,6 +196,7 @@ class Daemon:
         # another live host commands (a second daemon must not take it: docs/lcm.md).
         reenable = self.health.was_frozen and self.healthy and self.health.may_take_over(now_ns)
         self.command.publish(now_ns, self.health.last_state, reenable=reenable)
+        self.health.link.on_command(self.command.seq, self.command.msg.state_utime)
 
     def _log_ignored_requests(self) -> None:
         """An operator START / STAND / STOP that arrives in SAFE is not acted on (nor kept for

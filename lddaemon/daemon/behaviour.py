@@ -111,12 +111,21 @@ class Behaviour:
         yaw = trunk_yaw(est.quat_WB)
         if mode == Mode.WALKING and sv.entered:
             cmd, self.operator.pending_walk = self.operator.pending_walk, None
-            if cmd is None:  # START or the automatic walk: the course straight ahead
+            resuming = cmd is None and sv.resuming_walk
+            if resuming:  # the walk a degraded link stopped goes on (its goal, its distance);
+                cmd = w.command  # a velocity walk does not: its targets run on the walk's clock
+                if cmd is None or cmd.goal is None:
+                    sv.force(Mode.BALANCING)
+                    self._hold_reference(ref)
+                    self.plan_ref = None
+                    return
+            elif cmd is None:  # START or the automatic walk: the course straight ahead
                 dist = self.operator.walk_distance
                 cmd = WalkCommand(goal=(float(est.p_WB[0] + dist * math.cos(yaw)),
                                         float(est.p_WB[1] + dist * math.sin(yaw)), yaw))
             w.set_command(cmd)
-            self.distance = 0.0
+            if not resuming:
+                self.distance = 0.0
             self._last_xy = est.p_WB[:2].copy()
             self.swing_leg = -1
             if not w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.operator.speed, heightmap):

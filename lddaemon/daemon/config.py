@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec
 from lddaemon.core import config as configlib
 from lddaemon.core.robot import RobotConfig
+from lddaemon.daemon.link import LinkConfig
 from lddaemon.daemon.parameters import PARAMETERS
 from lddaemon.daemon.realtime import RealtimeConfig
 from lddaemon.estimation.estimator import EstimatorConfig
@@ -94,6 +95,7 @@ class DaemonConfig:
     controller: str
     standup_controller: str
     safety: SafetyConfig
+    link: LinkConfig
     fall: FallConfig
     behaviour: BehaviourConfig
     estimator: EstimatorConfig

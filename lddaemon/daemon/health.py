@@ -18,6 +18,8 @@ the faults observed this tick, for the supervisor to decide on:
   ROBOT_SATURATED and ROBOT_AT_LIMIT (a joint's TORQUE_SATURATED / AT_MOTION_LIMIT),
   and FOREIGN_COMMAND (it obeys another session, applied a command this daemon never
   sent, or counts refused foreign or jumping commands: someone else is commanding it);
+* LINK_DEGRADED, LINK_LOST: the link's quality (lddaemon/daemon/link.py: state loss,
+  command loss, round trip, from the states taken and the commands sent);
 * FALL (lddaemon/estimation/falls.py), logged once with its criterion;
 * FRICTION: the friction eq. 7's forces need (measured after the previous
   tick's control, :meth:`HealthMonitor.measure_friction`) beyond the
@@ -39,6 +41,7 @@ from lddaemon.control.friction import friction_ratio
 from lddaemon.control.whole_body import WholeBodyController
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon.config import SafetyConfig
+from lddaemon.daemon.link import LinkLevel, LinkQuality
 from lddaemon.daemon.supervisor import Fault, Mode, Supervisor
 from lddaemon.estimation.estimator import TrunkEstimate, TrunkEstimator
 from lddaemon.estimation.falls import FallDetector
@@ -69,6 +72,8 @@ FRICTION_WATCHED_MODES = (Mode.BALANCING, Mode.WALKING, Mode.STOPPING)
 _ROBOT_FLAG_FAULTS = ((ldlcm.robot_state_t.UNDERVOLTAGE, Fault.ROBOT_UNDERVOLTAGE),
                       (ldlcm.robot_state_t.KILLSWITCH, Fault.ROBOT_KILLSWITCH),
                       (ldlcm.robot_state_t.COMMAND_REFUSED, Fault.ROBOT_REFUSED))
+_LINK_FAULTS = {LinkLevel.GOOD: Fault(0), LinkLevel.DEGRADED: Fault.LINK_DEGRADED,
+                LinkLevel.LOST: Fault.LINK_LOST}
 _UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 
 
@@ -117,17 +122,21 @@ class HealthMonitor:
     ``lockstep``: the robot waits for our command, a fresh state is never late
     and the VICON latency is the sender's alone. ``heightmap``: the perceived
     terrain last received (None: flat). ``session``: this daemon's session id (commands);
-    ``streams``: the stream rules the three inboxes were subscribed with (their drops).
+    ``streams``: the stream rules the three inboxes were subscribed with (their drops);
+    ``link``: the link's quality, fed each state taken here and each command sent
+    (:meth:`LinkQuality.on_command`, by the shell).
     """
 
     def __init__(self, tp: transport.Transport, state_in: transport.Inbox, mocap_in: transport.Inbox,
                  heightmap_in: transport.Inbox, estimator: TrunkEstimator, model: RigidBodyModel,
                  wbc: WholeBodyController, supervisor: Supervisor, falls: FallDetector,
-                 safety: SafetyConfig, lockstep: bool, session: int = 0, streams: StreamRules | None = None):
+                 safety: SafetyConfig, link: LinkQuality, lockstep: bool, session: int = 0,
+                 streams: StreamRules | None = None):
         self.tp, self.state_in, self.mocap_in, self.heightmap_in = tp, state_in, mocap_in, heightmap_in
         self.estimator, self.model, self.wbc, self.supervisor = estimator, model, wbc, supervisor
         self.falls = falls
         self.safety = safety
+        self.link = link
         self.lockstep = lockstep
         self.session = session
         self.streams = streams or StreamRules(0.01)
@@ -166,6 +175,9 @@ class HealthMonitor:
         if state is not None:
             if self._refusals_grew(state):
                 observed |= Fault.FOREIGN_COMMAND  # the robot refused someone's commands
+            if last is not None and last.boot_id != state.boot_id:
+                self.link.reset()  # another robot (a restart): another link
+            self.link.on_state(state.seq, state.utime, state.command_seq, state.skipped_cycles)
             self.last_state = state
             self.state_recv_ns = self.state_in.recv_ns
         observed |= self._take_mocap()
@@ -214,6 +226,7 @@ class HealthMonitor:
         robot_seen = self.last_state is not None and not (observed & Fault.STALE_STATE) \
             and self.estimator.has_pose
 
+        observed |= _LINK_FAULTS[self.link.level]
         if control_failed:
             observed |= Fault.CONTROL_ERROR  # raised in the previous tick
         if self.friction_ratio > self.wbc.config.friction_coefficient \

@@ -59,6 +59,7 @@ class StatusReport:
         st.watchdog_freezes = h.watchdog_freezes
         st.state_age_ms = (-1.0 if h.last_state is None
                            else max(0.0, (now_ns - h.state_recv_ns) / 1e6))
+        st.state_loss, st.command_loss, st.link_rtt_ms = h.link.state_loss, h.link.command_loss, h.link.rtt_ms
         if b.plan_ref is not None:
             ph = w.plan.phase_at(w.t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg

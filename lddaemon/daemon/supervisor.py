@@ -51,6 +51,8 @@ class Fault(enum.IntFlag):
     FRICTION = _S.FRICTION
     ROBOT_SATURATED = _S.ROBOT_SATURATED
     ROBOT_AT_LIMIT = _S.ROBOT_AT_LIMIT
+    LINK_DEGRADED = _S.LINK_DEGRADED
+    LINK_LOST = _S.LINK_LOST
 
 
 LATCHED = Fault.FALL | Fault.ESTOP  # cleared only by an operator RESET
@@ -61,6 +63,10 @@ LOW_POWER = Fault.ROBOT_UNDERVOLTAGE
 # torques of a stand-up the pack's voltage sags below its minimum for a state or two
 # (10 ms measured in simulation, config/sim.yaml battery.r_internal); a dying one stays low.
 LOW_POWER_AFTER_S = 0.5
+# The link is degraded (lddaemon/daemon/link.py): a walk stops at its next stop point and
+# none starts; lost: the robot also sits down and is not stood up. When both clear, a walk
+# they stopped goes on, and a robot they sat down stands up again.
+LINK_FAULTS = Fault.LINK_DEGRADED | Fault.LINK_LOST
 SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
                | Fault.ROBOT_KILLSWITCH)
 
@@ -124,7 +130,11 @@ class Supervisor:
     longer outage stands the robot up again from wherever it is. While the
     robot reports UNDERVOLTAGE (LOW_POWER, for LOW_POWER_AFTER_S without a
     break) a walk stops at the end of its step, the robot sits down and goes
-    limp, and it is not stood up again.
+    limp, and it is not stood up again. A degraded link (LINK_FAULTS) likewise
+    stops a walk at its next stop point and starts none; a lost one sits the robot
+    down; when the link is good again the robot stands up (if the link sat it down)
+    and the walk the link stopped goes on (``resuming_walk`` on that first
+    WALKING tick: the walk in force, not a new one). An operator STOP forgets it.
     """
 
     auto_stand: bool
@@ -136,6 +146,9 @@ class Supervisor:
     mode: Mode = Mode.WAITING
     resume_mode: Mode | None = None  # mode interrupted by a stale state
     low_power_s: float = 0.0  # how long LOW_POWER has been active without a break
+    link_stopped_walk: bool = False  # a walk the link stopped, to go on when it is good again
+    link_sat: bool = False  # the link sat the robot down: held seated, up when it is good again
+    resuming_walk: bool = False  # this WALKING tick goes on with the walk the link stopped
     mode_time: float = 0.0
     faults: Faults = field(default_factory=Faults)
     entered: bool = True  # True on the first tick of a mode
@@ -159,10 +172,15 @@ class Supervisor:
             self.faults.reset()
         self.faults.update(observed)
         self.entered = False
+        self.resuming_walk = False
         self.mode_time += dt
         active = self.faults.active
         self.low_power_s = self.low_power_s + dt if active & LOW_POWER else 0.0
         low_power = self.low_power_s >= LOW_POWER_AFTER_S
+        link_bad = bool(active & LINK_FAULTS)
+        link_lost = bool(active & Fault.LINK_LOST)
+        if req.stop:
+            self.link_stopped_walk = False
 
         if active & SAFE_FAULTS:
             only_stale = not (active & SAFE_FAULTS & ~Fault.STALE_STATE)
@@ -171,6 +189,8 @@ class Supervisor:
                 self._go(Mode.SAFE)
             elif not only_stale:
                 self.resume_mode = None
+            if not only_stale:  # a fall, an e-stop, ...: nothing the link held goes on
+                self.link_sat = self.link_stopped_walk = False
             if self.mode == Mode.WAITING and active & (Fault.ESTOP | Fault.FALL):
                 self._go(Mode.LIMP)
             elif self.mode == Mode.SAFE and self.mode_time >= self.limp_after_s and active & LATCHED:
@@ -186,21 +206,29 @@ class Supervisor:
                 self.resume_mode = None
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.WAITING:
-            if robot_seen and not low_power and (self.auto_stand or req.stand or req.start):
+            if robot_seen and not low_power and not link_lost and (self.auto_stand or req.stand or req.start):
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.LIMP:
             if req.reset and robot_seen:
                 self._go(Mode.WAITING)
-            elif robot_seen and not low_power and (req.stand or req.start):
+            elif robot_seen and not low_power and not link_lost and (req.stand or req.start):
                 self._go(Mode.STANDING_UP)
         elif self.mode == Mode.STANDING_UP:
-            if low_power:
+            if low_power or link_lost:
+                self.link_sat = self.link_sat or (link_lost and not low_power)
                 self._go(Mode.SITTING)
             elif standup_done:
                 self._go(Mode.BALANCING)
         elif self.mode == Mode.BALANCING:
-            if req.stop or low_power:
+            if req.stop or low_power or link_lost:
+                self.link_sat = link_lost and not (req.stop or low_power)
                 self._go(Mode.SITTING)
+            elif link_bad:
+                pass  # no walk starts on a degraded link
+            elif self.link_stopped_walk:
+                self.link_stopped_walk = False
+                self._go(Mode.WALKING)
+                self.resuming_walk = True
             elif req.start or (self.auto_walk and self.mode_time >= self.balance_s):
                 self._go(Mode.WALKING)
                 self.auto_walk = False  # the automatic course runs once
@@ -209,10 +237,25 @@ class Supervisor:
                 self._go(Mode.SITTING if self.sit_after_walk or low_power else Mode.BALANCING)
             elif req.stop or low_power:
                 self._go(Mode.STOPPING)  # finishes the step, then BALANCING sits down
+            elif link_bad:
+                self.link_stopped_walk = True
+                self._go(Mode.STOPPING)  # finishes the step, then stands (or sits: LINK_LOST)
         elif self.mode == Mode.STOPPING:
             if stop_point_reached or walk_done:
+                self.link_stopped_walk = self.link_stopped_walk and not walk_done
                 self._go(Mode.BALANCING)
+                if self.link_stopped_walk and not link_bad:  # the link came back during the step
+                    self.link_stopped_walk = False
+                    self._go(Mode.WALKING)
+                    self.resuming_walk = True
         elif self.mode == Mode.SITTING:
-            if sit_done:
+            self.link_sat = self.link_sat and not low_power
+            if self.link_sat:
+                # Seated, the sit posture held (a limp robot rests on its knees); stands up
+                # when the link is good again.
+                if not link_bad and robot_seen:
+                    self.link_sat = False
+                    self._go(Mode.STANDING_UP)
+            elif sit_done:
                 self._go(Mode.LIMP)
         return self.mode

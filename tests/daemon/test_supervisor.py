@@ -142,3 +142,75 @@ def test_undervoltage_finishes_the_step_sits_and_goes_limp():
     for _ in range(n_low - 1):
         step(sv, low)
     assert step(sv, low, walk_done=True) == Mode.SITTING
+
+
+def test_degraded_link_stops_the_walk_and_it_goes_on_when_the_link_is_good():
+    """issue 17 item 4: LINK_DEGRADED ends a walk at its next stop point (the step in flight
+    is finished) and stands; no walk starts while it lasts; when it clears the walk the link
+    stopped goes on (resuming_walk on that first WALKING tick), and an operator STOP forgets it."""
+    bad = Fault.LINK_DEGRADED
+    sv = make(auto_walk=False, sit_after_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    assert step(sv, bad, req=Requests(start=True)) == Mode.BALANCING  # not on a degraded link
+    assert step(sv, req=Requests(start=True)) == Mode.WALKING and not sv.resuming_walk
+    assert step(sv, bad) == Mode.STOPPING
+    assert all(step(sv, bad) == Mode.STOPPING for _ in range(10))  # the step goes on
+    assert step(sv, bad, stop_point_reached=True) == Mode.BALANCING
+    assert all(step(sv, bad) == Mode.BALANCING for _ in range(100))
+    assert step(sv) == Mode.WALKING and sv.resuming_walk and sv.entered
+    assert step(sv) == Mode.WALKING and not sv.resuming_walk
+    # the link back before the stop point: the walk goes on at it
+    assert step(sv, bad) == Mode.STOPPING
+    assert step(sv, stop_point_reached=True) == Mode.WALKING and sv.resuming_walk
+    # STOP while the link holds the walk: it does not go on
+    step(sv, bad)
+    step(sv, bad, stop_point_reached=True)
+    assert step(sv, bad, req=Requests(stop=True)) == Mode.SITTING
+    sv = make(auto_walk=False, sit_after_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(start=True))
+    step(sv, bad, req=Requests(stop=True))
+    step(sv, bad, stop_point_reached=True)
+    assert all(step(sv) == Mode.BALANCING for _ in range(10))
+
+
+def test_lost_link_sits_down_and_stands_up_again_when_the_link_is_good():
+    """LINK_LOST: the walk stops at its next stop point, the robot sits and stays seated (not
+    limp: a limp robot rests on its knees) while it lasts; when the link is good again it
+    stands up and the walk goes on."""
+    lost = Fault.LINK_LOST
+    sv = make(auto_walk=False, sit_after_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(start=True))
+    assert step(sv, lost) == Mode.STOPPING
+    assert step(sv, lost, stop_point_reached=True) == Mode.BALANCING
+    assert step(sv, lost) == Mode.SITTING
+    assert all(step(sv, lost, sit_done=True) == Mode.SITTING for _ in range(100))
+    assert step(sv, lost, req=Requests(stand=True)) == Mode.SITTING  # refused while the link is lost
+    assert step(sv, Fault.LINK_DEGRADED, sit_done=True) == Mode.SITTING  # not yet good
+    assert step(sv, sit_done=True) == Mode.STANDING_UP
+    assert step(sv, standup_done=True) == Mode.BALANCING
+    assert step(sv) == Mode.WALKING and sv.resuming_walk
+    # lost while standing up: sits down; a robot the link did not sit down stays limp
+    sv = make(auto_walk=False)
+    step(sv)
+    assert step(sv, lost) == Mode.SITTING
+    assert step(sv, lost) == Mode.SITTING
+    assert step(sv) == Mode.STANDING_UP  # good again before it sat: up again at once
+    # a low battery while seated for the link: limp after all
+    assert step(sv, lost) == Mode.SITTING
+    step(sv, lost | Fault.ROBOT_UNDERVOLTAGE, sit_done=True)
+    assert all(step(sv, lost | Fault.ROBOT_UNDERVOLTAGE, sit_done=True) == Mode.SITTING
+               for _ in range(round(LOW_POWER_AFTER_S / DT) - 2))
+    assert step(sv, lost | Fault.ROBOT_UNDERVOLTAGE, sit_done=True) == Mode.LIMP
+    sv = make(auto_walk=False)
+    step(sv)
+    step(sv, standup_done=True)
+    step(sv, req=Requests(stop=True))
+    step(sv, sit_done=True)
+    assert all(step(sv) == Mode.LIMP for _ in range(10))
+    assert step(sv, lost) == Mode.LIMP
+    assert all(step(sv) == Mode.LIMP for _ in range(10))
