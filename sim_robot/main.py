@@ -45,7 +45,7 @@ from .link import LinkQueue
 from .protocol import command_from_msg, heightmap_msg, mocap_msg, state_msg, truth_msg
 from .scenarios import Scenario, load_scenario, scenario_names
 from .sim import SimRobot
-from .sim_config import LinkDirection, SimConfig
+from .sim_config import LinkConfig, LinkDirection, SimConfig
 
 log = logging.getLogger("sim_robot")
 
@@ -81,18 +81,8 @@ class SimRunner:
         # lockstep from the seed, so that a run is reproducible to the byte.
         self.boot_id = random.Random(seed).getrandbits(62) | 1 if clock == "lockstep" else new_id()
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, 1]).spawn(2)]
-        if clock == "lockstep":
-            # The host answers in zero simulated time, so a state's way up and
-            # the command's way down add up on the command's path (docs).
-            up, down = cfg.link.to_host, cfg.link.to_robot
-            down = LinkDirection(
-                latency=up.latency + down.latency, jitter=up.jitter + down.jitter, loss=down.loss
-            )
-            self.down = LinkQueue(down, rngs[0])
-            self.up = LinkQueue(LinkDirection(0.0, 0.0, cfg.link.to_host.loss), rngs[1])
-        else:
-            self.down = LinkQueue(cfg.link.to_robot, rngs[0])
-            self.up = LinkQueue(cfg.link.to_host, rngs[1])
+        down, up = self._link_directions(cfg.link)
+        self.down, self.up = LinkQueue(down, rngs[0]), LinkQueue(up, rngs[1])
         self.transport = transport
         self.cmd_inbox = self.transport.subscribe(
             CH_COMMAND, robot_command_t, on_message=self._on_command
@@ -117,6 +107,23 @@ class SimRunner:
         self._state = robot_state_t()  # reused messages
         self._mocap = mocap_t()
         self._truth = sim_truth_t()
+
+    def _link_directions(self, link: LinkConfig) -> tuple[LinkDirection, LinkDirection]:
+        """The down (command) and up (state) links' settings for ``link`` on this clock."""
+        if self.clock != "lockstep":
+            return link.to_robot, link.to_host
+        # The host answers in zero simulated time, so a state's way up and
+        # the command's way down add up on the command's path (docs).
+        up, down = link.to_host, link.to_robot
+        down = LinkDirection(
+            latency=up.latency + down.latency, jitter=up.jitter + down.jitter, loss=down.loss
+        )
+        return down, LinkDirection(0.0, 0.0, up.loss)
+
+    def set_link(self, link: LinkConfig) -> None:
+        """From now on the radio behaves as ``link`` (packets already in flight keep their
+        delivery times): a link that degrades during a run."""
+        self.down.cfg, self.up.cfg = self._link_directions(link)
 
     # --- inputs -------------------------------------------------------------------
     def _on_command(self, msg: robot_command_t) -> None:

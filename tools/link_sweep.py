@@ -1,17 +1,24 @@
 """Walk in lockstep over a lossy or slow simulated link and tabulate what happened (issue 17 item 4).
 
     .venv/bin/python tools/link_sweep.py              # every condition, LG-F/ID and HG-PD, seeds 0-2
+    .venv/bin/python tools/link_sweep.py --onset 1    # the link changes after 1 s of walking
     .venv/bin/python tools/link_sweep.py --conditions cmd_loss_60 --controllers HG-PD --seeds 0 1 2 3 4
 
 Each condition is a set of config/sim.yaml overrides of the simulated radio (``link.to_robot`` /
-``link.to_host``: latency, jitter, loss; ``run_lockstep_walk(sim_overrides=...)``); every
-controller walks ``--distance`` straight ahead on flat ground for each seed over memq://
-(bit-reproducible for a seed; in lockstep the state's way up and the command's way down add on
-the command's path, sim_robot/main.py). The runs are a campaign (lddaemon.harness.campaign:
-forked, logged to out/link_sweep.jsonl, ``--resume``). Per condition and controller: runs that
-walked the whole course without a fall, runs that fell, runs the daemon stopped safely (no fall,
-the course not finished), the mean distance walked, and whether the daemon flagged the link
-(LINK_DEGRADED / LINK_LOST in any status). Writes out/link_sweep.json and .md and prints the table.
+``link.to_host``: latency, jitter, loss); every controller walks ``--distance`` straight ahead
+on flat ground for each seed over memq:// (bit-reproducible for a seed; in lockstep the
+state's way up and the command's way down add on the command's path, sim_robot/main.py).
+Without ``--onset`` the link is so from the start (stand-up included:
+``run_lockstep_walk(sim_overrides=...)``, the run ends 1 s after the walk ends or at a fall);
+with ``--onset S`` it changes once the robot has walked S seconds and the run goes on for
+``--run`` seconds after that (``lddaemon.harness.experiment.link_change_walk``). The runs are a
+campaign (lddaemon.harness.campaign: forked, logged to OUT.jsonl, ``--resume``). Per condition
+and controller: runs that walked the course (from the start) or were still walking at the end
+(``--onset``) without a fall; runs that fell; runs that ended short without a fall, the daemon
+having stopped the walk ("stopped") or still walking at the time bound ("unfinished"); the mean
+distance walked (after the onset with ``--onset``); the runs in which the daemon flagged the
+link (LINK_DEGRADED / LINK_LOST in any status) and, with ``--onset``, the mean time from the
+onset to the flag and to the end of walking. Writes OUT.json and OUT.md and prints the table.
 """
 
 from __future__ import annotations
@@ -28,7 +35,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
 from walk_report import markdown_table  # noqa: E402
 
 from lddaemon.core.robot import REPO_ROOT  # noqa: E402
+from lddaemon.daemon.supervisor import Mode  # noqa: E402
 from lddaemon.harness import campaign  # noqa: E402
+from lddaemon.harness.experiment import WALKING_MODES  # noqa: E402
 
 # name: config/sim.yaml overrides (both directions' latency is one-way, jitter U(0, jitter) [s]).
 CONDITIONS = {
@@ -46,27 +55,57 @@ DEFAULT_SEEDS = (0, 1, 2)
 # tolerance is 3 cm; the monitor measures from the first WALKING status).
 WALKED_FRACTION = 0.9
 LINK_FAULTS = ("LINK_DEGRADED", "LINK_LOST")
-COLUMNS = ("condition", "controller", "runs", "walked", "fell", "stopped_safely", "mean_distance_m",
-           "link_flagged", "watchdog_freezes")
+WALKING_MODE_NAMES = tuple(Mode(m).name for m in WALKING_MODES)
+COLUMNS = ("condition", "controller", "runs", "walked", "fell", "stopped", "unfinished", "mean_distance_m",
+           "link_flagged", "mean_flag_after_s", "mean_stop_after_s", "watchdog_freezes")
 
 
-def plan_runs(conditions, controllers, seeds, distance_m: float) -> list[campaign.Run]:
+def plan_runs(conditions, controllers, seeds, distance_m: float, onset: tuple[float, float] | None
+              ) -> list[campaign.Run]:
+    """The runs; ``onset``: (onset, run) [s] for a link that changes while walking, as tags."""
+    tags = {} if onset is None else {"onset_s": onset[0], "run_s": onset[1]}
     return [campaign.Run(c, "flat", s, walk={"distance_m": distance_m, "sim_overrides": CONDITIONS[name]},
-                         tags={"condition": name})
+                         tags={"condition": name, **tags})
             for name, c, s in itertools.product(conditions, controllers, seeds)]
 
 
+def walk_then_degrade(spec, url: str) -> dict:
+    """campaign work for a run tagged with ``onset_s``: link_change_walk (memq:// only)."""
+    from lddaemon.harness.experiment import link_change_walk
+
+    walk, tags = spec["walk"], spec["tags"]
+    link = {k.removeprefix("link."): v for k, v in walk["sim_overrides"].items()}
+    try:
+        s = link_change_walk(spec["controller"], link, seed=spec["seed"], onset_s=tags["onset_s"],
+                             run_s=tags["run_s"], distance_m=walk["distance_m"])
+    except Exception as e:  # noqa: BLE001 - a run's failure is a result of the campaign
+        return {"summary": None, "error": f"{type(e).__name__}: {e}"}
+    return {"summary": s, "error": None}
+
+
 def outcome(row: dict) -> str:
-    """How a run ended: "error", "fell", "walked" (the course, no fall) or "stopped" (safely short)."""
+    """How a run ended: "error", "fell", "walked" (the course, or still walking at the end of a
+    run with an onset; no fall), "stopped" (the daemon ended the walk short, no fall) or
+    "unfinished" (still walking, short of the course, at the time bound)."""
     if row.get("error"):
         return "error"
     if row.get("falls"):
         return "fell"
-    return "walked" if row["distance_m"] >= WALKED_FRACTION * row["walk"]["distance_m"] else "stopped"
+    if "walking_at_end" in row:
+        return "walked" if row["walking_at_end"] else "stopped"
+    if row["distance_m"] >= WALKED_FRACTION * row["walk"]["distance_m"]:
+        return "walked"
+    return "unfinished" if row.get("final_mode") in WALKING_MODE_NAMES else "stopped"
+
 
 
 def link_flagged(row: dict) -> bool:
     return any(f in str(row.get("faults_seen", "")).split(",") for f in LINK_FAULTS)
+
+
+def _mean(values) -> float | None:
+    values = [v for v in values if v is not None]
+    return round(statistics.fmean(values), 3) if values else None
 
 
 def summarise(rows: list[dict]) -> list[dict]:
@@ -77,11 +116,13 @@ def summarise(rows: list[dict]) -> list[dict]:
     for (cond, ctl), rs in groups.items():
         ends = [outcome(r) for r in rs]
         ok = [r for r in rs if "error" not in r]
-        distance = round(statistics.fmean(r["distance_m"] for r in ok), 3) if ok else None
         out.append({"condition": cond, "controller": ctl, "runs": len(rs), "walked": ends.count("walked"),
-                    "fell": ends.count("fell"), "stopped_safely": ends.count("stopped"),
-                    "mean_distance_m": distance,
+                    "fell": ends.count("fell"), "stopped": ends.count("stopped"),
+                    "unfinished": ends.count("unfinished"),
+                    "mean_distance_m": _mean(r.get("distance_after_onset_m", r["distance_m"]) for r in ok),
                     "link_flagged": sum(link_flagged(r) for r in ok),
+                    "mean_flag_after_s": _mean(r.get("link_fault_after_s") for r in ok),
+                    "mean_stop_after_s": _mean(r.get("stopped_walking_after_s") for r in ok),
                     "watchdog_freezes": sum(r.get("watchdog_freezes", 0) for r in ok)})
     return out
 
@@ -91,15 +132,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--conditions", nargs="+", choices=sorted(CONDITIONS), default=list(CONDITIONS))
     p.add_argument("--controllers", nargs="+", default=list(DEFAULT_CONTROLLERS))
     p.add_argument("--seeds", nargs="+", type=int, default=list(DEFAULT_SEEDS))
-    p.add_argument("--distance", type=float, default=1.0, help="course straight ahead [m]")
+    p.add_argument("--distance", type=float, default=None,
+                   help="course straight ahead [m] (default 1, with --onset 2)")
+    p.add_argument("--onset", type=float, default=None, metavar="S",
+                   help="the link changes after S seconds of walking (default: from the start)")
+    p.add_argument("--run", type=float, default=6.0, metavar="S", help="with --onset: seconds after it")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "link_sweep")
     campaign.add_arguments(p, jobs_default=1)
     args = p.parse_args(argv)
-    runs = plan_runs(args.conditions, args.controllers, args.seeds, args.distance)
+    distance = args.distance or (1.0 if args.onset is None else 2.0)
+    onset = None if args.onset is None else (args.onset, args.run)
+    runs = plan_runs(args.conditions, args.controllers, args.seeds, distance, onset)
     args.out.parent.mkdir(parents=True, exist_ok=True)
+    if onset is not None:
+        campaign.prepare()  # the imports, once before the forks (run_campaign does it for its own work)
     res = campaign.run_campaign(runs, args.out.with_suffix(".jsonl"),
                                 judge=lambda rec: (outcome(campaign.flat_row(rec)) != "fell", ""),
-                                **campaign.options(args))
+                                work=None if onset is None else walk_then_degrade, **campaign.options(args))
     rows = res.rows()
     table = markdown_table(summarise(rows), COLUMNS)
     args.out.with_suffix(".json").write_text(json.dumps(rows, indent=1))

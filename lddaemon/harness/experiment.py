@@ -48,6 +48,7 @@ from lddaemon.telemetry.footholds import TouchdownJudge
 WALKING_MODES = (ldlcm.daemon_status_t.WALKING, ldlcm.daemon_status_t.STOPPING)
 WALK_OVER_MODES = (ldlcm.daemon_status_t.BALANCING, ldlcm.daemon_status_t.SITTING,
                    ldlcm.daemon_status_t.LIMP, ldlcm.daemon_status_t.STANDING_UP)
+LINK_FAULTS = ldlcm.daemon_status_t.LINK_DEGRADED | ldlcm.daemon_status_t.LINK_LOST
 
 @dataclass
 class WalkMonitor:
@@ -116,8 +117,10 @@ class WalkMonitor:
         if walking and self.walk_t0 is None and self.truth is not None:
             self.walk_t0, self.walk_x0 = self.t, self.truth.qpos[0]
         # The walk is over when the daemon is done with it; SAFE alone is not the end
-        # (a short stall resumes the walk where it was).
-        if s.mode in WALK_OVER_MODES and self.walk_t0 is not None and self.walk_t1 is None:
+        # (a short stall resumes the walk where it was), nor is a walk held for the link
+        # (LINK_DEGRADED / LINK_LOST: it goes on when the link is good again).
+        if s.mode in WALK_OVER_MODES and not s.faults & LINK_FAULTS and self.walk_t0 is not None \
+                and self.walk_t1 is None:
             self.walk_t1 = self.t
             self.walked = True
         self.faults_seen |= s.faults
@@ -365,3 +368,61 @@ def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: fl
     finally:
         tp.close()
     return pair.daemon, monitor
+
+
+def link_change_walk(controller: str, link_overrides: dict, seed: int = 0, onset_s: float = 1.0,
+                     run_s: float = 6.0, distance_m: float = 2.0, speed_mps: float = 0.08) -> dict:
+    """A walk on flat ground whose radio changes while it walks, in lockstep over memq://.
+
+    The robot stands up and walks ``distance_m`` straight ahead (the automatic walk); once it
+    has walked ``onset_s`` [s], the simulated link becomes config/sim.yaml's with
+    ``link_overrides`` (keys under ``link``, e.g. ``{"to_robot.loss": 0.6}``:
+    :meth:`sim_robot.main.SimRunner.set_link`); the run ends ``run_s`` [s] later, or at a fall.
+    Returns :meth:`WalkMonitor.summary` (the run is not ended by the walk stopping) and, from
+    the onset on: ``distance_after_onset_m`` (truth trunk x), ``link_fault_after_s`` (first
+    status with LINK_DEGRADED or LINK_LOST; None if none), ``stopped_walking_after_s`` (first
+    status in neither WALKING nor STOPPING; None if none), ``modes_after_onset`` (every mode
+    shown, in order of first appearance) and ``walking_at_end``; all times simulated.
+    """
+    from lddaemon.core import config as configlib
+    from lddaemon.daemon.config import load_configs
+    from lddaemon.harness.lockstep import LockstepPair
+    from sim_robot.sim_config import SimConfig
+
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
+                                   "behaviour.walk_distance_m": distance_m, "behaviour.speed_mps": speed_mps})
+    link = configlib.load(SimConfig, "sim", {f"link.{k}": v for k, v in link_overrides.items()}).link
+    tp = transport.Transport("memq://")
+    monitor = WalkMonitor(tp)
+    pair = LockstepPair(tp, cfgs, "flat", seed=seed)
+    onset_t = onset_x = None
+    link_fault_t = stopped_t = None
+    modes: list[str] = []
+    try:
+        while pair.runner.sim.t < walk_time_bound(distance_m, speed_mps, None, None) and not monitor.falls:
+            pair.period()
+            if onset_t is None:
+                if monitor.walk_t0 is not None and monitor.t - monitor.walk_t0 >= onset_s:
+                    pair.runner.set_link(link)
+                    onset_t, onset_x = monitor.t, monitor.truth.qpos[0]
+                continue
+            s = monitor.status
+            if s.mode_name not in modes:
+                modes.append(s.mode_name)
+            if link_fault_t is None and s.faults & LINK_FAULTS:
+                link_fault_t = monitor.t
+            if stopped_t is None and s.mode not in WALKING_MODES:
+                stopped_t = monitor.t
+            if monitor.t - onset_t >= run_s:
+                break
+        pair.finish()
+    finally:
+        tp.close()
+    out = monitor.summary(controller)
+    if onset_t is None:
+        raise RuntimeError(f"{controller} seed {seed}: the walk never went on for {onset_s} s")
+    out.update(distance_after_onset_m=round(float(monitor.truth.qpos[0] - onset_x), 4),
+               link_fault_after_s=None if link_fault_t is None else round(link_fault_t - onset_t, 3),
+               stopped_walking_after_s=None if stopped_t is None else round(stopped_t - onset_t, 3),
+               modes_after_onset=modes, walking_at_end=monitor.status.mode in WALKING_MODES)
+    return out
