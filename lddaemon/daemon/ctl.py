@@ -169,6 +169,8 @@ def format_status(s: ldlcm.daemon_status_t) -> str:
         f"misses {s.deadline_misses}  skipped {s.skipped_ticks}",
         f"  inputs      state age {s.state_age_ms:.1f} ms  rejected {s.rejected_messages}  "
         f"robot freezes {s.watchdog_freezes}",
+        f"  link        state loss {s.state_loss:.2f}  command loss {s.command_loss:.2f}  "
+        f"round trip {s.link_rtt_ms:.0f} ms",
         f"  planner     phase {s.phase or '-'}{leg} {s.step_progress:.2f}  "
         f"speed {s.speed:.3f} m/s  distance {s.distance:.3f} m  replan {s.replan_ms:.2f} ms",
         f"  goal        {GOAL_NAMES.get(s.goal_state, '?')}  ({s.goal[0]:.3f}, {s.goal[1]:.3f}) m "

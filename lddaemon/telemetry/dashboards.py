@@ -15,7 +15,8 @@ Pure layout: this module only builds ``rerun.blueprint`` objects (no I/O).
   the foot force sensor, measured against the force the daemon asked for.
 * ``timing``: the daemon's compute time, wake-up lateness, tick period,
   robot state age, deadline misses / skipped ticks / watchdog freezes,
-  dropped messages, and the message rate per channel seen by the recorder.
+  dropped messages, the link's state and command loss and round trip, and the
+  message rate per channel seen by the recorder.
 
 The entity paths are defined here, next to the views that read them;
 :mod:`lddaemon.telemetry.recorder` writes them (docs/telemetry.md has the table with
@@ -153,6 +154,9 @@ def timing() -> rrb.Container:
               daemon_path("skipped_ticks"), daemon_path("watchdog_freezes")),
         _plot("Dropped messages: daemon, recorder (cumulative)", daemon_path("rejected_messages"),
               LCM_REJECTED),
+        _plot("Link: state loss, command loss [1] (running means)", daemon_path("state_loss"),
+              daemon_path("command_loss")),
+        _plot("Link round trip [ms]", daemon_path("link_rtt_ms")),
         rrb.TimeSeriesView(name="Messages received by the recorder [Hz]", origin=LCM_RATES),
         grid_columns=2, name="Timing",
     )

@@ -53,7 +53,8 @@ CLOSE_TIMEOUT_S = 2.0  # [s] wait for the sinks at close: a viewer that went awa
 # daemon_status_t scalar fields recorded as daemon/<field>; for the second set -1 means "none yet".
 DAEMON_SCALARS = ("compute_ms", "compute_p99_ms", "lateness_ms", "period_ms", "state_age_ms",
                   "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes",
-                  "distance", "speed", "foothold_error", "friction_ratio")
+                  "distance", "speed", "foothold_error", "friction_ratio", "state_loss", "command_loss",
+                  "link_rtt_ms")
 NONE_IF_NEGATIVE = frozenset({"state_age_ms", "foothold_error"})
 # Feet around the support polygon (API leg order is FL, FR, HL, HR: not a cycle).
 SUPPORT_ORDER = (robot.FL, robot.FR, robot.HR, robot.HL)
