@@ -19,12 +19,15 @@ safety:
 # state loss (gaps in the state's seq), command loss (the robot's skipped_cycles: periods
 # without a command) and the round trip (state sample -> the command it asked for applied).
 # DEGRADED: the walk stops at its next stop point and stands; LOST: the robot sits down.
-# Measured in lockstep on flat ground (docs/faults.md, "Loss and latency"): 20 % loss walks,
-# 60 % command loss falls within seconds if it walks on. The running mean over 0.5 s
-# reaches 0.35 within 0.35 s at 60 % loss; at 20 % it strays by about +-0.04 (one sigma).
+# Measured in lockstep on flat ground (docs/faults.md, "Loss and latency"): 20 % loss walks
+# on, 60 % command or state loss fell in 6 of 12 walks before this existed. Over 0.75 s the
+# running mean of 20 % loss strays by 0.032 (one sigma; its largest in 2000 s of the link
+# model of tests/daemon/test_link.py, seed 5: 0.34; over 0.5 s it reached 0.35 in one of six
+# 20 s lockstep walks, and a 0.35 threshold stopped that walk for 1.4 s); that of
+# 60 % loss reaches 0.4 after 0.75 s ln 3 = 0.8 s on average, 0.5 after 1.3 s.
 link:
-  window_s: 0.5                # [s] time constant of the running means (robot time)
-  degraded_loss: 0.35          # [1] state or command loss above this -> LINK_DEGRADED
+  window_s: 0.75               # [s] time constant of the running means (robot time)
+  degraded_loss: 0.4           # [1] state or command loss above this -> LINK_DEGRADED
   lost_loss: 0.5               # [1] above this -> LINK_LOST (sit down)
   clear_loss: 0.25             # [1] both below this (and the round trip below clear_rtt_ms) ...
   recover_s: 1.0               # [s] ... for this long: good again (the walk goes on)

@@ -16,15 +16,15 @@ import pytest
 
 from lddaemon.harness.experiment import link_change_walk
 
-RUN_S = 4.0  # [s] of simulated time after the onset: the 60 % runs are seated within ~2.5 s
-# [m] walked in RUN_S at 20 % loss: the plan's 0.08 m/s gives 0.32 m; half of it is "goes on"
-# (measured 0.35-0.45 m over 6 s with LG-F/ID seed 0, tools/link_sweep.py --onset 1).
-MIN_DISTANCE_M = 0.16
+RUN_S = 5.0  # [s] of simulated time after the onset: the 60 % runs are sitting within ~2 s
+# [m] walked in RUN_S at 20 % loss: the plan's 0.08 m/s gives 0.4 m; half of it is "goes on"
+# (measured 0.40-0.53 m over 6 s, tools/link_sweep.py --onset 1).
+MIN_DISTANCE_M = 0.2
 # [s] from the onset to the flag and to the end of walking at 60 %: the running loss reaches
-# link.degraded_loss in ~0.45 s on average, then the step in flight is finished (measured
-# 0.4-0.5 s and 0.6-0.8 s); generous bounds, as the flag's time depends on the draw.
-MAX_FLAG_S = 1.5
-MAX_STOP_S = 3.0
+# link.degraded_loss in ~0.8 s on average, then the step in flight is finished; generous
+# bounds, as the flag's time depends on the draw (docs/faults.md, "Loss and latency").
+MAX_FLAG_S = 2.0
+MAX_STOP_S = 3.5
 
 WALK_ON = {
     "command loss 20 %": {"to_robot.loss": 0.2},

@@ -12,8 +12,8 @@ from lddaemon.daemon.link import LinkLevel, LinkQuality
 PERIOD_S = 0.01
 CFG = configlib.load(DaemonConfig, "daemon").link
 # The running mean over window_s of Bernoulli(p) periods has a standard deviation of about
-# sqrt(p (1 - p) period / (2 window)) (0.04 at p = 0.2 over 0.5 s); its mean over 20 s of
-# such periods is within 0.03 of p for these seeds (4 sigma of the mean of ~20 windows).
+# sqrt(p (1 - p) period / (2 window)) (0.033 at p = 0.2 over 0.75 s); its mean over 20 s of
+# such periods is within 0.03 of p for these seeds (about 4 sigma of the mean of ~13 windows).
 MEAN_TOL = 0.03
 
 
@@ -57,19 +57,19 @@ def test_loss_rates_follow_the_link(seed, state_loss, command_loss):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_twenty_percent_stays_good_sixty_percent_is_degraded_within_a_second(seed):
-    """From a good link: the running mean of 60 % loss reaches degraded_loss (0.35) after
-    window_s ln(0.6 / 0.25) = 0.44 s and lost_loss (0.5) after window_s ln 6 = 0.9 s on
-    average; the bounds here (1 s, 2 s) leave room for the randomness of the loss."""
+def test_twenty_percent_stays_good_sixty_percent_is_degraded_within_two_seconds(seed):
+    """From a good link: the running mean of 60 % loss reaches degraded_loss (0.4) after
+    window_s ln 3 = 0.8 s and lost_loss (0.5) after window_s ln 6 = 1.3 s on average; the
+    bounds here (2 s, 3 s) leave room for the randomness of the loss."""
     rng = np.random.default_rng(seed)
     for state_loss, command_loss in ((0.2, 0.0), (0.0, 0.2)):
         _, _, levels = walk_link(LinkQuality(CFG, PERIOD_S), 60.0, state_loss, command_loss, rng)
         assert set(levels) == {LinkLevel.GOOD}
     for state_loss, command_loss in ((0.6, 0.0), (0.0, 0.6)):
         q = LinkQuality(CFG, PERIOD_S)
-        _, _, levels = walk_link(q, 1.0, state_loss, command_loss, rng)
+        _, _, levels = walk_link(q, 2.0, state_loss, command_loss, rng)
         assert levels[-1] >= LinkLevel.DEGRADED
-        _, _, levels = walk_link(q, 1.0, state_loss, command_loss, rng, seq0=100)
+        _, _, levels = walk_link(q, 1.0, state_loss, command_loss, rng, seq0=200)
         assert levels[-1] == LinkLevel.LOST
 
 
@@ -84,9 +84,9 @@ def test_round_trip_and_recovery():
     _, _, levels = walk_link(q, 2.0, 0.0, 0.0, rng, delay_periods=11)
     assert q.rtt_ms == pytest.approx(110.0, abs=1e-9) and levels[-1] == LinkLevel.DEGRADED
     q = LinkQuality(CFG, PERIOD_S)
-    walk_link(q, 2.0, 0.0, 0.6, rng)
+    walk_link(q, 3.0, 0.0, 0.6, rng)
     assert q.level == LinkLevel.LOST
-    _, c, levels = walk_link(q, 5.0, 0.0, 0.0, rng, seq0=200)
+    _, c, levels = walk_link(q, 5.0, 0.0, 0.0, rng, seq0=300)
     first_clear = next(i for i, x in enumerate(c) if x < CFG.clear_loss)
     first_good = levels.index(LinkLevel.GOOD)
     assert first_good - first_clear == round(CFG.recover_s / PERIOD_S) - 1
