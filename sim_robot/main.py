@@ -98,6 +98,7 @@ class SimRunner:
         self._terrain_msg = heightmap_msg(*self.sim.heightmap(perceived_only=False), 0, 0)
         self.state_seq = self.mocap_seq = self.truth_seq = self.heightmap_seq = 0
         self.skipped_cycles = 0
+        self.commands_received = 0  # delivered by the down link (robot_state_t.commands_received)
         self._commands_this_period = 0
         self._any_command = False
         self._new_command = False
@@ -150,6 +151,7 @@ class SimRunner:
         sim = self.sim
         for cmd in self.down.due(sim.t):
             sim.receive(cmd)
+            self.commands_received += 1
             self._commands_this_period += 1
             self._any_command = True
         try:
@@ -209,6 +211,7 @@ class SimRunner:
             self.cfg.cpu_temperature,
             self._state,
             self.boot_id,
+            self.commands_received,
         )
         self.state_seq += 1
         return msg

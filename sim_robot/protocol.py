@@ -72,12 +72,14 @@ def state_msg(
     cpu_temperature: float,
     out: robot_state_t | None = None,
     boot_id: int = 0,
+    commands_received: int = 0,
 ) -> robot_state_t:
     """robot_state_t of the robot now (sensor sample of the latest tick).
 
     ``status_extra`` adds flags the runner owns (none today; KILLSWITCH would be one).
     ``out``: a message to fill (reused by the runner: it encodes at once), else a new one.
-    ``boot_id``: this robot's (the runner's, chosen at its start).
+    ``boot_id``: this robot's (the runner's, chosen at its start); ``commands_received``:
+    the commands the link has delivered since start (the runner counts them).
     """
     servo = sim.servo
     m = robot_state_t() if out is None else out
@@ -100,6 +102,7 @@ def state_msg(
     m.status = status
     m.joint_flags = servo.joint_flags(sim.q_meas)
     m.skipped_cycles = skipped_cycles
+    m.commands_received = commands_received
     m.late_packets = servo.late_packets
     m.foreign_commands = servo.foreign_commands
     m.seq_jumps = servo.seq_jumps

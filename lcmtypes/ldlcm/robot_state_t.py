@@ -19,11 +19,11 @@ class robot_state_t(object):
     finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "command_seq", "command_utime", "boot_id", "session", "status", "joint_flags", "skipped_cycles", "late_packets", "foreign_commands", "seq_jumps", "queued_packets", "battery_voltage", "battery_current", "cpu_temperature", "imu_quat", "imu_gyro", "imu_acc", "q", "qd", "tau", "q_d", "qd_d", "ff_d", "foot_force", "proximity"]
+    __slots__ = ["utime", "seq", "command_seq", "command_utime", "boot_id", "session", "status", "joint_flags", "skipped_cycles", "commands_received", "late_packets", "foreign_commands", "seq_jumps", "queued_packets", "battery_voltage", "battery_current", "cpu_temperature", "imu_quat", "imu_gyro", "imu_acc", "q", "qd", "tau", "q_d", "qd_d", "ff_d", "foot_force", "proximity"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int32_t", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int32_t", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, [12], None, None, None, None, None, None, None, None, [4], [3], [3], [12], [12], [12], [12], [12], [12], [4, 3], None]
+    __dimensions__ = [None, None, None, None, None, None, None, [12], None, None, None, None, None, None, None, None, None, [4], [3], [3], [12], [12], [12], [12], [12], [12], [4, 3], None]
 
     CALIBRATED = 1
     """ Joint encoders calibrated. """
@@ -99,6 +99,14 @@ class robot_state_t(object):
         self.skipped_cycles = 0
         """
         Host control cycles with no command received (cumulative since start).
+        LCM Type: int32_t
+        """
+
+        self.commands_received = 0
+        """
+        Commands received from the link (cumulative since start; each one decoded,
+        whether then applied, late or refused). Against the host periods it gives the
+        command loss, whatever the phase of the host's ticks (lddaemon/daemon/link.py).
         LCM Type: int32_t
         """
 
@@ -228,7 +236,7 @@ class robot_state_t(object):
     def _encode_one(self, buf):
         buf.write(struct.pack(">qqqqqqi", self.utime, self.seq, self.command_seq, self.command_utime, self.boot_id, self.session, self.status))
         buf.write(struct.pack('>12b', *self.joint_flags[:12]))
-        buf.write(struct.pack(">iiiiiddd", self.skipped_cycles, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature))
+        buf.write(struct.pack(">iiiiiiddd", self.skipped_cycles, self.commands_received, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature))
         buf.write(struct.pack('>4d', *self.imu_quat[:4]))
         buf.write(struct.pack('>3d', *self.imu_gyro[:3]))
         buf.write(struct.pack('>3d', *self.imu_acc[:3]))
@@ -257,7 +265,7 @@ class robot_state_t(object):
         self = robot_state_t()
         self.utime, self.seq, self.command_seq, self.command_utime, self.boot_id, self.session, self.status = struct.unpack(">qqqqqqi", buf.read(52))
         self.joint_flags = struct.unpack('>12b', buf.read(12))
-        self.skipped_cycles, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature = struct.unpack(">iiiiiddd", buf.read(44))
+        self.skipped_cycles, self.commands_received, self.late_packets, self.foreign_commands, self.seq_jumps, self.queued_packets, self.battery_voltage, self.battery_current, self.cpu_temperature = struct.unpack(">iiiiiiddd", buf.read(48))
         self.imu_quat = struct.unpack('>4d', buf.read(32))
         self.imu_gyro = struct.unpack('>3d', buf.read(24))
         self.imu_acc = struct.unpack('>3d', buf.read(24))
@@ -276,7 +284,7 @@ class robot_state_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if robot_state_t in parents: return 0
-        tmphash = (0x464a0a31fe312ae5) & 0xffffffffffffffff
+        tmphash = (0xd151d5766a047bdc) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -181,7 +181,7 @@ def validate_robot_state(msg: robot_state_t) -> str | None:
           and max(map(abs, ff[0] + ff[1] + ff[2] + ff[3])) <= FOOT_FORCE_MAX
           and VOLTAGE_RANGE[0] <= msg.battery_voltage <= VOLTAGE_RANGE[1]
           and TEMPERATURE_RANGE[0] <= msg.cpu_temperature <= TEMPERATURE_RANGE[1]
-          and min(msg.skipped_cycles, msg.late_packets, msg.queued_packets) >= 0
+          and min(msg.skipped_cycles, msg.commands_received, msg.late_packets, msg.queued_packets) >= 0
           and not any(f & ~JOINT_FLAG_BITS for f in msg.joint_flags)
           and all(map(_between, _Q_LO, msg.q, _Q_HI)))
     if ok:
@@ -208,6 +208,7 @@ def robot_state_reason(msg: robot_state_t) -> str | None:
         _range_error("battery_voltage", msg.battery_voltage, *VOLTAGE_RANGE),
         _range_error("cpu_temperature", msg.cpu_temperature, *TEMPERATURE_RANGE),
         _range_error("skipped_cycles", msg.skipped_cycles, 0, math.inf),
+        _range_error("commands_received", msg.commands_received, 0, math.inf),
         _range_error("late_packets", msg.late_packets, 0, math.inf),
         _range_error("queued_packets", msg.queued_packets, 0, math.inf),
     )

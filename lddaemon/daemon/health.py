@@ -177,7 +177,8 @@ class HealthMonitor:
                 observed |= Fault.FOREIGN_COMMAND  # the robot refused someone's commands
             if last is not None and last.boot_id != state.boot_id:
                 self.link.reset()  # another robot (a restart): another link
-            self.link.on_state(state.seq, state.utime, state.command_seq, state.skipped_cycles)
+            self.link.on_state(state.seq, state.utime, state.command_seq, state.commands_received,
+                               self.state_in.count)
             self.last_state = state
             self.state_recv_ns = self.state_in.recv_ns
         observed |= self._take_mocap()

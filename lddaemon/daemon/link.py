@@ -1,24 +1,27 @@
 """The link's quality as the daemon sees it: state loss, command loss, round trip (pure, no I/O).
 
 A :class:`LinkQuality` is fed every robot state the daemon takes (its ``seq``, robot-clock
-``utime``, the echoed ``command_seq`` and the robot's ``skipped_cycles``) and every command it
-sends (its ``seq`` and the robot-clock ``utime`` of the state it answered). From them, in
-robot time, so that lockstep and real time measure alike:
+``utime``, the echoed ``command_seq``, the robot's ``commands_received`` counter, and how many
+states the daemon's transport has received so far) and every command it sends (its ``seq``
+and the robot-clock ``utime`` of the state it answered). From them, in robot time, so that
+lockstep and real time measure alike:
 
-* ``state_loss`` [1]: the part of the robot's periods whose state never reached the daemon
-  (gaps in the state's sequence numbers: one state per host period);
-* ``command_loss`` [1]: the part of the periods in which the robot received no command (its
-  ``skipped_cycles`` counter: lost on the way, late, or never sent because the state that
-  would have asked for it was lost);
+* ``state_loss`` [1]: the part of the robot's states (one per host period: gaps in ``seq``)
+  that never reached the daemon (counted as received by the transport, taken or not: in real
+  time two states can arrive between two ticks, and the older is never taken);
+* ``command_loss`` [1]: one less the commands the robot received per period (its
+  ``commands_received``): lost on the way, or never sent because the state that would have
+  asked for it was lost (lockstep), or because the host ticked slower than the robot;
+  counted, not per period, so that a command arriving in the next period is not a loss;
 * ``rtt_ms`` [ms]: round trip from the robot's sample of a state to its first state showing
   the command computed from it applied (echoed ``command_seq``), so it includes the host's
   wait for its tick and the robot's for its next sample: one host period at best.
 
-Each is a running mean over the last ``window_s`` of robot time (exponential: every period
-of a gap counts at the gap's mean). :attr:`level` turns them into GOOD, DEGRADED (a rate
-above ``degraded_loss`` or the round trip above ``degraded_rtt_ms``) and LOST (a rate above
-``lost_loss``), at once when the link gets worse, and back to GOOD only after every measure
-has been below its ``clear_*`` value for ``recover_s`` of robot time.
+The rates are running means over the last ``window_s`` of robot time (exponential, per
+period; the received counts of a gap spread over its periods). :attr:`level` turns them into
+GOOD, DEGRADED (a loss above ``degraded_loss`` or the round trip above ``degraded_rtt_ms``)
+and LOST (a loss above ``lost_loss``), at once when the link gets worse, and back to GOOD
+only after every measure has been below its ``clear_*`` value for ``recover_s`` of robot time.
 """
 
 from __future__ import annotations
@@ -83,13 +86,21 @@ class LinkQuality:
 
     def reset(self) -> None:
         """Forget the link (a new robot: another boot id)."""
-        self.state_loss = 0.0
-        self.command_loss = 0.0
+        self._state_rate = 1.0  # states received per period, running mean
+        self._command_rate = 1.0  # commands the robot received per period, running mean
         self.rtt_ms = 0.0
         self.level = LinkLevel.GOOD
         self._good_s = 0.0
-        self._last: tuple[int, int, int] | None = None  # seq, command_seq, skipped_cycles
+        self._last: tuple[int, int, int, int] | None = None  # seq, command_seq, both counts
         self._rtt_seen = False
+
+    @property
+    def state_loss(self) -> float:
+        return min(max(1.0 - self._state_rate, 0.0), 1.0)
+
+    @property
+    def command_loss(self) -> float:
+        return min(max(1.0 - self._command_rate, 0.0), 1.0)
 
     def on_command(self, seq: int, state_utime: int) -> None:
         """A command ``seq`` was sent, computed from the state sampled at ``state_utime``
@@ -97,21 +108,25 @@ class LinkQuality:
         i = seq % COMMAND_HISTORY
         self._sent_seq[i], self._sent_state_utime[i] = seq, state_utime
 
-    def on_state(self, seq: int, utime: int, command_seq: int, skipped_cycles: int) -> LinkLevel:
+    def on_state(self, seq: int, utime: int, command_seq: int, commands_received: int,
+                 states_received: int) -> LinkLevel:
         """A robot state taken: ``seq``, ``utime`` [us, robot clock], the last command it
-        applied (``command_seq``) and its ``skipped_cycles`` counter. Returns the level."""
+        applied (``command_seq``), its ``commands_received`` counter, and the states this
+        daemon has received so far (``states_received``, this one included). Returns the level."""
+        now = (seq, command_seq, commands_received, states_received)
         if self._last is None:
-            self._last = (seq, command_seq, skipped_cycles)
+            self._last = now
             return self.level
-        last_seq, last_command, last_skipped = self._last
-        self._last = (seq, command_seq, skipped_cycles)
+        last_seq, last_command, last_commands, last_states = self._last
+        self._last = now
         periods = seq - last_seq
         if periods < 1:
             return self.level  # not newer (the stream rules drop those before us)
         keep = self._decay ** periods
-        self.state_loss = keep * self.state_loss + (1.0 - keep) * (periods - 1) / periods
-        skipped = min(max(skipped_cycles - last_skipped, 0), periods)
-        self.command_loss = keep * self.command_loss + (1.0 - keep) * skipped / periods
+        states = min(max(states_received - last_states, 0), periods)
+        self._state_rate = keep * self._state_rate + (1.0 - keep) * states / periods
+        commands = max(commands_received - last_commands, 0)
+        self._command_rate = keep * self._command_rate + (1.0 - keep) * commands / periods
         if command_seq != last_command and command_seq >= 0:
             i = command_seq % COMMAND_HISTORY
             if self._sent_seq[i] == command_seq and self._sent_state_utime[i] >= 0:

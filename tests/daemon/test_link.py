@@ -21,20 +21,20 @@ def walk_link(q: LinkQuality, seconds: float, state_loss: float, command_loss: f
               delay_periods: int = 1, seq0: int = 0) -> tuple[list[float], list[float], list[LinkLevel]]:
     """``seconds`` of a robot over a lossy link, from state ``seq0``: each period the robot
     samples a state (lost with ``state_loss``); the daemon answers each state it gets with a
-    command (lost with ``command_loss``) that the robot applies ``delay_periods`` later; the
-    robot counts a period in which no command arrived in ``skipped_cycles``. Returns the state
-    loss, command loss and level after each state taken."""
+    command (lost with ``command_loss``) that reaches the robot ``delay_periods`` later, which
+    counts it in ``commands_received`` and applies it. Returns the state loss, command loss
+    and level after each state taken."""
     in_flight: dict[int, int] = {}  # period of arrival -> command seq
-    command_seq, skipped, cmd = -1, 0, 0
+    command_seq, commands, states, cmd = -1, 0, 0, 0
     s_loss, c_loss, levels = [], [], []
     for k in range(seq0, seq0 + round(seconds / PERIOD_S)):
         if k in in_flight:
             command_seq = in_flight.pop(k)
-        elif command_seq >= 0:
-            skipped += 1
+            commands += 1
         if rng.random() < state_loss:
             continue
-        levels.append(q.on_state(k, k * 10_000, command_seq, skipped))
+        states += 1
+        levels.append(q.on_state(k, k * 10_000, command_seq, commands, states))
         s_loss.append(q.state_loss)
         c_loss.append(q.command_loss)
         cmd += 1
@@ -42,6 +42,17 @@ def walk_link(q: LinkQuality, seconds: float, state_loss: float, command_loss: f
         if rng.random() >= command_loss:
             in_flight[k + delay_periods] = cmd
     return s_loss, c_loss, levels
+
+
+def test_bunched_arrivals_are_no_loss():
+    """Real time: the host ticks at the robot's rate but at its own phase, so a period may see
+    two commands and the next none, and a tick may find two states and take the newer. Counted
+    over the window that is no loss (per period it would read as 50 %)."""
+    q = LinkQuality(CFG, PERIOD_S)
+    for k in range(0, 1000, 2):  # every other state taken, both received; two commands per two periods
+        q.on_state(k, k * 10_000, k - 1, commands_received=k, states_received=k + 1)
+    assert q.state_loss == pytest.approx(0.0, abs=1e-9) and q.command_loss == pytest.approx(0.0, abs=1e-9)
+    assert q.level == LinkLevel.GOOD
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
