@@ -29,7 +29,13 @@ link:
   window_s: 0.75               # [s] time constant of the running means (robot time)
   degraded_loss: 0.4           # [1] state or command loss above this -> LINK_DEGRADED
   lost_loss: 0.5               # [1] above this -> LINK_LOST (sit down)
-  clear_loss: 0.25             # [1] both below this (and the round trip below clear_rtt_ms) ...
+  clear_loss: 0.25             # [1] both below this (and frozen and the round trip below theirs) ...
+  # [1] part of the time the robot is FROZEN (its watchdog): commands that come in bursts or
+  # late freeze a walking robot although few are lost (real time, a relay starved under load:
+  # 9 freezes in 8 s, 5 of them within 1.2 s, then a fall, campaign row 3d); 20 % command
+  # loss freezes it 1-3 times in 8 s (2e), each for 3-5 periods.
+  degraded_frozen: 0.15
+  clear_frozen: 0.05
   recover_s: 1.0               # [s] ... for this long: good again (the walk goes on)
   degraded_rtt_ms: 100.0       # [ms] round trip above this -> LINK_DEGRADED (20 ms each way: ~50)
   clear_rtt_ms: 80.0           # [ms]

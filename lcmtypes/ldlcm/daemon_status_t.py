@@ -87,7 +87,8 @@ class daemon_status_t(object):
     LINK_DEGRADED = 32768
     """
     The link is degraded: state_loss or command_loss above the daemon's
-    link.degraded_loss, or link_rtt_ms above link.degraded_rtt_ms (config/daemon.yaml):
+    link.degraded_loss, the robot FROZEN more than link.degraded_frozen of the time,
+    or link_rtt_ms above link.degraded_rtt_ms (config/daemon.yaml):
     a walk stops at its next stop point and stands; none starts while it lasts.
     """
     LINK_LOST = 65536

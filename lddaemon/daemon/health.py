@@ -178,7 +178,7 @@ class HealthMonitor:
             if last is not None and last.boot_id != state.boot_id:
                 self.link.reset()  # another robot (a restart): another link
             self.link.on_state(state.seq, state.utime, state.command_seq, state.commands_received,
-                               self.state_in.count)
+                               self.state_in.count, bool(state.status & ldlcm.robot_state_t.FROZEN))
             self.last_state = state
             self.state_recv_ns = self.state_in.recv_ns
         observed |= self._take_mocap()

@@ -381,8 +381,9 @@ def link_change_walk(controller: str, link_overrides: dict, seed: int = 0, onset
     Returns :meth:`WalkMonitor.summary` (the run is not ended by the walk stopping) and, from
     the onset on: ``distance_after_onset_m`` (truth trunk x), ``link_fault_after_s`` (first
     status with LINK_DEGRADED or LINK_LOST; None if none), ``stopped_walking_after_s`` (first
-    status in neither WALKING nor STOPPING; None if none), ``modes_after_onset`` (every mode
-    shown, in order of first appearance) and ``walking_at_end``; all times simulated.
+    status in a mode that ends a walk, WALK_OVER_MODES: not SAFE, a stall resumes; None if
+    none), ``modes_after_onset`` (every mode shown, in order of first appearance) and
+    ``walking_at_end``; all times simulated.
     """
     from lddaemon.core import config as configlib
     from lddaemon.daemon.config import load_configs
@@ -411,7 +412,7 @@ def link_change_walk(controller: str, link_overrides: dict, seed: int = 0, onset
                 modes.append(s.mode_name)
             if link_fault_t is None and s.faults & LINK_FAULTS:
                 link_fault_t = monitor.t
-            if stopped_t is None and s.mode not in WALKING_MODES:
+            if stopped_t is None and s.mode in WALK_OVER_MODES:
                 stopped_t = monitor.t
             if monitor.t - onset_t >= run_s:
                 break

@@ -84,6 +84,18 @@ def test_twenty_percent_stays_good_sixty_percent_is_degraded_within_two_seconds(
         assert levels[-1] == LinkLevel.LOST
 
 
+def test_a_robot_frozen_in_bursts_is_a_degraded_link():
+    """Few commands lost, but late in bunches: the robot's watchdog freezes it for 5 of every
+    20 periods (a quarter of the time); the link is DEGRADED, and GOOD again once the robot
+    has not been frozen for long enough."""
+    q = LinkQuality(CFG, PERIOD_S)
+    for k in range(200):
+        q.on_state(k, k * 10_000, k - 1, k, k + 1, frozen=k % 20 < 5)
+    assert q.command_loss == pytest.approx(0.0, abs=1e-9) and q.level == LinkLevel.DEGRADED
+    levels = [q.on_state(k, k * 10_000, k - 1, k, k + 1) for k in range(200, 600)]
+    assert levels[-1] == LinkLevel.GOOD
+
+
 def test_round_trip_and_recovery():
     """The round trip is the robot's periods from a state to the state showing its answer
     applied; a slow link is DEGRADED, and a lost one good again only after recover_s."""
