@@ -485,50 +485,72 @@ def f_command_burst(c: Campaign, case_id: str, phase: str, burst_s: float) -> Re
     return res
 
 
-def f_link_random(c: Campaign, case_id: str, direction: str, setting: str, value: float,
-                  phase: str = "walking", run_s: float = 8.0) -> Result:
-    key = f"link.{direction}.{setting}"
-    expected = {"to_robot": "freezes only when >= 5 commands in a row are lost; each recovered by the "
-                            "daemon's re-enable; no fall",
-                "to_host": "STALE_STATE -> SAFE only when the state is older than 30 ms; resumes; "
-                           "no fall"}[direction]
-    res = Result(case_id, f"{'command' if direction == 'to_robot' else 'state'} link: "
-                          f"{setting} {value:g}{' s' if setting == 'jitter' else ''} "
-                          f"(sim --set {key}={value:g}), {run_s:.0f} s", phase, "udpm (sim link model)",
-                 expected)
-    rig = c.get_rig(RigOptions(sim_sets=(f"{key}={value}",)), phase, fresh=True)
+# Issue 17 item 4: the walk goes on at WALK_ON_LOSS either way (or 20 ms + 5 ms jitter), or the
+# daemon stops it safely first; at MUST_NOTICE_LOSS the daemon must notice the link (stand or
+# sit) and the robot never fall.
+WALK_ON_LOSS = 0.2
+MUST_NOTICE_LOSS = 0.6
+LINK_RUN_S = 8.0  # [s] of the lossy or slow link, from 2 s into a walk
+LINK_FAULT_BITS = S.LINK_DEGRADED | S.LINK_LOST
+# Modes in which a walk has ended (SAFE has not: a short stall resumes it).
+WALK_ENDED_MODES = (S.BALANCING, S.SITTING, S.LIMP, S.STANDING_UP)
+
+
+def f_link_random(c: Campaign, case_id: str, channels: tuple[str, ...], loss: float = 0.0,
+                  delay_s: float = 0.0, jitter_s: float = 0.0, run_s: float = LINK_RUN_S) -> Result:
+    """A lossy or slow link while walking: the relay loses each packet of ``channels`` with
+    ``loss`` or delays it by ``delay_s`` + U(0, ``jitter_s``), for ``run_s``, then the link is
+    good again."""
+    names = {transport.CH_COMMAND: "command", transport.CH_STATE: "state"}
+    what = " and ".join(names[ch] for ch in channels)
+    setting = (f"loss {loss:g}" if loss else
+               f"latency {delay_s * 1e3:g} ms + U(0, {jitter_s * 1e3:g} ms) jitter each way")
+    heavy = loss >= MUST_NOTICE_LOSS
+    expected = ("LINK_DEGRADED / LINK_LOST: the walk stops at its next stop point, the robot stands or "
+                "sits, no fall; when the link is good again it stands up and walks on" if heavy else
+                "the walk goes on (or the daemon slows or stops it safely first); no fall")
+    res = Result(case_id, f"{what} link: {setting} (relay), {run_s:.0f} s", "walking", "udpm+relay", expected)
+    rig = c.get_rig(RigOptions(relay=True), "walking", fresh=True)
     m = rig.mark()
     x0 = rig.listener.last_truth().qpos[0]
-    time.sleep(run_s)
+    for ch in channels:
+        rig.relay.set_loss(ch, loss)
+        rig.relay.set_delay(ch, delay_s, jitter_s)
+    hit = first_status(rig, m, lambda st: st.faults & LINK_FAULT_BITS, run_s)
+    if hit is not None:
+        res.reaction_ms = ms_since(m, hit[0])
+        res.reaction = "first LINK_DEGRADED / LINK_LOST status"
+    time.sleep(max(0.0, run_s - (time.monotonic_ns() - m.t_ns) / NS))
     sts = rig.statuses_since(m)
+    last = rig.listener.last_status()
+    stopped = next((t for t, st in sts if st.mode in WALK_ENDED_MODES), None)
+    clear = rig.relay.clear()
     common(res, rig, m, c)
-    safe_entries = sum(1 for (_, a), (_, b) in zip(sts, sts[1:], strict=False)
-                       if b.mode == S.SAFE and a.mode != S.SAFE)
-    freezes = frozen_truths_since(rig, m)
-    cmds = [cmd for _, cmd in rig.listener.commands[m.commands:]]
-    backwards = sum(1 for a, b in zip(cmds, cmds[1:], strict=False) if b.state_seq < a.state_seq)
     res.measured.update(
-        safe_entries=safe_entries, robot_freezes=freezes, tick_rate_hz=round(tick_rate_hz(sts), 2),
-        ticks_in_safe=sum(1 for _, st in sts if st.mode == S.SAFE), ticks=len(sts),
+        channels=list(channels), loss=loss, delay_s=delay_s, jitter_s=jitter_s,
+        link_flagged=hit is not None, still_walking=last.mode == S.WALKING, final_mode=last.mode_name,
+        stopped_walking_ms=None if stopped is None else ms_since(m, stopped),
         distance_m=round(rig.listener.last_truth().qpos[0] - x0, 3),
-        commands_from_an_older_state=backwards,
-        late_packets=rig.listener.states[-1][1].late_packets if rig.listener.states else -1,
-        still_walking=rig.listener.last_status().mode == S.WALKING)
-    res.measured["direction"] = direction
-    if direction == "to_robot":
-        shown = "ROBOT_FROZEN" in res.measured["flags_seen"]
-        res.detection = ((f"{freezes} robot freezes, " + ("shown as ROBOT_FROZEN" if shown else
-                                                         "the daemon never showed ROBOT_FROZEN"))
-                         if freezes else "no freeze")
-    else:
-        res.detection = (f"{safe_entries} SAFE entries (STALE_STATE), "
-                         f"{res.measured['ticks_in_safe']} of {len(sts)} ticks in SAFE")
-    if backwards:
-        res.notes = (f"{backwards} commands were computed from an older state than the previous one: "
-                     "the daemon takes the newest state *received*, not the newest by seq/utime")
-    res.log_line = fault_line(daemon_log_since(rig, m))
+        safe_entries=sum(1 for (_, a), (_, b) in zip(sts, sts[1:], strict=False)
+                         if b.mode == S.SAFE and a.mode != S.SAFE),
+        robot_freezes=frozen_truths_since(rig, m), tick_rate_hz=round(tick_rate_hz(sts), 2),
+        max_state_loss=round(max(st.state_loss for _, st in sts), 3),
+        max_command_loss=round(max(st.command_loss for _, st in sts), 3),
+        max_link_rtt_ms=round(max(st.link_rtt_ms for _, st in sts), 1),
+        late_packets=rig.listener.states[-1][1].late_packets if rig.listener.states else -1)
+    mm = res.measured
+    res.detection = ((f"LINK flagged after {res.reaction_ms:.0f} ms, " if hit else "link not flagged, ")
+                     + (f"walk stopped after {mm['stopped_walking_ms']:.0f} ms, {mm['final_mode']}"
+                        if stopped is not None else "still walking")
+                     + f" at the end ({mm['distance_m']} m); losses up to {mm['max_state_loss']} state, "
+                       f"{mm['max_command_loss']} command, round trip up to {mm['max_link_rtt_ms']} ms; "
+                       f"{mm['robot_freezes']} robot freezes")
+    res.log_line = log_line(daemon_log_since(rig, m), "fault started", "LINK_") or fault_line(
+        daemon_log_since(rig, m))
     res.daemon_survived = rig.daemon.alive()
-    recover(rig, time.monotonic_ns(), res, walking=True)
+    recover(rig, clear, res, walking=True)
+    again = first_status(rig, rig.mark(), lambda st: st.mode == S.WALKING, RECOVER_S)
+    mm["walking_again"] = again is not None
     res.kind = "link_random"
     c.close_rig()
     return res
@@ -1417,6 +1439,7 @@ def f_walk_again(c: Campaign) -> Result:
 
 def catalogue(c: Campaign, workdir: Path) -> list[tuple[str, str, Callable[[], list[Result] | Result]]]:
     """(group id, title, run) in the order they run."""
+    CMD, STATE = transport.CH_COMMAND, transport.CH_STATE  # noqa: N806 - the relay's channels
     return [
         ("0", "baseline", lambda: f_baseline(c)),
         ("1a", "sim paused 200 ms, standing", lambda: f_sim_pause(c, "1a", "standing", 0.2)),
@@ -1427,11 +1450,13 @@ def catalogue(c: Campaign, workdir: Path) -> list[tuple[str, str, Callable[[], l
         ("2b", "command burst 100 ms, standing", lambda: f_command_burst(c, "2b", "standing", 0.1)),
         ("2c", "command burst 100 ms, walking", lambda: f_command_burst(c, "2c", "walking", 0.1)),
         ("2d", "command burst 1 s, walking", lambda: f_command_burst(c, "2d", "walking", 1.0)),
-        ("2e", "command link loss 0.3", lambda: f_link_random(c, "2e", "to_robot", "loss", 0.3)),
-        ("2f", "command link loss 0.6", lambda: f_link_random(c, "2f", "to_robot", "loss", 0.6)),
+        ("2e", "command link loss 0.2", lambda: f_link_random(c, "2e", (CMD,), loss=WALK_ON_LOSS)),
+        ("2f", "command link loss 0.6", lambda: f_link_random(c, "2f", (CMD,), loss=MUST_NOTICE_LOSS)),
         ("3a", "state burst 60 ms", lambda: f_state_burst(c, "3a", "walking", 0.06)),
-        ("3b", "state link loss 0.3", lambda: f_link_random(c, "3b", "to_host", "loss", 0.3)),
-        ("3c", "state link jitter 30 ms", lambda: f_link_random(c, "3c", "to_host", "jitter", 0.03)),
+        ("3b", "state link loss 0.2", lambda: f_link_random(c, "3b", (STATE,), loss=WALK_ON_LOSS)),
+        ("3c", "state link loss 0.6", lambda: f_link_random(c, "3c", (STATE,), loss=MUST_NOTICE_LOSS)),
+        ("3d", "link latency 20 ms + 5 ms jitter", lambda: f_link_random(c, "3d", (STATE, CMD), delay_s=0.02,
+                                                                          jitter_s=0.005)),
         ("4a", "VICON cut 300 ms, standing", lambda: f_mocap_cut(c, "4a", "standing", 0.3)),
         ("4b", "VICON cut 300 ms, walking", lambda: f_mocap_cut(c, "4b", "walking", 0.3)),
         ("4c", "VICON stale", lambda: f_mocap_stale(c)),
@@ -1510,12 +1535,16 @@ def _j_command_burst(r: Result) -> Judgement:
 
 
 def _j_link_random(r: Result) -> Judgement:
+    """At MUST_NOTICE_LOSS the daemon must flag the link and stop walking; below it the walk
+    goes on, or stops safely once the daemon flagged the link; never a fall."""
     m = r.measured
-    if m["direction"] == "to_robot":
-        detected = ("ROBOT_FROZEN" in m["flags_seen"]) if m["robot_freezes"] else None
-    else:
-        detected = True if m["safe_entries"] else None
-    return _judge_simple(r, detected)
+    flagged = m["link_flagged"]
+    if m["loss"] >= MUST_NOTICE_LOSS:
+        extra = (["walked on over the lost link"] if flagged and m["still_walking"] else []) + (
+            ["the walk did not go on when the link was good again"] if not m["walking_again"] else [])
+        return _judge_simple(r, flagged, extra, gap_if_undetected=True)
+    extra = [] if m["still_walking"] or flagged else ["the walk stopped, the link not flagged"]
+    return _judge_simple(r, flagged or None, extra)
 
 
 def _j_mocap_cut(r: Result) -> Judgement:
@@ -1662,10 +1691,11 @@ def judge(r: Result) -> Result:
     return r
 
 
-def load_results(path: Path) -> list[Result]:
-    """The rows of a campaign JSON, re-judged from their measurements."""
+def load_results(path: Path, skip: frozenset[str] = frozenset()) -> list[Result]:
+    """The rows of a campaign JSON, re-judged from their measurements; without the ids in
+    ``skip`` (rows being re-run, whose case may measure other things now)."""
     rows = json.loads(Path(path).read_text())["results"]
-    return [judge(Result(**row)) for row in rows]
+    return [judge(Result(**row)) for row in rows if row["id"] not in skip]
 
 
 # --- output -------------------------------------------------------------------------------------------
@@ -1740,11 +1770,22 @@ def render_doc(doc: str, results: list[Result]) -> str:
     return doc
 
 
+def _id_key(row_id: str) -> tuple[int, str]:
+    """A row id's place in the campaign: its number, then its letters ("10a" after "9k")."""
+    digits = row_id[:len(row_id) - len(row_id.lstrip("0123456789"))]
+    return int(digits or 0), row_id[len(digits):]
+
+
 def merge_results(old: list[Result], new: list[Result]) -> list[Result]:
-    """``old`` with every row of the same id replaced by the one in ``new``; new ids appended."""
+    """``old`` with every row of the same id replaced by the one in ``new``; a new id goes after
+    the last row whose id comes before it."""
     by_id = {r.id: r for r in new}
     merged = [by_id.pop(r.id, r) for r in old]
-    return merged + [r for r in new if r.id in by_id]
+    for r in new:
+        if r.id in by_id:
+            at = max((i + 1 for i, o in enumerate(merged) if _id_key(o.id) < _id_key(r.id)), default=0)
+            merged.insert(at, r)
+    return merged
 
 
 def write_json(path: Path, results: list[Result], **extra) -> None:
@@ -1818,7 +1859,7 @@ def main(argv: list[str] | None = None) -> int:
     extra = {"workdir": str(workdir), "wall_time_s": round(time.monotonic() - started, 1)}
     if args.merge is not None:
         old = json.loads(args.merge.read_text())
-        results = merge_results(load_results(args.merge), results)
+        results = merge_results(load_results(args.merge, frozenset(r.id for r in c.results)), results)
         extra = {**{k: v for k, v in old.items() if k != "results"},
                  "merged": [*old.get("merged", []), {"rows": [r.id for r in c.results], **extra}]}
     table = markdown(results)

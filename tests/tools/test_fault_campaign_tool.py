@@ -86,6 +86,30 @@ def test_the_undervoltage_verdict_follows_the_measurements(measured, fell, verdi
     assert fc.judge(r).verdict == verdict
 
 
+def _link(loss: float, **measured) -> fc.Result:
+    heavy = loss >= fc.MUST_NOTICE_LOSS
+    base = {"loss": loss, "link_flagged": heavy, "still_walking": not heavy, "walking_again": True}
+    return fc.Result("2f", "command link", "walking", "udpm+relay", "-", fell=False, daemon_survived=True,
+                     recovered=True, kind="link_random", measured={**base, **measured})
+
+
+@pytest.mark.parametrize("loss, measured, fell, verdict", [
+    (fc.MUST_NOTICE_LOSS, {}, False, "ok"),
+    (fc.MUST_NOTICE_LOSS, {}, True, "BUG"),
+    (fc.MUST_NOTICE_LOSS, {"link_flagged": False}, False, "GAP"),
+    (fc.MUST_NOTICE_LOSS, {"still_walking": True}, False, "BUG"),
+    (fc.MUST_NOTICE_LOSS, {"walking_again": False}, False, "BUG"),
+    (fc.WALK_ON_LOSS, {}, False, "ok"),
+    (fc.WALK_ON_LOSS, {"still_walking": False, "link_flagged": True}, False, "ok"),  # stopped safely first
+    (fc.WALK_ON_LOSS, {"still_walking": False}, False, "BUG"),
+    (fc.WALK_ON_LOSS, {}, True, "BUG"),
+])
+def test_the_link_verdict_follows_the_measurements(loss, measured, fell, verdict):
+    r = _link(loss, **measured)
+    r.fell = fell
+    assert fc.judge(r).verdict == verdict
+
+
 def test_the_table_follows_the_measurements_not_the_stored_verdict(committed):
     row = copy.deepcopy(next(r for r in committed if r.kind == "command_refused"))
     row.measured["flags_seen"] = []
@@ -100,3 +124,11 @@ def test_merge_replaces_rows_by_id(committed):
     new.notes = "re-run"
     merged = fc.merge_results(committed, [new])
     assert [r.id for r in merged] == [r.id for r in committed] and merged[0].notes == "re-run"
+
+
+def test_merge_puts_a_new_row_after_the_rows_before_it(committed):
+    new = copy.deepcopy(next(r for r in committed if r.id == "3b"))
+    new.id = "3z"
+    ids = [r.id for r in fc.merge_results(committed, [new])]
+    assert ids[ids.index("3z") - 1].startswith("3") and ids[ids.index("3z") + 1] == "4a"
+    assert fc._id_key("10a") > fc._id_key("9k") > fc._id_key("9j")
