@@ -551,6 +551,10 @@ def f_link_random(c: Campaign, case_id: str, channels: tuple[str, ...], loss: fl
     recover(rig, clear, res, walking=True)
     again = first_status(rig, rig.mark(), lambda st: st.mode == S.WALKING, RECOVER_S)
     mm["walking_again"] = again is not None
+    # Falls until the end of the recovery, not only while the link was poor: the robot
+    # stands up again after it, and the daemon's FALL latch counts as well as truth.
+    res.fell = fell_since(rig, m)
+    mm["fall_latched"] = "FALL" in flags_since(rig, m)
     res.kind = "link_random"
     c.close_rig()
     return res
@@ -1539,6 +1543,8 @@ def _j_link_random(r: Result) -> Judgement:
     goes on, or stops safely once the daemon flagged the link; never a fall."""
     m = r.measured
     flagged = m["link_flagged"]
+    if m["fall_latched"]:
+        return flagged, "BUG", ", ".join(["FALL latched"] + _healthy_after(r))
     if m["loss"] >= MUST_NOTICE_LOSS:
         extra = (["walked on over the lost link"] if flagged and m["still_walking"] else []) + (
             ["the walk did not go on when the link was good again"] if not m["walking_again"] else [])

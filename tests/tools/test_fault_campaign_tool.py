@@ -88,7 +88,8 @@ def test_the_undervoltage_verdict_follows_the_measurements(measured, fell, verdi
 
 def _link(loss: float, **measured) -> fc.Result:
     heavy = loss >= fc.MUST_NOTICE_LOSS
-    base = {"loss": loss, "link_flagged": heavy, "still_walking": not heavy, "walking_again": True}
+    base = {"loss": loss, "link_flagged": heavy, "still_walking": not heavy, "walking_again": True,
+            "fall_latched": False}
     return fc.Result("2f", "command link", "walking", "udpm+relay", "-", fell=False, daemon_survived=True,
                      recovered=True, kind="link_random", measured={**base, **measured})
 
@@ -103,6 +104,8 @@ def _link(loss: float, **measured) -> fc.Result:
     (fc.WALK_ON_LOSS, {"still_walking": False, "link_flagged": True}, False, "ok"),  # stopped safely first
     (fc.WALK_ON_LOSS, {"still_walking": False}, False, "BUG"),
     (fc.WALK_ON_LOSS, {}, True, "BUG"),
+    (fc.WALK_ON_LOSS, {"fall_latched": True}, False, "BUG"),  # the daemon's FALL, truth or not
+    (fc.MUST_NOTICE_LOSS, {"fall_latched": True}, False, "BUG"),
 ])
 def test_the_link_verdict_follows_the_measurements(loss, measured, fell, verdict):
     r = _link(loss, **measured)
