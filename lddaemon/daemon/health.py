@@ -19,7 +19,8 @@ the faults observed this tick, for the supervisor to decide on:
   and FOREIGN_COMMAND (it obeys another session, applied a command this daemon never
   sent, or counts refused foreign or jumping commands: someone else is commanding it);
 * LINK_DEGRADED, LINK_LOST: the link's quality (lddaemon/daemon/link.py: state loss,
-  command loss, round trip, from the states taken and the commands sent);
+  command loss, the time the robot is frozen, round trip, from the states taken and the
+  commands sent);
 * FALL (lddaemon/estimation/falls.py), logged once with its criterion;
 * FRICTION: the friction eq. 7's forces need (measured after the previous
   tick's control, :meth:`HealthMonitor.measure_friction`) beyond the

@@ -64,8 +64,8 @@ LOW_POWER = Fault.ROBOT_UNDERVOLTAGE
 # (10 ms measured in simulation, config/sim.yaml battery.r_internal); a dying one stays low.
 LOW_POWER_AFTER_S = 0.5
 # The link is degraded (lddaemon/daemon/link.py): a walk stops at its next stop point and
-# none starts; lost: the robot also sits down and is not stood up. When both clear, a walk
-# they stopped goes on, and a robot they sat down stands up again.
+# none starts; lost: the robot also sits down and is held seated, not stood up. When both
+# clear, a robot they sat down stands up again and a walk they stopped goes on.
 LINK_FAULTS = Fault.LINK_DEGRADED | Fault.LINK_LOST
 SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
                | Fault.ROBOT_KILLSWITCH)
@@ -159,6 +159,12 @@ class Supervisor:
             self.mode_time = 0.0
             self.entered = True
 
+    def _resume_walk(self) -> None:
+        """The walk the link stopped goes on (the link is good again)."""
+        self.link_stopped_walk = False
+        self._go(Mode.WALKING)
+        self.resuming_walk = True
+
     def force(self, mode: Mode) -> None:
         """Switch mode outside the rules (the shell found the current mode infeasible)."""
         self._go(mode)
@@ -226,9 +232,7 @@ class Supervisor:
             elif link_bad:
                 pass  # no walk starts on a degraded link
             elif self.link_stopped_walk:
-                self.link_stopped_walk = False
-                self._go(Mode.WALKING)
-                self.resuming_walk = True
+                self._resume_walk()
             elif req.start or (self.auto_walk and self.mode_time >= self.balance_s):
                 self._go(Mode.WALKING)
                 self.auto_walk = False  # the automatic course runs once
@@ -245,9 +249,7 @@ class Supervisor:
                 self.link_stopped_walk = self.link_stopped_walk and not walk_done
                 self._go(Mode.BALANCING)
                 if self.link_stopped_walk and not link_bad:  # the link came back during the step
-                    self.link_stopped_walk = False
-                    self._go(Mode.WALKING)
-                    self.resuming_walk = True
+                    self._resume_walk()
         elif self.mode == Mode.SITTING:
             self.link_sat = self.link_sat and not low_power
             if self.link_sat:
