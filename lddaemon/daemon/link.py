@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 
 # Commands remembered for the round trip: the state they answered, by seq. 64 periods
-# (0.64 s at 100 Hz) is far longer than any round trip the link allows before LOST.
+# (0.64 s at 100 Hz) is far longer than a round trip the link allows (DEGRADED above 100 ms).
 COMMAND_HISTORY = 64
 
 

@@ -118,7 +118,7 @@ def test_round_trip_and_recovery():
 
 
 @pytest.mark.parametrize("key, value", [("degraded_loss", 0.7), ("clear_loss", 0.0), ("window_s", 0.0),
-                                        ("clear_rtt_ms", 200.0), ("recover_s", -1.0)])
+                                        ("clear_frozen", 0.5), ("clear_rtt_ms", 200.0), ("recover_s", -1.0)])
 def test_bad_thresholds_name_the_file_and_the_key(key, value):
     with pytest.raises(configlib.ConfigError, match=r"daemon\.yaml.*link"):
         configlib.load(DaemonConfig, "daemon", {f"link.{key}": value})
