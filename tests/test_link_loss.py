@@ -27,14 +27,14 @@ MAX_FLAG_S = 2.0
 MAX_STOP_S = 3.5
 
 WALK_ON = {
-    "command loss 20 %": {"to_robot.loss": 0.2},
-    "state loss 20 %": {"to_host.loss": 0.2},
-    "latency 20 ms + 5 ms jitter": {"to_robot.latency": 0.02, "to_robot.jitter": 0.005,
-                                    "to_host.latency": 0.02, "to_host.jitter": 0.005},
+    "command loss 20 %": {"link.to_robot.loss": 0.2},
+    "state loss 20 %": {"link.to_host.loss": 0.2},
+    "latency 20 ms + 5 ms jitter": {"link.to_robot.latency": 0.02, "link.to_robot.jitter": 0.005,
+                                    "link.to_host.latency": 0.02, "link.to_host.jitter": 0.005},
 }
 STOP = {
-    "command loss 60 %": {"to_robot.loss": 0.6},
-    "state loss 60 %": {"to_host.loss": 0.6},
+    "command loss 60 %": {"link.to_robot.loss": 0.6},
+    "state loss 60 %": {"link.to_host.loss": 0.6},
 }
 
 

@@ -74,10 +74,9 @@ def walk_then_degrade(spec, url: str) -> dict:
     from lddaemon.harness.experiment import link_change_walk
 
     walk, tags = spec["walk"], spec["tags"]
-    link = {k.removeprefix("link."): v for k, v in walk["sim_overrides"].items()}
     try:
-        s = link_change_walk(spec["controller"], link, seed=spec["seed"], onset_s=tags["onset_s"],
-                             run_s=tags["run_s"], distance_m=walk["distance_m"])
+        s = link_change_walk(spec["controller"], walk["sim_overrides"], seed=spec["seed"],
+                             onset_s=tags["onset_s"], run_s=tags["run_s"], distance_m=walk["distance_m"])
     except Exception as e:  # noqa: BLE001 - a run's failure is a result of the campaign
         return {"summary": None, "error": f"{type(e).__name__}: {e}"}
     return {"summary": s, "error": None}

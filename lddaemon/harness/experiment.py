@@ -370,14 +370,15 @@ def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: fl
     return pair.daemon, monitor
 
 
-def link_change_walk(controller: str, link_overrides: dict, seed: int = 0, onset_s: float = 1.0,
+def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_s: float = 1.0,
                      run_s: float = 6.0, distance_m: float = 2.0, speed_mps: float = 0.08) -> dict:
     """A walk on flat ground whose radio changes while it walks, in lockstep over memq://.
 
     The robot stands up and walks ``distance_m`` straight ahead (the automatic walk); once it
-    has walked ``onset_s`` [s], the simulated link becomes config/sim.yaml's with
-    ``link_overrides`` (keys under ``link``, e.g. ``{"to_robot.loss": 0.6}``:
-    :meth:`sim_robot.main.SimRunner.set_link`); the run ends ``run_s`` [s] later, or at a fall.
+    has walked ``onset_s`` [s], the simulated link becomes that of config/sim.yaml with
+    ``sim_overrides`` (dotted keys, as run_lockstep_walk's; only ``link`` is taken, e.g.
+    ``{"link.to_robot.loss": 0.6}``: :meth:`sim_robot.main.SimRunner.set_link`); the run ends
+    ``run_s`` [s] later, or at a fall.
     Returns :meth:`WalkMonitor.summary` (the run is not ended by the walk stopping) and, from
     the onset on: ``distance_after_onset_m`` (truth trunk x), ``link_fault_after_s`` (first
     status with LINK_DEGRADED or LINK_LOST; None if none), ``stopped_walking_after_s`` (first
@@ -392,7 +393,7 @@ def link_change_walk(controller: str, link_overrides: dict, seed: int = 0, onset
 
     cfgs = load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
                                    "behaviour.walk_distance_m": distance_m, "behaviour.speed_mps": speed_mps})
-    link = configlib.load(SimConfig, "sim", {f"link.{k}": v for k, v in link_overrides.items()}).link
+    link = configlib.load(SimConfig, "sim", sim_overrides).link
     tp = transport.Transport("memq://")
     monitor = WalkMonitor(tp)
     pair = LockstepPair(tp, cfgs, "flat", seed=seed)
