@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
 from walk_report import markdown_table  # noqa: E402
 
 from lddaemon.core.robot import REPO_ROOT  # noqa: E402
-from lddaemon.daemon.supervisor import Mode  # noqa: E402
+from lddaemon.daemon.supervisor import LINK_FAULTS, Fault, Mode  # noqa: E402
 from lddaemon.harness import campaign  # noqa: E402
 from lddaemon.harness.experiment import WALKING_MODES  # noqa: E402
 
@@ -54,7 +54,7 @@ DEFAULT_SEEDS = (0, 1, 2)
 # [1] a course counts as walked when the trunk covered this part of it (the goal's arrival
 # tolerance is 3 cm; the monitor measures from the first WALKING status).
 WALKED_FRACTION = 0.9
-LINK_FAULTS = ("LINK_DEGRADED", "LINK_LOST")
+LINK_FAULT_NAMES = tuple(f.name for f in Fault if f & LINK_FAULTS)
 WALKING_MODE_NAMES = tuple(Mode(m).name for m in WALKING_MODES)
 COLUMNS = ("condition", "controller", "runs", "walked", "fell", "stopped", "unfinished", "mean_distance_m",
            "link_flagged", "mean_flag_after_s", "mean_stop_after_s", "watchdog_freezes")
@@ -99,7 +99,7 @@ def outcome(row: dict) -> str:
 
 
 def link_flagged(row: dict) -> bool:
-    return any(f in str(row.get("faults_seen", "")).split(",") for f in LINK_FAULTS)
+    return any(f in str(row.get("faults_seen", "")).split(",") for f in LINK_FAULT_NAMES)
 
 
 def _mean(values) -> float | None:
