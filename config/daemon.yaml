@@ -15,6 +15,31 @@ safety:
   limp_after_s: 3.0            # SAFE after a fall / e-stop -> LIMP after this long
   resume_within_s: 0.5         # stale state recovered within this -> carry on (stalls of 40-120 ms)
 
+# The link's quality (lddaemon/daemon/link.py; LinkConfig), running means in robot time:
+# state loss (gaps in the state's seq), command loss (the robot's skipped_cycles: periods
+# without a command) and the round trip (state sample -> the command it asked for applied).
+# DEGRADED: the walk stops at its next stop point and stands; LOST: the robot sits down.
+# Measured in lockstep on flat ground (docs/faults.md, "Loss and latency"): 20 % loss walks
+# on, 60 % command or state loss fell in 6 of 12 walks before this existed. Over 0.75 s the
+# running mean of 20 % loss strays by 0.032 (one sigma; its largest in 2000 s of the link
+# model of tests/daemon/test_link.py, seed 5: 0.34; over 0.5 s it reached 0.35 in one of six
+# 20 s lockstep walks, and a 0.35 threshold stopped that walk for 1.4 s); that of
+# 60 % loss reaches 0.4 after 0.75 s ln 3 = 0.8 s on average, 0.5 after 1.3 s.
+link:
+  window_s: 0.75               # [s] time constant of the running means (robot time)
+  degraded_loss: 0.4           # [1] state or command loss above this -> LINK_DEGRADED
+  lost_loss: 0.5               # [1] above this -> LINK_LOST (sit down)
+  clear_loss: 0.25             # [1] both below this (and frozen and the round trip below theirs) ...
+  # [1] part of the time the robot is FROZEN (its watchdog): commands that come in bursts or
+  # late freeze a walking robot although few are lost (real time, a relay starved under load:
+  # 9 freezes in 8 s, 5 of them within 1.2 s, then a fall, campaign row 3d); 20 % command
+  # loss freezes it 1-3 times in 8 s (2e), each for 3-5 periods.
+  degraded_frozen: 0.15
+  clear_frozen: 0.05
+  recover_s: 1.0               # [s] ... for this long: good again (the walk goes on)
+  degraded_rtt_ms: 100.0       # [ms] round trip above this -> LINK_DEGRADED (20 ms each way: ~50)
+  clear_rtt_ms: 80.0           # [ms]
+
 # Fall detection (lddaemon/estimation/falls.py; FallConfig). A criterion that fires latches
 # FALL: SAFE, then LIMP after safety.limp_after_s; one log line names it and its value.
 # Only what the real robot reports is used (VICON pose, joint encoders, foot force
