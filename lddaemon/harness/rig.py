@@ -46,7 +46,7 @@ from ldlcm import daemon_status_t as S
 from lddaemon.core import protocol, transport
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.daemon.ctl import CtlClient
-from lddaemon.daemon.supervisor import SAFE_FAULTS, Fault
+from lddaemon.daemon.supervisor import LINK_FAULTS, SAFE_FAULTS, Fault
 
 REPO = REPO_ROOT
 NS = 1_000_000_000
@@ -59,8 +59,9 @@ STANDUP_S = 1.0  # [s] stand-up move of the rig's daemon (default 2 s): saves ti
 ROBOT_PORT_OFFSET = -10000
 
 HEALTHY_MODES = (S.BALANCING, S.WALKING, S.STOPPING)
-# Daemon faults that put it in SAFE (the supervisor's own set) and the robot's own freeze.
-UNHEALTHY_FAULTS = int(SAFE_FAULTS | Fault.ROBOT_FROZEN)
+# Daemon faults that put it in SAFE (the supervisor's own set), the robot's own freeze and a
+# degraded link (the daemon starts no walk on it: a test after a link fault waits it out).
+UNHEALTHY_FAULTS = int(SAFE_FAULTS | Fault.ROBOT_FROZEN | LINK_FAULTS)
 HEALTHY_HOLD_S = 0.3  # [s] healthy this long counts as healthy (not a lucky tick)
 
 
