@@ -23,7 +23,7 @@ import argparse
 import dataclasses
 import json
 import sys
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # table1.py, campaign_plots.py
@@ -32,6 +32,7 @@ import table1  # noqa: E402
 
 from lddaemon.core import robot  # noqa: E402
 from lddaemon.harness import campaign  # noqa: E402
+from lddaemon.harness.failures import cause_counts  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_CONTROLLERS = ("MG-F/ID", "LG-F/ID")
@@ -79,8 +80,7 @@ def format_markdown(rows: list[dict], controllers, heights, k_Fs) -> str:
         return lambda rs: _mean([(r.get("impact") or {}).get(key) for r in rs])
 
     def causes(rs):
-        n = Counter((r.get("failure") or {}).get("cause", "?") for r in rs if not r["passed"])
-        return ", ".join(f"{k} {v}" for k, v in n.most_common()) or "-"
+        return cause_counts(r for r in rs if not r["passed"])
 
     lines = table("Passes (Table I's test: no fall, trunk and every foot beyond the board):", passes)
     lines += table("Peak force of the terrain on the leg at the first unexpected contact, mean over the "
@@ -136,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         res = campaign.run_campaign(runs, log_path, judge=table1.campaign_judge,
                                     meta={"tool": "tools/kf_sweep.py", "k_F": args.k_F},
                                     **campaign.options(args))
-        print(f"{res.counts.text()}; wall {res.wall_s / 60:.1f} min ({res.executor})")
+        print(res.text())
     sessions, rows = table1.load_rows(log_path)
     print(write_report(rows, sessions, args.out, args.controllers, args.heights, args.k_F, args.plots))
     return 0

@@ -23,12 +23,13 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 from lddaemon.control.controllers import CONTROLLER_NAMES
 from lddaemon.harness import campaign
 from lddaemon.harness.campaign import Run
+from lddaemon.harness.failures import cause_counts
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_LEVELS = (0.0, 0.1, 0.2, 0.3)
@@ -92,8 +93,7 @@ def format_markdown(rows: list[dict], controllers, levels) -> str:
         return f"{sum(xs) / len(xs):.1f}" if xs else "-"
 
     def causes(rs) -> str:
-        n = Counter((r.get("failure") or {}).get("cause", "?") for r in rs if not r["passed"])
-        return ", ".join(f"{k} {v}" for k, v in n.most_common()) or "-"
+        return cause_counts(r for r in rs if not r["passed"])
 
     head = "| controller | " + " | ".join(f"{100 * lv:g} %" for lv in levels) + " |"
     rule = "|---|" + "---|" * len(levels)
@@ -146,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
             "tool": "tools/model_error_sweep.py", "levels": args.levels, "com_mm": args.com_mm,
             "drive": args.drive, "scenario": args.scenario, "distance_m": args.distance},
             **campaign.options(args))
-        print(f"{res.counts.text()}; wall {res.wall_s / 60:.1f} min ({res.executor})")
+        print(res.text())
     sessions, rows = rows_of(log_path)
     starts = [s["session"] for s in sessions if "session" in s]
     last = starts[-1] if starts else {}

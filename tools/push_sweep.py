@@ -312,9 +312,8 @@ def main(argv: list[str] | None = None) -> int:
     res = campaign.run_campaign(runs, log_path, judge=campaign_judge, meta=meta, **campaign.options(args))
     sessions, _ = campaign.read_log(log_path)
     report(rows_of(res.records), sessions)
-    print(f"{res.counts.text()}; {res.not_started} not started; wall {res.wall_s / 60:.1f} min "
-          f"({res.executor})" + ("; INTERRUPTED" if res.interrupted else ""))
-    return 130 if res.interrupted else 0
+    print(res.text())
+    return res.exit_code
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ import argparse
 import json
 import os
 import sys
-from collections import Counter, defaultdict
+from collections import defaultdict
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/campaign_plots.py
@@ -63,6 +63,7 @@ from lddaemon.control.controllers import CONTROLLER_NAMES  # noqa: E402
 from lddaemon.core.robot import FOOT_RADIUS  # noqa: E402
 from lddaemon.harness import campaign  # noqa: E402
 from lddaemon.harness.campaign import Run  # noqa: E402
+from lddaemon.harness.failures import cause_counts  # noqa: E402
 from sim_robot.scenarios import load_scenario  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -253,18 +254,17 @@ def format_markdown(runs: list[dict], controllers=CONTROLLERS, heights=DEFAULT_H
 def cause_table(runs: list[dict], controllers, heights) -> str:
     """Why the failed board runs failed (lddaemon/harness/failures.py, from the simulator's
     truth), counted per cell; runs without a cause (made before it was recorded) as "?"."""
-    causes: dict[tuple, Counter] = defaultdict(Counter)
+    failed: dict[tuple, list[dict]] = defaultdict(list)
     for r in runs:
         if r["height_cm"] != FLAT and r["outcome"] != "P":
-            causes[(r["controller"], float(r["height_cm"]))][(r.get("failure") or {}).get("cause", "?")] += 1
+            failed[(r["controller"], float(r["height_cm"]))].append(r)
     lines = ["Failure causes of the runs that did not pass (counts; `failures.py`: tripped = a shank, "
              "the trunk or a foot against a face; landed on edge; slipped off; tipped over after landing; "
              "fell before the feature; stopped; blocked; stalled; none = walked its course but did "
              "not cross by the table's test):\n", _row(["obstacle [cm]", *controllers]),
              "|" + "---|" * (len(controllers) + 1)]
     for h in heights:
-        cells = (", ".join(f"{k} {n}" for k, n in causes[(c, float(h))].most_common()) or "-"
-                 for c in controllers)
+        cells = (cause_counts(failed[(c, float(h))]) for c in controllers)
         lines.append(_row([_height_label(h), *cells]))
     return "\n".join(lines) + "\n"
 
@@ -469,9 +469,8 @@ def main(argv: list[str] | None = None) -> int:
                                 **campaign.options(args))
     sessions, _ = campaign.read_log(log_path)
     report(rows_of(res.records), sessions)
-    print(f"{res.counts.text()}; {res.not_started} not started; wall {res.wall_s / 60:.1f} min "
-          f"({res.executor})" + ("; INTERRUPTED" if res.interrupted else ""))
-    return 130 if res.interrupted else 0
+    print(res.text())
+    return res.exit_code
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ import json
 import os
 import statistics
 import sys
-from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
@@ -38,6 +37,7 @@ from lddaemon.core import config as configlib  # noqa: E402
 from lddaemon.core.robot import REPO_ROOT  # noqa: E402
 from lddaemon.harness import campaign  # noqa: E402
 from lddaemon.harness.campaign import Run  # noqa: E402
+from lddaemon.harness.failures import cause_counts  # noqa: E402
 from sim_robot.scenarios import load_scenario, scenario_names  # noqa: E402
 
 DEFAULT_CONTROLLERS = ("LG-F/ID", "HG-PD")
@@ -130,14 +130,8 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
                     "blocked": sum(str(r.get("walk_reason", "")).startswith("blocked") for r in rs),
                     "mean_speed_mps": _mean(r.get("mean_speed_mps") for r in rs if "error" not in r),
                     "foothold_error_mm": None if fh is None else round(fh, 1),
-                    "failure_causes": _causes(r for r in rs if not r.get("passed"))})
+                    "failure_causes": cause_counts(r for r in rs if not r.get("passed"))})
     return out
-
-
-def _causes(rows) -> str:
-    """"tripped 2, landed on edge 1" for ``rows``' failure causes ("-" for none)."""
-    counts = Counter((r.get("failure") or {}).get("cause", "?") for r in rows)
-    return ", ".join(f"{c} {n}" for c, n in counts.most_common()) or "-"
 
 
 def write(out: Path, rows: list[dict], table: str) -> None:

@@ -549,6 +549,16 @@ class CampaignResult:
     def rows(self) -> list[dict]:
         return [flat_row(r) for r in self.records]
 
+    def text(self) -> str:
+        """The tools' last line: the counts, what was not started, the wall time, the executor."""
+        return (f"{self.counts.text()}; {self.not_started} not started; wall {self.wall_s / 60:.1f} min "
+                f"({self.executor})" + ("; INTERRUPTED" if self.interrupted else ""))
+
+    @property
+    def exit_code(self) -> int:
+        """A tool's exit code: 130 (as for SIGINT) when interrupted, else 0."""
+        return 130 if self.interrupted else 0
+
 
 def run_campaign(runs: Sequence[Run], log_path: Path | None = None, *, jobs: int | None = None,
                  scheduler: str | None = None, resume: bool = False,

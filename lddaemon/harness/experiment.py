@@ -226,7 +226,6 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from lddaemon.control.controllers import ControllerConfig
     from lddaemon.core import config as configlib
     from lddaemon.daemon import app
-    from lddaemon.daemon.config import load_configs
     from lddaemon.harness.failures import ContactLog, classify
     from lddaemon.harness.impacts import ImpactLog, impact_summary
     from lddaemon.harness.lockstep import lockstep_pair
@@ -235,9 +234,7 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
     from sim_robot.sim_config import SimConfig
 
     sent_walk = goal is not None or velocity is not None
-    cfgs = load_configs("daemon", {"behaviour.auto_walk": not sent_walk, "controller": controller,
-                                       "behaviour.walk_distance_m": distance_m,
-                                       "behaviour.speed_mps": speed_mps})
+    cfgs = walk_configs(controller, distance_m, speed_mps, auto_walk=not sent_walk)
     if planner_overrides:
         cfgs = dataclasses.replace(cfgs, planner=configlib.load(PlannerConfig, "planner", planner_overrides))
     if controller_overrides:
@@ -315,6 +312,16 @@ def run_lockstep_walk(controller: str, scenario: str = "flat", distance_m: float
             recorder.close()
         tp.close()
     return monitor.summary(controller)
+
+
+def walk_configs(controller: str, distance_m: float, speed_mps: float, auto_walk: bool = True):
+    """The daemon's configuration for a harness walk: ``controller``, and (``auto_walk``) the
+    daemon's own walk of ``distance_m`` straight ahead at ``speed_mps``."""
+    from lddaemon.daemon.config import load_configs
+
+    return load_configs("daemon", {"behaviour.auto_walk": auto_walk, "controller": controller,
+                                   "behaviour.walk_distance_m": distance_m,
+                                   "behaviour.speed_mps": speed_mps})
 
 
 def model_error_of(bounds: dict, seed: int):
@@ -433,12 +440,10 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
     ``walking_at_end``; all times simulated.
     """
     from lddaemon.core import config as configlib
-    from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import LockstepPair
     from sim_robot.sim_config import SimConfig
 
-    cfgs = load_configs("daemon", {"behaviour.auto_walk": True, "controller": controller,
-                                   "behaviour.walk_distance_m": distance_m, "behaviour.speed_mps": speed_mps})
+    cfgs = walk_configs(controller, distance_m, speed_mps)
     link = configlib.load(SimConfig, "sim", sim_overrides).link
     tp = transport.Transport("memq://")
     monitor = WalkMonitor(tp)

@@ -26,6 +26,7 @@ tools (``tools/table1.py``) per cell; a tool's pass test stays its own.
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass, field
 
 import mujoco
@@ -195,3 +196,10 @@ def classify(events: list[ContactEvent], fall_t: float | None, summary: dict) ->
     earlier = [e for e in events if e.t < fall_t]
     cause = "fell, no feature touched" if earlier else "fell before the feature"
     return {"cause": cause, "t_s": None, "detail": f"fell at {fall_t:.2f} s"}
+
+
+def cause_counts(rows) -> str:
+    """"tripped 2, landed on edge 1": the causes of ``rows`` (run summaries or rows with their
+    ``failure``), most common first; "?" for a row without one, "-" for no rows."""
+    counts = Counter((r.get("failure") or {}).get("cause", "?") for r in rows)
+    return ", ".join(f"{c} {n}" for c, n in counts.most_common()) or "-"

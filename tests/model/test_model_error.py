@@ -16,9 +16,9 @@ from sim_robot.world import load_robot_spec
 from tests.model.test_rigid_body import (
     DYNAMICS_REL_TOL,
     mujoco_joint_ordering,
+    mujoco_terms,
     random_state,
     rel_err,
-    velocity_map,
 )
 
 BOUNDS = ModelError(mass=0.3, com_m=0.005, drive=0.5, seed=7)
@@ -100,22 +100,13 @@ def test_wrong_model_matches_mujoco_perturbed_the_same_way(robot_config):
     data = mujoco.MjData(m)
     assert wrong.total_mass == pytest.approx(float(m.body_mass.sum()), rel=1e-12)
     assert wrong.total_mass != pytest.approx(robot.TOTAL_MASS, rel=1e-3)
-    M_mj = np.zeros((robot.NV, robot.NV))
     rng = np.random.default_rng(11)
     for _ in range(10):
         q, v = random_state(rng, wrong.ordering)
         wrong.update(q, v)
-        R_WB = robot.rotation_from_quat_xyzw(q[3:7])
-        T = velocity_map(R_WB, wrong.ordering, mj_ordering)
-        data.qpos[:] = np.concatenate([q[0:3], robot.quat_xyzw_to_wxyz(q[3:7]),
-                                       mj_ordering.to_engine(wrong.ordering.to_api(q[7:]))])
-        data.qvel[:] = T @ v
-        mujoco.mj_forward(m, data)
-        mujoco.mj_fullM(m, data, M_mj)
-        assert rel_err(wrong.M, T.T @ M_mj @ T) < DYNAMICS_REL_TOL
-        Tdot_v = np.zeros(robot.NV)
-        Tdot_v[0:3] = R_WB @ np.cross(v[3:6], v[0:3])
-        assert rel_err(wrong.h, T.T @ (data.qfrc_bias + M_mj @ Tdot_v)) < DYNAMICS_REL_TOL
+        M, h = mujoco_terms(m, data, mj_ordering, wrong.ordering, q, v)
+        assert rel_err(wrong.M, M) < DYNAMICS_REL_TOL
+        assert rel_err(wrong.h, h) < DYNAMICS_REL_TOL
 
 
 def test_a_wrong_robot_refuses_a_draw_for_another_body_count(robot_config):

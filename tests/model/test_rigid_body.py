@@ -85,30 +85,38 @@ def rel_err(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.linalg.norm(a - b) / np.linalg.norm(b))
 
 
+def mujoco_terms(m: mujoco.MjModel, d: mujoco.MjData, mj_ordering: JointOrdering,
+                 pin_ordering: JointOrdering, q: np.ndarray, v: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo's M and h at the Pinocchio state (q, v), in Pinocchio's coordinates (``d`` is
+    left at that state, forward-evaluated)."""
+    R_WB = robot.rotation_from_quat_xyzw(q[3:7])
+    T = velocity_map(R_WB, pin_ordering, mj_ordering)
+    d.qpos[:] = np.concatenate([q[0:3], robot.quat_xyzw_to_wxyz(q[3:7]),
+                                mj_ordering.to_engine(pin_ordering.to_api(q[7:]))])
+    d.qvel[:] = T @ v
+    mujoco.mj_forward(m, d)
+    M_mj = np.zeros((robot.NV, robot.NV))
+    mujoco.mj_fullM(m, d, M_mj)  # MuJoCo 4: (model, data, dst)
+    # Kinetic energy v^T M v / 2 is coordinate-free: M_pin = T^T M_mj T.
+    # M_mj (T vdot + Tdot v) + h_mj = tau_mj and tau_pin = T^T tau_mj give
+    # h_pin = T^T (h_mj + M_mj Tdot v), Tdot v = (R_WB (w_WB_B x v_WB_B), 0, 0).
+    Tdot_v = np.zeros(robot.NV)
+    Tdot_v[0:3] = R_WB @ np.cross(v[3:6], v[0:3])
+    return T.T @ M_mj @ T, T.T @ (d.qfrc_bias + M_mj @ Tdot_v)
+
+
 def test_dynamics_and_kinematics_match_mujoco(model, mj):
     m, d, mj_ordering = mj
     rng = np.random.default_rng(SEED)
-    M_mj = np.zeros((robot.NV, robot.NV))
     vel = np.zeros(6)
     for _ in range(NUM_STATES):
         q, v = random_state(rng, model.ordering)
         model.update(q, v)
-        R_WB = robot.rotation_from_quat_xyzw(q[3:7])
-        T = velocity_map(R_WB, model.ordering, mj_ordering)
-        d.qpos[:] = np.concatenate([q[0:3], robot.quat_xyzw_to_wxyz(q[3:7]),
-                                    mj_ordering.to_engine(model.ordering.to_api(q[7:]))])
-        d.qvel[:] = T @ v
-        mujoco.mj_forward(m, d)
-        mujoco.mj_fullM(m, d, M_mj)  # MuJoCo 4: (model, data, dst)
-
-        # Kinetic energy v^T M v / 2 is coordinate-free: M_pin = T^T M_mj T.
-        assert rel_err(model.M, T.T @ M_mj @ T) < DYNAMICS_REL_TOL
+        M, h = mujoco_terms(m, d, mj_ordering, model.ordering, q, v)
+        assert rel_err(model.M, M) < DYNAMICS_REL_TOL
         np.testing.assert_array_equal(model.M, model.M.T)
-        # M_mj (T vdot + Tdot v) + h_mj = tau_mj and tau_pin = T^T tau_mj give
-        # h_pin = T^T (h_mj + M_mj Tdot v), Tdot v = (R_WB (w_WB_B x v_WB_B), 0, 0).
-        Tdot_v = np.zeros(robot.NV)
-        Tdot_v[0:3] = R_WB @ np.cross(v[3:6], v[0:3])
-        assert rel_err(model.h, T.T @ (d.qfrc_bias + M_mj @ Tdot_v)) < DYNAMICS_REL_TOL
+        assert rel_err(model.h, h) < DYNAMICS_REL_TOL
 
         np.testing.assert_allclose(model.R_WB, d.xmat[m.body("trunk").id].reshape(3, 3),
                                    atol=ROTATION_TOL)
