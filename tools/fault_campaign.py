@@ -710,7 +710,7 @@ def lockstep_vicon_jump(case_id: str, phase: str, what: str, corrupt: Callable, 
     def operator(command: int) -> None:
         nonlocal seq
         op = ldlcm.operator_command_t()
-        seq += 1
+        seq = protocol.next_operator_seq(seq)
         op.seq, op.command = seq, command
         tp.publish(transport.CH_OPERATOR, op)
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import operator
 import secrets
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -445,6 +446,51 @@ def command_admission(bound_session: int | None, applied_seq: int, frozen: bool,
     if seq > applied_seq + MAX_SEQ_JUMP:
         return SEQ_JUMP
     return None
+
+
+# Why the daemon drops an operator command (OperatorGuard)
+REPEATED, AHEAD = "repeated", "ahead"
+#: [s] how far ahead of the daemon's wall clock an operator command's seq may be (the
+#: clocks of the operator's and the daemon's hosts must agree to within this).
+OPERATOR_AHEAD_S = 5.0
+
+
+def next_operator_seq(previous: int) -> int:
+    """The seq of a sender's next operator command after ``previous``: the wall clock in
+    microseconds, or ``previous + 1`` if that is not later (docs/lcm.md, "Operator
+    commands"): a sender's seqs advance, and with the time, across its restarts too."""
+    return max(previous + 1, time.time_ns() // 1000)
+
+
+class OperatorGuard:
+    """The daemon's rule for LD_OPERATOR (docs/lcm.md, "Operator commands").
+
+    Senders number their commands from the wall clock (:func:`next_operator_seq`). A
+    command is taken if its seq is greater than the bar (else REPEATED: a recorded or
+    captured command played back, a reordered packet) and at most
+    :data:`OPERATOR_AHEAD_S` of microseconds ahead of the daemon's wall clock (else AHEAD:
+    a forged seq). A command taken raises the bar to its seq, at most to the daemon's
+    clock: a seq from the near future (a corrupted one) then holds no later sender back.
+    A daemon just started has no bar: it takes the first command within the time bound.
+    Dropped commands are counted in ``dropped``.
+    """
+
+    def __init__(self):
+        self.bar: int | None = None
+        self.dropped: dict[str, int] = {REPEATED: 0, AHEAD: 0}
+
+    def admit(self, seq: int, now_us: int) -> str | None:
+        """None if the command ``seq`` is taken at the daemon's wall-clock time ``now_us``
+        [us], else why it is dropped."""
+        if seq > now_us + int(OPERATOR_AHEAD_S * 1e6):
+            reason = AHEAD
+        elif self.bar is not None and seq <= self.bar:
+            reason = REPEATED
+        else:
+            self.bar = min(seq, now_us)
+            return None
+        self.dropped[reason] += 1
+        return reason
 
 
 # Why the host drops a message of a stream (StreamGuard)

@@ -100,7 +100,7 @@ class Daemon:
         self.operator = OperatorDesk(tp, self.requests, self.wbc, self.walker, self.supervisor,
                                      self.estimator, ControllerSpec.parse(d.controller), b)
         tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,
-                     on_message=self.operator.on_command)
+                     on_message=self.operator.on_command, guard=self.operator.admit)
         # This daemon's session (docs/lcm.md, "Who may move the robot"), in every command;
         # fixed in lockstep so that a run is reproducible to the byte.
         self.session = LOCKSTEP_SESSION if lockstep else protocol.new_id()

@@ -74,14 +74,15 @@ WATCH_PERIOD_S = 0.5  # ~2 Hz
 class CtlClient:
     """Operator side of the protocol over an open :class:`~lddaemon.core.transport.Transport`.
 
-    ``seq0``: first sequence number; the default is the wall-clock time in
-    microseconds, so numbers increase across invocations and two clients
+    Each command's seq is the wall-clock time in microseconds (or the last + 1:
+    :func:`protocol.next_operator_seq`), so numbers increase across invocations, as the
+    daemon's operator rule asks (a replayed command is dropped), and two clients
     practically never collide (replies to other clients are ignored).
     """
 
-    def __init__(self, transport: tp.Transport, seq0: int | None = None) -> None:
+    def __init__(self, transport: tp.Transport) -> None:
         self.transport = transport
-        self.seq = time.time_ns() // 1000 if seq0 is None else seq0
+        self.seq = 0
         self._pending: set[int] = set()
         self.replies: dict[int, ldlcm.param_reply_t] = {}
         transport.subscribe(tp.CH_PARAM_REPLY, ldlcm.param_reply_t,
@@ -99,7 +100,7 @@ class CtlClient:
         """Publish one operator_command_t; returns its seq. ``pose`` (x, y [m], yaw
         [rad]) for GOTO, ``twist`` (vx, vy [m/s], wz [rad/s]) and ``duration`` [s] for
         VELOCITY."""
-        self.seq += 1
+        self.seq = protocol.next_operator_seq(self.seq)
         msg = Cmd()
         msg.utime = time.time_ns() // 1000
         msg.seq = self.seq

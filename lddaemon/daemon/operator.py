@@ -4,7 +4,8 @@ An :class:`OperatorDesk` takes each ``operator_command_t`` as it is delivered
 (between ticks, on the loop thread): START / STOP / ESTOP / STAND / RESET
 become :class:`~lddaemon.daemon.supervisor.Requests` for the next tick; the
 run-time parameters (``speed``, ``walk_distance``, ``k_F``) are set and read
-here, each with its one bound; SET_CONTROLLER switches the controller in use;
+here, each with its one bound (after the operator rule, :meth:`OperatorDesk.admit`:
+numbers advance, so a replayed command is dropped); SET_CONTROLLER switches the controller in use;
 GOTO / VELOCITY go to the walk in progress (from its next step) or wait in
 ``pending_walk`` until the robot balances. Every command is answered on
 LD_PARAM_REPLY, echoing its sequence number: SET/GET/controller/walk commands at
@@ -26,7 +27,7 @@ import ldlcm
 
 from lddaemon.control.controllers import ControllerSpec
 from lddaemon.control.whole_body import WholeBodyController
-from lddaemon.core import transport
+from lddaemon.core import protocol, transport
 from lddaemon.daemon.parameters import PARAMETERS
 from lddaemon.daemon.supervisor import LATCHED, Fault, Mode, Requests, Supervisor, fault_names
 from lddaemon.daemon.walking import WalkCommand, Walker, trunk_yaw
@@ -116,6 +117,7 @@ class OperatorDesk:
         self.walk_distance = behaviour.walk_distance_m
         self.pending_walk: WalkCommand | None = None
         self.reply_seq = 0
+        self.guard = protocol.OperatorGuard()
         # Tick requests waiting for their tick: (command, mode and faults when it arrived).
         self._awaiting: list[tuple[ldlcm.operator_command_t, Mode, Fault]] = []
 
@@ -165,6 +167,22 @@ class OperatorDesk:
                 log.info("operator %s refused: %s", name, text)
             self._reply(m, ok, 0.0, text, name=name)
         self._awaiting.clear()
+
+    def admit(self, m: ldlcm.operator_command_t) -> str | None:
+        """The operator rule (:class:`protocol.OperatorGuard`), run by the transport before
+        :meth:`on_command`: a dropped command is answered with the reason (a sender whose
+        clock is behind learns why) and counted; the first drop of each reason is logged."""
+        reason = self.guard.admit(m.seq, time.time_ns() // 1000)
+        if reason is None:
+            return None
+        text = (f"refused: seq {m.seq} not after {self.guard.bar} (the last command taken): a replay, "
+                "or a sender whose clock is behind" if reason == protocol.REPEATED else
+                f"refused: seq {m.seq} more than {protocol.OPERATOR_AHEAD_S:g} s of microseconds ahead "
+                "of the daemon's clock")
+        if self.guard.dropped[reason] == 1:
+            log.warning("operator command %s (counted from now on)", text)
+        self._reply(m, False, 0.0, text, name=m.name)
+        return f"{reason} (operator command {m.seq})"
 
     def on_command(self, m: ldlcm.operator_command_t) -> None:
         C = ldlcm.operator_command_t

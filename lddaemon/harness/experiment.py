@@ -40,7 +40,7 @@ from pathlib import Path
 import ldlcm
 import numpy as np
 
-from lddaemon.core import robot, transport
+from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon.supervisor import fault_names
 from lddaemon.daemon.walking import integrate_twist
 from lddaemon.model.model_error import ModelError
@@ -357,14 +357,12 @@ def walk_time_bound(distance_m: float, speed_mps: float, goal, velocity) -> floa
 class WalkSender:
     """Sends a GOTO or VELOCITY once the robot has balanced for ``balance_s`` [s] (truth
     clock), and gives the monitor the goal in W (a twist's end pose from the truth trunk).
-    ``seq``: the command's sequence number (a sender after another one takes the next: the
-    transport drops a repeated one as a replay)."""
+    The command's seq is the wall clock in microseconds, as ``lddaemon ctl``'s (the
+    daemon's operator rule: a sender after another one must number later)."""
 
-    def __init__(self, tp: transport.Transport, monitor: WalkMonitor, goal, velocity, balance_s: float,
-                 seq: int = 1):
+    def __init__(self, tp: transport.Transport, monitor: WalkMonitor, goal, velocity, balance_s: float):
         self.tp, self.monitor = tp, monitor
         self.goal, self.velocity, self.balance_s = goal, velocity, balance_s
-        self.seq = seq
         self._balancing_since: float | None = None
         self.sent = False
 
@@ -386,7 +384,7 @@ class WalkSender:
         truth message for a VELOCITY's end pose."""
         m = self.monitor
         c = ldlcm.operator_command_t()
-        c.seq, c.utime = self.seq, 0
+        c.seq, c.utime = protocol.next_operator_seq(0), 0
         c.twist, c.pose = [0.0] * 3, [0.0] * 3
         if self.goal is not None:
             c.command = c.GOTO

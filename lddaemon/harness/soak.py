@@ -241,7 +241,7 @@ class GoalCycle:
         """The next goal's sender; ``force``: send it now, whatever the mode."""
         leg = Leg(goal=self.goals[len(self.legs) % 2], seq=len(self.legs) + 1)
         self.legs.append(leg)
-        self.sender = WalkSender(self.tp, self.monitor, leg.goal, None, BALANCE_S, seq=leg.seq)
+        self.sender = WalkSender(self.tp, self.monitor, leg.goal, None, BALANCE_S)
         if force:
             self.sender.send()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import time
 
 import ldlcm
 import numpy as np
@@ -261,3 +262,28 @@ def test_height_grid_from_message_transposes_to_the_planners_grid():
     assert hm.height_at([-1.0, 0.5]) == 0.0
     m.nx, m.height = 1, [[0.0, 0.0]]
     assert p.height_grid_from_message(m) is None
+
+
+def test_the_operator_rule_takes_advancing_commands_and_drops_replays():
+    """docs/lcm.md, "Operator commands": a replayed (or older) seq is dropped, a seq from
+    beyond OPERATOR_AHEAD_S is dropped, and a near-future seq raises the bar only to the
+    daemon's clock, so the next honest command is still taken."""
+    now = 1_800_000_000_000_000  # [us]
+    g = p.OperatorGuard()
+    assert g.admit(now - 10, now) is None  # the first command: taken
+    assert g.admit(now - 10, now + 1) == p.REPEATED  # played back
+    assert g.admit(now - 11, now + 2) == p.REPEATED  # older
+    assert g.admit(now + int(p.OPERATOR_AHEAD_S * 1e6) + 1, now) == p.AHEAD
+    assert g.admit(now + 3_000_000, now + 5) is None  # corrupted, 3 s ahead: taken ...
+    assert g.bar == now + 5  # ... but the bar only moves to the daemon's clock
+    assert g.admit(now + 100, now + 200) is None  # an honest sender 95 us later
+    assert g.dropped == {p.REPEATED: 2, p.AHEAD: 1}
+
+
+def test_operator_seqs_advance_with_the_wall_clock_and_never_repeat():
+    seqs = [p.next_operator_seq(0)]
+    for _ in range(1000):  # faster than the clock's microsecond: +1 each
+        seqs.append(p.next_operator_seq(seqs[-1]))
+    assert all(b > a for a, b in zip(seqs[:-1], seqs[1:], strict=True))
+    assert abs(seqs[0] - time.time_ns() // 1000) < 60_000_000
+    assert p.next_operator_seq(10**18) == 10**18 + 1  # a clock gone back: still later

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 
+import ldlcm
 import numpy as np
 import pytest
 
-from lddaemon.core import robot, transport
+from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon import app
 from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import Fault, Mode
@@ -45,3 +46,28 @@ def test_a_deliberately_wrong_model_reaches_the_controller_and_is_logged(caplog)
     finally:
         daemon.close()
         tp.close()
+
+
+def test_a_replayed_operator_command_is_refused_answered_and_not_acted_on(alone):
+    """A recorded LD_OPERATOR command played back (the same bytes again) is dropped by the
+    operator rule: answered with the reason, counted, and the request it carried is not set."""
+    tp, daemon = alone.tp, alone.daemon
+    got = []
+    tp.subscribe(transport.CH_PARAM_REPLY, ldlcm.param_reply_t, on_message=got.append)
+    cmd = ldlcm.operator_command_t()
+    cmd.seq, cmd.command, cmd.name = protocol.next_operator_seq(0), cmd.GET_PARAM, "speed"
+    data = cmd.encode()
+    tp.publish_raw(transport.CH_OPERATOR, data)
+    tp.drain(0.0)
+    tp.drain(0.0)
+    assert [r.ok for r in got] == [1]  # taken and answered
+    start = ldlcm.operator_command_t()
+    start.seq, start.command = cmd.seq - 1, start.START  # an older seq with another request
+    for m in (data, start.encode()):
+        tp.publish_raw(transport.CH_OPERATOR, m)
+        tp.drain(0.0)
+        tp.drain(0.0)
+    assert [r.ok for r in got] == [1, 0, 0]
+    assert all("refused: seq" in r.message and "replay" in r.message for r in got[1:])
+    assert not daemon.requests.start
+    assert daemon.operator.guard.dropped[protocol.REPEATED] == 2

@@ -120,7 +120,7 @@ def test_goals_alternate_an_old_end_is_not_the_new_goals_and_a_timed_out_goal_is
 
         advance(0.5)
         advance(1.6)  # balanced for more than BALANCE_S: the first goal goes out
-        assert [(c.seq, list(c.pose)) for c in sent] == [(1, [1.0, 0.0, 0.0])]
+        assert [list(c.pose) for c in sent] == [[1.0, 0.0, 0.0]]
         m.set(S.WALKING, S.GOAL_ACTIVE, (1.0, 0.0, 0.0))
         advance(5.0)
         m.set(S.BALANCING, S.GOAL_REACHED, (1.0, 0.0, 0.0))
@@ -128,14 +128,15 @@ def test_goals_alternate_an_old_end_is_not_the_new_goals_and_a_timed_out_goal_is
         assert goals.legs[0].result == "reached"
         advance(20.5)
         advance(21.6)  # balanced for BALANCE_S again: the second goal, back at the start facing backward
-        assert (sent[-1].seq, sent[-1].pose[2]) == (2, pytest.approx(math.pi))
+        assert len(sent) == 2 and sent[-1].pose[2] == pytest.approx(math.pi)
         advance(22.0)  # the status still shows the first goal's end: not the second's
         assert goals.legs[1].result == "running"
         m.set(S.WALKING, S.GOAL_ACTIVE, (0.0, 0.0, -math.pi))  # the daemon wraps the yaw
         bound = goals.legs[1].bound_s
         advance(21.6 + bound + 0.1)  # still walking past its bound
         assert goals.legs[1].result == "timed out"
-        assert len(sent) == 3 and sent[-1].seq == 3 and list(sent[-1].pose) == [1.0, 0.0, 0.0]
+        assert len(sent) == 3 and list(sent[-1].pose) == [1.0, 0.0, 0.0]
+        assert sent[0].seq < sent[1].seq < sent[2].seq  # the daemon's operator rule: numbers advance
         assert goals.legs[2].t_sent == m.t  # sent at once, whatever the mode
         assert goals.counts() == {"goals_sent": 3, "goals_reached": 1, "goals_abandoned": 0,
                                   "goals_timed_out": 1, "distance_m": 0.0}
