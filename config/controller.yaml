@@ -40,3 +40,15 @@ k_F: 0.1
 # The friction the controller counts on (rubber feet on boards; the simulator has 1.0):
 # eq. 7's predicted forces needing more at a stance foot raise the FRICTION flag.
 friction_coefficient: 0.6
+
+# The stance's internal forces (feet pushed against each other, the trunk's net wrench
+# unchanged): least_norm, those of eq. 4's least-norm torque as eq. 7 gives them (the
+# paper; each foot's force leans ~21 deg toward the trunk's centre on flat ground,
+# docs/planning.md item 7); least_tangential, where those need more friction than
+# friction_coefficient at a foot, moved toward the least tangential force about the
+# perceived ground's normals as far as needed, the torque with them
+# (lddaemon/control/force_distribution.py). Why: on the 15 deg ramp of slope_15 eq. 7 asked
+# the hind feet for |f_t|/f_n 0.55 on average and beyond 1 in three-leg support, the
+# low-gain stance legs slid downhill (31 mm per stance) and LG-F/ID fell on 5 of 5 seeds
+# (10 of 10 cross with this; docs/planning.md, "The 15 deg ramp").
+force_distribution: least_tangential

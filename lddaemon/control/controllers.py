@@ -136,6 +136,10 @@ class HighGains(robot.PerJointType):
     knee_ry: JointGains
 
 
+# ControllerConfig.force_distribution: eq. 7's forces of the least-norm torque (the paper),
+# or the internal forces chosen for the least tangential force (force_distribution.py).
+FORCE_DISTRIBUTIONS = ("least_norm", "least_tangential")
+
 # Largest k_F accepted, from the file or at run time [dimensionless]. The on-board force
 # loop is stable for k_F < 1 (config/controller.yaml); a larger value is allowed for
 # experiments, one beyond this is a typo.
@@ -153,6 +157,11 @@ class ControllerConfig:
     * ``friction_coefficient`` (> 0): the friction the controller counts on; eq. 7's
       predicted forces needing more at a stance foot raise the FRICTION status flag
       (:mod:`lddaemon.control.friction`).
+    * ``force_distribution``: the contact forces of a stance with internal forces, one of
+      :data:`FORCE_DISTRIBUTIONS`: ``least_norm`` those of eq. 4's least-norm torque
+      (eq. 7, the paper); ``least_tangential`` those with the least tangential force about
+      the perceived ground's normals, the torque moved to match
+      (:mod:`lddaemon.control.force_distribution`).
 
     The bound is checked here only; the run-time setter
     (:meth:`~lddaemon.control.whole_body.WholeBodyController.set_k_F`) builds a
@@ -163,6 +172,7 @@ class ControllerConfig:
     high_gains: HighGains
     k_F: float
     friction_coefficient: float
+    force_distribution: str
 
     def __post_init__(self):
         if self.controller not in CONTROLLER_NAMES:
@@ -172,6 +182,9 @@ class ControllerConfig:
             raise ValueError(f"k_F must be in [0, {K_F_MAX:g}], got {self.k_F}")
         if not self.friction_coefficient > 0.0:
             raise ValueError(f"friction_coefficient must be > 0, got {self.friction_coefficient}")
+        if self.force_distribution not in FORCE_DISTRIBUTIONS:
+            raise ValueError(f"force_distribution must be one of {', '.join(FORCE_DISTRIBUTIONS)}, "
+                             f"got {self.force_distribution!r}")
 
     @property
     def spec(self) -> ControllerSpec:

@@ -5,7 +5,11 @@ and a whole-body reference (desired joint angles/rates, the desired
 generalized acceleration ``qdd_d`` and the stance set):
 
 1. inverse dynamics torque ``tau_ID`` (eq. 4) and predicted contact forces
-   ``lambda`` (eq. 7) for the stance feet;
+   ``lambda`` (eq. 7) for the stance feet; with ``force_distribution:
+   least_tangential`` (config/controller.yaml), where those forces need more friction
+   than ``friction_coefficient``, the internal forces of three or four stance feet are
+   moved toward the least tangential force about the ground's normals, as far as
+   needed, ``tau_ID`` with them (:mod:`lddaemon.control.force_distribution`);
 2. the control law of eq. 6 and the force term of eq. 9 mapped onto what the
    robot executes at 400 Hz (:class:`~lddaemon.control.controllers.ServoMapper`);
 3. limits: ``q_d`` inside the joint range, ``ff_d`` inside the motor torque
@@ -22,6 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoMapper, ServoSetpoints
+from lddaemon.control.force_distribution import least_tangential
 from lddaemon.control.inverse_dynamics import (
     FloatingBaseInverseDynamics,
     InverseDynamicsResult,
@@ -57,6 +62,7 @@ class WholeBodyReference:
         return self.vdot_d[robot.NV_BASE:]
 
 
+_UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 FRICTION_SMOOTHING_RAD_S = 0.05  # [rad/s] joint rate over which the friction term turns on
 
 
@@ -99,12 +105,21 @@ class WholeBodyController:
         """Run-time k_F; ValueError (from :class:`ControllerConfig`'s one check) if out of bounds."""
         self.set_config(replace(self.config, k_F=k_F))
 
-    def compute(self, ref: WholeBodyReference, spec: ControllerSpec) -> ServoSetpoints:
-        """Servo inputs for ``ref`` under controller ``spec`` (model already updated)."""
+    def compute(self, ref: WholeBodyReference, spec: ControllerSpec,
+                normals_W: np.ndarray | None = None) -> ServoSetpoints:
+        """Servo inputs for ``ref`` under controller ``spec`` (model already updated).
+        ``normals_W`` (4, 3): unit ground normals at the feet, W (None: vertical), for
+        ``force_distribution: least_tangential`` (redistributed where eq. 7's forces need
+        more than ``friction_coefficient``)."""
         m = self.model
         Jc, _ = m.stance_jacobian(ref.stance, out=self._stance_buffers[int(np.count_nonzero(ref.stance))])
         res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
         self.result = res
+        if self.config.force_distribution == "least_tangential" and res.valid and res.k >= 9:
+            n = _UP if normals_W is None else normals_W
+            d = least_tangential(Jc, res.lam, n[ref.stance], self.config.friction_coefficient)
+            res.lam += d
+            res.tau -= Jc[:, robot.NV_BASE:].T @ d
         scatter_stance_forces(res.lam, ref.stance, self.lam_W)
         # tau_ID of eq. 4 plus the drive losses at the desired joint rates: viscous
         # damping and Coulomb friction, smoothed over FRICTION_SMOOTHING_RAD_S.

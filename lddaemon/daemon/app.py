@@ -192,8 +192,9 @@ class Daemon:
         self.model.update(self.q_pin, self.v_pin)
         ref, spec = self.behaviour.reference(mode, was, est, bool(obs.faults & Fault.ROBOT_FROZEN),
                                              self.health.heightmap)
-        out = self.wbc.compute(ref, spec)  # eqs. 4, 6, 7, 9
-        self.health.measure_friction(ref.stance)
+        normals = self.health.ground_normals()
+        out = self.wbc.compute(ref, spec, normals)  # eqs. 4, 6, 7, 9
+        self.health.measure_friction(ref.stance, normals)
         self.command.fill_servo(out)
 
     def _publish_command(self, now_ns: int) -> None:

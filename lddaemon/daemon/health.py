@@ -305,13 +305,18 @@ class HealthMonitor:
             log.warning("fall detected in %s: %s", sv.mode.name, verdict.describe())
         return Fault.FALL
 
-    def measure_friction(self, stance: np.ndarray) -> None:
+    def ground_normals(self) -> np.ndarray:
+        """Unit normals (4, 3) of the perceived ground at the feet (measured positions;
+        vertical without a height map)."""
+        return _UP if self.heightmap is None else self.heightmap.normal_at(self.model.p_WF[:, :2])
+
+    def measure_friction(self, stance: np.ndarray, normals: np.ndarray | None = None) -> None:
         """The friction the last solve's forces (eq. 7) need at the ``stance`` (4,) feet
-        (measured positions) against the perceived ground's normals (flat without a
-        height map); FRICTION from the next tick while it exceeds the configured
-        coefficient (:meth:`observe`)."""
-        p = self.model.p_WF
-        normals = _UP if self.heightmap is None else self.heightmap.normal_at(p[:, :2])
+        (measured positions) against the perceived ground's ``normals`` (4, 3) (None: those
+        of :meth:`ground_normals`); FRICTION from the next tick while it exceeds the
+        configured coefficient (:meth:`observe`)."""
+        if normals is None:
+            normals = self.ground_normals()
         self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
                                   ldlcm.daemon_status_t.FRICTION_RATIO_PULL)
 
