@@ -25,8 +25,6 @@ KNOWN_FAILING: dict[str, str] = {
     "blocks": "falls after 0.25 m, on the blocks (tripped)",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
-    "logs": "falls after 0.44 m, at the first logs (tripped)",
-    "slope_15": "falls after 0.44 m, on the 15 deg ramp up (tripped)",
 }
 
 # [m] truth trunk (x, y) against the goal at the end. The daemon judges arrival from its
