@@ -22,7 +22,6 @@ from sim_robot.scenarios import load_scenario, scenario_names
 # xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
     "barrier": "falls after 0.37 m, climbing the 8 cm barrier (tripped)",
-    "blocks": "falls after 0.25 m, on the blocks (tripped)",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
 }
