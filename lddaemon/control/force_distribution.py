@@ -71,13 +71,15 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
     n_feet = k // 3
     if n_feet < 3:
         return np.zeros(k)
+    nrm = np.asarray(normals, dtype=float).reshape(n_feet, 3)
+    if mu is not None and _need(lam.reshape(n_feet, 3), nrm) <= mu:
+        return np.zeros(k)  # fits: nothing to move (and no solve, most ticks)
     Jb = Jc[:, :robot.NV_BASE]  # (k, 6): d gives the trunk the wrench Jb^T d
     _, s, Vt = np.linalg.svd(Jb.T)  # Jb^T (6, k) = U S V^T
     rank = int(np.count_nonzero(s > RANK_TOL * s[0])) if s.size and s[0] > 0 else 0
     N = Vt[rank:].T  # (k, k - rank): the internal forces
     if N.shape[1] == 0:
         return np.zeros(k)
-    nrm = np.asarray(normals, dtype=float).reshape(n_feet, 3)
     fn = np.einsum("ij,ij->i", lam.reshape(n_feet, 3), nrm)
     P = np.zeros((k, k))  # block diagonal: tangential projectors I - n n^T
     W = np.zeros((k, k))  # and the weight on changing the normal forces
