@@ -48,7 +48,7 @@ FAST_SPEED_MPS, FAST_STEP_M, FAST_BAR_MPS = 0.14, 0.14, 0.11
 @pytest.mark.slow
 def test_lg_f_id_walks_2m_fast_on_longer_steps():
     """Issue 13's speed: 2 m at >= 0.11 m/s mean, start, stop and settling included (seed 0,
-    0.118 m/s; seeds 0-9 range 0.096-0.150 and 3 of them are under the bar, README)."""
+    0.141 m/s; seeds 0-9 range 0.118-0.142, README)."""
     s = run_lockstep_walk("LG-F/ID", "flat", FLAT_COURSE_M, speed_mps=FAST_SPEED_MPS, url="memq://",
                           planner_overrides={"step_length": FAST_STEP_M})
     print(json.dumps(s))
