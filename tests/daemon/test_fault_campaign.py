@@ -264,7 +264,12 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
     assert states and all(s.session == own_session for _, s in ls.states[m.states:])
     assert all(s.command_seq < 10**9 for _, s in ls.states[m.states:])  # never applied
     rig.wait_status(lambda st: st.faults & S.FOREIGN_COMMAND, 2.0, "FOREIGN_COMMAND", after=m.statuses)
-    assert not any(tr.frozen or tr.fallen for _, tr in ls.truths[m.truths:])
+    frozen = [t for t, tr in ls.truths[m.truths:] if tr.frozen]
+    sent = [(round((t - m.t_ns) / 1e6), c.seq) for t, c in ls.commands[m.commands:]][:40]
+    assert not frozen, (f"the robot froze {len(frozen)} truth periods from {(frozen[0] - m.t_ns) / 1e6:.0f} "
+                        "ms after the injection began (a refused command applied, or the daemon "
+                        f"starved?); commands (ms, seq): {sent}")
+    assert not any(tr.fallen for _, tr in ls.truths[m.truths:])
 
 
 def test_vicon_outage_goes_safe_then_stands_up_again(rig):
