@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from lddaemon.control.friction import friction_ratio
 from lddaemon.core import robot
 
 #: [N] a foot's normal force is not lowered below this (or its own value, if smaller)
@@ -105,17 +106,13 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
 
 
 def _need(f: np.ndarray, nrm: np.ndarray) -> float:
-    fn = np.einsum("ij,ij->i", f, nrm)
-    if np.any(fn <= 1e-6):
-        return np.inf
-    ft = np.linalg.norm(f - fn[:, None] * nrm, axis=1)
-    return float(np.max(ft / fn))
+    """The friction the forces ``f`` (n, 3) need at feet with normals ``nrm`` (n, 3)."""
+    return friction_ratio(f, np.ones(len(f), dtype=bool), nrm)
 
 
 def _least_fraction(lam: np.ndarray, d: np.ndarray, nrm: np.ndarray, mu: float, a_max: float) -> float:
-    """The least fraction of ``d`` (at most ``a_max``) with which the feet need at most ``mu``."""
-    if _need(lam, nrm) <= mu:
-        return 0.0
+    """The least fraction of ``d`` (at most ``a_max``) with which the feet need at most ``mu``
+    (``lam`` alone needs more)."""
     if _need(lam + a_max * d, nrm) > mu:
         return a_max
     lo, hi = 0.0, a_max

@@ -15,8 +15,12 @@ import math
 
 import numpy as np
 
+from lddaemon.core import robot
+
 # A normal force below this [N] counts as pulling (or no load): the ratio is infinite.
 MIN_NORMAL_FORCE = 1e-3
+# Unit ground normals (4, 3) at the feet without a height map: vertical.
+FLAT_NORMALS = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))
 
 
 def friction_ratio(lam_W: np.ndarray, stance: np.ndarray, normals_W: np.ndarray) -> float:

@@ -27,6 +27,7 @@ import numpy as np
 
 from lddaemon.control.controllers import ControllerConfig, ControllerSpec, ServoMapper, ServoSetpoints
 from lddaemon.control.force_distribution import least_tangential
+from lddaemon.control.friction import FLAT_NORMALS
 from lddaemon.control.inverse_dynamics import (
     FloatingBaseInverseDynamics,
     InverseDynamicsResult,
@@ -62,7 +63,6 @@ class WholeBodyReference:
         return self.vdot_d[robot.NV_BASE:]
 
 
-_UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 FRICTION_SMOOTHING_RAD_S = 0.05  # [rad/s] joint rate over which the friction term turns on
 
 
@@ -116,7 +116,7 @@ class WholeBodyController:
         res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
         self.result = res
         if self.config.force_distribution == "least_tangential" and res.valid and res.k >= 9:
-            n = _UP if normals_W is None else normals_W
+            n = FLAT_NORMALS if normals_W is None else normals_W
             d = least_tangential(Jc, res.lam, n[ref.stance], self.config.friction_coefficient)
             res.lam += d
             res.tau -= Jc[:, robot.NV_BASE:].T @ d

@@ -38,7 +38,7 @@ from dataclasses import dataclass
 import ldlcm
 import numpy as np
 
-from lddaemon.control.friction import friction_ratio
+from lddaemon.control.friction import FLAT_NORMALS, friction_ratio
 from lddaemon.control.whole_body import WholeBodyController
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon.config import SafetyConfig
@@ -75,7 +75,6 @@ _ROBOT_FLAG_FAULTS = ((ldlcm.robot_state_t.UNDERVOLTAGE, Fault.ROBOT_UNDERVOLTAG
                       (ldlcm.robot_state_t.COMMAND_REFUSED, Fault.ROBOT_REFUSED))
 _LINK_FAULTS = {LinkLevel.GOOD: Fault(0), LinkLevel.DEGRADED: Fault.LINK_DEGRADED,
                 LinkLevel.LOST: Fault.LINK_LOST}
-_UP = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))  # ground normals without a height map
 
 
 def _robot_faults(status: int, joint_flags) -> Fault:
@@ -308,15 +307,13 @@ class HealthMonitor:
     def ground_normals(self) -> np.ndarray:
         """Unit normals (4, 3) of the perceived ground at the feet (measured positions;
         vertical without a height map)."""
-        return _UP if self.heightmap is None else self.heightmap.normal_at(self.model.p_WF[:, :2])
+        return FLAT_NORMALS if self.heightmap is None else self.heightmap.normal_at(self.model.p_WF[:, :2])
 
-    def measure_friction(self, stance: np.ndarray, normals: np.ndarray | None = None) -> None:
+    def measure_friction(self, stance: np.ndarray, normals: np.ndarray) -> None:
         """The friction the last solve's forces (eq. 7) need at the ``stance`` (4,) feet
-        (measured positions) against the perceived ground's ``normals`` (4, 3) (None: those
-        of :meth:`ground_normals`); FRICTION from the next tick while it exceeds the
+        (measured positions) against the perceived ground's ``normals`` (4, 3)
+        (:meth:`ground_normals`); FRICTION from the next tick while it exceeds the
         configured coefficient (:meth:`observe`)."""
-        if normals is None:
-            normals = self.ground_normals()
         self.friction_ratio = min(friction_ratio(self.wbc.lam_W, stance, normals),
                                   ldlcm.daemon_status_t.FRICTION_RATIO_PULL)
 
