@@ -153,8 +153,11 @@ class SimRunner:
         # Lockstep: only the answer to the state just sent ends the wait. A host that
         # timed out resends its previous command (state_seq of the state before); taking
         # that as the answer would advance this period on the old command, and the run
-        # would depend on the machine's load. state_seq < 0: a host that does not echo.
-        if msg.state_seq < 0 or msg.state_seq == self.state_seq - 1:
+        # would depend on the machine's load. Nor does a command computed from no state
+        # (state_seq -1, a host's before the robot's first state): taken as the answer to
+        # state 0 it advanced the run to state 1 unseen by the host, which ticked on
+        # state 1 alone (about 1 two-process run in 3, tests/test_replay.py).
+        if msg.state_seq == self.state_seq - 1:
             self._new_command = True
 
     def _on_push(self, msg: sim_push_t) -> None:

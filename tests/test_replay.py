@@ -126,12 +126,7 @@ TWO_PROCESS_SIM_S = 3.0  # [s] of simulated time: stand-up and balancing
 START_S = 60.0  # [s] for a process to start on the loaded shared machine
 
 
-#: Live recordings tried. A race in the live two-process run (open, docs/faults.md "Reported"):
-#: on session 7's machine about 1 run in 3 replays with ff_d off by 7.4e-5 N m on every other
-#: command from the first (the same numbers each time: a discrete start-up difference, found at
-#: f616516 as at main). The test claims that a live lockstep run can be replayed exactly; three
-#: recordings that all differ fail it (about 1 in 30 with the race, always without a replay).
-RECORDINGS = 3
+
 
 
 def _record_two_process_run(udpm_url: str, log_path) -> None:
@@ -163,18 +158,13 @@ def _record_two_process_run(udpm_url: str, log_path) -> None:
 @pytest.mark.slow
 def test_a_two_process_lockstep_run_logged_by_lcm_logger_replays_equal(udpm_url, tmp_path, capsys):
     """The README's case: sim-robot and lddaemon as two processes in lockstep over udpm, the
-    traffic recorded by tools/lcm_logger (the real lcm-logger), then replayed (up to
-    RECORDINGS live runs: the race named there)."""
-    lines = []
-    for attempt in range(RECORDINGS):
-        log_path = tmp_path / f"two{attempt}.lcmlog"
-        _record_two_process_run(udpm_url, log_path)
-        rc = daemon_main.main(["replay", str(log_path), "--save", str(tmp_path / f"two{attempt}.rrd"),
-                               "--check", *SET])
-        line = capsys.readouterr().out.splitlines()[1]
-        lines.append(line)
-        if rc == 0:
-            break
-    assert rc == 0, lines
+    traffic recorded by tools/lcm_logger (the real lcm-logger), then replayed: one live run,
+    exactly (until session 9 about 1 run in 3 differed: the simulator took the daemon's
+    command from no state as the answer to state 0, docs/faults.md "Reported" 12)."""
+    log_path = tmp_path / "two.lcmlog"
+    _record_two_process_run(udpm_url, log_path)
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(tmp_path / "two.rrd"), "--check", *SET])
+    line = capsys.readouterr().out.splitlines()[1]
+    assert rc == 0, line
     compared = int(line.split("replay: ")[1].split(" commands compared")[0])
     assert compared > 0.9 * TWO_PROCESS_SIM_S / 0.01 and line.endswith(": all equal")

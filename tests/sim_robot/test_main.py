@@ -120,8 +120,9 @@ def test_main_help(argv, capsys):
 
 
 def test_lockstep_waits_for_the_answer_to_its_own_state(sim_cfg):
-    """A resent older command (the host timed out) does not end the lockstep wait: only
-    a command echoing the state just sent does (else runs would depend on load)."""
+    """A resent older command (the host timed out) or one computed from no state (a host
+    started before the robot) does not end the lockstep wait: only a command echoing the
+    state just sent does (else runs would depend on load)."""
     from lddaemon.core import config, transport
     from lddaemon.core.robot import RobotConfig
     from sim_robot.main import SimRunner
@@ -135,16 +136,19 @@ def test_lockstep_waits_for_the_answer_to_its_own_state(sim_cfg):
     i = sim_cfg.initial
     hold = pd_hold(nominal_posture(i.hip_rx, i.hip_ry, i.knee_ry), HOLD_K, HOLD_B)
     runner.publish_state()  # state 0
-    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=1, utime=0, state_seq=0))
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=1, utime=0, state_seq=-1))  # no state
+    tp.drain(0.0)
+    assert not runner.answered
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=2, utime=0, state_seq=0))
     tp.drain(0.0)
     assert runner.answered
     runner.advance_period()
     runner.publish_state()  # state 1
     assert not runner.answered
-    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=1, utime=0, state_seq=0))  # resent
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=2, utime=0, state_seq=0))  # resent
     tp.drain(0.0)
     assert not runner.answered
-    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=2, utime=0, state_seq=1))
+    tp.publish(transport.CH_COMMAND, command_to_msg(hold, seq=3, utime=0, state_seq=1))
     tp.drain(0.0)
     assert runner.answered
     tp.close()
