@@ -1,11 +1,13 @@
-"""Replanning time: how long one plan of the next pairs takes inside the daemon's tick.
+"""Replanning time: how long one plan of the next pairs takes.
 
-The daemon replans at every lift-off within its 10 ms tick (lddaemon/daemon/walking.py).
-This walks the robot in lockstep over memq:// (sim and daemon in one process, as
-the tests do) to a goal that needs a turn, on flat ground and on the perceived
-rocks (height map: foothold search and terrain profiles), and times every
-replanning: the planner thread's CPU time (``time.thread_time``) around the
-planner call (its wall time would count the control loop sharing the GIL).
+The daemon replans at every lift-off (lddaemon/daemon/walking.py), in its planner
+process beside the loop (lddaemon/daemon/planner_process.py), started REPLAN_LEAD_S
+(30 ms) ahead of the lift-off. This walks the robot in lockstep over memq:// (sim and
+daemon in one process, as the tests do) to a goal that needs a turn, on flat ground
+and on the perceived rocks (height map: foothold search and terrain profiles), and
+times every replanning: the CPU time (``time.thread_time``) of the planner call where
+it runs (``Walker.replan_times_ms``; its wall time would count whatever else shares
+the core).
 
     .venv/bin/python tools/bench_replan.py      (or `make bench`, which merges it)
 
