@@ -244,7 +244,11 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
     own_session = foreign.session
     for i in range(FOREIGN_COUNT):
         foreign.utime = time.monotonic_ns() // 1000  # another host's clock
-        foreign.session, foreign.seq = (own_session + 1, 10 + i) if i % 2 else (own_session, 10**9 + i)
+        # The other session's seqs of its own, far from the daemon's: one equal to a seq the
+        # daemon sent within the last 128 commands, with other content, never reaches the
+        # servo (the transport drops it as inconsistent), and this test fails to count it
+        # (it did while the daemon had sent fewer than about 160).
+        foreign.session, foreign.seq = (own_session + 1, 10**8 + i) if i % 2 else (own_session, 10**9 + i)
         rig.inject_robot.publish(transport.CH_COMMAND, foreign)
         time.sleep(0.01)
     states = wait_until(lambda: [s for _, s in ls.states[m.states:]
@@ -260,7 +264,7 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
         wait_until(lambda: min(refused()) >= FOREIGN_COUNT // 2, REFUSAL_TIMEOUT_S,
                    "every refused command counted")
     except AssertionError as e:
-        raise AssertionError(f"{e}: (foreign, seq jumps) counted {refused()}") from None
+        raise AssertionError(f"{e}: (foreign, seq jumps) counted {refused()}; {rig.logs()}") from None
     assert states and all(s.session == own_session for _, s in ls.states[m.states:])
     assert all(s.command_seq < 10**9 for _, s in ls.states[m.states:])  # never applied
     rig.wait_status(lambda st: st.faults & S.FOREIGN_COMMAND, 2.0, "FOREIGN_COMMAND", after=m.statuses)
