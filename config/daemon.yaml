@@ -2,6 +2,13 @@
 # Host control period [s]: 100 Hz, LittleDog's host rate. The simulated robot holds its own
 # copy (config/sim.yaml host_period); tests/test_shared_parameters.py checks they agree.
 period_s: 0.01
+# Real time: the loop follows the robot's states (lddaemon/daemon/rate.py PhaseLock); null:
+# a grid of its own phase, which acts on each state 0-10 ms after it came. The simulator's
+# states arrive 6-14 ms apart (p1-p99): a deadline late_ms after their mean arrival, and
+# a tick that starts as soon as its state is in, up to window_ms before the deadline.
+state_lock:
+  late_ms: 3.0
+  window_ms: 6.0
 controller: "LG-F/ID"          # one of the twelve: {HG,MG,LG}-{PD,F,F/ID,ID}
 # Stand-up and sit-down run with this controller, whatever the walking one is:
 # with LG gains and no feedforward the robot could not lift its own weight.

@@ -274,8 +274,13 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     stop = stop_event or signals.stop
     reload_flag = reload_event or signals.reload
     period_ns = int(round(d.period_s * rate.NS_PER_S))
-    pacer = (rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=max(0.1, 10 * d.period_s))
-             if lockstep else rate.RateKeeper(period_ns))
+    if lockstep:
+        pacer = rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=max(0.1, 10 * d.period_s))
+    else:
+        lock = (None if d.state_lock is None else
+                rate.PhaseLock(daemon.state_in, period_ns, round(d.state_lock.late_ms * rate.NS_PER_MS),
+                               round(d.state_lock.window_ms * rate.NS_PER_MS)))
+        pacer = rate.RateKeeper(period_ns, phase_lock=lock)
     log.info("lddaemon running: %s, %s, controller %s, %s", tp.url,
              "lockstep" if lockstep else f"{1 / d.period_s:.0f} Hz", daemon.operator.spec.name,
              "stands up and walks by itself (behaviour.auto_walk)" if d.behaviour.auto_walk

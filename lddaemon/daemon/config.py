@@ -89,10 +89,28 @@ class BehaviourConfig:
 
 
 @dataclass(frozen=True)
+class StateLockConfig:
+    """The real-time loop locked to the robot's states (config/daemon.yaml ``state_lock``,
+    ``lddaemon.daemon.rate.PhaseLock``): each tick's deadline ``late_ms`` after its
+    state's usual arrival; the tick starts as soon as its state is in, at most
+    ``window_ms`` before that deadline."""
+
+    late_ms: float
+    window_ms: float
+
+    def __post_init__(self):
+        if not 0 <= self.late_ms <= self.window_ms:
+            raise ValueError(f"need 0 <= late_ms <= window_ms, got {self.late_ms}, {self.window_ms}")
+
+
+@dataclass(frozen=True)
 class DaemonConfig:
-    """config/daemon.yaml. ``period_s`` is the host control period (0.01: 100 Hz)."""
+    """config/daemon.yaml. ``period_s`` is the host control period (0.01: 100 Hz);
+    ``state_lock``: in real time the loop follows the robot's states (None: a grid of
+    its own phase)."""
 
     period_s: float
+    state_lock: StateLockConfig | None
     controller: str
     standup_controller: str
     safety: SafetyConfig
@@ -105,6 +123,8 @@ class DaemonConfig:
     def __post_init__(self):
         if not 0.001 <= self.period_s <= 0.1:
             raise ValueError(f"period_s must be in [0.001, 0.1], got {self.period_s}")
+        if self.state_lock is not None and not self.state_lock.window_ms < 1e3 * self.period_s:
+            raise ValueError(f"state_lock.window_ms must be < period_s, got {self.state_lock.window_ms} ms")
         ControllerSpec.parse(self.controller)
         ControllerSpec.parse(self.standup_controller)
 

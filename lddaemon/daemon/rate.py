@@ -239,6 +239,64 @@ class _PacerBase:
         return t
 
 
+#: PhaseLock: the part of the phase error taken out per tick (arrival jitter is averaged
+#: over about four ticks) and the most per tick [ns] (below RateKeeper's default grace, a
+#: tenth of the 10 ms period, so a correction never skips a tick by itself).
+PHASE_GAIN = 0.25
+PHASE_STEP_NS = 500_000
+
+
+class PhaseLock:
+    """A :class:`RateKeeper` that follows the robot's states: each tick starts when the
+    state it is for arrives, at the latest ``late_ns`` after that state's usual arrival.
+
+    The robot sends a state every period on its own clock. A grid of arbitrary phase acts
+    on each state up to a period after it arrived: in four real-time demo runs the mean
+    state age at the tick was 1.9, 2.6, 4.9 and 7.4 ms, a delay the low-gain legs feel
+    (lockstep on the course, LG-F/ID seeds 0-9, from a state to its command applied: 4 ms,
+    none fell; 8 ms, 1; 12 ms, 3, each `tripped` on a block). A grid locked just after the mean
+    arrival is not enough: the simulator's states arrive 6-14 ms apart (p1-p99, its
+    Python loop and the link's jitter), and with the deadline 1.5 ms after the mean 15 %
+    of the ticks missed their state.
+
+    So the grid's deadline is kept ``late_ns`` after the mean arrival (a state later than
+    that waits for the next tick), and the tick starts early, as soon as a fresh state is
+    in, if it came within ``window_ns`` before the deadline (one tick per period: the
+    next window opens after this deadline). The phase: at each tick after a new state, the next
+    deadline moves toward (that state's arrival + ``late_ns``) by ``PHASE_GAIN`` times
+    the error (wrapped into one period), at most ``PHASE_STEP_NS``; with no new state the
+    grid runs free. ``inbox``: the robot state's :class:`~lddaemon.core.transport.Inbox`
+    (``recv_ns``, ``count``, ``fresh``), stamped on the pacer's clock while the loop waits
+    in the transport's drain.
+    """
+
+    def __init__(self, inbox: Any, period_ns: int, late_ns: int, window_ns: int) -> None:
+        if not (0 <= late_ns <= window_ns < period_ns):
+            raise ValueError(f"need 0 <= late_ns <= window_ns < period_ns, got {late_ns}, {window_ns}")
+        self.inbox = inbox
+        self.period_ns = int(period_ns)
+        self.late_ns = int(late_ns)
+        self.window_ns = int(window_ns)
+        self._seen = inbox.count
+
+    def correction_ns(self, deadline_ns: int) -> int:
+        """How far to move the deadline ``deadline_ns`` [ns] (negative: earlier)."""
+        if self.inbox.count == self._seen:
+            return 0
+        self._seen = self.inbox.count
+        half = self.period_ns // 2
+        error = (deadline_ns - self.inbox.recv_ns - self.late_ns + half) % self.period_ns - half
+        return -max(-PHASE_STEP_NS, min(PHASE_STEP_NS, round(PHASE_GAIN * error)))
+
+    def wake_ns(self, deadline_ns: int) -> int:
+        """When the tick of ``deadline_ns`` may start: now if a fresh state came within
+        the window, else at the deadline. A state from before the window (one the last
+        tick missed) does not start it early: ticks at the window's opening on such a
+        state would miss the next one too, a lag that holds itself."""
+        opens = deadline_ns - self.window_ns
+        return opens if self.inbox.fresh and self.inbox.recv_ns >= opens else deadline_ns
+
+
 class RateKeeper(_PacerBase):
     """Fixed-rate pacing on absolute deadlines ``t0 + k * period_ns``.
 
@@ -248,12 +306,15 @@ class RateKeeper(_PacerBase):
     than being skipped - dropping a whole 10 ms tick for a 50 us overrun would
     leave the robot on a stale command twice as long. Beyond the grace the
     missed deadlines are skipped. ``grace_ns=0`` gives the strict rule.
+    ``phase_lock``: the grid follows the robot's states (:class:`PhaseLock`).
     """
 
     def __init__(self, period_ns: int, clock_ns: Callable[[], int] = time.monotonic_ns,
-                 grace_ns: int | None = None, stats_size: int = 1000) -> None:
+                 grace_ns: int | None = None, stats_size: int = 1000,
+                 phase_lock: PhaseLock | None = None) -> None:
         super().__init__(period_ns, clock_ns, stats_size)
         self.grace_ns = self.period_ns // 10 if grace_ns is None else int(grace_ns)
+        self.phase_lock = phase_lock
         self._deadline_ns: int | None = None
 
     def _budget_end_ns(self) -> int:
@@ -284,12 +345,15 @@ class RateKeeper(_PacerBase):
             deadline = now
         else:
             deadline = self._deadline_ns + self.period_ns
+            if self.phase_lock is not None:
+                deadline += self.phase_lock.correction_ns(deadline)
             if now - deadline > self.grace_ns:
                 skipped = -(-(now - deadline) // self.period_ns)  # ceil
                 deadline += skipped * self.period_ns  # first grid point not yet passed
                 self.skipped_ticks += skipped
+        lock = self.phase_lock
         while True:
-            remaining = deadline - now
+            remaining = (deadline if lock is None else lock.wake_ns(deadline)) - now
             if remaining <= 0:
                 break
             wait_fn(remaining / NS_PER_S)

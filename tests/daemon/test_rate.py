@@ -1,4 +1,4 @@
-"""RateKeeper / LockstepPacer on a fake clock, TimingStats vs numpy, GC helpers."""
+"""RateKeeper (with and without PhaseLock), LockstepPacer on a fake clock; TimingStats; GC helpers."""
 
 from __future__ import annotations
 
@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 from lddaemon.daemon.rate import (
+    PHASE_STEP_NS,
     LockstepPacer,
+    PhaseLock,
     RateKeeper,
     TimingStats,
     collect_in_slack,
@@ -179,6 +181,102 @@ def test_lockstep_ticks_on_fresh_state_and_times_out():
     start = clock.ns
     t = pacer.wait(drain)
     assert t.timed_out and pacer.timeouts == 1 and clock.ns - start == 100 * MS
+
+
+class FakeRobot:
+    """States every PERIOD from ``phase_ns`` on, each ``jitter_ms`` late or early at
+    random (uniform), into ``inbox``; ``drain`` is the loop's wait_fn (it returns at
+    each arrival, as the transport's drain does)."""
+
+    def __init__(self, clock: FakeClock, inbox: FakeInbox, phase_ns: int, jitter_ms: float, seed: int):
+        self.clock, self.inbox = clock, inbox
+        self.rng = np.random.default_rng(seed)
+        self.jitter_ms = jitter_ms
+        self.k = 0
+        self.phase_ns = phase_ns
+        self.next_ns = self._arrival()
+
+    def _arrival(self) -> int:
+        return T0 + self.phase_ns + self.k * PERIOD + round(self.rng.uniform(-1, 1) * self.jitter_ms * MS)
+
+    def drain(self, timeout_s: float) -> None:
+        end = self.clock.ns + round(timeout_s * 1e9)
+        if self.next_ns <= end:
+            self.clock.ns = max(self.clock.ns, self.next_ns)
+            self.inbox.fresh, self.inbox.count, self.inbox.recv_ns = True, self.inbox.count + 1, self.clock.ns
+            self.k += 1
+            self.next_ns = self._arrival()
+        else:
+            self.clock.ns = end
+
+
+def run_loop(pacer, robot: FakeRobot, inbox: FakeInbox, ticks: int, compute_ms: float = 2.0):
+    """The daemon's loop on the fake robot: per tick (its start, the age of the state it
+    took [ns], or None when no new state had come)."""
+    out = []
+    for _ in range(ticks):
+        t = pacer.wait(robot.drain)
+        out.append((t.wake_ns, robot.clock.ns - inbox.recv_ns if inbox.fresh else None))
+        inbox.fresh = False  # the loop takes the state
+        robot.clock.work(round(compute_ms * MS))
+        pacer.tick_done()
+    return out
+
+
+@pytest.mark.parametrize("phase_ms", [0.5, 3.0, 5.0, 7.5, 9.5])
+def test_phase_lock_ticks_when_the_state_arrives(phase_ms):
+    """Whatever the robot's phase, after the lock-in every tick starts on the arrival of
+    its own state (age 0: the fake drain returns at the arrival) with states +-2 ms late
+    or early, one tick per state; without the lock the age is the phase difference."""
+    late, window = 3 * MS, 6 * MS
+    ticks = 400
+    clock, inbox = FakeClock(), FakeInbox()
+    robot = FakeRobot(clock, inbox, round(phase_ms * MS), jitter_ms=2.0, seed=3)
+    lock = PhaseLock(inbox, PERIOD, late, window)
+    out = run_loop(RateKeeper(PERIOD, clock_ns=clock, phase_lock=lock), robot, inbox, ticks)
+    # Lock-in: at most half a period at PHASE_STEP_NS per tick, with the gain's tail.
+    settled = out[2 * (PERIOD // 2) // PHASE_STEP_NS:]
+    ages = [age for _, age in settled]
+    assert None not in ages and max(ages) == 0  # every tick had a new state, at once
+    starts = np.diff([start for start, _ in settled]) / MS
+    assert 10.0 - 2 * 2.0 - 0.5 <= starts.min() and starts.max() <= 10.0 + 2 * 2.0 + 0.5
+    assert robot.k - ticks <= 1  # one tick per state: none ran twice on one period
+
+    clock, inbox = FakeClock(), FakeInbox()
+    robot = FakeRobot(clock, inbox, round(phase_ms * MS), jitter_ms=0.0, seed=3)
+    free = run_loop(RateKeeper(PERIOD, clock_ns=clock), robot, inbox, 50)
+    ages = [age for _, age in free[1:]]
+    # A state waits for the grid; one that came while the last tick computed (2 ms) is
+    # stamped when the wait drains it, as on the transport.
+    assert ages == [round((10.0 - max(phase_ms, 2.0)) * MS)] * len(ages)
+
+
+def test_phase_lock_late_state_goes_to_the_next_tick_and_the_grid_runs_free_without_states():
+    clock, inbox = FakeClock(), FakeInbox()
+    robot = FakeRobot(clock, inbox, 2 * MS, jitter_ms=0.0, seed=0)
+    lock = PhaseLock(inbox, PERIOD, 3 * MS, 6 * MS)
+    rk = RateKeeper(PERIOD, clock_ns=clock, phase_lock=lock)
+    run_loop(rk, robot, inbox, 100)
+    deadline = rk.next_deadline_ns
+    assert abs(deadline - robot.next_ns - 3 * MS) < 10  # locked 3 ms after the arrival (to rounding)
+    robot.next_ns += 5 * MS  # one state 5 ms late: after its tick's deadline
+    start, age = run_loop(rk, robot, inbox, 1)[0]
+    assert start == deadline and age is None  # the tick ran on time, without it
+    # The next tick runs on the arrival of the next state, 5 ms after the late one, which
+    # came before its window opened and is superseded.
+    late_arrival = robot.next_ns
+    start, age = run_loop(rk, robot, inbox, 1)[0]
+    assert start == robot.clock.ns - 2 * MS and start - late_arrival == 5 * MS and age == 0
+    robot.next_ns = 10**18  # the robot falls silent: the grid runs on at the period
+    starts = [s for s, _ in run_loop(rk, robot, inbox, 20)]
+    assert set(np.diff(starts)) == {PERIOD}
+
+
+def test_phase_lock_refuses_a_window_outside_the_period():
+    with pytest.raises(ValueError, match="late_ns <= window_ns < period_ns"):
+        PhaseLock(FakeInbox(), PERIOD, 3 * MS, PERIOD)
+    with pytest.raises(ValueError):
+        PhaseLock(FakeInbox(), PERIOD, 4 * MS, 3 * MS)
 
 
 def test_real_clock_pacing_with_transport_drain():
