@@ -188,8 +188,10 @@ class FakeRobot:
     random (uniform), into ``inbox``; ``drain`` is the loop's wait_fn (it returns at
     each arrival, as the transport's drain does)."""
 
-    def __init__(self, clock: FakeClock, inbox: FakeInbox, phase_ns: int, jitter_ms: float, seed: int):
+    def __init__(self, clock: FakeClock, inbox: FakeInbox, phase_ns: int, jitter_ms: float, seed: int,
+                 period_ns: int = PERIOD):
         self.clock, self.inbox = clock, inbox
+        self.period_ns = period_ns
         self.rng = np.random.default_rng(seed)
         self.jitter_ms = jitter_ms
         self.k = 0
@@ -197,7 +199,8 @@ class FakeRobot:
         self.next_ns = self._arrival()
 
     def _arrival(self) -> int:
-        return T0 + self.phase_ns + self.k * PERIOD + round(self.rng.uniform(-1, 1) * self.jitter_ms * MS)
+        jitter_ns = round(self.rng.uniform(-1, 1) * self.jitter_ms * MS)
+        return T0 + self.phase_ns + self.k * self.period_ns + jitter_ns
 
     def drain(self, timeout_s: float) -> None:
         end = self.clock.ns + round(timeout_s * 1e9)
@@ -249,6 +252,20 @@ def test_phase_lock_ticks_when_the_state_arrives(phase_ms):
     # A state waits for the grid; one that came while the last tick computed (2 ms) is
     # stamped when the wait drains it, as on the transport.
     assert ages == [round((10.0 - max(phase_ms, 2.0)) * MS)] * len(ages)
+
+
+@pytest.mark.parametrize("robot_period_ms", [9.7, 10.3])
+def test_phase_lock_follows_a_robot_clock_a_few_percent_off(robot_period_ms):
+    """docs/lcm.md, "Timing": a state stream 3 % off the daemon's period is followed: the
+    grid's period becomes the robot's, every tick on its state's arrival (at 5 % some
+    ticks act on a state up to 8.5 ms old: the lock's 0.5 ms a tick)."""
+    clock, inbox = FakeClock(), FakeInbox()
+    robot = FakeRobot(clock, inbox, 5 * MS, jitter_ms=1.0, seed=1, period_ns=round(robot_period_ms * MS))
+    lock = PhaseLock(inbox, PERIOD, 3 * MS, 6 * MS)
+    out = run_loop(RateKeeper(PERIOD, clock_ns=clock, phase_lock=lock), robot, inbox, 600)[100:]
+    assert max(age for _, age in out) == 0
+    starts = [start for start, _ in out]
+    assert (starts[-1] - starts[0]) / (len(starts) - 1) == pytest.approx(robot_period_ms * MS, rel=1e-3)
 
 
 def test_phase_lock_late_state_goes_to_the_next_tick_and_the_grid_runs_free_without_states():
