@@ -18,7 +18,7 @@ over a gap, onto a barrier, off an edge), get the cost::
 (:class:`~lddaemon.planning.terrain.HeightMap` measures over a patch of
 ``foot_patch_radius``). Candidates with ``J > max_foothold_cost`` are
 rejected, and so are the unreachable ones: the leg must reach the foothold by
-IK from the planned trunk poses at both ends of the foot's stance, the trunk
+IK from the planned trunk poses at both ends and the middle of the foot's stance, the trunk
 ``trunk_height`` above the mean foot height of the stance with the candidate
 and tilted with its feet (as the COG plan puts it,
 :func:`~lddaemon.planning.attitude.trunk_attitude`), and its lower leg must
@@ -124,7 +124,10 @@ def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = Non
     ``(x, y, z, yaw, pitch, roll)`` [m, rad] (Z-Y-X angles) and, with a height map
     ``hm``, its lower leg (the shank capsule, radius ``robot.SHANK_RADIUS``) stays
     ``clearance`` [m] above the ground: a hind foot close to the face of a step up,
-    or a front foot just past the edge of a step down, would rest its shank on the edge."""
+    or a front foot just past the edge of a step down, would rest its shank on the edge.
+    The ground is the map's cell ceiling (:meth:`HeightMap.ceiling_at`): the bilinear
+    height let a hind shank into the face of a 2 cm cell's block (docs/planning.md,
+    "The blocks board")."""
     try:
         for x, y, z, yaw, pitch, roll in trunk_poses:
             R = rotation_zyx(yaw, pitch, roll)
@@ -134,7 +137,7 @@ def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = Non
                 continue
             k = np.asarray(R) @ shank_top_fk(leg, q) + (x, y, z)
             pts = p_WF + np.outer(SHANK_SAMPLES, k - p_WF)
-            if np.any(hm.height_at(pts[:, :2]) > pts[:, 2] - robot.SHANK_RADIUS - clearance):
+            if np.any(hm.ceiling_at(pts[:, :2]) > pts[:, 2] - robot.SHANK_RADIUS - clearance):
                 return False
     except UnreachableError:
         return False

@@ -245,14 +245,17 @@ def _unwrap(yaws: np.ndarray) -> np.ndarray:
 def _pair_footholds(pair, y, y_prev, stance, nominal_B, z_flat, cfg, heightmap):
     """[(leg, foot centre (3,))] for the legs of ``pair`` stepping to pose ``y``.
 
-    Reach is checked from the trunk poses at both ends of the new stance: the
-    other side's pose ``y_prev`` (lift-off) and ``y`` extrapolated by half a
-    step (the next pair's touch-down).
+    Reach and the lower leg's clearance are checked from the trunk poses at both ends
+    of the new stance, the other side's pose ``y_prev`` (lift-off) and ``y``
+    extrapolated by a pair's step (the next pair's touch-down), and at ``y`` between
+    them, where the trunk stands over the foot: there the leg is shortest and its knee
+    sticks out furthest (a hind knee, ahead of the foot, into the face of a block ahead:
+    docs/planning.md, "The blocks board").
     """
     out = []
     R = rot2(y[2])
     ahead = y + (y - y_prev)
-    trunk = [(y_prev[0], y_prev[1], y_prev[2]), (ahead[0], ahead[1], ahead[2])]
+    trunk = [(y_prev[0], y_prev[1], y_prev[2]), (y[0], y[1], y[2]), (ahead[0], ahead[1], ahead[2])]
     feet = stance.copy()
     for leg in pair:
         xy = y[:2] + R @ nominal_B[leg, :2]

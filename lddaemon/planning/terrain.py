@@ -98,6 +98,15 @@ class HeightMap:
         z = w00 * h[k] + w10 * h[k + 1] + w01 * h[k + nx] + w11 * h[k + nx + 1]
         return float(z) if np.ndim(z) == 0 else z
 
+    def ceiling_at(self, xy) -> np.ndarray | float:
+        """The highest of the four grid heights [m] around ``xy`` (..., 2) [m] of W: a bound
+        on the ground anywhere in the cell (for clearance checks), where :meth:`height_at`
+        blends a block's top into the floor across the cell its face crosses."""
+        k, _ = self._cells(xy)
+        h, nx = self._flat, self.heights.shape[1]
+        z = np.maximum(np.maximum(h[k], h[k + 1]), np.maximum(h[k + nx], h[k + nx + 1]))
+        return float(z) if np.ndim(z) == 0 else z
+
     @functools.cached_property
     def _gradient(self) -> list[tuple[float, float]]:
         """(dz/dx, dz/dy) [m/m] per cell, in the flat order of ``heights``: central

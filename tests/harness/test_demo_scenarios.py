@@ -21,7 +21,8 @@ from sim_robot.scenarios import load_scenario, scenario_names
 # terrain table in the README has all seeds). Move a scenario out when it passes: the
 # xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
-    "barrier": "falls after 0.37 m, climbing the 8 cm barrier (tripped)",
+    "barrier": "blocked after 0.30 m: no foothold for FL on or over the 8 cm barrier within reach",
+    "blocks": "falls after 0.40 m, foot FR against a block's face (tripped); seeds 1-4 cross",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
 }

@@ -75,6 +75,17 @@ def test_heights_are_the_bilinear_formula_bit_for_bit():
     assert np.array_equal(hm.height_at(xy), want)
 
 
+def test_the_ceiling_bounds_the_ground_in_each_cell_where_the_bilinear_height_blends_a_face():
+    """A 4 cm block from x = 0.105 m (its face inside the cell 0.10-0.12 of a 2 cm map):
+    at x = 0.102 the bilinear height is 0.4 mm, the ceiling the block's top; both agree
+    away from the face, and the ceiling is never below the bilinear height."""
+    hm = grid(lambda x, y: np.where(x >= 0.105, 0.04, 0.0), res=0.02)
+    assert hm.height_at((0.102, 0.0)) < 0.005 and hm.ceiling_at((0.102, 0.0)) == 0.04
+    assert hm.ceiling_at((0.05, 0.0)) == 0.0 and hm.ceiling_at((0.2, 0.0)) == 0.04
+    xy = np.random.default_rng(2).uniform(-0.6, 0.6, (500, 2))
+    assert np.all(hm.ceiling_at(xy) >= hm.height_at(xy) - 1e-15)  # the weights sum to 1 to rounding
+
+
 def test_a_pickled_map_is_the_same_map_without_its_derived_arrays():
     import pickle
 
