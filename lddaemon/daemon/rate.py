@@ -247,8 +247,8 @@ PHASE_STEP_NS = 500_000
 
 
 class PhaseLock:
-    """A :class:`RateKeeper` that follows the robot's states: each tick starts when the
-    state it is for arrives, at the latest ``late_ns`` after that state's usual arrival.
+    """What makes a :class:`RateKeeper` follow the robot's states: each tick starts when
+    the state it is for arrives, at the latest ``late_ns`` after that state's usual arrival.
 
     The robot sends a state every period on its own clock. A grid of arbitrary phase acts
     on each state up to a period after it arrived: in four real-time demo runs the mean
@@ -337,6 +337,7 @@ class RateKeeper(_PacerBase):
         ``wait_fn`` may return early (an LCM message was handled); waiting
         continues until the deadline. Returns the shared :class:`TickTiming`.
         """
+        lock = self.phase_lock
         now = self.clock_ns()
         if self._in_tick:
             self.tick_done(now)
@@ -345,13 +346,12 @@ class RateKeeper(_PacerBase):
             deadline = now
         else:
             deadline = self._deadline_ns + self.period_ns
-            if self.phase_lock is not None:
-                deadline += self.phase_lock.correction_ns(deadline)
+            if lock is not None:
+                deadline += lock.correction_ns(deadline)
             if now - deadline > self.grace_ns:
                 skipped = -(-(now - deadline) // self.period_ns)  # ceil
                 deadline += skipped * self.period_ns  # first grid point not yet passed
                 self.skipped_ticks += skipped
-        lock = self.phase_lock
         while True:
             remaining = (deadline if lock is None else lock.wake_ns(deadline)) - now
             if remaining <= 0:
