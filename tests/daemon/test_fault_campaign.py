@@ -242,6 +242,9 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
     foreign = ldlcm.robot_command_t.decode(ls.commands[-1][1].encode())
     foreign.servo_type = [ldlcm.robot_command_t.LIMP] * 12  # would drop the robot
     own_session = foreign.session
+    # The counters before the first injection: the last state received before it (the first
+    # one after the mark may already count it: (10, 9) counted once in CI, stop 23).
+    first = ls.states[-1][1]
     for i in range(FOREIGN_COUNT):
         foreign.utime = time.monotonic_ns() // 1000  # another host's clock
         # The other session's seqs of its own, far from the daemon's: one equal to a seq the
@@ -252,9 +255,9 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
         rig.inject_robot.publish(transport.CH_COMMAND, foreign)
         time.sleep(0.01)
     states = wait_until(lambda: [s for _, s in ls.states[m.states:]
-                                 if s.foreign_commands > 0 and s.seq_jumps > 0], REFUSAL_TIMEOUT_S,
+                                 if s.foreign_commands > first.foreign_commands
+                                 and s.seq_jumps > first.seq_jumps], REFUSAL_TIMEOUT_S,
                         "the robot to count both kinds of refused command")
-    first = ls.states[m.states][1]
 
     def refused() -> tuple[int, int]:
         last = ls.states[-1][1]
