@@ -37,7 +37,7 @@ SWEEPS = {
     "barrier": ("barrier", "features.barrier.height", (0.04, 0.06, 0.08, 0.10, 0.12)),
     "gap": ("gap", "features.gap.width", (0.05, 0.10, 0.15, 0.20, 0.25)),
 }
-COLUMNS = ("sweep", "controller", "key", "passes", "largest_passing", "largest_all_below")
+COLUMNS = ("sweep", "controller", "feature", "passes", "largest_passing", "largest_all_below")
 
 
 def plan_sweep(name: str, values, args) -> list:
@@ -48,7 +48,7 @@ def plan_sweep(name: str, values, args) -> list:
     for v in values:
         runs += terrain_report.plan_runs([scenario], args.controllers, args.seeds, {key: v}, args.speed,
                                          args.max_sim_s, configlib.parse_overrides(args.planner_overrides),
-                                         tags={"sweep": name, "key": key, "value": v})
+                                         tags={"sweep": name, "feature": key, "value": v})
     return runs
 
 
@@ -56,10 +56,12 @@ def findings(rows: list[dict]) -> list[dict]:
     """Per (sweep, controller): passes per value ("0.05: 5/5, ..."), the largest value whose
     every run passed, and the largest value with every value up to it passing every run."""
     out = []
-    for s in terrain_report.summarise(rows, key=("sweep", "controller", "key", "value")):
+    # (A row's "key" is its run's campaign key, one per run: the tag is "feature".)
+    for s in terrain_report.summarise(rows, key=("sweep", "controller", "feature", "value")):
         line = next((o for o in out if (o["sweep"], o["controller"]) == (s["sweep"], s["controller"])), None)
         if line is None:
-            line = {"sweep": s["sweep"], "controller": s["controller"], "key": s["key"], "values": []}
+            line = {"sweep": s["sweep"], "controller": s["controller"], "feature": s["feature"],
+                    "values": []}
             out.append(line)
         line["values"].append((s["value"], s["passed"], s["runs"]))
     for line in out:

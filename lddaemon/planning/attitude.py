@@ -94,13 +94,26 @@ def body_rates_zyx(angles, rates, accels) -> tuple[tuple[float, float, float], t
     return w, dw
 
 
-def ground_attitude(center, yaw: float, hm: HeightMap, length: float, width: float) -> tuple[float, float]:
+def ground_attitude(center, yaw: float, hm: HeightMap, length: float, width: float,
+                    deepest: float = -math.inf) -> tuple[float, float]:
     """(pitch, roll) [rad] of the height map's ground over a rectangle ``length`` x
     ``width`` [m] centred at ``center`` (2,) [m, W] with yaw ``yaw`` [rad]: the plane of
-    GROUND_SAMPLES^2 ground points (:func:`stance_attitude`, unscaled)."""
+    GROUND_SAMPLES^2 ground points (:func:`stance_attitude`, unscaled).
+
+    A sample whose map cell reaches below ``deepest`` [m] (:meth:`HeightMap.floor_at`) is
+    left out: a pit no foot of the support can stand in is not ground the trunk follows
+    (a 3 cm gap's floor 20 cm down, one column of samples, pitched the trunk by 9 deg and
+    put the next front foot's shank on the far edge). Level (0, 0) if the samples left do
+    not span the rectangle both ways.
+    """
     F, L = _rectangle(float(length), float(width))
     c, s = math.cos(yaw), math.sin(yaw)
     xy = np.stack([center[0] + c * F - s * L, center[1] + s * F + c * L], axis=1)
+    keep = hm.floor_at(xy) >= deepest
+    if not keep.all():
+        if not keep.any() or np.ptp(F[keep]) < 0.5 * length or np.ptp(L[keep]) < 0.5 * width:
+            return 0.0, 0.0
+        xy = xy[keep]
     return stance_attitude(np.column_stack([xy, hm.height_at(xy)]), yaw, 1.0, math.pi / 2)
 
 
@@ -113,13 +126,20 @@ def _rectangle(length: float, width: float) -> tuple[np.ndarray, np.ndarray]:
     return F.ravel(), L.ravel()
 
 
+def support_floor(p_WF: np.ndarray, trunk_height: float) -> float:
+    """[m] of W: ground below this height under the stance ``p_WF`` (N, 3) [m, W] is a pit,
+    not support: deeper than the trunk stands above the lowest foot, out of every leg's reach."""
+    return float(np.min(np.asarray(p_WF)[:, 2])) - robot.FOOT_RADIUS - trunk_height
+
+
 def trunk_attitude(p_WF: np.ndarray, yaw: float, cfg: PlannerConfig,
                    hm: HeightMap | None = None) -> tuple[float, float]:
     """(pitch, roll) [rad] the plan gives a trunk with yaw ``yaw`` [rad] over the stance
     ``p_WF`` (4, 3) [m, W], scaled by ``trunk_tilt_gain``, at most ``max_trunk_tilt_deg``.
 
     With a height map: the ground of ``hm`` over the nominal stance rectangle at the
-    stance's centre (:func:`ground_attitude`), corrected by where the feet stand: plus
+    stance's centre (:func:`ground_attitude`; ground more than ``trunk_height`` below the
+    lowest foot left out), corrected by where the feet stand: plus
     the plane of the feet's heights above the map (zero on perceived terrain; a foot
     on an unperceived block tilts the trunk as the feet's own plane would). Without
     one: the plane of the feet (:func:`stance_attitude`).
@@ -128,7 +148,8 @@ def trunk_attitude(p_WF: np.ndarray, yaw: float, cfg: PlannerConfig,
     p = np.asarray(p_WF, dtype=float)
     if hm is None:
         return stance_attitude(p, yaw, cfg.trunk_tilt_gain, tilt)
-    pitch, roll = ground_attitude(p[:, :2].mean(axis=0), yaw, hm, cfg.stance_length, cfg.stance_width)
+    pitch, roll = ground_attitude(p[:, :2].mean(axis=0), yaw, hm, cfg.stance_length, cfg.stance_width,
+                                  support_floor(p, cfg.trunk_height))
     residual = np.column_stack([p[:, :2], p[:, 2] - robot.FOOT_RADIUS - hm.height_at(p[:, :2])])
     d_pitch, d_roll = stance_attitude(residual, yaw, 1.0, math.pi / 2)
     g = cfg.trunk_tilt_gain

@@ -17,12 +17,15 @@ over a gap, onto a barrier, off an edge), get the cost::
 
 (:class:`~lddaemon.planning.terrain.HeightMap` measures over a patch of
 ``foot_patch_radius``). Candidates with ``J > max_foothold_cost`` are
-rejected, and so are the unreachable ones: the leg must reach the foothold by
-IK from the planned trunk poses at both ends and the middle of the foot's stance, the trunk
-``trunk_height`` above the mean foot height of the stance with the candidate
-and tilted with its feet (as the COG plan puts it,
-:func:`~lddaemon.planning.attitude.trunk_attitude`), and its lower leg must
-stay ``shank_clearance`` above the height map (:func:`leg_fits`). The cheapest
+rejected; with the other feet given, so is ground in a pit
+(:func:`~lddaemon.planning.attitude.support_floor`); and so are the unreachable
+ones: the leg must reach the foothold by IK from the planned trunk poses at both
+ends and the middle of the foot's stance, the trunk ``trunk_height`` above the
+mean foot height of the stance with the candidate and tilted as the COG plan
+tilts it over the stance with the nominal foothold
+(:func:`~lddaemon.planning.attitude.trunk_attitude`; with the cheapest candidate
+where the nominal lies in a pit), and its lower leg must stay
+``shank_clearance`` above the height map (:func:`leg_fits`). The cheapest
 candidate wins.
 """
 
@@ -36,7 +39,7 @@ import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import UnreachableError, leg_ik, shank_top_fk
-from lddaemon.planning.attitude import rotation_zyx, trunk_attitude
+from lddaemon.planning.attitude import rotation_zyx, support_floor, trunk_attitude
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.terrain import HeightMap
 
@@ -188,12 +191,23 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_ya
         n = float(np.hypot(*d))
         if n > MIN_ADVANCE_STEP:
             cost = np.where((xy - p_from[:2]) @ (d / n) >= MIN_ADVANCE * n, cost, np.inf)
-    reason = "every candidate costs more than max_foothold_cost"
+    reason = "every candidate costs more than max_foothold_cost or lies in a pit"
     others = None if other_feet is None else np.asarray(other_feet, dtype=float).reshape(3, 3)
-    if others is not None:  # the trunk's tilt over the stance with the nominal foothold
-        # (a candidate moves the stance's centre by a quarter of its offset at most)
-        nominal = np.vstack([others, [*xy_nominal, float(hm.height_at(xy_nominal)) + robot.FOOT_RADIUS]])
-        attitudes = [trunk_attitude(nominal, t[2], cfg, hm) for t in trunk_xy_yaw]
+    if others is not None:
+        # Ground in a pit is out of reach (a gap's floor, 20 cm down, costs no more than a
+        # platform: its patch is flat).
+        floor = support_floor(others, z_trunk_above)
+        cost = np.where(z - robot.FOOT_RADIUS >= floor, cost, np.inf)
+        # The trunk's tilt over the stance with the foot at the nominal foothold (a candidate
+        # moves the stance's centre by a quarter of its offset at most); where that lies in a
+        # pit, at the cheapest candidate instead: a 5 cm gap's floor tilted the trunk by 15 deg
+        # for every candidate beyond it.
+        if hm.floor_at(xy_nominal) < floor:
+            k0 = int(np.argmin(cost))
+            foot = [xy[k0, 0], xy[k0, 1], z[k0]]
+        else:
+            foot = [*xy_nominal, float(hm.height_at(xy_nominal)) + robot.FOOT_RADIUS]
+        attitudes = [trunk_attitude(np.vstack([others, foot]), t[2], cfg, hm) for t in trunk_xy_yaw]
     # Cheapest first (a stable sort keeps the grid order among equal costs); the
     # first reachable one is the best.
     for k in np.argsort(cost, kind="stable"):

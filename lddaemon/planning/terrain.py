@@ -98,13 +98,25 @@ class HeightMap:
         z = w00 * h[k] + w10 * h[k + 1] + w01 * h[k + nx] + w11 * h[k + nx + 1]
         return float(z) if np.ndim(z) == 0 else z
 
+    def _corners(self, xy) -> tuple[np.ndarray, ...]:
+        """The four grid heights [m] around ``xy`` (..., 2) [m] of W."""
+        k, _ = self._cells(xy)
+        h, nx = self._flat, self.heights.shape[1]
+        return h[k], h[k + 1], h[k + nx], h[k + nx + 1]
+
     def ceiling_at(self, xy) -> np.ndarray | float:
         """The highest of the four grid heights [m] around ``xy`` (..., 2) [m] of W: a bound
         on the ground anywhere in the cell (for clearance checks), where :meth:`height_at`
         blends a block's top into the floor across the cell its face crosses."""
-        k, _ = self._cells(xy)
-        h, nx = self._flat, self.heights.shape[1]
-        z = np.maximum(np.maximum(h[k], h[k + 1]), np.maximum(h[k + nx], h[k + nx + 1]))
+        a, b, c, d = self._corners(xy)
+        z = np.maximum(np.maximum(a, b), np.maximum(c, d))
+        return float(z) if np.ndim(z) == 0 else z
+
+    def floor_at(self, xy) -> np.ndarray | float:
+        """The lowest of the four grid heights [m] around ``xy`` (..., 2) [m] of W: where a
+        pit's floor reaches into the cell (the bilinear height there is neither top nor floor)."""
+        a, b, c, d = self._corners(xy)
+        z = np.minimum(np.minimum(a, b), np.minimum(c, d))
         return float(z) if np.ndim(z) == 0 else z
 
     @functools.cached_property

@@ -51,9 +51,9 @@ def test_walk_on_a_height_map_reaches_the_goal(cfg):
     np.testing.assert_allclose(final[:, 2], hm.height_at(final[:, :2]) + robot.FOOT_RADIUS, atol=1e-12)
 
 
-def terrain(fill) -> HeightMap:
+def terrain(fill, resolution: float = 0.005) -> HeightMap:
     """A 1.2 m square height map (5 mm cells) with heights ``fill(xs)`` along x."""
-    hm = HeightMap.flat(0.0, center=(0.4, 0.0), size=1.2, resolution=0.005)
+    hm = HeightMap.flat(0.0, center=(0.4, 0.0), size=1.2, resolution=resolution)
     xs = hm.origin[0] + np.arange(hm.heights.shape[1]) * hm.resolution
     return HeightMap(hm.origin, hm.resolution, np.tile(fill(xs), (hm.heights.shape[0], 1)))
 
@@ -95,3 +95,21 @@ def test_a_foothold_in_a_gap_moves_along_the_heading(cfg):
     assert p[2] == pytest.approx(robot.FOOT_RADIUS)
     assert abs(p[1] - nominal[1]) <= cfg.foothold_search_radius + 1e-12
     assert abs(p[0] - nominal[0]) <= cfg.foothold_search_along + 1e-12
+
+
+@pytest.mark.parametrize("width", [0.05, 0.07])
+def test_a_front_foot_steps_over_a_narrow_gap_with_the_trunk_as_planned(cfg, width):
+    """A front foot whose nominal foothold lies in a 5 or 7 cm gap (20 cm deep) finds
+    ground beyond it, reached from the trunk the COG plan gives the stance with that
+    foothold (level). Tilted as over the nominal foothold, in the pit, every candidate
+    failed the reach or shank check (every seed of the `gap` scenario at 5 cm blocked); at
+    7 cm the cheapest candidate was the pit's flat floor. The scenarios' 2 cm cells."""
+    hm = terrain(lambda xs: np.where((xs > 0.35) & (xs < 0.35 + width), -0.2, 0.0), resolution=0.02)
+    p_WF, _ = standing(cfg, 0.24)
+    p_WF[robot.FL, 0] = 0.31  # close to the near edge: ground before it advances it too little
+    nominal = np.array([0.39, 0.075])
+    others = np.delete(p_WF, robot.FL, axis=0)
+    trunk = [(0.24, 0.0, 0.0), (0.26, 0.0, 0.0), (0.28, 0.0, 0.0)]  # lift-off, middle, next pair
+    p = select_foothold(robot.FL, nominal, hm, trunk, cfg.trunk_height, cfg, others, p_WF[robot.FL])
+    assert p[0] >= 0.35 + width + cfg.foot_patch_radius - 1e-9  # beyond the gap, off its edge
+    assert p[2] == pytest.approx(robot.FOOT_RADIUS)

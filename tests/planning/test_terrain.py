@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from lddaemon.planning.terrain import HeightMap
 
@@ -84,6 +85,16 @@ def test_the_ceiling_bounds_the_ground_in_each_cell_where_the_bilinear_height_bl
     assert hm.ceiling_at((0.05, 0.0)) == 0.0 and hm.ceiling_at((0.2, 0.0)) == 0.04
     xy = np.random.default_rng(2).uniform(-0.6, 0.6, (500, 2))
     assert np.all(hm.ceiling_at(xy) >= hm.height_at(xy) - 1e-15)  # the weights sum to 1 to rounding
+
+
+def test_the_floor_shows_a_pit_reaching_into_a_cell():
+    """A pit 20 cm deep from x = 0.105 m on a 2 cm map: at x = 0.102 the bilinear height is
+    still near the top, the floor the pit's; never above the bilinear height."""
+    hm = grid(lambda x, y: np.where(x >= 0.105, -0.2, 0.0), res=0.02)
+    assert hm.height_at((0.102, 0.0)) > -0.03 and hm.floor_at((0.102, 0.0)) == pytest.approx(-0.2)
+    assert hm.floor_at((0.05, 0.0)) == 0.0 and hm.floor_at((0.2, 0.0)) == pytest.approx(-0.2)
+    xy = np.random.default_rng(3).uniform(-0.6, 0.6, (500, 2))
+    assert np.all(hm.floor_at(xy) <= hm.height_at(xy) + 1e-15)
 
 
 def test_a_pickled_map_is_the_same_map_without_its_derived_arrays():

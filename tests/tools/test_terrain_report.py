@@ -7,6 +7,7 @@ asserted here; the walks themselves are tested in tests/test_walking.py.
 
 from __future__ import annotations
 
+import argparse
 import json
 
 import pytest
@@ -72,13 +73,19 @@ def test_the_runs_go_to_every_scenarios_goal_with_the_overrides():
 
 
 def test_sweep_findings_largest_passing_and_largest_with_all_below():
-    rows = []
-    for v, k in ((0.03, 2), (0.05, 2), (0.07, 1), (0.09, 2), (0.11, 0)):
-        rows += [dict(sweep="step", controller="LG-F/ID", key="k", value=v, passed=i < k) for i in range(2)]
+    # Rows as the campaign gives them (campaign.flat_row: each with its own run key), from
+    # the sweep's own runs: grouped by the run key, every value read "0/1" or "1/1".
+    args = argparse.Namespace(controllers=["LG-F/ID"], seeds=[0, 1], speed=0.08, max_sim_s=None,
+                              planner_overrides=[])
+    runs = sweep.plan_sweep("step", (0.03, 0.05, 0.07, 0.09, 0.11), args)
+    passes = {0.03: 2, 0.05: 2, 0.07: 1, 0.09: 2, 0.11: 0}
+    rows = [{**campaign.flat_row({"key": run.key, "run": run.spec(), "summary": {}}),
+             "passed": run.seed < passes[run.tags["value"]]} for run in runs]
     (f,) = sweep.findings(rows)
     assert f["largest_passing"] == 0.09 and f["largest_all_below"] == 0.05
     assert f["passes"] == "0.03: 2/2, 0.05: 2/2, 0.07: 1/2, 0.09: 2/2, 0.11: 0/2"
-    (none,) = sweep.findings([dict(sweep="gap", controller="HG-PD", key="k", value=0.1, passed=False)])
+    assert f["feature"] == "features.platform.height"
+    (none,) = sweep.findings([dict(sweep="gap", controller="HG-PD", feature="k", value=0.1, passed=False)])
     assert none["largest_passing"] is None and none["largest_all_below"] is None
 
 
