@@ -6,8 +6,8 @@ of a tick (the pacer drained LCM while waiting), updates the trunk estimate
 the faults observed this tick, for the supervisor to decide on:
 
 * the inputs: STALE_STATE (robot state older than ``safety.state_timeout_ms``),
-  STALE_MOCAP (trunk pose older than ``safety.mocap_timeout_ms`` while the robot
-  should stand), BAD_INPUT (a message refused by the transport's validation, or
+  STALE_MOCAP (trunk pose older than ``safety.mocap_timeout_ms``, counted while states
+  come, while the robot should stand), BAD_INPUT (a message refused by the transport's validation, or
   a VICON pose rejected as an outlier, a state, VICON frame or height map dropped
   by the stream rules: docs/lcm.md, "Who may move the robot"): the daemon locks onto one
   robot (its boot id) and takes states, frames and maps only while their numbers and
@@ -147,6 +147,10 @@ class HealthMonitor:
         self._map_key: tuple | None = None  # the grid of the heightmap_t it was made from
         self.last_state: ldlcm.robot_state_t | None = None
         self.state_recv_ns = 0  # host receive time of last_state
+        # Host receive time of the first state after a state outage (STALE_STATE): VICON's
+        # age counts from it, not through the outage (see the STALE_MOCAP check).
+        self.states_back_ns = 0
+        self.vicon_age_s = 0.0  # [s] the VICON pose's age for STALE_MOCAP, at the last state
         self.mocap_recv_ns = 0
         self.mocap_sender_latency = 0.0
         self.rejected_seen = 0
@@ -179,6 +183,9 @@ class HealthMonitor:
                 self.link.reset()  # another robot (a restart): another link
             self.link.on_state(state.seq, state.utime, state.command_seq, state.commands_received,
                                self.state_in.count, bool(state.status & ldlcm.robot_state_t.FROZEN))
+            outage_ns = self.state_in.recv_ns - self.state_recv_ns
+            if last is not None and outage_ns > self.safety.state_timeout_ms * 1e6:
+                self.states_back_ns = self.state_in.recv_ns
             self.last_state = state
             self.state_recv_ns = self.state_in.recv_ns
         observed |= self._take_mocap()
@@ -219,7 +226,16 @@ class HealthMonitor:
                 if not self.was_frozen:
                     self.watchdog_freezes += 1
             self.was_frozen = frozen
-            if self.estimator.has_pose and est.mocap_age * 1e3 > self.safety.mocap_timeout_ms \
+            # VICON's age as a fault counts only while states come: through a state outage
+            # (STALE_STATE's own fault) the estimate is not propagated, and when the states
+            # return the VICON frames return a few ms after them. Counted through it, the
+            # first tick after a 200 ms stall of the robot (sim_robot: also the VICON's
+            # source) saw a stale pose and stood the robot up instead of resuming its walk
+            # (docs/faults.md, 1b; since the loop ticks on each state as it arrives).
+            if state is not None:  # aged with each state, as the estimate is
+                self.vicon_age_s = est.mocap_age if self.lockstep else \
+                    (now_ns - max(self.mocap_recv_ns, self.states_back_ns)) * 1e-9 + self.mocap_sender_latency
+            if self.estimator.has_pose and self.vicon_age_s * 1e3 > self.safety.mocap_timeout_ms \
                     and self.supervisor.mode in MOCAP_WATCHED_MODES:
                 observed |= Fault.STALE_MOCAP
             if self.estimator.has_pose:

@@ -174,3 +174,42 @@ def test_a_robot_another_live_host_commands_is_not_taken_over(alone):
     t = health.state_recv_ns
     assert not health.may_take_over(t + 1)
     assert health.may_take_over(t + round((TAKEOVER_QUIET_S + 0.1) * 1e9))
+
+
+def test_vicon_ages_only_while_states_come(alone):
+    """Real time, a fake host clock. A 200 ms stall of the robot, which here is also the
+    VICON's source (sim_robot; fault campaign row 1b): the first state after it comes a
+    few ms before the first VICON frame. Its tick is STALE_MOCAP-free (the walk resumes;
+    it stood the robot up when VICON aged through the outage), but a VICON outage that
+    outlasts the states' return is still caught after ``mocap_timeout_ms``."""
+    from lddaemon.daemon.supervisor import Mode
+
+    health = alone.daemon.health
+    health.lockstep = False
+    health.supervisor.mode = Mode.BALANCING  # the standing modes watch VICON
+    clock = [0]
+    alone.tp.clock_ns = lambda: clock[0]
+    ms = 1_000_000
+
+    def tick(t_ms: float, state_seq: int | None, mocap_seq: int | None) -> Fault:
+        clock[0] = int(t_ms * ms)
+        if mocap_seq is not None:
+            m = valid_message(transport.CH_MOCAP, mocap_seq)
+            m.frame_number, m.utime = mocap_seq, 10_000 * (mocap_seq + 1)
+            m.capture_utime = m.utime - 5_000  # VICON's own latency: 5 ms
+            alone.tp.publish(transport.CH_MOCAP, m)
+        if state_seq is not None:
+            alone.tp.publish(transport.CH_STATE, _state(state_seq))
+        alone.tp.drain(0.0)
+        return health.observe(clock[0], overran=False, control_failed=False, sent_seq=0,
+                              R_WB_plan=None).faults
+
+    for k in range(10):  # 100 ms of states and VICON frames
+        assert not tick(10 * k, k, k) & Fault.STALE_MOCAP
+    assert tick(150, None, None) & Fault.STALE_STATE  # the robot stalls 200 ms
+    back = tick(300, 30, None)  # its first state, the VICON frame still on its way
+    assert not back & (Fault.STALE_MOCAP | Fault.STALE_STATE), back
+    assert not tick(302, None, 30) & Fault.STALE_MOCAP
+    for k in range(31, 42):  # VICON stops, the states go on: stale once 100 ms pass
+        faults = tick(10 * k, k, None)
+        assert bool(faults & Fault.STALE_MOCAP) == (10 * k - 302 + 5 > health.safety.mocap_timeout_ms), k
