@@ -7,8 +7,8 @@ the faults observed this tick, for the supervisor to decide on:
 
 * the inputs: STALE_STATE (robot state older than ``safety.state_timeout_ms``),
   STALE_MOCAP (trunk pose older than ``safety.mocap_timeout_ms``, counted while states
-  come, while the robot should stand), BAD_INPUT (a message refused by the transport's validation, or
-  a VICON pose rejected as an outlier, a state, VICON frame or height map dropped
+  come, while the robot should stand), BAD_INPUT (a message refused by the transport's
+  validation, or a VICON pose rejected as an outlier, a state, VICON frame or height map dropped
   by the stream rules: docs/lcm.md, "Who may move the robot"): the daemon locks onto one
   robot (its boot id) and takes states, frames and maps only while their numbers and
   time stamps advance (``protocol.StreamGuard``; a replay, a reordered packet, another
@@ -213,6 +213,14 @@ class HealthMonitor:
             if state is not None:
                 est = self.estimator.update_robot(s.utime * 1e-6, s.q, s.qd, s.imu_gyro, s.imu_acc,
                                                   np.asarray(s.foot_force), mocap_latency, self.model.R_WL)
+                # VICON's age as a fault counts only while states come: through a state
+                # outage (STALE_STATE's own fault) the estimate is not propagated, and when
+                # the states return the VICON frames return a few ms after them. Counted
+                # through it, the first tick after a 200 ms stall of the robot (sim_robot:
+                # also the VICON's source) saw a stale pose and stood the robot up instead
+                # of resuming its walk (docs/faults.md, F18).
+                outage_s = 0.0 if self.lockstep else max(0, self.states_back_ns - self.mocap_recv_ns) * 1e-9
+                self.vicon_age_s = max(0.0, mocap_latency - outage_s)
             else:
                 est = self.estimator.estimate
             observed |= _robot_faults(s.status, s.joint_flags)
@@ -226,15 +234,6 @@ class HealthMonitor:
                 if not self.was_frozen:
                     self.watchdog_freezes += 1
             self.was_frozen = frozen
-            # VICON's age as a fault counts only while states come: through a state outage
-            # (STALE_STATE's own fault) the estimate is not propagated, and when the states
-            # return the VICON frames return a few ms after them. Counted through it, the
-            # first tick after a 200 ms stall of the robot (sim_robot: also the VICON's
-            # source) saw a stale pose and stood the robot up instead of resuming its walk
-            # (docs/faults.md, 1b; since the loop ticks on each state as it arrives).
-            if state is not None:  # aged with each state, as the estimate is
-                self.vicon_age_s = est.mocap_age if self.lockstep else \
-                    (now_ns - max(self.mocap_recv_ns, self.states_back_ns)) * 1e-9 + self.mocap_sender_latency
             if self.estimator.has_pose and self.vicon_age_s * 1e3 > self.safety.mocap_timeout_ms \
                     and self.supervisor.mode in MOCAP_WATCHED_MODES:
                 observed |= Fault.STALE_MOCAP

@@ -8,6 +8,7 @@ import pytest
 from lddaemon.core import config, robot
 from lddaemon.planning import PlannerConfig, plan_to_goal, standing_stance
 from lddaemon.planning.gait import Target, plan_steps
+from lddaemon.planning.terrain import HeightMap
 
 # The configured desired speed (config/daemon.yaml behaviour.speed_mps) [m/s].
 SPEED = 0.08
@@ -33,3 +34,11 @@ def course(cfg: PlannerConfig, distance: float, v: float = SPEED):
     """The WalkPlan of a straight walk of ``distance`` [m] along +x from :func:`standing`."""
     p_WF, p_WB = standing(cfg)
     return plan_to_goal(p_WF, p_WB, 0.0, (distance, 0.0, 0.0), cfg, v)
+
+
+def terrain(fill, resolution: float = 0.005) -> HeightMap:
+    """A 1.2 m square height map centred at x = 0.4 m (5 mm cells unless given) with heights
+    ``fill(xs)`` along x."""
+    hm = HeightMap.flat(0.0, center=(0.4, 0.0), size=1.2, resolution=resolution)
+    xs = hm.origin[0] + np.arange(hm.heights.shape[1]) * hm.resolution
+    return HeightMap(hm.origin, hm.resolution, np.tile(fill(xs), (hm.heights.shape[0], 1)))

@@ -10,7 +10,7 @@ from lddaemon.model.leg_ik import leg_ik, shank_top_fk
 from lddaemon.planning.footholds import NoFootholdError, select_foothold
 from lddaemon.planning.terrain import HeightMap
 
-from .conftest import standing, steps_to
+from .conftest import standing, steps_to, terrain
 
 
 def test_sequence_order_steps_and_final_square(cfg):
@@ -49,13 +49,6 @@ def test_walk_on_a_height_map_reaches_the_goal(cfg):
     assert np.all(np.linalg.norm(final[:, :2] - (p_WF[:, :2] + [0.24, 0]), axis=1)
                   <= cfg.foothold_search_radius)
     np.testing.assert_allclose(final[:, 2], hm.height_at(final[:, :2]) + robot.FOOT_RADIUS, atol=1e-12)
-
-
-def terrain(fill, resolution: float = 0.005) -> HeightMap:
-    """A 1.2 m square height map (5 mm cells) with heights ``fill(xs)`` along x."""
-    hm = HeightMap.flat(0.0, center=(0.4, 0.0), size=1.2, resolution=resolution)
-    xs = hm.origin[0] + np.arange(hm.heights.shape[1]) * hm.resolution
-    return HeightMap(hm.origin, hm.resolution, np.tile(fill(xs), (hm.heights.shape[0], 1)))
 
 
 def shank_height_above_ground(leg, p, trunk, hm) -> float:
