@@ -46,10 +46,12 @@ from ldlcm import daemon_status_t as S
 from ldlcm import operator_command_t as Op
 from ldlcm import robot_state_t as RS
 
+from lddaemon.core import config as configlib
 from lddaemon.core import protocol, transport
 from lddaemon.core.robot import CONFIG_DIR, Q_MAX, Q_MIN
 from lddaemon.daemon.config import load_configs
 from lddaemon.daemon.supervisor import SAFE_FAULTS
+from sim_robot.sim_config import SimConfig
 
 from .harness import (
     MALFORMED_KINDS,
@@ -271,9 +273,15 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
     assert states and all(s.session == own_session for _, s in ls.states[m.states:])
     assert all(s.command_seq < 10**9 for _, s in ls.states[m.states:])  # never applied
     rig.wait_status(lambda st: st.faults & S.FOREIGN_COMMAND, 2.0, "FOREIGN_COMMAND", after=m.statuses)
-    frozen = [t for t, tr in ls.truths[m.truths:] if tr.frozen]
+    # A freeze the injection caused starts at least a watchdog timeout after it began: one
+    # sooner is the loaded machine's (the daemon starved before the mark; in make test a
+    # freeze began 2 ms after it, the daemon's commands then in order).
+    watchdog_ns = configlib.load(SimConfig, "sim").watchdog_timeout * 1e9
+    truths = ls.truths[max(0, m.truths - 1):]
+    frozen = [t for (_, a), (t, b) in zip(truths, truths[1:], strict=False)
+              if b.frozen and not a.frozen and t - m.t_ns >= watchdog_ns]
     sent = [(round((t - m.t_ns) / 1e6), c.seq) for t, c in ls.commands[m.commands:]][:40]
-    assert not frozen, (f"the robot froze {len(frozen)} truth periods from {(frozen[0] - m.t_ns) / 1e6:.0f} "
+    assert not frozen, (f"the robot froze {len(frozen)} times from {(frozen[0] - m.t_ns) / 1e6:.0f} "
                         "ms after the injection began (a refused command applied, or the daemon "
                         f"starved?); commands (ms, seq): {sent}")
     assert not any(tr.fallen for _, tr in ls.truths[m.truths:])
