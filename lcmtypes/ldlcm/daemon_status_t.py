@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "state_loss", "command_loss", "link_rtt_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
+    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "state_loss", "command_loss", "link_rtt_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "estimate_utime", "p_WB", "quat_WB", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "double", "double", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "double", "double", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int64_t", "double", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], [4], None, [3], None, None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -304,6 +304,27 @@ class daemon_status_t(object):
         LCM Type: double
         """
 
+        self.estimate_utime = 0
+        """
+        The daemon's trunk estimate this tick (lddaemon/estimation/estimator.py: the
+        newest VICON position extrapolated over its latency, the IMU attitude corrected
+        by VICON), made from the robot state of robot time estimate_utime [us, robot
+        clock]; -1 before the first VICON pose (p_WB zeros, quat_WB identity then).
+        LCM Type: int64_t
+        """
+
+        self.p_WB = [ 0.0 for dim0 in range(3) ]
+        """
+        Estimated trunk position in W [m].
+        LCM Type: double[3]
+        """
+
+        self.quat_WB = [ 0.0 for dim0 in range(4) ]
+        """
+        Estimated trunk orientation R_WB as a quaternion (x, y, z, w).
+        LCM Type: double[4]
+        """
+
         self.goal_state = 0
         """
         One of the codes above.
@@ -370,7 +391,10 @@ class daemon_status_t(object):
         buf.write(struct.pack(">bddd", self.swing_leg, self.step_progress, self.speed, self.distance))
         buf.write(struct.pack('>3d', *self.touchdown_target[:3]))
         buf.write(struct.pack('>3d', *self.trunk_target[:3]))
-        buf.write(struct.pack(">qdb", self.steps, self.foothold_error, self.goal_state))
+        buf.write(struct.pack(">qdq", self.steps, self.foothold_error, self.estimate_utime))
+        buf.write(struct.pack('>3d', *self.p_WB[:3]))
+        buf.write(struct.pack('>4d', *self.quat_WB[:4]))
+        buf.write(struct.pack(">b", self.goal_state))
         buf.write(struct.pack('>3d', *self.goal[:3]))
         buf.write(struct.pack(">dd", self.goal_distance, self.goal_yaw_error))
         __walk_reason_encoded = self.walk_reason.encode('utf-8')
@@ -406,7 +430,10 @@ class daemon_status_t(object):
         self.swing_leg, self.step_progress, self.speed, self.distance = struct.unpack(">bddd", buf.read(25))
         self.touchdown_target = struct.unpack('>3d', buf.read(24))
         self.trunk_target = struct.unpack('>3d', buf.read(24))
-        self.steps, self.foothold_error, self.goal_state = struct.unpack(">qdb", buf.read(17))
+        self.steps, self.foothold_error, self.estimate_utime = struct.unpack(">qdq", buf.read(24))
+        self.p_WB = struct.unpack('>3d', buf.read(24))
+        self.quat_WB = struct.unpack('>4d', buf.read(32))
+        self.goal_state = struct.unpack(">b", buf.read(1))[0]
         self.goal = struct.unpack('>3d', buf.read(24))
         self.goal_distance, self.goal_yaw_error = struct.unpack(">dd", buf.read(16))
         __walk_reason_len = struct.unpack('>I', buf.read(4))[0]
@@ -417,7 +444,7 @@ class daemon_status_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0x70d0ad38bc9a6810) & 0xffffffffffffffff
+        tmphash = (0xf15deb67a2a7f6d7) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

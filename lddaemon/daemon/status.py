@@ -22,6 +22,8 @@ from lddaemon.daemon.supervisor import Fault, Supervisor, fault_names
 from lddaemon.daemon.walking import Walker, trunk_yaw
 from lddaemon.estimation.estimator import TrunkEstimator
 
+_IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
+
 
 class StatusReport:
     """The daemon_status_t of each tick (see the module docstring)."""
@@ -75,6 +77,10 @@ class StatusReport:
         st.foothold_error = b.foothold_error
         st.goal_state = w.goal_state
         est = self.estimator.estimate if self.estimator.has_pose else None
+        if est is None:
+            st.estimate_utime, st.p_WB, st.quat_WB = -1, self._zeros, _IDENTITY_XYZW
+        else:
+            st.estimate_utime, st.p_WB, st.quat_WB = round(est.t * 1e6), est.p_WB, est.quat_WB
         if w.command is not None and est is not None:
             goal, st.goal_distance, st.goal_yaw_error = w.goal_errors(est.p_WB, trunk_yaw(est.quat_WB))
             st.goal = goal

@@ -37,10 +37,10 @@ AXES = "xyz"
 # --- entity paths (frames: W world, B trunk, L lower-leg link = foot force sensor frame)
 WORLD = "world"  # W, z up
 # The robot drawn from the URDF (lddaemon/telemetry/robot_drawing.py), twice: posed by
-# the VICON trunk pose and the joint encoders (what the daemon estimates from), and by
+# the daemon's estimate (its trunk pose in LD_STATUS, the joint encoders), and by
 # simulator truth. Below each: visual_geometries/<link>/visual_0 (rerun's URDF loader),
 # pose (X_WB), joints/<joint> (the joint transforms).
-ROBOT = "world/robot_measured"
+ROBOT = "world/robot_estimate"
 TRUTH_ROBOT = "world/robot_truth"
 FEET = "world/feet"  # p_WF from the VICON lower-leg poses
 SUPPORT = "world/support"  # polygon of the planned stance feet (all but the swing leg)
@@ -108,7 +108,7 @@ def _plot(name: str, *paths: str) -> rrb.TimeSeriesView:
 
 def overview() -> rrb.Container:
     world = rrb.Spatial3DView(
-        name="World W: blue robot from VICON + encoders, grey from simulator truth; "
+        name="World W: blue robot the daemon's estimate, grey simulator truth; "
              "red: terrain the daemon was not shown",
         origin=WORLD, eye_controls=rrb.EyeControls3D(position=EYE_START, look_target=(0.0, 0.0, 0.1),
                                                      tracking_entity=robot_link_path(ROBOT, TRUNK_LINK)))

@@ -255,11 +255,14 @@ class TelemetryRecorder:
         self.state = _Columns({"q": nj, "q_d": nj, "tau": nj, "ff": nj, "force": 3 * nl})
         self.command = _Columns({"f_d": 3 * nl})
         self.status = _Columns({"v": len(DAEMON_SCALARS), "touchdown": 3, "trunk": 3, "swing": 1})
+        # The daemon's trunk estimate (LD_STATUS), at the robot time of the state it was made from.
+        self.estimate = _Columns({"p": 3, "quat": 4})
         self.footholds = _Columns({"error": 1})  # measured on truth (footholds.TouchdownJudge)
         self.mocap = _Columns({"p": 3, "quat": 4, "p_WL": 3 * nl, "quat_WL": 4 * nl, "seen": nl,
                                "swing": 1, "speed": 1})
         self.truth = _Columns({"qpos": robot.NQ, "p_WF": 3 * nl, "contact": nl, "speed": 1})
-        self._buffers = (self.state, self.command, self.status, self.mocap, self.truth, self.footholds)
+        self._buffers = (self.state, self.command, self.status, self.estimate, self.mocap, self.truth,
+                         self.footholds)
         self._judge = TouchdownJudge()
         self._changes: dict[str, tuple[list[float], list[str]]] = {
             path: ([], []) for path in (dash.MODE, dash.PHASE, dash.FAULTS)}
@@ -338,6 +341,8 @@ class TelemetryRecorder:
         self._swing_leg = m.swing_leg
         self.status.append(t, v=[getattr(m, name) for name in DAEMON_SCALARS], touchdown=m.touchdown_target,
                            trunk=m.trunk_target, swing=m.swing_leg)
+        if m.estimate_utime >= 0:
+            self.estimate.append(m.estimate_utime * 1e-6, p=m.p_WB, quat=m.quat_WB)
         for path, value in ((dash.MODE, m.mode_name), (dash.PHASE, m.phase),
                             (dash.FAULTS, m.fault_names or "none")):
             if self._last_change_value.get(path) != value:
@@ -422,6 +427,7 @@ class TelemetryRecorder:
         self._flush_state()
         self._flush_command()
         self._flush_status()
+        self._flush_estimate()
         self._flush_mocap()
         self._flush_truth()
         self._flush_footholds()
@@ -500,12 +506,16 @@ class TelemetryRecorder:
         self._send_points(dash.PLAN_TRUNK, times, s["trunk"][:, None],
                           np.any(s["trunk"] != 0.0, axis=1)[:, None])
 
+    def _flush_estimate(self) -> None:
+        t, s = self.estimate.take()
+        if len(t):
+            self.robots[dash.ROBOT].send_pose(_times(t), s["p"], s["quat"])
+
     def _flush_mocap(self) -> None:
         t, s = self.mocap.take()
         if not len(t):
             return
         times = _times(t)
-        self.robots[dash.ROBOT].send_pose(times, s["p"], s["quat"])
         n, nl = len(t), robot.NUM_LEGS
         # Foot centre p_WF = p_WL + R_WL p_LF: the lower-leg link's origin is at the knee.
         p_WF = s["p_WL"].reshape(n, nl, 3) + rotate(s["quat_WL"].reshape(n, nl, 4), robot.P_KNEE_FOOT)

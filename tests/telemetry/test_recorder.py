@@ -49,6 +49,14 @@ Q_TRACKING_RMS_RAD = 0.1
 # noise 0.2 mm + 2 mrad x 0.1 m, its 5 ms latency and the recorder's arrival stamping
 # (< one 10 ms period) give at most ~1.3 mm here, swing feet included.
 VICON_FOOT_ERROR_M = 0.003
+# The daemon's trunk estimate against truth: VICON noise (0.2 mm) and the error of
+# extrapolating over its 5 ms latency with the filtered velocity; measured max 2.2 mm.
+ESTIMATE_TRUNK_M = 0.005
+# The feet of the robot posed by the estimate against the VICON feet: the estimate's trunk
+# error, its orientation's (2 mrad x 0.2 m), and VICON's own foot error (above); measured
+# max 2.8 mm.
+ESTIMATE_FOOT_M = 0.006
+FLOAT32_M = 1e-6  # rerun stores the transforms as float32 (6e-8 relative)
 SPEED_AGREEMENT_MPS = 0.01  # VICON vs truth forward speed, both through the same low-pass
 # The drawn robot's feet (URDF joint transforms composed as rerun composes them) against
 # the analytic leg kinematics: the same geometry, sent as float32 (6e-8 relative).
@@ -135,9 +143,11 @@ def leg_forces(rec: Recording, signal_name: str) -> tuple[np.ndarray, np.ndarray
 
 
 @pytest.fixture(scope="module")
-def walk_and_monitor(tmp_path_factory) -> tuple[Recording, int, WalkMonitor, dict[float, np.ndarray]]:
+def walk_and_monitor(tmp_path_factory) -> tuple[Recording, int, WalkMonitor, dict[float, np.ndarray],
+                                                 dict[float, np.ndarray]]:
     """The recording of a short lockstep walk on flat ground, the number of periods, the
-    harness's walk metrics (summary.json's) of the same run, and each truth qpos by time [s]."""
+    harness's walk metrics (summary.json's) of the same run, each truth qpos by time [s], and
+    each trunk estimate of LD_STATUS (p_WB, quat_WB: 7 numbers) by its estimate time [s]."""
     rrd = tmp_path_factory.mktemp("telemetry") / "walk.rrd"
     tp = transport.Transport("memq://")
     recorder = TelemetryRecorder(tp, rrd, flush_s=FLUSH_S, dashboard="legs")
@@ -145,13 +155,16 @@ def walk_and_monitor(tmp_path_factory) -> tuple[Recording, int, WalkMonitor, dic
     qpos: dict[float, np.ndarray] = {}
     tp.subscribe(transport.CH_SIM_TRUTH, ldlcm.sim_truth_t,
                  on_message=lambda m: qpos.__setitem__(round(m.utime * 1e-6, 6), np.array(m.qpos)))
+    estimates: dict[float, np.ndarray] = {}
+    tp.subscribe(transport.CH_STATUS, ldlcm.daemon_status_t, on_message=lambda m: m.estimate_utime < 0 or
+                 estimates.__setitem__(round(m.estimate_utime * 1e-6, 6), np.r_[m.p_WB, m.quat_WB]))
     periods = 0
     for _ in lockstep_pair(tp, load_configs("daemon", OVERRIDES), scenario="flat", duration_s=SIM_S):
         recorder.poll(0.0)
         periods += 1
     recorder.close()
     tp.close()
-    return Recording(rrd), periods, monitor, qpos
+    return Recording(rrd), periods, monitor, qpos, estimates
 
 
 @pytest.fixture(scope="module")
@@ -298,7 +311,7 @@ def test_the_truth_robot_is_drawn_where_the_simulator_has_it(walk_and_monitor):
     1.7 mm at swing speed.)"""
     from lddaemon.model.leg_ik import leg_fk
 
-    rec, _, _, qpos = walk_and_monitor
+    rec, _, _, qpos, _ = walk_and_monitor
     t = np.array(sorted(qpos))
     drawn = _drawn_feet(rec, dash.TRUTH_ROBOT, t)
     for k, tk in enumerate(t):
@@ -310,19 +323,30 @@ def test_the_truth_robot_is_drawn_where_the_simulator_has_it(walk_and_monitor):
             assert np.linalg.norm(drawn[k, leg] - p_WF) < DRAWN_TRUTH_FOOT_M, (tk, robot.LEGS[leg])
 
 
-def test_the_measured_robot_is_drawn_from_vicon_and_the_encoders(walk):
-    """Posed by the VICON trunk pose and the joint encoders, its feet land on the VICON feet
-    (lower-leg poses): two measurements of one robot."""
-    rec, _ = walk
-    t, p_WF = rec.rows(dash.FEET, "Points3D:positions")
-    keep = (t > 1.0) & np.array([len(p) == robot.NUM_LEGS for p in p_WF])  # states and poses both in
-    drawn = _drawn_feet(rec, dash.ROBOT, t[keep])
+def test_the_blue_robot_is_the_daemons_estimate(walk_and_monitor):
+    """Its trunk is posed by every estimate the daemon published, at the estimate's time, and
+    that estimate is near truth; its feet, posed by the encoders too, land near the VICON feet
+    (lower-leg poses): the estimate and a second measurement of one robot."""
+    rec, _, _, qpos, estimates = walk_and_monitor
+    t, X_WB = _transforms(rec, dash.robot_pose_path(dash.ROBOT))
+    assert len(t) == len(estimates) > 100
+    for tk, X in zip(t, X_WB, strict=True):
+        e = estimates[round(float(tk), 6)]
+        assert np.allclose(X[:3, 3], e[:3], atol=FLOAT32_M)
+        assert np.allclose(X[:3, :3], robot.rotation_from_quat_xyzw(e[3:]), atol=FLOAT32_M)
+    walking = t > 1.0  # after the stand-up's first second
+    truth = np.array([qpos[round(float(tk), 6)][robot.QPOS_P_WB] for tk in t[walking]])
+    error = np.linalg.norm(X_WB[walking, :3, 3] - truth, axis=1)
+    assert error.max() < ESTIMATE_TRUNK_M, error.max()
+    t_f, p_WF = rec.rows(dash.FEET, "Points3D:positions")
+    keep = (t_f > 1.0) & np.array([len(p) == robot.NUM_LEGS for p in p_WF])  # states and poses both in
+    drawn = _drawn_feet(rec, dash.ROBOT, t_f[keep])
     error = np.linalg.norm(drawn - np.array([p for p, k in zip(p_WF, keep, strict=True) if k]), axis=2)
-    assert keep.sum() > 100 and error.max() < VICON_FOOT_ERROR_M, error.max()
+    assert keep.sum() > 100 and error.max() < ESTIMATE_FOOT_M, error.max()
 
 
 def test_foothold_error_on_truth_is_the_summarys_and_labelled_apart_from_the_estimate(walk_and_monitor):
-    rec, _, monitor, _ = walk_and_monitor
+    rec, _, monitor, _, _ = walk_and_monitor
     t, truth = rec.scalars(dash.TRUTH_FOOTHOLD_ERROR)
     assert len(truth) >= 4 and len(truth) == len(monitor.errors_m)  # every touch-down, once
     assert np.allclose(truth, monitor.errors_m)  # summary.json's foothold_error_mm is their mean
