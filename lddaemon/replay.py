@@ -12,7 +12,11 @@ LOG is an LCM log (``lcm-logger``, ``tools/lcm_logger``) of a run. Two things ha
    ``--config``, ``--controller`` and ``--set``, runs in lockstep over ``memq://`` on the
    log's robot states (LD_STATE), VICON poses (LD_MOCAP), height maps (LD_HEIGHTMAP) and
    operator commands (LD_OPERATOR), in the log's order, one tick per state (a state logged
-   twice, the simulator's lockstep resend, is ticked once, as the daemon does). Each
+   twice, the simulator's lockstep resend, is ticked once, as the daemon does). An operator
+   command goes to the tick that took it live, as the logged LD_STATUS tell
+   (:func:`operator_ticks`): a command sent by another process arrives at any moment, and
+   the log's order alone cannot say whether the daemon drained it before or after the
+   state it was logged after. Each
    command it sends is compared with the logged LD_COMMAND that answered the same state
    (``state_seq``), every field but ``utime`` (the host clock), exactly (``seq`` counted
    from the first compared command, see RELATIVE). For a log of a lockstep run with the
@@ -70,9 +74,39 @@ def rebuild_dashboards(events: list[transport.LogEvent], rrd_path: Path) -> dict
         return {channel: n for channel, n in recorder.received.items() if n}
 
 
+def operator_ticks(events: list[transport.LogEvent]) -> dict[int, int]:
+    """Index in ``events`` of each LD_OPERATOR command that a logged LD_STATUS shows taken
+    -> the seq of the state its tick answered. The first status logged after the command
+    whose ``operator_seq`` reached its seq is that of the tick that took it (the daemon
+    takes a command between ticks; it is logged before the status it shows in). Commands
+    taken before the first state, or logged without such a status, are not in the map."""
+    ticks: dict[int, int] = {}
+    waiting: list[tuple[int, int]] = []  # (event index, operator seq) not yet seen taken
+    for index, event in enumerate(events):
+        if event.channel == transport.CH_OPERATOR:
+            m = transport.decode(ldlcm.operator_command_t, event.data)[0]
+            if m is not None:
+                waiting.append((index, m.seq))
+        elif event.channel == transport.CH_STATUS and waiting:
+            st = transport.decode(ldlcm.daemon_status_t, event.data)[0]
+            if st is None:
+                continue
+            taken = [(index, seq) for index, seq in waiting if seq <= st.operator_seq]
+            for taken_index, _ in taken:
+                if st.state_seq >= 0:
+                    ticks[taken_index] = st.state_seq
+            waiting = [w for w in waiting if w not in taken]
+    return ticks
+
+
 def replay_daemon(events: list[transport.LogEvent], cfgs: Configs) -> list[ldlcm.robot_command_t]:
     """The daemon's commands when fed the log's inputs (DAEMON_INPUTS) in lockstep, one tick per
-    state, as ``lddaemon.harness.lockstep`` runs it beside the simulator."""
+    state, as ``lddaemon.harness.lockstep`` runs it beside the simulator; an operator command
+    the logged statuses place (:func:`operator_ticks`) just before the tick that took it."""
+    placed = operator_ticks(events)
+    at_state: dict[int, list[transport.LogEvent]] = {}
+    for index, state_seq in placed.items():
+        at_state.setdefault(state_seq, []).append(events[index])
     replayed: list[ldlcm.robot_command_t] = []
     with transport.Transport("memq://") as tp:
         daemon = app.Daemon(cfgs, tp, lockstep=True)
@@ -80,13 +114,16 @@ def replay_daemon(events: list[transport.LogEvent], cfgs: Configs) -> list[ldlcm
         period_ns = round(cfgs.daemon.period_s * rate.NS_PER_S)
         pacer = rate.LockstepPacer(daemon.state_in, period_ns, timeout_s=0.0)
         try:
-            for event in events:
-                if event.channel not in DAEMON_INPUTS:
+            for index, event in enumerate(events):
+                if event.channel not in DAEMON_INPUTS or index in placed:
                     continue
                 tp.publish_raw(event.channel, event.data)
                 tp.drain(0.0)
                 if event.channel != transport.CH_STATE or not daemon.state_in.fresh:
                     continue
+                for command in at_state.pop(daemon.state_in.msg.seq, ()):
+                    tp.publish_raw(command.channel, command.data)
+                tp.drain(0.0)
                 if daemon.health.take_repeated_state():
                     continue  # the simulator's resend (lockstep): the daemon answered it by a resend
                 daemon.step(pacer, _no_wait)

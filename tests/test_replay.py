@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import ldlcm
@@ -20,8 +21,9 @@ import pytest
 from lddaemon.core import robot, transport
 from lddaemon.daemon import main as daemon_main
 from lddaemon.daemon.config import load_configs
+from lddaemon.daemon.ctl import CtlClient
 from lddaemon.harness.lockstep import lockstep_pair
-from lddaemon.replay import COMPARED, compare
+from lddaemon.replay import COMPARED, compare, operator_ticks
 from lddaemon.telemetry import dashboards as dash
 
 from .telemetry.test_recorder import LogLines, Recording
@@ -124,13 +126,40 @@ def test_an_unreadable_log_is_one_line_and_exit_1(tmp_path, capsys):
 
 TWO_PROCESS_SIM_S = 3.0  # [s] of simulated time: stand-up and balancing
 START_S = 60.0  # [s] for a process to start on the loaded shared machine
+# The run with an operator: auto-walk off; once the robot balances, K_F_SETS changes of k_F
+# (each changes the commands' force gains from the tick that takes it) about every
+# K_F_EVERY_S of wall time, then a GOTO; the simulated time for them all to arrive (the
+# lockstep run goes about 3-5x real time).
+K_F_SETS, K_F_EVERY_S = 40, 0.01
+GOTO_SIM_S = 7.0
+GOTO_SET = ["--set", "behaviour.auto_walk=false"]
 
 
 
 
 
-def _record_two_process_run(udpm_url: str, log_path) -> None:
+def _operate_when_balancing(udpm_url: str, done: threading.Event) -> None:
+    """As ``lddaemon ctl set k_F ...`` (K_F_SETS times) and ``ctl goto 0.3 0 0`` from another
+    terminal once the status says BALANCING: each at a moment of its own against the
+    lockstep run's ticks."""
+    with transport.Transport(udpm_url) as t:
+        client = CtlClient(t)
+        while not done.is_set():
+            t.drain(0.01)
+            st = client.status.msg
+            if st is not None and st.mode == ldlcm.daemon_status_t.BALANCING:
+                break
+        for i in range(K_F_SETS):
+            client.send(ldlcm.operator_command_t.SET_PARAM, name="k_F", value=0.05 + 0.05 * (i % 2))
+            t.drain(K_F_EVERY_S)
+        client.send(ldlcm.operator_command_t.GOTO, pose=(0.3, 0.0, 0.0))
+
+
+def _record_two_process_run(udpm_url: str, log_path, sim_s: float = TWO_PROCESS_SIM_S,
+                            daemon_args: tuple[str, ...] = (), goto: bool = False) -> None:
     started = []
+    done = threading.Event()
+    sender = threading.Thread(target=_operate_when_balancing, args=(udpm_url, done), daemon=True)
 
     def start(*cmd):
         started.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
@@ -139,16 +168,20 @@ def _record_two_process_run(udpm_url: str, log_path) -> None:
     try:
         logger = start(str(robot.REPO_ROOT / "tools" / "lcm_logger"), f"--lcm-url={udpm_url}", "-f",
                        str(log_path))
-        daemon = start(sys.executable, "-m", "lddaemon.daemon.main", "--url", udpm_url, "--lockstep", *SET)
+        daemon = start(sys.executable, "-m", "lddaemon.daemon.main", "--url", udpm_url, "--lockstep", *SET,
+                       *daemon_args)
         LogLines(daemon).wait_for("lddaemon running", START_S)
+        if goto:
+            sender.start()
         time.sleep(0.5)  # the logger subscribed long since
         sim = start(sys.executable, "-m", "sim_robot", "--url", udpm_url, "--clock", "lockstep",
-                    "--scenario", "flat", "--duration", str(TWO_PROCESS_SIM_S))
+                    "--scenario", "flat", "--duration", str(sim_s))
         assert sim.wait(START_S + 120) == 0
         for proc, sig in ((daemon, signal.SIGTERM), (logger, signal.SIGINT)):
             proc.send_signal(sig)
             proc.wait(30)
     finally:
+        done.set()
         for proc in started:
             if proc.poll() is None:
                 proc.kill()
@@ -168,3 +201,48 @@ def test_a_two_process_lockstep_run_logged_by_lcm_logger_replays_equal(udpm_url,
     assert rc == 0, line
     compared = int(line.split("replay: ")[1].split(" commands compared")[0])
     assert compared > 0.9 * TWO_PROCESS_SIM_S / 0.01 and line.endswith(": all equal")
+
+
+@pytest.mark.slow
+def test_operator_commands_from_another_process_replay_at_the_ticks_that_took_them(udpm_url, tmp_path,
+                                                                                   capsys):
+    """Commands from a third process reach the daemon at any moment of a lockstep period; the
+    logger may write one after the state whose tick took it (2 runs in 5 with a GOTO
+    differed before the statuses said which tick took each, LD_STATUS operator_seq /
+    state_seq)."""
+    log_path = tmp_path / "goto.lcmlog"
+    _record_two_process_run(udpm_url, log_path, GOTO_SIM_S, tuple(GOTO_SET), goto=True)
+    events = list(transport.read_log(log_path))
+    statuses = [transport.decode(ldlcm.daemon_status_t, e.data)[0]
+                for e in _channel(events, transport.CH_STATUS)]
+    assert any(s.mode == ldlcm.daemon_status_t.WALKING for s in statuses)  # the GOTO was taken, live
+    rc = daemon_main.main(["replay", str(log_path), "--save", str(tmp_path / "goto.rrd"), "--check", *SET,
+                           *GOTO_SET])
+    line = capsys.readouterr().out.splitlines()[1]
+    assert rc == 0 and line.endswith(": all equal"), line
+
+
+def _event(channel: str, msg) -> transport.LogEvent:
+    return transport.LogEvent(0, channel, msg.encode())
+
+
+def test_operator_ticks_place_a_command_at_the_tick_whose_status_shows_it_taken():
+    """The log's order says only that a command arrived after one state; the statuses say
+    which tick took it: here the one answering the state logged before it (seq 7), and a
+    second command, logged at the same place, the next tick (seq 8)."""
+    def status(state_seq, operator_seq):
+        m = ldlcm.daemon_status_t()
+        m.state_seq, m.operator_seq, m.mode_name, m.fault_names, m.phase = state_seq, operator_seq, "", "", ""
+        m.controller, m.walk_reason = "", ""
+        return _event(transport.CH_STATUS, m)
+
+    def command(seq):
+        m = ldlcm.operator_command_t()
+        m.seq, m.name = seq, ""
+        return _event(transport.CH_OPERATOR, m)
+
+    state = ldlcm.robot_state_t()
+    state.seq = 7
+    events = [status(6, -1), _event(transport.CH_STATE, state), command(100), command(101), status(7, 100),
+              status(8, 101), command(102)]
+    assert operator_ticks(events) == {2: 7, 3: 8}  # the last one never shown taken: log order

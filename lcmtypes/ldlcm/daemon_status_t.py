@@ -13,11 +13,11 @@ class daemon_status_t(object):
     fields are finite (the receiving transport drops a message holding NaN or inf).
     """
 
-    __slots__ = ["utime", "seq", "tick", "session", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "state_loss", "command_loss", "link_rtt_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "estimate_utime", "p_WB", "quat_WB", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
+    __slots__ = ["utime", "seq", "tick", "session", "state_seq", "operator_seq", "mode", "mode_name", "controller", "faults", "fault_names", "period_ms", "lateness_ms", "compute_ms", "compute_p99_ms", "deadline_misses", "skipped_ticks", "rejected_messages", "watchdog_freezes", "state_age_ms", "state_loss", "command_loss", "link_rtt_ms", "phase", "swing_leg", "step_progress", "speed", "distance", "touchdown_target", "trunk_target", "steps", "foothold_error", "estimate_utime", "p_WB", "quat_WB", "goal_state", "goal", "goal_distance", "goal_yaw_error", "walk_reason", "replan_ms", "friction_ratio"]
 
-    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "double", "double", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int64_t", "double", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
+    __typenames__ = ["int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int64_t", "int8_t", "string", "string", "int32_t", "string", "double", "double", "double", "double", "int64_t", "int64_t", "int64_t", "int64_t", "double", "double", "double", "double", "string", "int8_t", "double", "double", "double", "double", "double", "int64_t", "double", "int64_t", "double", "double", "int8_t", "double", "double", "double", "string", "double", "double"]
 
-    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], [4], None, [3], None, None, None, None, None]
+    __dimensions__ = [None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, [3], [3], None, None, None, [3], [4], None, [3], None, None, None, None, None]
 
     WAITING = 0
     """ Waiting for a fresh robot state. """
@@ -137,6 +137,20 @@ class daemon_status_t(object):
         """
         The sending daemon's session id (its robot_command_t.session, docs/lcm.md):
         two daemons on one URL publish statuses that interleave; this tells them apart.
+        LCM Type: int64_t
+        """
+
+        self.state_seq = 0
+        """
+        The robot state this tick answered (robot_command_t.state_seq); -1 before the first.
+        LCM Type: int64_t
+        """
+
+        self.operator_seq = 0
+        """
+        operator_command_t.seq of the newest operator command the daemon took (passed its
+        operator rule, docs/lcm.md) by this tick, so at the latest in it; -1 before the first.
+        With state_seq it tells which tick took a command (lddaemon replay).
         LCM Type: int64_t
         """
 
@@ -369,7 +383,7 @@ class daemon_status_t(object):
         return buf.getvalue()
 
     def _encode_one(self, buf):
-        buf.write(struct.pack(">qqqqb", self.utime, self.seq, self.tick, self.session, self.mode))
+        buf.write(struct.pack(">qqqqqqb", self.utime, self.seq, self.tick, self.session, self.state_seq, self.operator_seq, self.mode))
         __mode_name_encoded = self.mode_name.encode('utf-8')
         buf.write(struct.pack('>I', len(__mode_name_encoded)+1))
         buf.write(__mode_name_encoded)
@@ -416,7 +430,7 @@ class daemon_status_t(object):
     @staticmethod
     def _decode_one(buf):
         self = daemon_status_t()
-        self.utime, self.seq, self.tick, self.session, self.mode = struct.unpack(">qqqqb", buf.read(33))
+        self.utime, self.seq, self.tick, self.session, self.state_seq, self.operator_seq, self.mode = struct.unpack(">qqqqqqb", buf.read(49))
         __mode_name_len = struct.unpack('>I', buf.read(4))[0]
         self.mode_name = buf.read(__mode_name_len)[:-1].decode('utf-8', 'replace')
         __controller_len = struct.unpack('>I', buf.read(4))[0]
@@ -444,7 +458,7 @@ class daemon_status_t(object):
     @staticmethod
     def _get_hash_recursive(parents):
         if daemon_status_t in parents: return 0
-        tmphash = (0xf15deb67a2a7f6d7) & 0xffffffffffffffff
+        tmphash = (0x9760a993106f53ca) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

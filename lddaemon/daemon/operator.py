@@ -118,6 +118,7 @@ class OperatorDesk:
         self.pending_walk: WalkCommand | None = None
         self.reply_seq = 0
         self.guard = protocol.OperatorGuard()
+        self.taken_seq = -1  # seq of the newest command the guard let through (LD_STATUS)
         # Tick requests waiting for their tick: (command, mode and faults when it arrived).
         self._awaiting: list[tuple[ldlcm.operator_command_t, Mode, Fault]] = []
 
@@ -174,6 +175,7 @@ class OperatorDesk:
         clock is behind learns why) and counted; the first drop of each reason is logged."""
         reason = self.guard.admit(m.seq, time.time_ns() // 1000)
         if reason is None:
+            self.taken_seq = m.seq
             return None
         text = (f"refused: seq {m.seq} not after {self.guard.bar} (the last command taken): a replay, "
                 "or a sender whose clock is behind" if reason == protocol.REPEATED else

@@ -45,6 +45,8 @@ class StatusReport:
         st.seq = tick
         st.tick = tick
         st.session = h.session
+        st.state_seq = -1 if h.last_state is None else h.last_state.seq
+        st.operator_seq = self.operator.taken_seq
         st.mode = int(sv.mode)
         st.mode_name = sv.mode.name
         st.faults = int(sv.faults.active)
