@@ -92,7 +92,37 @@ def test_help_names_every_mode(env):
     for piece in ("tools/netns CMD", "--create NAME", "--join NAME", "--remove NAME", "--list", "--check"):
         assert piece in r.stdout, piece
     assert netns(env).returncode == 2  # no command: usage on stderr
-    assert netns(env, "--bogus").returncode == 2
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--bogus"], "unknown option --bogus (tools/netns --help)"),
+    (["--create"], "--create needs a NAME"),
+    (["--join", "a b"], "bad namespace name 'a b' (letters, digits, _ . -)"),
+])
+def test_an_error_is_its_message_and_the_exit_code_apart(env, args, message):
+    r = netns(env, *args)
+    assert (r.returncode, r.stderr) == (2, f"tools/netns: {message}\n")
+
+
+# Left behind by the command (or a joined shell): a subshell that, told to stop, waits for its
+# child, which ends 0.3 s after SIGTERM; the subshell reaps it, so its /proc entry is gone
+# while the stop still looks at the processes it signalled.
+ENDS_DURING_THE_STOP = ("(trap : TERM; sh -c 'trap \"sleep 0.3; exit 0\" TERM; "
+                        "while :; do sleep 0.05; done' & wait; wait) >/dev/null 2>&1 &")
+
+
+def test_a_process_that_ends_during_the_stop_is_no_error(env):
+    r = netns(env, "sh", "-c", f"{ENDS_DURING_THE_STOP} sleep 0.3")
+    assert (r.returncode, r.stderr) == (0, "")
+    r = netns(env, "--create", "race")
+    assert r.returncode == 0, r.stderr
+    try:
+        assert netns(env, "--join", "race", "sh", "-c", ENDS_DURING_THE_STOP).returncode == 0
+        time.sleep(0.3)
+        r = netns(env, "--remove", "race")
+        assert (r.returncode, r.stderr) == (0, ""), r.stderr
+    finally:
+        netns(env, "--remove", "race")
 
 
 def test_fresh_namespace_has_only_loopback_with_the_multicast_route(env):
