@@ -181,7 +181,10 @@ def format_status(s: ldlcm.daemon_status_t) -> str:
 
 
 class _CtlParser(argparse.ArgumentParser):
-    """``set NAME`` without a VALUE is an error (``set`` alone lists the parameters)."""
+    """``set NAME`` without a VALUE is an error (``set`` alone lists the parameters).
+    ``command_names``: the commands, in the order of the help (``lddaemon --help`` lists them)."""
+
+    command_names: tuple[str, ...] = ()
 
     def parse_args(self, args=None, namespace=None):  # type: ignore[override]
         parsed = super().parse_args(args, namespace)
@@ -190,7 +193,7 @@ class _CtlParser(argparse.ArgumentParser):
         return parsed
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> _CtlParser:
     p = _CtlParser(prog="lddaemon ctl", description=__doc__,
                    formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--url", default=tp.DEFAULT_URL, help="LCM URL (default: %(default)s)")
@@ -225,6 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("status", help="print the latest status once")
     wp = sub.add_parser("watch", help="print the status at ~2 Hz until Ctrl-C")
     wp.add_argument("--count", type=int, default=0, help="stop after N prints (0: never)")
+    p.command_names = tuple(sub.choices)
     return p
 
 

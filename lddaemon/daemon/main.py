@@ -1,7 +1,7 @@
 """lddaemon: the LittleDog 100 Hz control daemon.
 
     lddaemon [--config FILE] [--url URL] [--controller NAME] [--lockstep] [--set KEY=VALUE ...]
-    lddaemon ctl {start,stop,estop,stand,reset,speed,controller,set,get,status,watch} ...
+    lddaemon ctl {ctl_commands} ...
     lddaemon replay LOG [--save FILE.rrd] [--no-daemon] [--check] [--set KEY=VALUE ...]
 
 Under systemd (Type=notify) it reports READY=1 after the first valid robot
@@ -18,12 +18,14 @@ import sys
 from lddaemon.core import config as configlib
 from lddaemon.core import transport
 from lddaemon.core.logsetup import setup_logging
-from lddaemon.daemon import app
+from lddaemon.daemon import app, ctl
 from lddaemon.daemon.config import cli_overrides, load_configs
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lddaemon", description=__doc__,
+    # The ctl line names ctl's commands from its own parser, so that it cannot go stale.
+    commands = "{" + ",".join(ctl.build_parser().command_names) + "}"
+    p = argparse.ArgumentParser(prog="lddaemon", description=__doc__.format(ctl_commands=commands),
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="daemon", help="daemon config file in config/ or a path")
     p.add_argument("--url", default=None,
@@ -40,8 +42,6 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "ctl":
-        from lddaemon.daemon import ctl
-
         return ctl.main(argv[1:])
     if argv and argv[0] == "replay":
         # The one import of the entry point beyond the daemon: lddaemon/replay.py joins the
