@@ -98,10 +98,14 @@ def spawn_viewer(port: int = VIEWER_PORT, extra_args: tuple[str, ...] = (),
     proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, start_new_session=True)
     why = wait_for_port(port, proc, timeout_s)
     if why is not None and proc.poll() is not None:
+        # Whole commands, not bare options: the demo (--viewer) shows this too, and has
+        # neither --connect nor --viewer-arg.
         raise ViewerError(
             f"the rerun viewer exited at start (code {proc.returncode}; its messages are above). "
-            "Without a display use the web viewer: `rerun --serve-web --bind 127.0.0.1`, then "
-            "--connect; with software OpenGL only, try --viewer-arg=--renderer=vulkan")
+            "Without a display use the web viewer, `rerun --serve-web --bind 127.0.0.1`, fed by "
+            "`lddaemon-telemetry --connect` in the same network namespace; with software OpenGL "
+            "only, `lddaemon-telemetry --spawn --viewer-arg=--renderer=vulkan`, or for a recording "
+            "`rerun --renderer vulkan FILE.rrd` (README, \"Software rendering\")")
     if why is not None:
         proc.terminate()
         raise ViewerError(f"the rerun viewer {why}")

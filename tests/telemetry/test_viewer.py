@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -33,8 +34,8 @@ import numpy as np
 import pytest
 
 from lddaemon.core import robot, transport
+from lddaemon.telemetry import cli, viewer
 from lddaemon.telemetry import dashboards as dash
-from lddaemon.telemetry import viewer
 
 from .test_recorder import N_STATES, LogLines, Recording, _robot_state, _status
 
@@ -272,6 +273,29 @@ def test_readme_web_viewer_pipe(tmp_path, udpm_url):
 def test_readme_web_viewer_of_a_recording(recorded, tmp_path):
     """README: `rerun --serve-web --bind 127.0.0.1 out/demo/latest/demo.rrd`."""
     check_web_viewer(str(recorded), tmp_path)
+
+
+def test_a_viewer_that_cannot_start_names_whole_commands_that_exist(monkeypatch):
+    """The advice is shown by lddaemon-telemetry and by the demo (which has no --connect or
+    --viewer-arg): every option it names is in a command of the program that takes it."""
+    monkeypatch.setenv("RERUN_CLI_PATH", "/bin/false")
+    with pytest.raises(viewer.ViewerError) as e:
+        viewer.spawn_viewer(free_port())
+    text = str(e.value)
+    commands = re.findall(r"`([^`]*)`", text)
+    assert not re.findall(r"--[a-z-]+", re.sub(r"`[^`]*`", "", text)), text  # no bare option
+    rerun_help = subprocess.run([RERUN, "--help"], capture_output=True, text=True, timeout=60).stdout
+    programs = set()
+    for command in commands:
+        program, *argv = command.split()
+        programs.add(program)
+        if program == "lddaemon-telemetry":
+            cli.build_parser().parse_args(argv)  # SystemExit if it has no such option
+        else:
+            assert program == "rerun", command
+            for option in (arg.split("=")[0] for arg in argv if arg.startswith("--")):
+                assert re.search(rf"^\s*{option}\b", rerun_help, re.MULTILINE), option  # its help entry
+    assert programs == {"rerun", "lddaemon-telemetry"}
 
 
 def test_demo_viewer_that_cannot_start_is_a_one_line_error(tmp_path, netns, capsys, monkeypatch):
