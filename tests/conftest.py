@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import itertools
 import os
+import shutil
+import subprocess
 
 import pytest
 
@@ -30,3 +32,13 @@ def netns() -> None:
 def udpm_url(netns) -> str:
     """A udpm URL on a port of its own."""
     return transport.udpm_url(next(_ports))
+
+
+@pytest.fixture(scope="session")
+def no_route_namespace() -> list[str]:
+    """The command prefix of a fresh network namespace, lo down and no route for 224.0.0.0/4:
+    a host that tools/netns or the README's `ip route` was not used on."""
+    if shutil.which("unshare") is None \
+            or subprocess.run(["unshare", "-rn", "true"], capture_output=True).returncode != 0:
+        pytest.skip("needs `unshare -rn` (user namespaces)")
+    return ["unshare", "-rn"]

@@ -287,7 +287,8 @@ class daemon_status_t(object):
 
         self.distance = 0.0
         """
-        Trunk x travelled in W since walking began [m].
+        Path length of the estimated trunk position in the x-y plane of W since walking
+        began [m] (sways and turns included; not the x travelled).
         LCM Type: double
         """
 

@@ -12,13 +12,17 @@ channel and the daemon's status:
 
     OUT/demo.rrd       rerun recording (open with `rerun out/demo/latest/demo.rrd`)
     OUT/summary.json   controller, goal, reached, final_position_error_m, falls, ...
-    OUT/sim.log, OUT/daemon.log   the two processes' logs
+    OUT/sim.log, OUT/daemon.log   the simulator's and the daemon's logs (with --memq
+                       their log records, written the same way)
 
 OUT is ``--out DIR``; by default a new ``out/demo/<UTC date-time>/`` per run, with
-``out/demo/latest`` pointing at it (a run never overwrites another; an explicit
-``--out`` that holds a previous run is overwritten, and the demo says so). While
-it runs it prints a line at each mode change (stand-up, balancing, walking, ...)
-and the distance walked every ``PROGRESS_S`` seconds of simulated time.
+``out/demo/latest`` pointing at it (a run never overwrites another; from an explicit
+``--out`` the previous run's outputs are removed first, and the demo says so). It
+makes OUT only once its transport (and ``--viewer``'s viewer) started: a run that
+cannot start says why in one line, exit code 1, and leaves OUT as it was. While it
+runs it prints a line at each mode change (stand-up, balancing, walking, ...) and,
+every ``PROGRESS_S`` seconds of simulated time, the trunk's x travelled (the
+summary's ``distance_m``) and the daemon's estimate of the distance to the goal.
 
 The run is bounded in simulated time by the goal's distance and turn
 (``experiment.walk_time_bound``: the walk at half the speed), and goes on for
@@ -38,6 +42,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import signal
 import subprocess
@@ -49,10 +54,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lddaemon.core import transport
+from lddaemon.core.logsetup import OneLineFormatter
 from lddaemon.core.robot import REPO_ROOT
 from lddaemon.harness.experiment import AFTER_WALK_S, WalkMonitor, WalkSender, walk_time_bound
 from lddaemon.telemetry.recorder import TelemetryRecorder
-from lddaemon.telemetry.viewer import ViewerError
+from lddaemon.telemetry.viewer import VIEWER_PORT, ViewerError, spawn_viewer, viewer_url
 from sim_robot.scenarios import load_scenario
 
 # [s] of wall time the two processes get to start (imports, model compilation) before
@@ -65,7 +71,10 @@ AFTER_FALL_S = 3.0
 # [s] of simulated time between two progress lines while walking.
 PROGRESS_S = 5.0
 DEMO_ROOT = REPO_ROOT / "out" / "demo"
-OUTPUTS = ("demo.rrd", "summary.json", "sim.log", "daemon.log")
+OUTPUTS = ("demo.rrd", "summary.json", "sim.log", "daemon.log")  # every run writes all four
+# With --memq, each process's log file in OUT and its loggers: the logger of that name and
+# those of its package (the daemon's modules log as "lddaemon" or by module name).
+PROCESS_LOGS = {"daemon.log": ("lddaemon", "lddaemon.daemon"), "sim.log": ("sim_robot", "sim_robot")}
 
 
 def parse_args(argv):
@@ -101,8 +110,9 @@ def sim_time_bound(args) -> float:
 
 class Progress:
     """Prints what the demo sees, so that a run is never silent: each mode change of the
-    daemon (standing up, balancing, walking, ...) and, while walking, the distance walked
-    and still to go every ``PROGRESS_S`` of simulated time."""
+    daemon (standing up, balancing, walking, ...) and, while walking, every ``PROGRESS_S``
+    of simulated time, the truth trunk's x travelled (the summary's ``distance_m`` so far)
+    and the daemon's estimated distance to the goal (``daemon_status_t.goal_distance``)."""
 
     def __init__(self, monitor: WalkMonitor, out=None):
         self.monitor, self.out = monitor, out or sys.stdout
@@ -123,21 +133,24 @@ class Progress:
             self.next_walk_line = m.t + PROGRESS_S
         elif s.mode_name in ("WALKING", "STOPPING") and m.t >= self.next_walk_line:
             self.next_walk_line = m.t + PROGRESS_S
-            self._line(f"walking: {s.distance:.2f} m walked, {s.goal_distance:.2f} m to go")
+            self._line(f"walking: {m.distance:.2f} m travelled in x (distance_m), "
+                       f"{s.goal_distance:.2f} m from the goal (daemon's estimate)")
 
     def _line(self, text: str) -> None:
         print(f"demo: t = {self.monitor.t:5.1f} s  {text}", file=self.out, flush=True)
 
 
 def out_dir(requested: Path | None, root: Path | None = None, outputs=OUTPUTS) -> Path:
-    """``--out`` as given (saying which of ``outputs`` it holds and are overwritten), or a
-    new time-stamped directory under ``root`` (default out/demo) with ``root/latest``
-    pointing at it."""
+    """``--out`` as given, the previous run's ``outputs`` removed from it (saying which), so
+    that it holds only the new run's; or a new time-stamped directory under ``root``
+    (default out/demo) with ``root/latest`` pointing at it."""
     root = DEMO_ROOT if root is None else root
     if requested is not None:
         old = [name for name in outputs if (requested / name).exists()]
         if old:
-            print(f"{root.name}: overwriting {', '.join(old)} in {requested}")
+            print(f"{root.name}: replacing the previous run's {', '.join(old)} in {requested}")
+        for name in old:
+            (requested / name).unlink()
         requested.mkdir(parents=True, exist_ok=True)
         return requested
     stamp = time.strftime("%Y%m%d-%H%M%S", time.gmtime())
@@ -230,20 +243,67 @@ def run_processes(args, tp: transport.Transport, monitor: WalkMonitor, recorder,
     return 1 if early_exit or not procs.clean_exit else 0
 
 
+def process_log(logger: str) -> str | None:
+    """The file of :data:`PROCESS_LOGS` that the records of ``logger`` go to; None for the
+    demo's own (harness, telemetry, the shared transport)."""
+    for file, (name, package) in PROCESS_LOGS.items():
+        if logger == name or logger.startswith(package + "."):
+            return file
+    return None
+
+
+@contextmanager
+def process_logs(out: Path) -> Iterator[None]:
+    """The daemon's and the simulator's log records, logged in this process by --memq, go to
+    ``out``/daemon.log and sim.log (:data:`PROCESS_LOGS`) from INFO on, one line each as
+    their own processes write them (lddaemon.core.logsetup), not among the progress lines.
+    Every other record is printed as before."""
+    root = logging.getLogger()
+    handlers: list[logging.Handler] = []
+    if not root.handlers:
+        # Without handlers logging's last resort printed WARNING and above on stderr; the
+        # handlers added here would end that, so this one does it for the other records.
+        rest = logging.StreamHandler(sys.stderr)
+        rest.setLevel(logging.WARNING)
+        rest.addFilter(lambda r: process_log(r.name) is None)
+        handlers.append(rest)
+    for file in PROCESS_LOGS:
+        handler = logging.FileHandler(out / file, mode="w")
+        handler.setFormatter(OneLineFormatter(journal=False))
+        handler.addFilter(lambda r, file=file: process_log(r.name) == file)
+        handlers.append(handler)
+    loggers = [logging.getLogger(name) for name, _ in PROCESS_LOGS.values()]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(logging.INFO)  # the level lddaemon and sim-robot log at by default
+    for handler in handlers:
+        root.addHandler(handler)
+    try:
+        yield
+    finally:
+        for handler in handlers:
+            root.removeHandler(handler)
+            handler.close()
+        for lg, level in zip(loggers, levels, strict=True):
+            lg.setLevel(level)
+
+
 def run_memq(args, tp: transport.Transport, monitor: WalkMonitor, recorder, progress) -> int:
-    """Fallback without network namespaces: sim and daemon in this process, lockstep."""
+    """Fallback without network namespaces: sim and daemon in this process, lockstep, their
+    logs in ``args.out``/sim.log and daemon.log as with two processes."""
     from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import lockstep_pair
 
     cfgs = load_configs("daemon", daemon_overrides(args))
     sender = goal_sender(args, tp, monitor)
-    for _ in lockstep_pair(tp, cfgs, scenario=args.scenario, duration_s=sim_time_bound(args),
-                           seed=args.seed):
-        recorder.poll(0.0)
-        sender.poll()
-        progress.poll()
-        if run_over(monitor):
-            break
+    with process_logs(args.out):
+        for _ in lockstep_pair(tp, cfgs, scenario=args.scenario, duration_s=sim_time_bound(args),
+                               seed=args.seed):
+            recorder.poll(0.0)
+            sender.poll()
+            progress.poll()
+            if run_over(monitor):
+                break
     return 0
 
 
@@ -251,20 +311,29 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.goal is None:
         args.goal = load_scenario(args.scenario).goal_pose
-    args.out = out_dir(args.out)
     if args.memq:
         # Chosen by --memq (make demo passes it when namespaces are unavailable, and says so).
         print("demo: --memq: simulator and daemon in this one process over memq:// (lockstep)")
         url = "memq://"
     else:
         url = transport.DEFAULT_URL
-    tp = transport.Transport(url)
-    monitor = WalkMonitor(tp)
+    # What can fail at start-up comes before the output directory is touched.
     try:
-        recorder = TelemetryRecorder(tp, args.out / "demo.rrd", spawn=args.viewer, dashboard="overview")
-    except ViewerError as e:
-        print(f"demo: --viewer: {e}", file=sys.stderr)
+        tp = transport.Transport(url)
+    except transport.TransportOpenError as e:  # its one line, as lddaemon and sim-robot print it
+        print(f"demo: {e}", file=sys.stderr)
         return 1
+    if args.viewer:
+        try:
+            spawn_viewer()  # or one already on VIEWER_PORT; the recorder streams to it
+        except ViewerError as e:
+            print(f"demo: --viewer: {e}", file=sys.stderr)
+            tp.close()
+            return 1
+    args.out = out_dir(args.out)
+    monitor = WalkMonitor(tp)
+    recorder = TelemetryRecorder(tp, args.out / "demo.rrd", dashboard="overview",
+                                 connect_url=viewer_url(VIEWER_PORT) if args.viewer else None)
     x, y, yaw = args.goal
     print(f"demo: {args.controller} on '{args.scenario}' to ({x:.3g}, {y:.3g}) m, {yaw:.3g} deg at "
           f"{args.speed:.2f} m/s ({'lockstep, memq' if args.memq else 'real time, two processes'})")

@@ -129,6 +129,11 @@ class WalkMonitor:
         self._count_fall()
         self._judge.on_status(self.t, s.swing_leg, s.touchdown_target, s.trunk_target)
 
+    @property
+    def distance(self) -> float:
+        """Truth trunk x [m] travelled since the walk began (to its end): ``distance_m``."""
+        return 0.0 if self.walk_t0 is None else float(self.walk_x1 - self.walk_x0)
+
     def truth_yaw(self) -> float:
         """Yaw [rad] of the truth trunk (MuJoCo quaternion w, x, y, z in qpos[3:7])."""
         w, x, y, z = self.truth.qpos[3:7]
@@ -150,12 +155,11 @@ class WalkMonitor:
         """The walk's metrics as a JSON-ready dict."""
         t1 = self.walk_t1 if self.walk_t1 is not None else self.t
         walk_time = 0.0 if self.walk_t0 is None else max(t1 - self.walk_t0, 0.0)
-        distance = 0.0 if self.walk_t0 is None else self.walk_x1 - self.walk_x0
         s = self.status
         return {
             "controller": controller,
-            "distance_m": round(float(distance), 4),
-            "mean_speed_mps": round(float(distance / walk_time), 4) if walk_time > 0 else 0.0,
+            "distance_m": round(self.distance, 4),
+            "mean_speed_mps": round(self.distance / walk_time, 4) if walk_time > 0 else 0.0,
             "walk_time_s": round(float(walk_time), 3),
             "falls": int(self.falls),
             "cycles": int(s.steps // robot.NUM_LEGS) if s else 0,

@@ -4,7 +4,6 @@ output cut short by a pipe (``lddaemon ctl status | head -3``)."""
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 import sys
 import time
@@ -18,22 +17,13 @@ BIN = Path(sys.executable).parent
 NO_ROUTE = "no multicast route in this network namespace"
 
 
-def _no_route_namespace_works() -> bool:
-    if shutil.which("unshare") is None:
-        return False
-    return subprocess.run(["unshare", "-rn", "true"], capture_output=True).returncode == 0
-
-
-@pytest.mark.skipif(not _no_route_namespace_works(), reason="needs `unshare -rn` (user namespaces)")
 @pytest.mark.parametrize("argv", [
     ["lddaemon", "--duration", "1"],
     ["sim-robot", "--duration", "1"],
     ["lddaemon", "ctl", "status"],
 ], ids=["lddaemon", "sim-robot", "ctl"])
-def test_no_multicast_route_is_one_line(argv):
-    """A fresh network namespace has no route for 224.0.0.0/4 (lo is down): exactly the
-    situation of a host that tools/netns or the README's `ip route` was not used on."""
-    r = subprocess.run(["unshare", "-rn", str(BIN / argv[0]), *argv[1:]], capture_output=True,
+def test_no_multicast_route_is_one_line(argv, no_route_namespace):
+    r = subprocess.run([*no_route_namespace, str(BIN / argv[0]), *argv[1:]], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode in (1, 2)
     lines = (r.stdout + r.stderr).strip().splitlines()
