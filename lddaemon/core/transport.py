@@ -343,7 +343,7 @@ class TransportOpenError(OSError):
     """LCM could not be opened at a URL (at start-up: no multicast route, a bad URL).
 
     Its text is one line that says what to do; the programs print it instead of a
-    traceback (``lddaemon``, ``sim-robot``, ``lddaemon ctl``, ``lddaemon-telemetry``).
+    traceback (``lddaemon``, ``sim-robot``, ``lddaemon ctl``, ``lddaemon-telemetry``, the demo).
     """
 
 
