@@ -205,11 +205,13 @@ class Daemon:
         self.health.link.on_command(self.command.seq, self.command.msg.state_utime)
 
     def _log_ignored_requests(self) -> None:
-        """An operator START / STAND / STOP that arrives in SAFE is not acted on (nor kept for
-        later: a walk must not start by itself when a fault clears); say so."""
+        """An operator START / STAND that arrives in SAFE is not acted on (nor kept for later:
+        a walk must not start by itself when a fault clears), nor a STOP unless a stall's walk
+        is to resume (supervisor: kept); say so."""
         r, sv = self.requests, self.supervisor
-        if sv.mode == Mode.SAFE and (r.start or r.stand or r.stop):
-            names = [n for n in ("start", "stand", "stop") if getattr(r, n)]
+        stop = r.stop and sv.resume_mode != Mode.STOPPING
+        if sv.mode == Mode.SAFE and (r.start or r.stand or stop):
+            names = [n for n, asked in (("start", r.start), ("stand", r.stand), ("stop", stop)) if asked]
             log.warning("operator %s ignored: SAFE (faults %s); send it again when the fault clears",
                         "/".join(names), fault_names(sv.faults.active) or "-")
 

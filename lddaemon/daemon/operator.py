@@ -45,11 +45,12 @@ _WALKING = (Mode.WALKING, Mode.STOPPING)
 
 
 def request_verdict(command: int, was: Mode, now: Mode, faults_was: Fault, faults_now: Fault,
-                    walk_reason: str = "") -> tuple[bool, str]:
+                    walk_reason: str = "", resume: Mode | None = None) -> tuple[bool, str]:
     """(ok, text) for a START / STOP / STAND / RESET / ESTOP that arrived in mode ``was``
     with active faults ``faults_was``, after the tick that acted on it left ``now`` /
-    ``faults_now``. The rules are the supervisor's (supervisor.py), read from their outcome:
-    a request the tick did not act on is refused with the reason.
+    ``faults_now`` and ``resume`` (``Supervisor.resume_mode``: what a stall resumes). The
+    rules are the supervisor's (supervisor.py), read from their outcome: a request the tick
+    did not act on is refused with the reason.
     """
     move = f"{was.name} -> {now.name}" if now != was else now.name
     if command == Cmd.ESTOP:
@@ -59,6 +60,10 @@ def request_verdict(command: int, was: Mode, now: Mode, faults_was: Fault, fault
         if latched and still:
             return False, f"{fault_names(still)} observed again: latched again ({move})"
         return True, (f"cleared {fault_names(latched)}" if latched else "nothing was latched") + f" ({move})"
+    if command == Cmd.STOP and was == Mode.SAFE and now == Mode.STOPPING:
+        return True, f"stopping at the next four-leg stance ({move}: the walk resumed after a stall)"
+    if command == Cmd.STOP and now == Mode.SAFE and resume == Mode.STOPPING:
+        return True, "kept: SAFE (a stall); the walk stops at its next four-leg stance if it resumes"
     if now == Mode.SAFE or was == Mode.SAFE:
         return False, (f"SAFE ({fault_names(faults_now) or '-'}): not acted on, not kept; send it again "
                        "when the fault has cleared")
@@ -162,7 +167,8 @@ class OperatorDesk:
         acted on them (called by the tick, before it clears the requests)."""
         for m, was, faults_was in self._awaiting:
             ok, text = request_verdict(m.command, was, self.supervisor.mode, faults_was,
-                                       self.supervisor.faults.active, self.walker.reason)
+                                       self.supervisor.faults.active, self.walker.reason,
+                                       self.supervisor.resume_mode)
             name = REQUEST_NAMES[m.command]
             if not ok and self.supervisor.mode != Mode.SAFE:  # SAFE refusals: the tick logs them
                 log.info("operator %s refused: %s", name, text)

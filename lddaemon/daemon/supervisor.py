@@ -134,7 +134,8 @@ class Supervisor:
     stops a walk at its next stop point and starts none; a lost one sits the robot
     down; when the link is good again the robot stands up (if the link sat it down)
     and the walk the link stopped goes on (``resuming_walk`` on that first
-    WALKING tick: the walk in force, not a new one). An operator STOP forgets it.
+    WALKING tick: the walk in force, not a new one). An operator STOP forgets it, and
+    one during a stall makes the resumed walk stop at its next four-leg stance.
     """
 
     auto_stand: bool
@@ -164,6 +165,13 @@ class Supervisor:
         self.link_stopped_walk = False
         self._go(Mode.WALKING)
         self.resuming_walk = True
+
+    @staticmethod
+    def _stopped(resume: Mode | None, req: Requests) -> Mode | None:
+        """The mode a stall resumes, after an operator STOP during it: a walk finishes its step
+        and balances. The STOP is kept (a resumed walk must not outlive it), unlike a START
+        or STAND in SAFE, which would start a motion by themselves when a fault clears."""
+        return Mode.STOPPING if req.stop and resume == Mode.WALKING else resume
 
     def force(self, mode: Mode) -> None:
         """Switch mode outside the rules (the shell found the current mode infeasible)."""
@@ -197,6 +205,7 @@ class Supervisor:
                 self.resume_mode = None
             if not only_stale:  # a fall, an e-stop, ...: nothing the link held goes on
                 self.link_sat = self.link_stopped_walk = False
+            self.resume_mode = self._stopped(self.resume_mode, req)
             if self.mode == Mode.WAITING and active & (Fault.ESTOP | Fault.FALL):
                 self._go(Mode.LIMP)
             elif self.mode == Mode.SAFE and self.mode_time >= self.limp_after_s and active & LATCHED:
@@ -204,7 +213,7 @@ class Supervisor:
         elif self.mode == Mode.SAFE:
             if self.resume_mode is not None and self.mode_time <= self.resume_s:
                 # A short stall: carry on where we were (the robot held its posture).
-                resume, self.resume_mode = self.resume_mode, None
+                resume, self.resume_mode = self._stopped(self.resume_mode, req), None
                 self._go(resume)
                 self.entered = False  # not a fresh start of that mode: keep its plan
             else:

@@ -97,6 +97,8 @@ NONE = Fault(0)
     (C.STOP, ST, ST, NONE, NONE, True, "already stopping"),
     (C.STOP, SU, SU, NONE, NONE, False, "STANDING_UP: `ctl stop` once BALANCING"),
     (C.STOP, L, L, NONE, NONE, False, "nothing to stop (LIMP)"),
+    (C.STOP, SAFE, ST, NONE, NONE, True, "stopping at the next four-leg stance (SAFE -> STOPPING: the walk"),
+    (C.STOP, SAFE, SAFE, Fault.STALE_STATE, Fault.STALE_STATE, False, "SAFE (STALE_STATE): not acted on"),
     (C.RESET, L, W, Fault.FALL, NONE, True, "cleared FALL (LIMP -> WAITING)"),
     (C.RESET, B, B, NONE, NONE, True, "nothing was latched (BALANCING)"),
     (C.RESET, SAFE, SAFE, Fault.FALL, Fault.FALL, False, "FALL observed again: latched again"),
@@ -106,3 +108,9 @@ def test_request_verdicts(command, was, now, faults_was, faults_now, expect_ok, 
     got_ok, got_text = request_verdict(command, was, now, faults_was, faults_now,
                                        "blocked: leg FL: no foothold")
     assert got_ok == expect_ok and got_text.startswith(text), got_text
+
+
+@pytest.mark.parametrize("was", [WK, SAFE])
+def test_a_stop_during_a_stall_of_a_walk_is_kept(was):
+    ok, text = request_verdict(C.STOP, was, SAFE, NONE, Fault.STALE_STATE, resume=ST)
+    assert ok and text.startswith("kept: SAFE (a stall)"), text

@@ -99,6 +99,24 @@ def test_short_stall_resumes_the_interrupted_mode():
     assert step(sv) == Mode.WALKING and not sv.entered, "the walk carries on, plan kept"
 
 
+def test_a_stop_during_a_stall_stops_the_resumed_walk():
+    """make test, session 11: the machine stalled the simulator while walking (SAFE), the
+    operator's STOP came during the stall and was dropped, and the walk resumed and went on.
+    A STOP in the stall, or in the tick that resumes, ends the resumed walk at its next
+    four-leg stance; after a stall without one the walk goes on."""
+    for stop_at in range(3):  # in the first stall tick, in the stall, in the tick that resumes
+        sv = make(auto_walk=False, resume_s=0.5)
+        step(sv)
+        step(sv, standup_done=True)
+        step(sv, req=Requests(start=True))
+        ticks = [Fault.STALE_STATE] * 5 + [NO_FAULT]
+        stop_tick = (0, 2, 5)[stop_at]
+        for k, observed in enumerate(ticks):
+            mode = step(sv, observed, Requests(stop=k == stop_tick))
+        assert mode == Mode.STOPPING and not sv.entered, stop_at
+        assert step(sv, stop_point_reached=True) == Mode.BALANCING
+
+
 def test_long_outage_stands_up_again():
     sv = make(auto_walk=False, resume_s=0.5)
     step(sv)
