@@ -73,7 +73,12 @@ class PlannerProcess:
                                       stdout=subprocess.PIPE, close_fds=True)
         _grow_pipe(self._proc.stdin)
         self._pending: collections.deque[Future] = collections.deque()
-        self._lock = threading.Lock()
+        self._lock = threading.Lock()  # the pending futures and ``alive``; never held while writing
+        # The order of the requests on the pipe, which must be that of ``_pending``. Held while
+        # a request is written: a write waits for the worker to read (a request larger than the
+        # pipe), the worker for the reader to take its answer, and the reader must not wait
+        # for the writer then.
+        self._send_lock = threading.Lock()
         self.alive = True
         threading.Thread(target=self._read, name="planner-reader", daemon=True).start()
 
@@ -81,16 +86,18 @@ class PlannerProcess:
         """Send ``fn(*args)``; a worker found dead fails the future (never raises here)."""
         future: Future = Future()
         data = pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)
-        with self._lock:
+        with self._send_lock:
             try:
-                if not self.alive:
-                    raise OSError("no worker")
-                self._pending.append(future)
+                with self._lock:
+                    if not self.alive:
+                        raise OSError("no worker")
+                    self._pending.append(future)
                 _write_frame(self._proc.stdin, data)
             except OSError as e:  # it died since its last answer
-                if self._pending and self._pending[-1] is future:
-                    self._pending.pop()
-                self.alive = False
+                with self._lock:
+                    if self._pending and self._pending[-1] is future:
+                        self._pending.pop()
+                    self.alive = False
                 return self.failed(RuntimeError(f"the planner process has exited ({e})"))
         return future
 
@@ -119,7 +126,7 @@ class PlannerProcess:
 
     def close(self) -> None:
         """End the worker (it finishes the request it is on, then sees its stdin close)."""
-        with self._lock:
+        with self._send_lock:
             if self._proc.stdin and not self._proc.stdin.closed:
                 self._proc.stdin.close()
 

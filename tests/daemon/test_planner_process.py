@@ -71,3 +71,26 @@ def test_a_worker_whose_daemon_is_gone_exits_quietly():
     p.stdin.close()
     assert p.wait(TIMEOUT_S) == 0
     assert b"Traceback" not in p.stderr.read()
+
+
+def test_requests_and_answers_larger_than_the_pipes_do_not_deadlock(monkeypatch):
+    """With the pipes at their default 64 kB (the 1 MB asked for can be refused: a user's
+    pipe pages are limited), requests and answers of 300 kB each, sent back to back. The
+    sender held the lock of the pending answers while it wrote: the reader, with an answer
+    read, waited for that lock, the worker waited for the reader to take its next answer,
+    and the sender for the worker to read (the loop hung, a helper saw it once)."""
+    import threading
+
+    monkeypatch.setattr(planner_process, "_grow_pipe", lambda stream: None)
+    worker = planner_process.PlannerProcess()
+    blob = bytes(300_000)
+    futures = []
+    sender = threading.Thread(target=lambda: futures.extend(worker.submit(bytes, blob) for _ in range(8)),
+                              daemon=True)
+    sender.start()
+    sender.join(TIMEOUT_S)
+    if sender.is_alive():
+        worker._proc.kill()  # not close(): it would wait for the hung writer
+        pytest.fail("the sender hung writing a request")
+    assert all(f.result(TIMEOUT_S) == blob for f in futures)
+    worker.close()
