@@ -127,7 +127,8 @@ class FakeRobot:
     """Publishes robot_state_t (zero posture, at rest) and mocap_t (fresh trunk pose) at 100 Hz.
 
     It never reacts to commands: enough for the daemon to become ready and
-    healthy. :attr:`states_on` cleared: nothing is published (stale input).
+    healthy. :meth:`pause`: nothing is published from its return on (stale input) until
+    :meth:`resume`.
     """
 
     PERIOD_NS = 10_000_000
@@ -137,6 +138,10 @@ class FakeRobot:
         self.tp = transport.Transport(url)
         self.states_on = threading.Event()
         self.states_on.set()
+        # Held from the check of states_on to the end of the publish: a state checked before
+        # pause() but published after it (the thread preempted between the two on a loaded
+        # machine) made a stale-input test see a fresh state (CI, session 11).
+        self._publishing = threading.Lock()
         self.sent = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="fake-robot", daemon=True)
@@ -157,15 +162,24 @@ class FakeRobot:
             delay = deadline - time.monotonic_ns()
             if delay > 0:
                 time.sleep(delay / NS)
-            if not self.states_on.is_set():
-                continue
-            now_us = time.monotonic_ns() // 1000
-            state.seq, state.utime = self.sent, k * self.PERIOD_NS // 1000
-            mocap.seq = mocap.frame_number = self.sent
-            mocap.utime = mocap.capture_utime = now_us
-            self.tp.publish(transport.CH_STATE, state)
-            self.tp.publish(transport.CH_MOCAP, mocap)
-            self.sent += 1
+            with self._publishing:
+                if not self.states_on.is_set():
+                    continue
+                now_us = time.monotonic_ns() // 1000
+                state.seq, state.utime = self.sent, k * self.PERIOD_NS // 1000
+                mocap.seq = mocap.frame_number = self.sent
+                mocap.utime = mocap.capture_utime = now_us
+                self.tp.publish(transport.CH_STATE, state)
+                self.tp.publish(transport.CH_MOCAP, mocap)
+                self.sent += 1
+
+    def pause(self) -> None:
+        """No state or pose is published after this returns (until :meth:`resume`)."""
+        with self._publishing:
+            self.states_on.clear()
+
+    def resume(self) -> None:
+        self.states_on.set()
 
     def close(self) -> None:
         self._stop.set()

@@ -427,6 +427,10 @@ def test_walk_stop_walk_again_keeps_the_daemon_alive(rig):
     ls = rig.listener
     rig.walk()
     time.sleep(WALK_S)
+    if ls.last_status().mode != S.WALKING:
+        # A stall of the loaded machine degraded the link, which stops a walk by design (and a
+        # STOP then would sit the balancing robot down): walk again (CI, session 11).
+        rig.walk()
     rig.operator(Op.STOP)
     rig.wait_status(lambda st: st.mode == S.BALANCING, RECOVER_TIMEOUT_S, "BALANCING after STOP",
                     after=len(ls.statuses))

@@ -68,13 +68,13 @@ def test_notify_ready_watchdog_stopping(tmp_path, udpm_url):
 
         # -- stale input: the loop keeps ticking (status says STALE_STATE) but stops pinging.
         n_before = len(listener.statuses)
-        robot.states_on.clear()
+        robot.pause()
         i_stale, _ = listener.wait_status(lambda st: st.faults & daemon_status_t.STALE_STATE,
                                           5.0, "STALE_STATE", after=n_before)
         t_stale = listener.statuses[i_stale][0]
         time.sleep(STALL_S)
         t_resume = time.monotonic_ns()
-        robot.states_on.set()
+        robot.resume()
         sick = [st for t, st in listener.statuses[i_stale:] if t < t_resume]
         stale_pings = manager.times("WATCHDOG=1", t_stale + EDGE_MARGIN_NS, t_resume)
         print(f"stale input: {len(sick)} sick ticks, {len(stale_pings)} pings")
