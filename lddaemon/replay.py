@@ -91,11 +91,13 @@ def operator_ticks(events: list[transport.LogEvent]) -> dict[int, int]:
             st = transport.decode(ldlcm.daemon_status_t, event.data)[0]
             if st is None:
                 continue
-            taken = [(index, seq) for index, seq in waiting if seq <= st.operator_seq]
-            for taken_index, _ in taken:
-                if st.state_seq >= 0:
-                    ticks[taken_index] = st.state_seq
-            waiting = [w for w in waiting if w not in taken]
+            still = []
+            for waiting_index, seq in waiting:
+                if seq > st.operator_seq:
+                    still.append((waiting_index, seq))
+                elif st.state_seq >= 0:
+                    ticks[waiting_index] = st.state_seq
+            waiting = still
     return ticks
 
 
@@ -121,9 +123,10 @@ def replay_daemon(events: list[transport.LogEvent], cfgs: Configs) -> list[ldlcm
                 tp.drain(0.0)
                 if event.channel != transport.CH_STATE or not daemon.state_in.fresh:
                     continue
-                for command in at_state.pop(daemon.state_in.msg.seq, ()):
-                    tp.publish_raw(command.channel, command.data)
-                tp.drain(0.0)
+                if commands := at_state.pop(daemon.state_in.msg.seq, ()):
+                    for command in commands:
+                        tp.publish_raw(command.channel, command.data)
+                    tp.drain(0.0)
                 if daemon.health.take_repeated_state():
                     continue  # the simulator's resend (lockstep): the daemon answered it by a resend
                 daemon.step(pacer, _no_wait)

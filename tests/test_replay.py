@@ -156,10 +156,10 @@ def _operate_when_balancing(udpm_url: str, done: threading.Event) -> None:
 
 
 def _record_two_process_run(udpm_url: str, log_path, sim_s: float = TWO_PROCESS_SIM_S,
-                            daemon_args: tuple[str, ...] = (), goto: bool = False) -> None:
+                            daemon_args: tuple[str, ...] = (), operate: bool = False) -> None:
+    """``operate``: with :func:`_operate_when_balancing` as a third party."""
     started = []
     done = threading.Event()
-    sender = threading.Thread(target=_operate_when_balancing, args=(udpm_url, done), daemon=True)
 
     def start(*cmd):
         started.append(subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True))
@@ -171,8 +171,8 @@ def _record_two_process_run(udpm_url: str, log_path, sim_s: float = TWO_PROCESS_
         daemon = start(sys.executable, "-m", "lddaemon.daemon.main", "--url", udpm_url, "--lockstep", *SET,
                        *daemon_args)
         LogLines(daemon).wait_for("lddaemon running", START_S)
-        if goto:
-            sender.start()
+        if operate:
+            threading.Thread(target=_operate_when_balancing, args=(udpm_url, done), daemon=True).start()
         time.sleep(0.5)  # the logger subscribed long since
         sim = start(sys.executable, "-m", "sim_robot", "--url", udpm_url, "--clock", "lockstep",
                     "--scenario", "flat", "--duration", str(sim_s))
@@ -211,7 +211,7 @@ def test_operator_commands_from_another_process_replay_at_the_ticks_that_took_th
     differed before the statuses said which tick took each, LD_STATUS operator_seq /
     state_seq)."""
     log_path = tmp_path / "goto.lcmlog"
-    _record_two_process_run(udpm_url, log_path, GOTO_SIM_S, tuple(GOTO_SET), goto=True)
+    _record_two_process_run(udpm_url, log_path, GOTO_SIM_S, tuple(GOTO_SET), operate=True)
     events = list(transport.read_log(log_path))
     statuses = [transport.decode(ldlcm.daemon_status_t, e.data)[0]
                 for e in _channel(events, transport.CH_STATUS)]
