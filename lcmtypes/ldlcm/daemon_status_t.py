@@ -263,7 +263,8 @@ class daemon_status_t(object):
 
         self.phase = ""
         """
-        Planner phase: "four_leg", "swing_HL", ...
+        Planner phase: "four_leg", "swing_HL", ...; without a plan the mode's name, or
+        "planning" while a walk's first plan is being made.
         LCM Type: string
         """
 

@@ -96,7 +96,7 @@ class Daemon:
                                      sit_after_walk=b.sit_after_walk, balance_s=b.balance_s,
                                      limp_after_s=d.safety.limp_after_s, resume_s=d.safety.resume_within_s)
         self.walker = Walker(cfgs.planner, self.period,
-                             (b.goal_tolerance_m, math.radians(b.goal_tolerance_deg)))
+                             (b.goal_tolerance_m, math.radians(b.goal_tolerance_deg)), wait=lockstep)
         self.operator = OperatorDesk(tp, self.requests, self.wbc, self.walker, self.supervisor,
                                      self.estimator, ControllerSpec.parse(d.controller), b)
         tp.subscribe(transport.CH_OPERATOR, ldlcm.operator_command_t, protocol.validate_operator_command,

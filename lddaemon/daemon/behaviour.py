@@ -9,8 +9,9 @@ the mode's motion has got:
 * BALANCING, WALKING, STOPPING: the walk (:class:`~lddaemon.daemon.walking.Walker`:
   the plan in force, replanning in the planner process, arrival): entering
   WALKING starts the walk the operator sent (or the course straight ahead),
-  each tick advances the plan and samples its reference; without a plan the
-  posture last commanded is held on four feet. It also measures the walk:
+  each tick advances the plan and samples its reference; without a plan, or
+  while a walk's first plan is being made, the posture last commanded is held
+  on four feet. It also measures the walk:
   the trunk's path length, the steps and the foothold error at each planned
   touch-down (Table I).
 
@@ -31,7 +32,8 @@ from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.operator import OperatorDesk
 from lddaemon.daemon.standup import PostureMove
 from lddaemon.daemon.supervisor import Mode, Supervisor
-from lddaemon.daemon.walking import WalkCommand, Walker, trunk_yaw
+from lddaemon.daemon.walk_command import WalkCommand, trunk_yaw
+from lddaemon.daemon.walking import Walker
 from lddaemon.estimation.estimator import TrunkEstimate
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.references import Reference, generalized_reference
@@ -84,7 +86,7 @@ class Behaviour:
         return {"standup_done": mode == Mode.STANDING_UP and self.posture.done,
                 "sit_done": mode == Mode.SITTING and self.posture.done,
                 "walk_done": walk_done,
-                "stop_point_reached": w.plan is not None and mode == Mode.STOPPING and w.four_leg()}
+                "stop_point_reached": mode == Mode.STOPPING and (w.plan is None or w.four_leg())}
 
     def reference(self, mode: Mode, was: Mode, est: TrunkEstimate, frozen: bool,
                   heightmap: HeightMap | None) -> tuple[WholeBodyReference, ControllerSpec]:
@@ -128,11 +130,20 @@ class Behaviour:
                 self.distance = 0.0
             self._last_xy = est.p_WB[:2].copy()
             self.swing_leg = -1
-            if not w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.operator.speed, heightmap):
-                sv.force(Mode.BALANCING)  # nothing to walk: balance (reason in the status, logged)
-                mode = Mode.BALANCING
+            w.start(self.model.p_WF.copy(), est.p_WB.copy(), yaw, self.operator.speed, heightmap)
         elif mode == Mode.BALANCING and was in WALK_MODES:
             w.finish(est.p_WB, yaw)
+        if w.starting and mode != Mode.WALKING:
+            w.close()  # a STOP or a degraded link before the walk's first plan: no walk
+        if w.starting:
+            started = w.collect_start(est.p_WB, yaw)
+            if started is None:  # being made: hold the posture
+                self._hold_reference(ref)
+                self.plan_ref = None
+                return
+            if not started:
+                sv.force(Mode.BALANCING)  # nothing to walk: balance (reason in the status, logged)
+                mode = Mode.BALANCING
         if w.plan is None:
             self._hold_reference(ref)
             self.plan_ref = None

@@ -30,7 +30,8 @@ from lddaemon.control.whole_body import WholeBodyController
 from lddaemon.core import protocol, transport
 from lddaemon.daemon.parameters import PARAMETERS
 from lddaemon.daemon.supervisor import LATCHED, Fault, Mode, Requests, Supervisor, fault_names
-from lddaemon.daemon.walking import WalkCommand, Walker, trunk_yaw
+from lddaemon.daemon.walk_command import WalkCommand, trunk_yaw
+from lddaemon.daemon.walking import Walker
 from lddaemon.estimation.estimator import TrunkEstimator
 
 log = logging.getLogger("lddaemon")

@@ -113,6 +113,10 @@ class PlannerProcess:
             ok, value = pickle.loads(frame)
             with self._lock:
                 future = self._pending.popleft()
+            # A future its caller cancelled (a plan given up) takes no answer: setting one
+            # raises, and this thread would end with every later answer unread.
+            if not future.set_running_or_notify_cancel():
+                continue
             if ok:
                 future.set_result(value)
             else:
@@ -121,8 +125,9 @@ class PlannerProcess:
             self.alive = False
             code = self._proc.wait()
             while self._pending:
-                self._pending.popleft().set_exception(
-                    RuntimeError(f"the planner process exited with status {code}"))
+                future = self._pending.popleft()
+                if future.set_running_or_notify_cancel():
+                    future.set_exception(RuntimeError(f"the planner process exited with status {code}"))
 
     def close(self) -> None:
         """End the worker (it finishes the request it is on, then sees its stdin close)."""

@@ -19,7 +19,8 @@ from lddaemon.daemon.behaviour import Behaviour
 from lddaemon.daemon.health import HealthMonitor
 from lddaemon.daemon.operator import OperatorDesk
 from lddaemon.daemon.supervisor import Fault, Supervisor, fault_names
-from lddaemon.daemon.walking import Walker, trunk_yaw
+from lddaemon.daemon.walk_command import trunk_yaw
+from lddaemon.daemon.walking import Walker
 from lddaemon.estimation.estimator import TrunkEstimator
 
 _IDENTITY_XYZW = (0.0, 0.0, 0.0, 1.0)
@@ -68,8 +69,9 @@ class StatusReport:
             ph = w.plan.phase_at(w.t)
             st.phase, st.swing_leg = ph.name, ph.swing_leg
             st.step_progress = min(1.0, max(0.0, (w.t - ph.t0) / max(ph.t1 - ph.t0, 1e-9)))
-        else:
-            st.phase, st.swing_leg, st.step_progress = sv.mode.name.lower(), -1, 0.0
+        else:  # "planning" while a walk's first plan is being made
+            st.phase = "planning" if w.starting else sv.mode.name.lower()
+            st.swing_leg, st.step_progress = -1, 0.0
         st.speed = self.operator.speed
         st.controller = self.operator.spec.name
         st.distance = b.distance

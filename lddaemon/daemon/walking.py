@@ -14,6 +14,17 @@ fails, a blocked foothold) still brings the robot to a stop on four legs.
 A new goal, velocity or speed takes effect at the next lift-off. A walk is
 over when its plan is: the goal is then reached if the estimated trunk pose
 is within ``goal_tolerance_m`` and ``goal_tolerance_deg`` of it.
+
+Every plan is made in the planner process, the first one from rest too: the
+tick never carries a plan's 15-40 ms (100 ms and more on a loaded machine:
+made in the tick it froze the robot's watchdog at the start of walks). In
+real time the loop never waits for one: a walk starts when its first plan is
+in (the robot holds its posture meanwhile), and a replanning late for its
+lift-off joins when it comes, from the lift-off instant (the references jump
+by what the two plans differ in those ticks: within a few ticks of a lift-off
+the swing foot has barely left the ground), or is given up after
+``REPLAN_LATE_S`` and the plan in force goes on. In lockstep every plan is
+waited for where it is needed, so that a run is the same bit for bit.
 """
 
 from __future__ import annotations
@@ -21,16 +32,16 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass
 
 import ldlcm
 import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.daemon import planner_process
+from lddaemon.daemon.walk_command import Targets, WalkCommand, pose_in_reference
 from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.cog import CogStart
-from lddaemon.planning.gait import Target, pose_error, wrap_angle
+from lddaemon.planning.gait import pose_error, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.references import (
     Reference,
@@ -48,6 +59,10 @@ _S = ldlcm.daemon_status_t
 # A plan for a lift-off is started this long [s] before it, in the planner process, so
 # that the tick does not carry its time (make bench: replan).
 REPLAN_LEAD_S = 0.03
+# In real time, a replanning not in this long [s] after its lift-off is given up (the plan
+# in force has pairs left; the next lift-off plans again); a first plan after START_LATE_S.
+REPLAN_LATE_S = 0.05
+START_LATE_S = 1.0
 # Swings of a new plan made with it, in the planner process (the first two: a plan is
 # replaced at its second lift-off).
 SWINGS_MADE_AHEAD = 2
@@ -56,91 +71,20 @@ ARRIVAL_RETRIES = 2
 ARRIVAL_SETTLE_S = 0.5  # [s] the plan's end held before the arrival is judged
 
 
-@dataclass(frozen=True)
-class WalkCommand:
-    """Where a walk goes, in W. ``goal`` (x, y, yaw) [m, rad] for a GOTO; for a
-    velocity walk ``twist`` (forward, sideways [m/s], yaw rate [rad/s]) in the
-    heading frame from the pose ``origin`` (the trunk when it was given), for
-    ``duration`` [s] (``math.inf``: until STOP)."""
-
-    goal: tuple[float, float, float] | None = None
-    twist: tuple[float, float, float] | None = None
-    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    duration: float = math.inf
-
-    def target_at(self, t: float) -> np.ndarray:
-        """Target pose (3,) at walk time ``t`` [s]: the goal, or ``origin`` moved by the twist."""
-        if self.twist is None:
-            return np.array(self.goal, dtype=float)
-        return integrate_twist(self.origin, self.twist, min(max(t, 0.0), self.duration))
-
-    @property
-    def final(self) -> np.ndarray | None:
-        """The pose the walk ends on, None for a velocity walk until STOP."""
-        if self.twist is None:
-            return np.array(self.goal, dtype=float)
-        return None if math.isinf(self.duration) else self.target_at(self.duration)
-
-
-@dataclass(frozen=True)
-class _Targets:
-    """``target_of(j)`` for the planner: the command's target for pair j in the reference's
-    frame (through the inverse of the drift ``view`` in force when the plan was asked
-    for). A value, not a closure: it is sent to the planner process."""
-
-    command: WalkCommand
-    view: tuple
-    t0: float  # [s] walk time when the plan was asked for
-    t_pair: float  # [s] a pair's time at the desired speed
-
-    def __call__(self, j: int) -> Target:
-        cmd = self.command
-        if cmd.twist is None:
-            return Target(tuple(_to_reference(self.view, cmd.goal)), face=True)
-        return Target(tuple(_to_reference(self.view, cmd.target_at(self.t0 + (j + 1) * self.t_pair))),
-                      face=False)
-
-
-def _to_reference(view: tuple, pose) -> np.ndarray:
-    """A pose (3,) of W in the reference's frame: the inverse of the drift ``view``."""
-    to, frm, theta = view
-    c, s = math.cos(theta), math.sin(theta)
-    x, y = pose[0] - to[0], pose[1] - to[1]
-    return np.array([frm[0] + c * x + s * y, frm[1] - s * x + c * y, pose[2] - theta])
-
-
-def integrate_twist(origin, twist, t: float) -> np.ndarray:
-    """Pose (3,) reached from ``origin`` (x, y, yaw) moving at the constant body ``twist``
-    (vx, vy [m/s], wz [rad/s]) for ``t`` [s] (an arc; a line when wz = 0)."""
-    x, y, yaw = (float(a) for a in origin)
-    vx, vy, wz = (float(a) for a in twist)
-    dyaw = wz * t
-    if abs(dyaw) < 1e-9:
-        fx, fy = vx * t, vy * t
-    else:  # integral of R(yaw + wz s) (vx, vy) ds in the frame of the origin
-        s, c = math.sin(dyaw), 1.0 - math.cos(dyaw)
-        fx, fy = (vx * s - vy * c) / wz, (vx * c + vy * s) / wz
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array([x + cy * fx - sy * fy, y + sy * fx + cy * fy, yaw + dyaw])
-
-
-def trunk_yaw(quat_WB_xyzw) -> float:
-    """Yaw [rad] of a trunk orientation quaternion (x, y, z, w)."""
-    x, y, z, w = (float(a) for a in quat_WB_xyzw)
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
 class Walker:
     """Owns the walk: command, plan, plan clock, replanning (see the module docstring).
 
     ``cfg``: planner parameters; ``period`` [s]: control period; ``tolerance``:
-    (position [m], yaw [rad]) of arrival.
+    (position [m], yaw [rad]) of arrival; ``wait``: wait for every plan where it is
+    needed (lockstep), else never (real time; the module docstring).
     """
 
-    def __init__(self, cfg: PlannerConfig, period: float, tolerance: tuple[float, float]):
+    def __init__(self, cfg: PlannerConfig, period: float, tolerance: tuple[float, float],
+                 wait: bool = True):
         self.cfg = cfg
         self.period = period
         self.tolerance = tolerance
+        self.wait = wait
         # The planner closes on a target within half the arrival tolerance: the drift of
         # the trunk from its reference moves the target by millimetres at every step.
         self.step_tolerance = (0.5 * tolerance[0], 0.5 * tolerance[1])
@@ -166,7 +110,10 @@ class Walker:
         self._frozen_map: tuple | None = None
         planner_process.start()
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
+        self._start: tuple | None = None  # (future, time waited [s]) of a walk's first plan
         self._done_at: float | None = None  # walk time at which the plan in force ended
+        self.late_joins: list[float] = []  # [s] after its lift-off, each late replanning (real time)
+        self.given_up = 0  # replannings given up (real time)
 
     # --- commands --------------------------------------------------------------------
 
@@ -180,16 +127,16 @@ class Walker:
         self._retries = 0
         self._halted = False
 
-    def target_of(self, speed: float) -> _Targets:
+    def target_of(self, speed: float) -> Targets:
         """``target_of(j)`` for the planner: the command's target for pair j, seen in the
         reference's frame (through the inverse of the drift)."""
         if self.command is None:
             raise ValueError("no walk command")
-        return _Targets(self.command, self._view, self.walk_t, 0.5 * self.cfg.step_length / speed)
+        return Targets(self.command, self._view, self.walk_t, 0.5 * self.cfg.step_length / speed)
 
     def to_reference(self, pose) -> np.ndarray:
         """A pose (3,) of W in the reference's frame: the inverse of the drift in force."""
-        return _to_reference(self._view, pose)
+        return pose_in_reference(self._view, pose)
 
     def to_world(self, p) -> np.ndarray:
         """A point (3,) of the reference in W, through the drift in force (z unchanged)."""
@@ -201,10 +148,12 @@ class Walker:
     # --- planning --------------------------------------------------------------------
 
     def start(self, p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, speed: float,
-              heightmap: HeightMap | None) -> bool:
-        """Plan a walk from rest: the stance ``p_WF`` (4, 3) [m, W], trunk at ``p_WB``
-        (3,) with yaw ``yaw`` [rad]. After an earlier walk, from its reference held
-        since (its drift still in force). False (reason set, logged) if no step can be planned."""
+              heightmap: HeightMap | None) -> None:
+        """Start planning a walk from rest, in the planner process: the stance ``p_WF``
+        (4, 3) [m, W], trunk at ``p_WB`` (3,) with yaw ``yaw`` [rad]. After an earlier
+        walk, from its reference held since (its drift still in force). The walk is
+        :attr:`starting` until :meth:`collect_start` takes the plan."""
+        self.close()
         self.walk_t = 0.0
         if self.plan is not None:
             held = self.plan.cog_state(self.t)
@@ -215,20 +164,36 @@ class Walker:
             self.drift = np.zeros(3)
             c0 = com_from_trunk(np.asarray(p_WB[:2], dtype=float), np.asarray(p_WF)[:, :2].sum(axis=0))
             start = CogStart.at_rest(c0, float(p_WB[2]), yaw, *trunk_attitude(p_WF, yaw, self.cfg))
-        plan = self._plan(p_WF, start, robot.CRAWL_SWING_ORDER[0], speed, heightmap)
-        if plan is None:
-            return False
-        if plan.steps.num_steps == 0:
+        args = self._plan_args(p_WF, start, robot.CRAWL_SWING_ORDER[0], speed, heightmap, None)
+        self._start = (planner_process.submit(self._plan_job, args), 0.0)
+
+    @property
+    def starting(self) -> bool:
+        """A walk's first plan is being made."""
+        return self._start is not None
+
+    def collect_start(self, p_WB: np.ndarray, yaw: float) -> bool | None:
+        """Take the first plan of the walk :meth:`start` began, if it is in (with
+        ``wait``: waits for it); None while it is not. False if no step can be planned,
+        or the plan took longer than ``START_LATE_S`` (real time): the walk ends there,
+        judged from the estimated trunk ``p_WB``, ``yaw`` (reason set, logged)."""
+        future, waited = self._start
+        if not (self.wait or future.done()):
+            if waited < START_LATE_S:
+                self._start = (future, waited + self.period)
+                return None
+            self.close()
+            log.error("the walk's first plan took longer than %.1f s: not walking", START_LATE_S)
+            self.reason = "planning timed out"
+            plan = None
+        else:
+            self._start = None
+            plan = self._accept(self._result(future))
+        if plan is None or plan.steps.num_steps == 0:
             self._end_reason(p_WB, yaw)
             return False
         self._take(plan)
         return True
-
-    def _plan(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap,
-              other_yaw: float | None = None) -> WalkPlan | None:
-        """Plan now (in this thread); None (reason set, logged) if it failed."""
-        return self._accept(self._plan_job(self._plan_args(p_WF, start, next_leg, speed, heightmap,
-                                                           other_yaw)))
 
     def _plan_args(self, p_WF, start: CogStart, next_leg: int, speed: float, heightmap, other_yaw):
         """Everything a plan needs, fixed now: the command's targets and the drift in force."""
@@ -239,7 +204,7 @@ class Walker:
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
         """``plan_walk(*args)`` and its CPU time [ms] (pure math); runs in the planner
-        process, or in this thread for a walk from rest (:meth:`start`). The swings of
+        process. The swings of
         the plan's first two steps (all a replanned plan uses) are made here too, not
         in the tick that first samples them (~0.6 ms each); outside the time reported."""
         t0 = time.thread_time()
@@ -320,9 +285,19 @@ class Walker:
             # Its lift-off falls in this period: the new plan starts at that instant, where
             # every foot is on the ground and the old plan's state is its own (C2 join).
             t_lift, future = self._job
+            if not (self.wait or future.done()):  # real time: the plan in force goes on
+                if t_next - t_lift > REPLAN_LATE_S:
+                    self.close()
+                    self.given_up += 1
+                    log.warning("replanning not done %.0f ms after its lift-off: given up, the "
+                                "plan in force goes on", 1e3 * REPLAN_LATE_S)
+                self.t = t_next
+                return
             self._job = None
-            new = self._accept(self._result(future))  # waits if not done: the same in lockstep
+            new = self._accept(self._result(future))
             if new is not None:
+                if t_lift <= self.t:  # its lift-off was in an earlier period: it joins late
+                    self.late_joins.append(t_next - t_lift)
                 self._take(new)
                 self.t = min(t_next - t_lift, new.duration)
                 return
@@ -405,13 +380,17 @@ class Walker:
         log.info("arrived %.1f mm and %.1f deg off the goal: stepping again to correct it", 1e3 * d,
                  math.degrees(e))
         self._update_drift(self.plan.feet_at(self.t), p_WF, full=True)
-        return self.start(p_WF, p_WB, yaw, speed, heightmap)
+        self.start(p_WF, p_WB, yaw, speed, heightmap)
+        return True
 
     def close(self) -> None:
-        """Abandon a plan being made (the planner process stays for other walkers)."""
+        """Abandon the plans being made (the planner process stays for other walkers)."""
         if self._job is not None:
             self._job[1].cancel()
             self._job = None
+        if self._start is not None:
+            self._start[0].cancel()
+            self._start = None
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:
@@ -455,7 +434,8 @@ class Walker:
 
     @property
     def done(self) -> bool:
-        return self.plan is not None and self.t >= self.plan.duration
+        """The plan in force ran out (and no walk is starting)."""
+        return self._start is None and self.plan is not None and self.t >= self.plan.duration
 
     def four_leg(self) -> bool:
         return self.plan.phase_at(self.t).swing_leg < 0
@@ -463,6 +443,10 @@ class Walker:
     def finish(self, p_WB: np.ndarray, yaw: float) -> None:
         """The walk is over (plan done, or stopped): decide reached or abandoned."""
         self._end_reason(p_WB, yaw)
+        if self.late_joins or self.given_up:
+            log.info("real time, since start-up: %d replannings joined late (up to %.0f ms after "
+                     "their lift-off), %d given up", len(self.late_joins),
+                     1e3 * max(self.late_joins, default=0.0), self.given_up)
 
     def _end_reason(self, p_WB, yaw: float) -> None:
         final = None if self.command is None else self.command.final

@@ -42,7 +42,7 @@ import numpy as np
 
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon.supervisor import fault_names
-from lddaemon.daemon.walking import integrate_twist
+from lddaemon.daemon.walk_command import integrate_twist
 from lddaemon.model.model_error import ModelError
 from lddaemon.telemetry.footholds import TouchdownJudge
 

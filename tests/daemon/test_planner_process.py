@@ -94,3 +94,13 @@ def test_requests_and_answers_larger_than_the_pipes_do_not_deadlock(monkeypatch)
         pytest.fail("the sender hung writing a request")
     assert all(f.result(TIMEOUT_S) == blob for f in futures)
     worker.close()
+
+
+def test_a_cancelled_request_does_not_stop_the_answers_after_it():
+    """A walk given up cancels its plan being made; its answer comes anyway and used to
+    raise in the reader thread (InvalidStateError), which then answered nothing more."""
+    worker = planner_process.PlannerProcess()
+    given_up = worker.submit(time.sleep, 0.2)
+    assert given_up.cancel()
+    assert worker.submit(operator.add, 1, 2).result(TIMEOUT_S) == 3
+    worker.close()

@@ -1,42 +1,113 @@
-"""The walk's command arithmetic (lddaemon/daemon/walking.py), against numerical integration."""
+"""The walker in real time (lddaemon/daemon/walking.py): the loop never waits for a plan.
+
+Simulator and daemon in lockstep over memq:// (reproducible), the walker switched to its
+real-time rule (``wait`` False) and the planner process's answers made to look slow by
+as many ticks as wanted.
+"""
 
 from __future__ import annotations
 
-import math
-
-import numpy as np
-import pytest
-
-from lddaemon.daemon.walking import WalkCommand, integrate_twist, trunk_yaw
-
-# Midpoint-yaw Euler integration at 0.1 ms over 20 s: error O(dt^2 v w^2 T) ~ 1e-9 m.
-EULER_DT = 1e-4
-EULER_TOL = 1e-5
+import ldlcm
 
 
-@pytest.mark.parametrize("twist", [(0.06, 0.0, 0.1), (0.05, -0.02, -0.3), (0.0, 0.03, 0.0), (0.0, 0.0, 0.5)])
-def test_integrate_twist_matches_euler(twist):
-    origin = (0.3, -0.2, 1.0)
-    T = 20.0
-    x, y, yaw = origin
-    vx, vy, wz = twist
-    for _ in range(int(T / EULER_DT)):
-        c, s = math.cos(yaw + 0.5 * wz * EULER_DT), math.sin(yaw + 0.5 * wz * EULER_DT)
-        x += (c * vx - s * vy) * EULER_DT
-        y += (s * vx + c * vy) * EULER_DT
-        yaw += wz * EULER_DT
-    np.testing.assert_allclose(integrate_twist(origin, twist, T), (x, y, yaw), atol=EULER_TOL)
+class _Slow:
+    """A plan's future that says "not done" for its first ``ticks`` asks (one per tick
+    of the daemon that waits on it), then waits for the plan: real-time planning made
+    as slow as wanted, deterministically."""
+
+    def __init__(self, future, ticks: int):
+        self.future, self.left = future, ticks
+
+    def done(self) -> bool:
+        self.left -= 1
+        if self.left >= 0:
+            return False
+        self.future.result()
+        return True
+
+    def result(self, timeout=None):
+        return self.future.result(timeout)
+
+    def cancel(self) -> bool:
+        return self.future.cancel()
 
 
-def test_a_velocity_walk_ends_where_its_duration_ends():
-    cmd = WalkCommand(twist=(0.06, 0.0, 0.1), origin=(0.0, 0.0, 0.0), duration=20.0)
-    np.testing.assert_allclose(cmd.target_at(25.0), cmd.final)
-    np.testing.assert_allclose(cmd.target_at(-1.0), (0.0, 0.0, 0.0))
-    assert WalkCommand(twist=(0.06, 0.0, 0.0)).final is None  # until stopped
-    np.testing.assert_allclose(WalkCommand(goal=(1.0, 2.0, 3.0)).final, (1.0, 2.0, 3.0))
+def _real_time_walk(monkeypatch, start_ticks: int, replan_ticks: int, sim_s: float):
+    """Stand up and walk 1 m (flat, LG-F/ID, lockstep over memq) with a real-time walker
+    (``wait`` False) whose first plan says not done for ``start_ticks`` ticks and each
+    replanning for ``replan_ticks`` ticks past its lift-off; the statuses and the walker."""
+    from ldlcm import daemon_status_t
+
+    from lddaemon.core import transport
+    from lddaemon.daemon import planner_process
+    from lddaemon.daemon.config import load_configs
+    from lddaemon.harness.lockstep import LockstepPair
+
+    real, first = planner_process.submit, []
+
+    def slow(fn, *args):
+        ticks = replan_ticks if first else start_ticks
+        first.append(fn)
+        return _Slow(real(fn, *args), ticks)
+
+    monkeypatch.setattr(planner_process, "submit", slow)
+    tp = transport.Transport("memq://")
+    cfgs = load_configs("daemon", {"behaviour.auto_walk": True, "behaviour.balance_s": 0.5,
+                                   "behaviour.walk_distance_m": 1.0})
+    pair = LockstepPair(tp, cfgs, "flat", seed=0)
+    pair.daemon.walker.wait = False
+    statuses = tp.subscribe(transport.CH_STATUS, daemon_status_t)
+    seen = []
+    try:
+        while pair.runner.sim.t < sim_s:
+            pair.period()
+            if (s := statuses.take()) is not None:
+                seen.append((s.mode, s.phase, s.fault_names, tuple(pair.daemon.command.msg.q_d)))
+        return seen, pair.daemon.walker, pair.daemon.behaviour.distance
+    finally:
+        pair.daemon.close()
+        tp.close()
 
 
-def test_trunk_yaw_of_quaternions():
-    for yaw in (0.0, 1.0, -2.5, math.pi - 1e-6):
-        q = (0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2))
-        assert trunk_yaw(q) == pytest.approx(yaw, abs=1e-9)
+def test_real_time_a_walk_starts_when_its_first_plan_is_in(monkeypatch):
+    """The first plan from rest (15-40 ms, more under load) is not made in the tick: the
+    robot holds its posture in WALKING, phase "planning", until the plan is in; then it
+    walks (made in the tick, it froze the robot's watchdog at walk starts under load)."""
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=25, replan_ticks=0, sim_s=7.0)
+    walking = [s for s in seen if s[0] == ldlcm.daemon_status_t.WALKING]
+    planning = [s for s in walking if s[1] == "planning"]
+    assert len(planning) == 25  # exactly the ticks the plan said not done
+    assert walking[:25] == planning  # first, and the posture held all along
+    assert len({s[3] for s in planning}) == 1
+    assert distance > 0.25 and not any("FALL" in s[2] for s in seen)
+
+
+def test_real_time_a_late_replanning_joins_late_or_is_given_up(monkeypatch):
+    """A replanning not in at its lift-off: the plan in force goes on and the new one
+    joins 2 ticks late (the walk reaches its goal); one later than REPLAN_LATE_S is
+    given up each time: the plan in force ends the walk short, on four legs."""
+    from lddaemon.daemon.walking import REPLAN_LATE_S
+
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=0, replan_ticks=2, sim_s=22.0)
+    assert len(walker.late_joins) >= 20 and walker.given_up == 0
+    assert all(0.01 < t <= 0.03 + 1e-9 for t in walker.late_joins)
+    assert walker.goal_state == ldlcm.daemon_status_t.GOAL_REACHED
+    assert not any("FALL" in s[2] for s in seen)
+
+    late = round(REPLAN_LATE_S / 0.01) + 1
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=0, replan_ticks=late, sim_s=9.0)
+    assert walker.given_up >= 2 and not walker.late_joins
+    assert 0.1 < distance < 0.7  # the first plan's three pairs, then a stop
+    assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and not any("FALL" in s[2] for s in seen)
+
+
+def test_real_time_a_first_plan_slower_than_its_bound_ends_the_walk(monkeypatch):
+    """A first plan not in within START_LATE_S: no walk (reason "planning timed out"), the
+    robot balances where it stands."""
+    from lddaemon.daemon.walking import START_LATE_S
+
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=round(START_LATE_S / 0.01) + 20,
+                                             replan_ticks=0, sim_s=5.0)
+    assert walker.reason == "planning timed out" and walker.plan is None
+    assert walker.goal_state == ldlcm.daemon_status_t.GOAL_ABANDONED
+    assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and distance < 0.01
