@@ -19,10 +19,10 @@ Every plan is made in the planner process, the first one from rest too: the
 tick never carries a plan's 15-40 ms (100 ms and more on a loaded machine:
 made in the tick it froze the robot's watchdog at the start of walks). In
 real time the loop never waits for one: a walk starts when its first plan is
-in (the robot holds its posture meanwhile), and a replanning late for its
-lift-off joins when it comes, from the lift-off instant (the references jump
-by what the two plans differ in those ticks: within a few ticks of a lift-off
-the swing foot has barely left the ground), or is given up after
+in (the robot holds its posture meanwhile), a replanning starts earlier
+(``REPLAN_LEAD_REALTIME_S``), and one late for its lift-off joins when it
+comes, from the lift-off instant (the references jump by what the two plans
+differ in those ticks, mostly in the swing leg), or is given up after
 ``REPLAN_LATE_S`` and the plan in force goes on. In lockstep every plan is
 waited for where it is needed, so that a run is the same bit for bit.
 """
@@ -59,6 +59,10 @@ _S = ldlcm.daemon_status_t
 # A plan for a lift-off is started this long [s] before it, in the planner process, so
 # that the tick does not carry its time (make bench: replan).
 REPLAN_LEAD_S = 0.03
+# In real time earlier (make bench: replan p99 about 45 ms on a quiet machine), so that a
+# plan is rarely late for its lift-off; it sees the stance 50 ms earlier than in lockstep
+# (the feet are on the ground: the same), lockstep keeps 30 ms (its runs unchanged).
+REPLAN_LEAD_REALTIME_S = 0.08
 # In real time, a replanning not in this long [s] after its lift-off is given up (the plan
 # in force has pairs left; the next lift-off plans again); a first plan after START_LATE_S.
 REPLAN_LATE_S = 0.05
@@ -114,6 +118,11 @@ class Walker:
         self._done_at: float | None = None  # walk time at which the plan in force ended
         self.late_joins: list[float] = []  # [s] after its lift-off, each late replanning (real time)
         self.given_up = 0  # replannings given up (real time)
+
+    @property
+    def lead(self) -> float:
+        """[s] a replanning is started this long before its lift-off."""
+        return REPLAN_LEAD_S if self.wait else REPLAN_LEAD_REALTIME_S
 
     # --- commands --------------------------------------------------------------------
 
@@ -276,9 +285,9 @@ class Walker:
             self.t = t_next
             return
         if self._job is None:
-            # The next lift-off within REPLAN_LEAD_S: plan it now, in the planner process.
+            # The next lift-off within the lead: plan it now, in the planner process.
             ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
-                       + REPLAN_LEAD_S and p.step != self._replanned), None)
+                       + self.lead and p.step != self._replanned), None)
             if ph is not None:
                 self._submit(ph, p_WF, speed, heightmap)
         if self._job is not None and self._job[0] <= t_next:
