@@ -98,6 +98,7 @@ class Behaviour:
             if self.supervisor.entered:
                 if mode == Mode.STANDING_UP:
                     self.posture.stand_up(est.q)
+                    self.walker.drop_plan()  # balance on the stand-up's posture, walk from it
                 else:
                     self.posture.sit_down(self.command.q_d)
             self.posture.reference(ref)

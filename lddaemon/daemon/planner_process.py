@@ -113,8 +113,8 @@ class PlannerProcess:
             ok, value = pickle.loads(frame)
             with self._lock:
                 future = self._pending.popleft()
-            # A future its caller cancelled (a plan given up) takes no answer: setting one
-            # raises, and this thread would end with every later answer unread.
+            # A future its caller cancelled (Walker.close) takes no answer: setting one raised
+            # InvalidStateError and ended this thread, and every later request waited forever.
             if not future.set_running_or_notify_cancel():
                 continue
             if ok:

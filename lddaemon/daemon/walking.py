@@ -130,6 +130,7 @@ class Walker:
         """A new goal or velocity: takes effect at the next lift-off (or the next walk)."""
         self.command = command
         self.walk_t = 0.0
+        self._done_at = None  # on the walk clock just reset: a plan's end held settles anew
         self.goal_state = _S.GOAL_VELOCITY if command.final is None else _S.GOAL_ACTIVE
         self.reason = ""
         self._blocked_logged = False
@@ -160,8 +161,9 @@ class Walker:
               heightmap: HeightMap | None) -> None:
         """Start planning a walk from rest, in the planner process: the stance ``p_WF``
         (4, 3) [m, W], trunk at ``p_WB`` (3,) with yaw ``yaw`` [rad]. After an earlier
-        walk, from its reference held since (its drift still in force). The walk is
-        :attr:`starting` until :meth:`collect_start` takes the plan."""
+        walk, from its reference held since (its drift still in force), unless the robot
+        stood up since (:meth:`drop_plan`). The walk is :attr:`starting` until
+        :meth:`collect_start` takes the plan."""
         self.close()
         self.walk_t = 0.0
         if self.plan is not None:
@@ -400,6 +402,15 @@ class Walker:
         if self._start is not None:
             self._start[0].cancel()
             self._start = None
+
+    def drop_plan(self) -> None:
+        """Forget the plan in force: the robot stands up anew (after an e-stop, a fall, a
+        sit). Its reference, held where the walk was cut off (a foot in the air, the COG
+        between stances), no longer describes the robot: balancing on it held a foot up,
+        and a walk from it fell at its first replanning. The command stays (a walk the link
+        stopped goes on); the next walk starts from the stance as measured."""
+        self.close()
+        self.plan = None
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:

@@ -34,6 +34,15 @@ def test_a_killed_worker_fails_its_request_and_the_next_one_starts_another():
     assert planner_process.submit(os.getpid).result(TIMEOUT_S) not in (pid, os.getpid())
 
 
+def test_a_cancelled_request_does_not_stop_the_answers_to_the_next_ones():
+    """A walker abandons a plan being made (Walker.close, a stand-up: Walker.drop_plan) by
+    cancelling its future: the reader set the answer on it anyway, the InvalidStateError
+    ended the reader thread, and the next request waited forever."""
+    abandoned = planner_process.submit(time.sleep, 0.2)
+    assert abandoned.cancel()
+    assert planner_process.submit(operator.add, 1, 2).result(TIMEOUT_S) == 3
+
+
 def test_a_walk_whose_planner_dies_finishes_the_plan_in_force_and_stands(monkeypatch):
     """After the third replanning every request fails as a dead worker's does: the daemon
     keeps its loop, finishes the plan in force (it ends at rest, three pairs on) and
@@ -95,12 +104,3 @@ def test_requests_and_answers_larger_than_the_pipes_do_not_deadlock(monkeypatch)
     assert all(f.result(TIMEOUT_S) == blob for f in futures)
     worker.close()
 
-
-def test_a_cancelled_request_does_not_stop_the_answers_after_it():
-    """A walk given up cancels its plan being made; its answer comes anyway and used to
-    raise in the reader thread (InvalidStateError), which then answered nothing more."""
-    worker = planner_process.PlannerProcess()
-    given_up = worker.submit(time.sleep, 0.2)
-    assert given_up.cancel()
-    assert worker.submit(operator.add, 1, 2).result(TIMEOUT_S) == 3
-    worker.close()
