@@ -116,6 +116,18 @@ def test_velocity_walk_ends_where_the_twist_leads():
 
 
 @pytest.mark.slow
+def test_a_slow_velocity_walk_is_not_closed_as_reached():
+    """2 cm/s: the target moves 1 cm a pair, within the plan's 'reached' tolerance of the
+    pose stepped to; the plan closed as if there, and the walk ended 0.07 m along, 94 mm
+    short of where the twist leads."""
+    s = run_lockstep_walk("LG-F/ID", "flat", url="memq://", velocity=(0.02, 0.0, 0.0, 8.0))
+    print(json.dumps(s))
+    assert s["falls"] == 0 and s["reached"]
+    assert s["final_position_error_m"] <= GOAL_POSITION_TOL_M
+    assert 7.5 <= s["walk_time_s"] <= 12.0  # the twist's 8 s, and the closing step
+
+
+@pytest.mark.slow
 def test_an_unplannable_foothold_stops_the_walk_before_it():
     """A perceived gap of 40 cm (the gap scenario widened) has no foothold within a leg's
     reach beyond it: the robot stops in front of it, balancing, and says why; no stand-up

@@ -237,7 +237,7 @@ class OperatorDesk:
 
     def _on_walk_command(self, m: ldlcm.operator_command_t) -> None:
         """GOTO / VELOCITY: walking, the next lift-off plans toward it; balancing (or
-        before standing up), it starts a walk."""
+        before standing up, or stopping), it starts a walk (once balancing)."""
         est = self.estimator.estimate if self.estimator.has_pose else None
         if est is None:
             self._reply(m, False, 0.0, "no trunk pose yet")
@@ -251,15 +251,17 @@ class OperatorDesk:
                               duration=m.duration if m.duration > 0 else math.inf)
             text = (f"velocity ({m.twist[0]:.3f}, {m.twist[1]:.3f}) m/s, {m.twist[2]:.3f} rad/s"
                     + (f" for {m.duration:g} s" if m.duration > 0 else " until stop"))
-        if self.supervisor.mode in (Mode.WALKING, Mode.STOPPING):
+        if self.supervisor.mode == Mode.WALKING:
             self.walker.set_command(cmd)
             text += ": from the next step"
         elif self.supervisor.mode == Mode.SAFE:
             self._reply(m, False, 0.0, f"refused: SAFE ({fault_names(self.supervisor.faults.active)})")
             return
-        else:
+        else:  # STOPPING finishes its step first (the walk it stops was judged on it)
             self.pending_walk = cmd
             self.requests.start = True
+            if self.supervisor.mode == Mode.STOPPING:
+                text += ": after the stop in progress"
         log.info("operator: %s", text)
         self._reply(m, True, 0.0, text)
 

@@ -56,8 +56,9 @@ class Targets:
         cmd = self.command
         if cmd.twist is None:
             return Target(tuple(pose_in_reference(self.view, cmd.goal)), face=True)
-        return Target(tuple(pose_in_reference(self.view, cmd.target_at(self.t0 + (j + 1) * self.t_pair))),
-                      face=False)
+        t = self.t0 + (j + 1) * self.t_pair
+        return Target(tuple(pose_in_reference(self.view, cmd.target_at(t))), face=False,
+                      final=t >= cmd.duration)
 
 
 def pose_in_reference(view: tuple, pose) -> np.ndarray:

@@ -72,7 +72,9 @@ START_LATE_S = 1.0
 SWINGS_MADE_AHEAD = 2
 # Walks again from its end to correct an arrival outside the tolerances at most this often.
 ARRIVAL_RETRIES = 2
-ARRIVAL_SETTLE_S = 0.5  # [s] the plan's end held before the arrival is judged
+# [s] the plan's end held before the arrival is judged. Until session 12 the hold counted
+# each of its ticks twice and this said 0.5: every walk measured so far held 0.25 s.
+ARRIVAL_SETTLE_S = 0.25
 
 
 class Walker:
@@ -380,9 +382,8 @@ class Walker:
             return False
         if self._done_at is None:
             self._done_at = self.walk_t
-        if self.walk_t - self._done_at < ARRIVAL_SETTLE_S:
-            self.walk_t += self.period
-            return True  # hold the plan's end until the robot has settled
+        if self.walk_t - self._done_at < ARRIVAL_SETTLE_S - 1e-9:
+            return True  # hold the plan's end until the robot has settled (advance counts the time)
         self._done_at = None
         d, e = pose_error((p_WB[0], p_WB[1], yaw), final)
         if d <= self.tolerance[0] and e <= self.tolerance[1]:
@@ -408,9 +409,12 @@ class Walker:
         sit). Its reference, held where the walk was cut off (a foot in the air, the COG
         between stances), no longer describes the robot: balancing on it held a foot up,
         and a walk from it fell at its first replanning. The command stays (a walk the link
-        stopped goes on); the next walk starts from the stance as measured."""
+        stopped goes on); the next walk starts from the stance as measured. A goal or
+        velocity walk in progress is abandoned (until a walk resumes it)."""
         self.close()
         self.plan = None
+        if self.goal_state in (_S.GOAL_ACTIVE, _S.GOAL_VELOCITY):
+            self.goal_state, self.reason = _S.GOAL_ABANDONED, "interrupted: the robot stood up again"
 
     @staticmethod
     def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:

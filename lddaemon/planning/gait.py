@@ -78,10 +78,14 @@ def rot2(yaw: float) -> np.ndarray:
 class Target:
     """Where pair j of a plan should step toward: ``pose`` (x, y, yaw) [m, rad] in W;
     ``face``: walk facing the target's position while far from it (a goal), else
-    hold the target's yaw (a velocity walk's moving target)."""
+    hold the target's yaw (a velocity walk's moving target); ``final``: the walk
+    ends on it (a goal; a velocity walk's pose at its end), so reaching it closes
+    the plan. A moving target is never reached: a slow one stays within the
+    reached tolerance of the pose stepped to, and the walk closed at its first pair."""
 
     pose: tuple[float, float, float]
     face: bool = True
+    final: bool = True
 
 
 def side_pose(p_WF: np.ndarray, side: float, cfg: PlannerConfig, yaw: float | None = None) -> np.ndarray:
@@ -184,7 +188,7 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
         target = target_of(j)
         here = stances[-1]
         d_goal, yaw_goal = pose_error(y_prev, target.pose)
-        reached = d_goal <= reached_tol[0] and yaw_goal <= reached_tol[1]
+        reached = target.final and d_goal <= reached_tol[0] and yaw_goal <= reached_tol[1]
         mine = side_pose(here, side, cfg, y_prev[2])
         d_side, yaw_side = pose_error(mine, y_prev)
         if reached and len(pair) == 2 and d_side <= POSE_REACHED_M and yaw_side <= POSE_REACHED_RAD:

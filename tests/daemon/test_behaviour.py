@@ -15,6 +15,7 @@ a walk's arrival settles starts the new walk once settled.
 from __future__ import annotations
 
 import ldlcm
+import pytest
 
 from lddaemon.core import protocol, transport
 from lddaemon.daemon.config import load_configs
@@ -118,9 +119,11 @@ def test_a_walk_after_an_estop_mid_step_and_a_stand_up_does_not_fall():
         s.run_until(lambda: w.plan.phase_at(w.t).swing_leg >= 0, 2.0)
         s.send(Op.ESTOP)  # a foot in the air
         s.run_for(RESET_AFTER_S)
+        assert s.monitor.status.goal_state == ldlcm.daemon_status_t.GOAL_ACTIVE
         s.send(Op.RESET)
         s.balance()
         assert s.monitor.status.swing_leg == -1  # balancing on four feet
+        assert s.monitor.status.goal_state == ldlcm.daemon_status_t.GOAL_ABANDONED
         s.send(Op.SET_CONTROLLER, name="HG-PD")
         s.send(Op.GOTO, pose=(1.5, 0.0, 0.0))
         s.run_for(VELOCITY_AFTER_S)
@@ -151,5 +154,28 @@ def test_a_goto_while_the_arrival_settles_walks_after_the_settling():
         assert s.t - t_goto <= ARRIVAL_SETTLE_S + 0.1
         s.run_until(lambda: s.daemon.supervisor.mode == Mode.BALANCING, 15.0)
         assert s.monitor.status.goal_state == ldlcm.daemon_status_t.GOAL_REACHED
+    finally:
+        s.close()
+
+
+def test_a_goto_while_stopping_walks_once_the_stop_is_done():
+    """A GOTO during STOPPING (an operator STOP finishing its step) was given to the walk
+    being stopped, which ended there: the goal was never walked (GOAL_ABANDONED). It is
+    kept for when the robot balances, as one sent before it stood."""
+    s = _Session()
+    try:
+        s.balance()
+        s.send(Op.GOTO, pose=(1.0, 0.0, 0.0))
+        s.run_until(lambda: s.daemon.supervisor.mode == Mode.WALKING, 1.0)
+        s.run_for(1.5)
+        s.send(Op.STOP)
+        s.run_until(lambda: s.daemon.supervisor.mode == Mode.STOPPING, 1.0)
+        s.send(Op.GOTO, pose=(0.4, 0.1, 0.0))
+        s.run_until(lambda: s.daemon.supervisor.mode == Mode.BALANCING, 5.0)
+        s.run_until(lambda: s.daemon.supervisor.mode == Mode.WALKING, 1.0)
+        s.run_until(lambda: s.daemon.supervisor.mode == Mode.BALANCING, 30.0)
+        st = s.monitor.status
+        assert st.goal_state == ldlcm.daemon_status_t.GOAL_REACHED
+        assert tuple(st.goal[:2]) == pytest.approx((0.4, 0.1))
     finally:
         s.close()
