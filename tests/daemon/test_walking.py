@@ -32,13 +32,15 @@ class _Slow:
         return self.future.cancel()
 
 
-def _real_time_walk(monkeypatch, start_ticks: int, replan_ticks: int, sim_s: float):
+def _real_time_walk(monkeypatch, start_ticks: int, replan_ticks: int, sim_s: float,
+                    stop_when_planning: bool = False):
     """Stand up and walk 1 m (flat, LG-F/ID, lockstep over memq) with a real-time walker
     (``wait`` False) whose first plan says not done for ``start_ticks`` ticks and each
-    replanning for ``replan_ticks`` ticks past its lift-off; the statuses and the walker."""
-    from ldlcm import daemon_status_t
+    replanning for ``replan_ticks`` ticks past its lift-off; the statuses and the walker.
+    ``stop_when_planning``: an operator STOP at the first status in phase "planning"."""
+    from ldlcm import daemon_status_t, operator_command_t
 
-    from lddaemon.core import transport
+    from lddaemon.core import protocol, transport
     from lddaemon.daemon import planner_process
     from lddaemon.daemon.config import load_configs
     from lddaemon.harness.lockstep import LockstepPair
@@ -63,6 +65,11 @@ def _real_time_walk(monkeypatch, start_ticks: int, replan_ticks: int, sim_s: flo
             pair.period()
             if (s := statuses.take()) is not None:
                 seen.append((s.mode, s.phase, s.fault_names, tuple(pair.daemon.command.msg.q_d)))
+                if stop_when_planning and s.phase == "planning":
+                    stop_when_planning = False
+                    stop = operator_command_t()
+                    stop.seq, stop.command = protocol.next_operator_seq(0), operator_command_t.STOP
+                    tp.publish(transport.CH_OPERATOR, stop)
         return seen, pair.daemon.walker, pair.daemon.behaviour.distance
     finally:
         pair.daemon.close()
@@ -111,3 +118,15 @@ def test_real_time_a_first_plan_slower_than_its_bound_ends_the_walk(monkeypatch)
     assert walker.reason == "planning timed out" and walker.plan is None
     assert walker.goal_state == ldlcm.daemon_status_t.GOAL_ABANDONED
     assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and distance < 0.01
+
+
+def test_real_time_a_stop_while_the_first_plan_is_made_abandons_the_walk(monkeypatch):
+    """A STOP before the walk's first plan is in: the plan is abandoned (its answer, when
+    it comes, is dropped), the robot balances where it stood and never takes a step."""
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=50, replan_ticks=0, sim_s=5.0,
+                                             stop_when_planning=True)
+    modes = [s[0] for s in seen]
+    assert ldlcm.daemon_status_t.STOPPING in modes
+    assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and not walker.starting
+    assert walker.plan is None and distance < 0.01
+    assert sum(s[1] == "planning" for s in seen) < 5  # abandoned, not waited out
