@@ -59,12 +59,11 @@ _S = ldlcm.daemon_status_t
 # A plan for a lift-off is started this long [s] before it, in the planner process, so
 # that the tick does not carry its time (make bench: replan).
 REPLAN_LEAD_S = 0.03
-# In real time earlier (make bench: replan p99 about 45 ms on a quiet machine), so that a
-# plan is rarely late for its lift-off; it sees the stance 50 ms earlier than in lockstep
-# (the feet are on the ground: the same), lockstep keeps 30 ms (its runs unchanged).
+# In real time earlier (replan p99 about 45 ms quiet), so that a plan is rarely late; the
+# stance it starts from is the same (feet on the ground); lockstep keeps 30 ms (its runs).
 REPLAN_LEAD_REALTIME_S = 0.08
-# In real time, a replanning not in this long [s] after its lift-off is given up (the plan
-# in force has pairs left; the next lift-off plans again); a first plan after START_LATE_S.
+# In real time a replanning not in this long [s] after its lift-off is given up (the plan in
+# force has pairs left), a first plan after START_LATE_S.
 REPLAN_LATE_S = 0.05
 START_LATE_S = 1.0
 # Swings of a new plan made with it, in the planner process (the first two: a plan is
@@ -180,6 +179,9 @@ class Walker:
         args = self._plan_args(p_WF, start, robot.CRAWL_SWING_ORDER[0], speed, heightmap, None)
         self._start = (planner_process.submit(self._plan_job, args), 0.0)
 
+    def _ready(self, future) -> bool:  # a plan is taken now: it is in, or (lockstep) waited for
+        return self.wait or future.done()
+
     @property
     def starting(self) -> bool:
         """A walk's first plan is being made."""
@@ -191,7 +193,7 @@ class Walker:
         or the plan took longer than ``START_LATE_S`` (real time): the walk ends there,
         judged from the estimated trunk ``p_WB``, ``yaw`` (reason set, logged)."""
         future, waited = self._start
-        if not (self.wait or future.done()):
+        if not self._ready(future):
             if waited < START_LATE_S:
                 self._start = (future, waited + self.period)
                 return None
@@ -298,7 +300,7 @@ class Walker:
             # Its lift-off falls in this period: the new plan starts at that instant, where
             # every foot is on the ground and the old plan's state is its own (C2 join).
             t_lift, future = self._job
-            if not (self.wait or future.done()):  # real time: the plan in force goes on
+            if not self._ready(future):  # real time: the plan in force goes on
                 if t_next - t_lift > REPLAN_LATE_S:
                     self.close()
                     self.given_up += 1
@@ -458,7 +460,6 @@ class Walker:
 
     @property
     def done(self) -> bool:
-        """The plan in force ran out (and no walk is starting)."""
         return self._start is None and self.plan is not None and self.t >= self.plan.duration
 
     def four_leg(self) -> bool:
