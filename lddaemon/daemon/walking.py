@@ -32,6 +32,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections import deque
 
 import ldlcm
 import numpy as np
@@ -74,6 +75,7 @@ ARRIVAL_RETRIES = 2
 # [s] the plan's end held before the arrival is judged. Until session 12 the hold counted
 # each of its ticks twice and this said 0.5: every walk measured so far held 0.25 s.
 ARRIVAL_SETTLE_S = 0.25
+HISTORY = 10_000  # replannings kept, ~40 min of walking (a list of all: ~11 MB a day)
 
 
 class Walker:
@@ -97,10 +99,8 @@ class Walker:
         self.plan: WalkPlan | None = None
         self.t = 0.0  # plan time [s]
         self.walk_t = 0.0  # time walked since the command [s] (targets of a velocity walk)
-        self.goal_state = _S.GOAL_NONE
-        self.reason = ""
-        self.replan_ms = 0.0
-        self.replan_times_ms: list[float] = []  # every replanning's time (bench, tests)
+        self.goal_state, self.reason, self.replan_ms = _S.GOAL_NONE, "", 0.0
+        self.replan_times_ms: deque[float] = deque(maxlen=HISTORY)  # the last replannings' times
         self._replanned = -1  # step of the plan in force that was planned at its lift-off
         self._failed = False
         self._blocked_logged = False
@@ -117,12 +117,11 @@ class Walker:
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
         self._start: tuple | None = None  # (future, time waited [s]) of a walk's first plan
         self._done_at: float | None = None  # walk time at which the plan in force ended
-        self.late_joins: list[float] = []  # [s] after its lift-off, each late replanning (real time)
+        self.late_joins: deque[float] = deque(maxlen=HISTORY)  # [s] after its lift-off (real time)
         self.given_up = 0  # replannings given up (real time)
 
     @property
-    def lead(self) -> float:
-        """[s] a replanning is started this long before its lift-off."""
+    def lead(self) -> float:  # [s] a replanning is started this long before its lift-off
         return REPLAN_LEAD_S if self.wait else REPLAN_LEAD_REALTIME_S
 
     # --- commands --------------------------------------------------------------------
@@ -469,8 +468,8 @@ class Walker:
         """The walk is over (plan done, or stopped): decide reached or abandoned."""
         self._end_reason(p_WB, yaw)
         if self.late_joins or self.given_up:
-            log.info("real time, since start-up: %d replannings joined late (up to %.0f ms after "
-                     "their lift-off), %d given up", len(self.late_joins),
+            log.info("real time: %d of the last replannings joined late (up to %.0f ms after their "
+                     "lift-off), %d given up since start-up", len(self.late_joins),
                      1e3 * max(self.late_joins, default=0.0), self.given_up)
 
     def _end_reason(self, p_WB, yaw: float) -> None:

@@ -108,6 +108,18 @@ def test_real_time_a_late_replanning_joins_late_or_is_given_up(monkeypatch):
     assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and not any("FALL" in s[2] for s in seen)
 
 
+def test_the_walkers_histories_are_bounded(monkeypatch):
+    """A daemon runs for days: the replannings' times and the late joins keep only the
+    last HISTORY (lists of every one grew without a bound)."""
+    from lddaemon.daemon import walking
+
+    monkeypatch.setattr(walking, "HISTORY", 3)
+    seen, walker, distance = _real_time_walk(monkeypatch, start_ticks=0, replan_ticks=2, sim_s=8.0)
+    assert distance > 0.3  # a dozen steps, each replanned: more than three
+    assert len(walker.replan_times_ms) == 3 and len(walker.late_joins) == 3
+    assert all(0.01 < t <= 0.03 + 1e-9 for t in walker.late_joins)  # still the latest ones
+
+
 def test_real_time_a_first_plan_slower_than_its_bound_ends_the_walk(monkeypatch):
     """A first plan not in within START_LATE_S: no walk (reason "planning timed out"), the
     robot balances where it stands."""
