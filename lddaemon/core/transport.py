@@ -30,6 +30,7 @@ import os
 import select
 import struct
 import sys
+import threading
 import time
 from collections import Counter, deque
 from collections.abc import Callable, Iterable, Iterator
@@ -347,12 +348,26 @@ class TransportOpenError(OSError):
     """
 
 
+# fd 2 is the process's: one capture at a time. Two threads opening LCM at once (the
+# harness's simulator and daemon threads) interleaved their dup2s: the second one's saved
+# fd 2 was the first one's pipe, which it put back as fd 2 for good, and the first one's
+# read of its pipe never ended (a hang in about 1 run in 3 of such a pair, session 13).
+# Nor does the capture read to the pipe's end: a child process started meanwhile by another
+# thread (the planner process) holds its write end as its stderr for as long as it lives.
+_STDERR_CAPTURE = threading.Lock()
+
+
 def _stderr_while(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str]:
     """Run ``fn`` with file descriptor 2 captured: (result, exception, captured text).
 
     liblcm writes its multi-line advice ("LCM requires a valid multicast route ...")
     straight to fd 2 when it cannot open udpm; we fold it into one line of our own.
     """
+    with _STDERR_CAPTURE:
+        return _capture_fd2(fn)
+
+
+def _capture_fd2(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str]:
     # A pipe, not a temporary file: the systemd units' ProtectSystem=strict leaves /tmp read-only
     # (tests/test_systemd_units.py). Its write end does not block: advice beyond the pipe's
     # buffer (64 KiB; liblcm's is < 1 KiB) would be cut, never hang the start-up.
@@ -368,11 +383,19 @@ def _stderr_while(fn: Callable[[], Any]) -> tuple[Any, BaseException | None, str
     except Exception as e:  # noqa: BLE001 - lcm raises a bare RuntimeError
         error = e
     finally:
-        os.dup2(saved, 2)  # the last write end closes: the read below ends
+        os.dup2(saved, 2)
         os.close(saved)
-    with os.fdopen(read_end, "rb") as capture:
-        text = capture.read().decode(errors="replace")
-    return result, error, text
+    # What fn wrote is in the pipe now; read it without waiting for an end.
+    os.set_blocking(read_end, False)
+    chunks = []
+    try:
+        while chunk := os.read(read_end, 65536):
+            chunks.append(chunk)
+    except BlockingIOError:
+        pass
+    finally:
+        os.close(read_end)
+    return result, error, b"".join(chunks).decode(errors="replace")
 
 
 def open_lcm(url: str):

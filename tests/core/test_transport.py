@@ -254,3 +254,56 @@ def test_a_rate_budget_drops_a_flood_before_decoding():
         assert inbox.count == 7 and tr.rejected[transport.FLOOD] == 5
     finally:
         tr.close()
+
+
+def test_captures_of_fd2_from_several_threads_do_not_hang_and_restore_it():
+    """Threads opening LCM at once (the harness's simulator and daemon threads) each capture
+    fd 2: each gets its own text, none waits forever, and fd 2 is stderr again after
+    (interleaved, the old capture hung about 1 pair in 3 and left fd 2 on a pipe)."""
+    import threading
+
+    from lddaemon.core.transport import _stderr_while
+
+    before = os.fstat(2)
+    texts, errors = {}, []
+
+    def capture(k: int) -> None:
+        for _ in range(5):
+            def say():
+                os.write(2, f"thread {k}\n".encode())
+                time.sleep(0.002)  # long enough for the others to start theirs
+                return k
+            result, error, text = _stderr_while(say)
+            if error is not None or result != k:
+                errors.append((k, result, error))
+            texts.setdefault(k, []).append(text)
+
+    threads = [threading.Thread(target=capture, args=(k,), daemon=True) for k in range(6)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10.0)  # [s] 30 captures of ~2 ms each: 10 s only if one hangs
+    assert not any(t.is_alive() for t in threads), "a capture hung"
+    assert not errors
+    assert all(ts == [f"thread {k}\n"] * 5 for k, ts in texts.items()), texts
+    after = os.fstat(2)
+    assert (after.st_dev, after.st_ino) == (before.st_dev, before.st_ino)  # stderr again
+
+
+def test_a_capture_of_fd2_does_not_wait_for_a_child_that_inherited_it():
+    """A child process started during a capture (by another thread: the planner process)
+    holds the pipe as its stderr for as long as it lives: the capture still returns at
+    once with what was written (it read to the pipe's end and waited for the child)."""
+    from lddaemon.core.transport import _stderr_while
+
+    def start_child():
+        os.write(2, b"advice\n")
+        return subprocess.Popen([sys.executable, "-c", "import time; time.sleep(5)"])
+
+    t0 = time.monotonic()
+    child, error, text = _stderr_while(start_child)
+    took = time.monotonic() - t0
+    child.kill()
+    child.wait()
+    assert error is None and text == "advice\n"
+    assert took < 2.0, took  # [s] the child lives 5 s; starting it takes well under 2
