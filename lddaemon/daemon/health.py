@@ -147,6 +147,7 @@ class HealthMonitor:
         self._map_key: tuple | None = None  # the grid of the heightmap_t it was made from
         self.last_state: ldlcm.robot_state_t | None = None
         self.state_recv_ns = 0  # host receive time of last_state
+        self.ticks_without_state = 0  # ticks since last_state was taken (lockstep: its age)
         # Host receive time of the first state after a state outage (STALE_STATE): VICON's
         # age counts from it, not through the outage (see the STALE_MOCAP check).
         self.states_back_ns = 0
@@ -188,6 +189,9 @@ class HealthMonitor:
                 self.states_back_ns = self.state_in.recv_ns
             self.last_state = state
             self.state_recv_ns = self.state_in.recv_ns
+            self.ticks_without_state = 0
+        else:
+            self.ticks_without_state += 1
         observed |= self._take_mocap()
         hm = self.heightmap_in.take()
         if hm is not None and _map_key(hm) != self._map_key:  # a static map is resent each second:
@@ -200,8 +204,11 @@ class HealthMonitor:
             observed |= Fault.BAD_INPUT
         # from the last state *taken*: a stream of dropped ones (a replay) is no robot
         state_age_ms = math.inf if self.last_state is None else (now_ns - self.state_recv_ns) / 1e6
-        if self.lockstep and state is not None:
-            state_age_ms = 0.0  # the simulator waits for us: a fresh state is never late
+        if self.lockstep and self.last_state is not None:
+            # The simulator waits for us: a fresh state is never late; a tick without one (a
+            # state lost on the way: lddaemon.harness.lockstep; a silent simulator: app.run)
+            # stands for a robot period, whatever the wall clock (a run is the same at any load).
+            state_age_ms = self.ticks_without_state * round(1e3 * self.link.period_s, 6)  # 3 x 10.0 ms
         if state_age_ms > self.safety.state_timeout_ms:
             observed |= Fault.STALE_STATE
         est = None

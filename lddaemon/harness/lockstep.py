@@ -36,9 +36,16 @@ class LockstepPair:
     truth); ``tp.drain(0)`` delivers it; the daemon runs one iteration of its
     loop (``Daemon.step``); ``tp.drain(0)`` delivers its command (and status);
     the sim advances one host period. A state lost on the simulated up link
-    gets no daemon tick (the sim holds the previous command), as with two
-    processes. The sim's ``config`` / ``robot_config`` default to
-    config/sim.yaml / config/robot.yaml.
+    still gets its tick, on the state before, as the real-time loop gives it
+    one at its deadline (``lddaemon.daemon.rate.RateKeeper``: a tick at every
+    deadline, state or not), and its command goes down the link. Until session
+    13 it got none and the robot held the previous command: at 60 % state loss
+    the robot's watchdog froze it, on three legs too, which the real-time loop
+    does not do (docs/faults.md, "Loss and latency"); the two-process lockstep,
+    whose daemon ticks on states, still does. The state's age counts a period
+    per such tick (``HealthMonitor``): STALE_STATE after
+    ``safety.state_timeout_ms``, as in real time. The sim's ``config`` /
+    ``robot_config`` default to config/sim.yaml / config/robot.yaml.
     """
 
     def __init__(
@@ -72,9 +79,8 @@ class LockstepPair:
         tp, daemon = self.tp, self.daemon
         self.runner.publish_state()
         tp.drain(0.0)
-        if daemon.state_in.fresh:
-            daemon.step(self.pacer, no_wait)
-            tp.drain(0.0)
+        daemon.step(self.pacer, no_wait)
+        tp.drain(0.0)
         self.runner.advance_period(on_tick)
         return self.runner.sim.t
 
