@@ -148,6 +148,8 @@ class HealthMonitor:
         self.last_state: ldlcm.robot_state_t | None = None
         self.state_recv_ns = 0  # host receive time of last_state
         self.ticks_without_state = 0  # ticks since last_state was taken (lockstep: its age)
+        # [ms] of robot time per such tick, rounded so that 3 ticks are 30.0 ms, not 30.000...04
+        self._tick_ms = round(1e3 * link.period_s, 6)
         # Host receive time of the first state after a state outage (STALE_STATE): VICON's
         # age counts from it, not through the outage (see the STALE_MOCAP check).
         self.states_back_ns = 0
@@ -208,7 +210,7 @@ class HealthMonitor:
             # The simulator waits for us: a fresh state is never late; a tick without one (a
             # state lost on the way: lddaemon.harness.lockstep; a silent simulator: app.run)
             # stands for a robot period, whatever the wall clock (a run is the same at any load).
-            state_age_ms = self.ticks_without_state * round(1e3 * self.link.period_s, 6)  # 3 x 10.0 ms
+            state_age_ms = self.ticks_without_state * self._tick_ms
         if state_age_ms > self.safety.state_timeout_ms:
             observed |= Fault.STALE_STATE
         est = None

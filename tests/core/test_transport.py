@@ -6,6 +6,7 @@ import os
 import struct
 import subprocess
 import sys
+import threading
 import time
 
 import ldlcm
@@ -23,6 +24,7 @@ from lddaemon.core.transport import (
     OUT_OF_RANGE,
     TRUNCATED,
     Transport,
+    _stderr_while,
 )
 
 MEMQ = "memq://"
@@ -260,10 +262,6 @@ def test_captures_of_fd2_from_several_threads_do_not_hang_and_restore_it():
     """Threads opening LCM at once (the harness's simulator and daemon threads) each capture
     fd 2: each gets its own text, none waits forever, and fd 2 is stderr again after
     (interleaved, the old capture hung about 1 pair in 3 and left fd 2 on a pipe)."""
-    import threading
-
-    from lddaemon.core.transport import _stderr_while
-
     before = os.fstat(2)
     texts, errors = {}, []
 
@@ -294,8 +292,6 @@ def test_a_capture_of_fd2_does_not_wait_for_a_child_that_inherited_it():
     """A child process started during a capture (by another thread: the planner process)
     holds the pipe as its stderr for as long as it lives: the capture still returns at
     once with what was written (it read to the pipe's end and waited for the child)."""
-    from lddaemon.core.transport import _stderr_while
-
     def start_child():
         os.write(2, b"advice\n")
         return subprocess.Popen([sys.executable, "-c", "import time; time.sleep(5)"])

@@ -8,7 +8,7 @@ from ldlcm import daemon_status_t, robot_state_t, sim_truth_t
 
 from lddaemon.core import transport
 from lddaemon.daemon.config import load_configs
-from lddaemon.harness.lockstep import lockstep_pair
+from lddaemon.harness.lockstep import LockstepPair, lockstep_pair
 
 SIM_S = 6.0  # [s] simulated: stand-up (behaviour.standup_s = 2 s) + balancing, with margin
 MIN_BALANCING_S = 2.0  # [s] simulated time the daemon must have been balancing at the end
@@ -52,8 +52,6 @@ def test_a_lost_state_still_gets_its_tick():
     watchdog never freezes it (before session 13 it froze hundreds of times in 30 walks at
     60 % state loss), and the state's age counts a period per such tick: STALE_STATE once
     it passes safety.state_timeout_ms, as in real time. Lockstep over memq, balancing."""
-    from lddaemon.harness.lockstep import LockstepPair
-
     tp = transport.Transport("memq://")
     state = tp.subscribe(transport.CH_STATE, robot_state_t)
     status = tp.subscribe(transport.CH_STATUS, daemon_status_t)
