@@ -48,9 +48,17 @@ sensors:
     gyro_bias: 0.002        # [rad/s]
     acc_noise: 0.05         # [m/s^2]
     acc_bias: 0.05          # [m/s^2]
+    # Ranges (not in the LittleDog sheet; a MEMS IMU's): readings saturate there, inside the
+    # host's plausibility bounds (lddaemon/core/protocol.py), which drop a whole state.
+    gyro_range: 34.9        # [rad/s] per axis, 2000 deg/s
+    acc_range: 156.9        # [m/s^2] per axis, 16 g
   foot_force:
     noise: 0.1              # [N]
     bias: 0.1               # [N]
+    # [N] per component, where the load cell saturates (our choice, 5.5x the robot's weight):
+    # an impact on MuJoCo's stiff contact reached 205 N for a period in the real-time course
+    # demo, and the daemon dropped that state (protocol.FOOT_FORCE_MAX = 200 N).
+    range: 150.0
 
 vicon:
   rate_hz: 100.0            # 120.0 also supported

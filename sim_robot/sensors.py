@@ -119,7 +119,8 @@ class JointEncoders:
 
 
 class FootForceSensors:
-    """3-axis foot force (4, 3) [N] in the lower-leg frame: true + bias + noise."""
+    """3-axis foot force (4, 3) [N] in the lower-leg frame: true + bias + noise, saturated at
+    ``range``."""
 
     def __init__(self, cfg: FootForceConfig, rng: np.random.Generator):
         self.cfg, self.rng = cfg, rng
@@ -132,6 +133,7 @@ class FootForceSensors:
         np.add(f_L, self.bias, out=out)
         if self._noise is not None:
             out += self._noise.next()
+        np.clip(out, -self.cfg.range, self.cfg.range, out=out)  # the load cell's range
 
 
 class Imu:
@@ -140,9 +142,9 @@ class Imu:
     measure(quat_WB (x, y, z, w), R_WB (3, 3), w_WB_B [rad/s], a_WB_W [m/s^2]
     trunk origin acceleration in W, g_W gravity vector in W) -> lists of
     floats (quat (4), gyro (3), specific force R_WB^T (a - g) in B (3),
-    (0, 0, +9.81) at rest). Inputs may be numpy arrays or float sequences.
-    Plain-float arithmetic: three 3-vectors per state, where numpy's per-call
-    overhead would cost more than the math.
+    (0, 0, +9.81) at rest), gyro and specific force saturated at their ranges.
+    Inputs may be numpy arrays or float sequences. Plain-float arithmetic: three
+    3-vectors per state, where numpy's per-call overhead would cost more than the math.
     """
 
     def __init__(self, cfg: ImuConfig, rng: np.random.Generator):
@@ -192,7 +194,8 @@ class Imu:
         ]
         if c.acc_noise:
             acc = [acc[0] + n[i], acc[1] + n[i + 1], acc[2] + n[i + 2]]
-        return quat, gyro, acc
+        gr, ar = c.gyro_range, c.acc_range  # saturation
+        return quat, [min(max(v, -gr), gr) for v in gyro], [min(max(v, -ar), ar) for v in acc]
 
 
 @dataclass

@@ -12,10 +12,19 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
+from lddaemon.core import protocol
+
 
 def _check(cond: bool, name: str, value: object, what: str) -> None:
     if not cond:
         raise ValueError(f"{name} = {value!r}: {what}")
+
+
+def _within_protocol(obj: object, name: str, bound: float) -> None:
+    """A sensor range in (0, bound]: a reading beyond the host's plausibility bound
+    (lddaemon.core.protocol) would have the whole state dropped."""
+    v = getattr(obj, name)
+    _check(0.0 < v <= bound, name, v, f"must be in (0, {bound}] (the host refuses readings beyond)")
 
 
 def _nonneg(obj: object, *names: str) -> None:
@@ -105,18 +114,24 @@ class ImuConfig:
     gyro_bias: float  # std of the constant per-axis bias drawn at start [rad/s]
     acc_noise: float  # [m/s^2] std
     acc_bias: float  # [m/s^2] std of the constant bias
+    gyro_range: float  # [rad/s] per axis: the reading saturates there
+    acc_range: float  # [m/s^2] per axis
 
     def __post_init__(self):
         _nonneg(self, "quat_noise", "gyro_noise", "gyro_bias", "acc_noise", "acc_bias")
+        _within_protocol(self, "gyro_range", protocol.GYRO_MAX)
+        _within_protocol(self, "acc_range", protocol.ACC_MAX)
 
 
 @dataclass(frozen=True)
 class FootForceConfig:
     noise: float  # [N] std per component
     bias: float  # [N] std of the constant per-component bias
+    range: float  # [N] per component: the load cell saturates there
 
     def __post_init__(self):
         _nonneg(self, "noise", "bias")
+        _within_protocol(self, "range", protocol.FOOT_FORCE_MAX)
 
 
 @dataclass(frozen=True)

@@ -64,10 +64,11 @@ QD_MAX = 100.0
 # |tau| [N m] reported after all limits: the motors saturate at a few N m
 # (config/robot.yaml); 100 N m is a scaling error.
 TAU_MAX = 100.0
-# |foot force component| [N]: the robot weighs 27 N; 200 N is ~7x its weight,
-# beyond any landing impact of a 2.7 kg robot.
+# |foot force component| [N]: the robot weighs 27 N; 200 N is ~7x its weight, above the
+# load cell's range, where a reading saturates (the simulator's: config/sim.yaml
+# sensors.foot_force.range; an impact on a stiff contact passes 200 N unsaturated).
 FOOT_FORCE_MAX = 200.0
-# |angular rate component| [rad/s]: MEMS gyro range ~2000 deg/s = 35 rad/s.
+# |angular rate component| [rad/s]: above a MEMS gyro's range, ~2000 deg/s = 35 rad/s.
 GYRO_MAX = 50.0
 # |specific force component| [m/s^2]: ~20 g, above a 16 g accelerometer range.
 ACC_MAX = 200.0

@@ -3,12 +3,16 @@ term-by-term quaternion products): block-drawn noise and the precomputed
 quaternion-product matrices give the same numbers."""
 
 import numpy as np
+import pytest
 
+from lddaemon.core import protocol
+from lddaemon.core.config import load
 from lddaemon.core.robot import NUM_JOINTS
 from sim_robot.sensors import (
     NOISE_BLOCK,
     NUM_TRACKED,
     VICON_BLOCK,
+    FootForceSensors,
     Imu,
     JointEncoders,
     NoiseBlock,
@@ -17,7 +21,7 @@ from sim_robot.sensors import (
     quat_mul_xyzw_batch,
     small_rotations_xyzw,
 )
-from sim_robot.sim_config import ImuConfig, JointSensorConfig, ViconConfig
+from sim_robot.sim_config import FootForceConfig, ImuConfig, JointSensorConfig, SimConfig, ViconConfig
 
 ROUNDING = 1e-15  # same formulas, possibly another summation order
 SEED = 11
@@ -52,7 +56,8 @@ def test_encoders_match_reference():
 
 def test_imu_matches_reference():
     cfg = ImuConfig(
-        quat_noise=0.02, gyro_noise=0.005, gyro_bias=0.002, acc_noise=0.05, acc_bias=0.05
+        quat_noise=0.02, gyro_noise=0.005, gyro_bias=0.002, acc_noise=0.05, acc_bias=0.05,
+        gyro_range=35.0, acc_range=157.0,  # far beyond the samples: no saturation here
     )
     imu = Imu(cfg, np.random.default_rng(SEED))
     ref = np.random.default_rng(SEED)
@@ -99,3 +104,30 @@ def test_vicon_matches_reference():
         got_quat = np.vstack([frame.trunk_quat, frame.upper_quat, frame.lower_quat])
         np.testing.assert_allclose(got_pos, pos_ref, atol=ROUNDING)
         np.testing.assert_allclose(got_quat, q_ref, atol=ROUNDING)
+
+
+def test_readings_saturate_at_the_sensor_range():
+    """An impact beyond a sensor's range reads as the range (a real sensor saturates), never
+    beyond the host's plausibility bound, which would drop the whole state."""
+    ff = FootForceSensors(FootForceConfig(noise=0.1, bias=0.1, range=150.0), np.random.default_rng(SEED))
+    f_L = np.array([[0.0, 0.0, 20.0], [0.0, -400.0, 205.0], [1e4, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    out = np.empty((4, 3))
+    ff.measure(f_L, out)
+    np.testing.assert_array_equal(out[1], [out[1, 0], -150.0, 150.0])
+    assert out[2, 0] == 150.0 and abs(out[0, 2] - 20.0) < 1.0  # 1 N: bias + noise, 10 sigma
+    imu = Imu(ImuConfig(quat_noise=0.0, gyro_noise=0.005, gyro_bias=0.002, acc_noise=0.05,
+                        acc_bias=0.05, gyro_range=34.9, acc_range=156.9), np.random.default_rng(SEED))
+    _, gyro, acc = imu.measure([0.0, 0.0, 0.0, 1.0], np.eye(3), [50.0, -80.0, 0.1],
+                               [0.0, 500.0, 0.0], [0.0, 0.0, -9.81])
+    assert gyro[:2] == [34.9, -34.9] and abs(gyro[2] - 0.1) < 0.1
+    assert acc[1] == 156.9 and abs(acc[2] - 9.81) < 1.0
+
+
+def test_a_sensor_range_the_host_would_refuse_is_a_config_error():
+    """config/sim.yaml's ranges lie within protocol's bounds; one beyond is refused at
+    start-up, naming the key."""
+    s = load(SimConfig, "sim").sensors
+    assert 0 < s.foot_force.range <= protocol.FOOT_FORCE_MAX
+    assert 0 < s.imu.gyro_range <= protocol.GYRO_MAX and 0 < s.imu.acc_range <= protocol.ACC_MAX
+    with pytest.raises(ValueError, match="range"):
+        load(SimConfig, "sim", {"sensors.foot_force.range": 250.0})
