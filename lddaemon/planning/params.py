@@ -47,10 +47,12 @@ class PlannerConfig:
     Swing: ``swing_clearance`` [m] vertical clearance of the foot sphere over
     the convex hull of the terrain profile while the foot moves horizontally;
     ``swing_lift_fraction`` (0..0.5) fraction of the swing spent lifting (and
-    as much lowering); ``swing_move_delay`` (0.5..1) fraction of the lift
-    phase before the foot starts moving horizontally (1: straight up, across,
-    straight down), ``swing_move_delay_relief`` the same over perceived relief of
-    more than ``swing_relief`` [m] (:func:`~lddaemon.planning.swing.perceived_relief`);
+    as much lowering), ``swing_lift_fraction_flat`` the same where the map shows
+    flat ground (perceived relief at most ``swing_flat_relief``);
+    ``swing_move_delay`` (0.5..1) fraction of the lift phase before the foot
+    starts moving horizontally (1: straight up, across, straight down),
+    ``swing_move_delay_relief`` the same over perceived relief of more than
+    ``swing_relief`` [m] (:func:`~lddaemon.planning.swing.perceived_relief`);
     ``swing_step_height`` [m] least height of the swing top above the higher end where
     the perceived relief is at most ``swing_flat_relief`` [m] (the map shows flat ground,
     to its noise), the margin for unperceived obstacles;
@@ -85,6 +87,7 @@ class PlannerConfig:
     start_stop_min_duration: float
     swing_clearance: float
     swing_lift_fraction: float
+    swing_lift_fraction_flat: float
     swing_move_delay: float
     swing_move_delay_relief: float
     swing_relief: float
@@ -127,8 +130,9 @@ class PlannerConfig:
             raise ValueError(f"trunk_tilt_gain must be in [0, 1], got {self.trunk_tilt_gain}")
         if not 0.0 <= self.max_trunk_tilt_deg < 90.0:
             raise ValueError(f"max_trunk_tilt_deg must be in [0, 90), got {self.max_trunk_tilt_deg}")
-        if not 0.0 < self.swing_lift_fraction < 0.5:
-            raise ValueError(f"swing_lift_fraction must be in (0, 0.5), got {self.swing_lift_fraction}")
+        for name in ("swing_lift_fraction", "swing_lift_fraction_flat"):
+            if not 0.0 < getattr(self, name) < 0.5:
+                raise ValueError(f"{name} must be in (0, 0.5), got {getattr(self, name)}")
         for name in ("swing_move_delay", "swing_move_delay_relief"):
             if not 0.5 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must be in [0.5, 1], got {getattr(self, name)}")

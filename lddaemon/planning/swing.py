@@ -9,7 +9,8 @@ A swing from lift-off ``p0`` to touch-down ``p1`` (foot centres, W) of duration
   ``z = z1 + (Z - z1) S((1 - s) / beta)`` for s > 1/2,
 
 with ``S`` the quintic smoothstep (:func:`~lddaemon.planning.splines.smoothstep5`)
-and ``beta = swing_lift_fraction``. With ``swing_move_delay`` = 1 the foot
+and ``beta = swing_lift_fraction`` (``swing_lift_fraction_flat`` where the map shows
+flat ground, below). With ``swing_move_delay`` = 1 the foot
 lifts straight up, moves at the top height and comes straight down, so it
 does not run into the face of an unperceived step near either end; 0.5
 starts the horizontal motion when the foot is half lifted. Over perceived
@@ -162,17 +163,19 @@ class SwingTrajectory:
         self.p0 = np.asarray(p0, dtype=float).copy()
         self.p1 = np.asarray(p1, dtype=float).copy()
         self.t0, self.T = float(t0), float(T)
-        self.beta = cfg.swing_lift_fraction
         self.clearance = cfg.swing_clearance
         self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
         self.relief = perceived_relief(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
-        # The margin for unperceived obstacles where the map shows flat ground; over relief the
-        # swing follows what is perceived (docs/planning.md, "Swing policy").
-        self.step_height = cfg.swing_step_height if self.relief <= cfg.swing_flat_relief else 0.0
+        # Where the map shows flat ground: the margin for unperceived obstacles and a gentler
+        # lift and descent; over relief the swing follows what is perceived (docs/planning.md,
+        # "Swing policy").
+        flat = self.relief <= cfg.swing_flat_relief
+        self.step_height = cfg.swing_step_height if flat else 0.0
+        self.beta = cfg.swing_lift_fraction_flat if flat else cfg.swing_lift_fraction
         delay = cfg.swing_move_delay_relief if self.relief > cfg.swing_relief else cfg.swing_move_delay
-        self.a = cfg.swing_lift_fraction * delay  # horizontal motion on [a, 1 - a]
+        self.a = self.beta * delay  # horizontal motion on [a, 1 - a]
         self.Z = self._top_height()
 
     def hull(self, u) -> np.ndarray:

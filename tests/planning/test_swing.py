@@ -89,7 +89,7 @@ def test_move_delay_one_lifts_before_moving_and_step_height_sets_the_top(cfg):
     c = replace(cfg, swing_move_delay=1.0, swing_step_height=0.05)
     p0, p1 = np.array([0.0, 0.0, robot.FOOT_RADIUS]), np.array([0.08, 0.0, robot.FOOT_RADIUS])
     sw = SwingTrajectory(p0, p1, 0.0, 0.3, c)
-    lift_end = c.swing_lift_fraction  # s at which the foot is fully up
+    lift_end = c.swing_lift_fraction_flat  # s at which the foot is fully up (flat ground)
     for s in np.linspace(0.0, lift_end, 20):
         p, _, _ = sw(s * sw.T)
         assert abs(p[0] - p0[0]) < 1e-12, "no forward motion while lifting"
@@ -153,7 +153,32 @@ def test_a_swing_over_perceived_relief_comes_down_more_steeply(cfg):
     flat = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.0))
     box = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.04, 0.03, 0.05))
     assert flat.relief <= cfg.swing_relief < box.relief
-    assert flat.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay)
+    assert flat.a == pytest.approx(cfg.swing_lift_fraction_flat * cfg.swing_move_delay)
     assert box.a == pytest.approx(cfg.swing_lift_fraction * cfg.swing_move_delay_relief)
     off_block = SwingTrajectory([0, 0, 0.05], [0.08, 0, 0.01], 0.0, 0.2, cfg, box_terrain(0.0))
     assert off_block.relief == 0.0 and off_block.a == flat.a
+
+
+def test_the_lift_is_gentler_where_the_map_shows_flat_ground(cfg):
+    """Where the map shows no relief the foot lifts over ``swing_lift_fraction_flat`` of the
+    swing (config: 0.45), over relief over ``swing_lift_fraction`` (0.3): its largest vertical
+    acceleration scales as the lift height over the lift time squared, and the trunk carries
+    that leg's reaction (eq. 7 then asked a stance foot to pull at most lift-offs)."""
+    hm_flat, hm_box = box_terrain(0.0), box_terrain(0.04, 0.03, 0.05)
+    flat = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, hm_flat)
+    box = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, hm_box)
+    assert cfg.swing_lift_fraction < cfg.swing_lift_fraction_flat
+    assert flat.beta == cfg.swing_lift_fraction_flat and box.beta == cfg.swing_lift_fraction
+
+    def lift_done_at(sw):  # first s at which the foot is at its top height
+        ts = np.linspace(0.0, sw.T / 2, 2001)
+        return next(t for t in ts if sw(t)[0][2] >= sw.Z - 1e-12) / sw.T
+
+    # 1e-3: the sampling of s (T / 4000)
+    assert lift_done_at(flat) == pytest.approx(cfg.swing_lift_fraction_flat, abs=1e-3)
+    assert lift_done_at(box) == pytest.approx(cfg.swing_lift_fraction, abs=1e-3)
+    a_up = max(abs(flat(t)[2][2]) for t in np.linspace(0.0, flat.T, 801))
+    lift = flat.Z - 0.01
+    # smoothstep5's largest second derivative: 10 / sqrt(3) (at x = 1/2 -+ sqrt(3)/6); 1 %: sampling
+    lift_s = cfg.swing_lift_fraction_flat * flat.T
+    assert a_up == pytest.approx(10 / np.sqrt(3) * lift / lift_s**2, rel=0.01)
