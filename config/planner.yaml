@@ -21,7 +21,7 @@ four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment
 swing_clearance: 0.025        # [m] foot sphere above the terrain hull while moving horizontally
 swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowering), over perceived relief
-swing_lift_fraction_flat: 0.45  # the same where the map shows flat ground (swing_flat_relief): gentler lift and descent (docs/planning.md, "Swing policy": Table I's 5 cm LG-F/ID 1 -> 6 of 10)
+swing_lift_fraction_flat: 0.45  # the same where the map shows flat ground (swing_flat_relief) and no pit: gentler lift and descent (docs/planning.md, "Swing policy": Table I's 5 cm LG-F/ID 1 -> 6 of 10)
 swing_move_delay: 0.5         # 0.5: start moving when half lifted (1.0: lift fully first; slower, worse on the course)
 swing_move_delay_relief: 0.75 # over perceived relief: more vertical (LG-F/ID, seeds 0-2: step 0 -> 2, slope 2 -> 3 of 3; on flat-mapped course and box_3cm 0.75 lost 2 of 6)
 swing_relief: 0.01            # [m] relief under a swing (end heights, hull above the chord) beyond which it counts

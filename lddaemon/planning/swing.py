@@ -120,17 +120,21 @@ def terrain_profile(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap
     return u, z
 
 
-def perceived_relief(p0: np.ndarray, p1: np.ndarray, n: int, heightmap: HeightMap | None) -> float:
+def perceived_relief(p0: np.ndarray, p1: np.ndarray, n: int,
+                     heightmap: HeightMap | None) -> tuple[float, float]:
     """[m] how far the perceived ground under the line p0 -> p1 departs from flat: the larger
     of the height map's height difference between the ends and the rise of its profile's
-    upper hull above their chord (0 without a height map). Heights the feet found that
-    the map does not show (a foot on an unperceived block) do not count."""
+    upper hull above their chord; and how deep the profile dips below that chord (a gap's
+    pit). (0, 0) without a height map. Heights the feet found that the map does not show
+    (a foot on an unperceived block) do not count."""
     if heightmap is None:
-        return 0.0
+        return 0.0, 0.0
     u = np.linspace(0.0, 1.0, n)
     z = np.asarray(heightmap.height_at(p0[:2] + (p1[:2] - p0[:2]) * u[:, None]), dtype=float)
     hu, hz = upper_hull(u, z)
-    return float(max(abs(z[-1] - z[0]), np.max(hz - (z[0] + (z[-1] - z[0]) * hu))))
+    chord = z[0] + (z[-1] - z[0]) * u
+    return (float(max(abs(z[-1] - z[0]), np.max(hz - (z[0] + (z[-1] - z[0]) * hu)))),
+            float(np.max(chord - z)))
 
 
 # Points along the shank's axis at which the ground is compared (fractions of its length).
@@ -167,13 +171,15 @@ class SwingTrajectory:
         self.z_touch = -np.inf  # contact height floor after an early touch-down [m]
         u, z = terrain_profile(self.p0, self.p1, cfg.terrain_profile_samples, heightmap, shank)
         self.hull_u, self.hull_z = upper_hull(u, z)
-        self.relief = perceived_relief(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
+        self.relief, dip = perceived_relief(self.p0, self.p1, cfg.terrain_profile_samples, heightmap)
         # Where the map shows flat ground: the margin for unperceived obstacles and a gentler
-        # lift and descent; over relief the swing follows what is perceived (docs/planning.md,
-        # "Swing policy").
+        # lift and descent, but not over a pit (deeper than trunk_height below the chord, as
+        # the trunk's ground fit counts one: a gap), whose edges the foot then crosses faster;
+        # over relief the swing follows what is perceived (docs/planning.md, "Swing policy").
         flat = self.relief <= cfg.swing_flat_relief
         self.step_height = cfg.swing_step_height if flat else 0.0
-        self.beta = cfg.swing_lift_fraction_flat if flat else cfg.swing_lift_fraction
+        gentle = flat and dip <= cfg.trunk_height
+        self.beta = cfg.swing_lift_fraction_flat if gentle else cfg.swing_lift_fraction
         delay = cfg.swing_move_delay_relief if self.relief > cfg.swing_relief else cfg.swing_move_delay
         self.a = self.beta * delay  # horizontal motion on [a, 1 - a]
         self.Z = self._top_height()

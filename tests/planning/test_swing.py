@@ -161,7 +161,7 @@ def test_a_swing_over_perceived_relief_comes_down_more_steeply(cfg):
 
 def test_the_lift_is_gentler_where_the_map_shows_flat_ground(cfg):
     """Where the map shows no relief the foot lifts over ``swing_lift_fraction_flat`` of the
-    swing (config: 0.45), over relief over ``swing_lift_fraction`` (0.3): its largest vertical
+    swing (config: 0.45), over relief or a pit over ``swing_lift_fraction`` (0.3): its largest vertical
     acceleration scales as the lift height over the lift time squared, and the trunk carries
     that leg's reaction (eq. 7 then asked a stance foot to pull at most lift-offs)."""
     hm_flat, hm_box = box_terrain(0.0), box_terrain(0.04, 0.03, 0.05)
@@ -169,6 +169,13 @@ def test_the_lift_is_gentler_where_the_map_shows_flat_ground(cfg):
     box = SwingTrajectory([0, 0, 0.01], [0.08, 0, 0.01], 0.0, 0.2, cfg, hm_box)
     assert cfg.swing_lift_fraction < cfg.swing_lift_fraction_flat
     assert flat.beta == cfg.swing_lift_fraction_flat and box.beta == cfg.swing_lift_fraction
+    # Over a pit (a gap 20 cm deep, beyond trunk_height) the lift stays the steeper one, the
+    # unperceived-terrain margin kept; a shallow dip (the space between two 5 cm blocks) is
+    # not a pit.
+    pit = SwingTrajectory([0, 0, 0.01], [0.12, 0, 0.01], 0.0, 0.2, cfg, box_terrain(-0.2, 0.03, 0.09))
+    dip = SwingTrajectory([0, 0, 0.01], [0.12, 0, 0.01], 0.0, 0.2, cfg, box_terrain(-0.05, 0.03, 0.09))
+    assert pit.beta == cfg.swing_lift_fraction and pit.step_height == cfg.swing_step_height
+    assert dip.beta == cfg.swing_lift_fraction_flat
 
     def lift_done_at(sw):  # first s at which the foot is at its top height
         ts = np.linspace(0.0, sw.T / 2, 2001)
