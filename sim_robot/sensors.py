@@ -133,7 +133,10 @@ class FootForceSensors:
         np.add(f_L, self.bias, out=out)
         if self._noise is not None:
             out += self._noise.next()
-        np.clip(out, -self.cfg.range, self.cfg.range, out=out)  # the load cell's range
+        # The load cell's range; maximum then minimum is np.clip without its wrapper's cost
+        # (this runs every servo tick with force control on).
+        r = self.cfg.range
+        np.minimum(np.maximum(out, -r, out=out), r, out=out)
 
 
 class Imu:

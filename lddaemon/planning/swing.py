@@ -132,9 +132,8 @@ def perceived_relief(p0: np.ndarray, p1: np.ndarray, n: int,
     u = np.linspace(0.0, 1.0, n)
     z = np.asarray(heightmap.height_at(p0[:2] + (p1[:2] - p0[:2]) * u[:, None]), dtype=float)
     hu, hz = upper_hull(u, z)
-    chord = z[0] + (z[-1] - z[0]) * u
-    return (float(max(abs(z[-1] - z[0]), np.max(hz - (z[0] + (z[-1] - z[0]) * hu)))),
-            float(np.max(chord - z)))
+    dz = z[-1] - z[0]  # the chord: z[0] + dz u
+    return float(max(abs(dz), np.max(hz - (z[0] + dz * hu)))), float(np.max(z[0] + dz * u - z))
 
 
 # Points along the shank's axis at which the ground is compared (fractions of its length).
