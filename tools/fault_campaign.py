@@ -347,8 +347,9 @@ def common(res: Result, rig: Rig, m: Mark, c: Campaign | None = None) -> None:
 
 # --- faults -------------------------------------------------------------------------------------------
 
-EXPECT_STALE = ("STALE_STATE -> SAFE (damped hold of the last posture) within 3 ticks of the last "
-                "state; resume the interrupted mode if back within 0.5 s, else stand up again")
+EXPECT_STALE = ("STALE_STATE -> SAFE (walking: the swing foot set down on the plan first; then the damped "
+                "hold of the last posture) within 3 ticks of the last state; resume the interrupted mode "
+                "if back within 0.5 s, else stand up again")
 
 
 def f_baseline(c: Campaign) -> list[Result]:

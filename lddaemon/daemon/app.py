@@ -33,11 +33,11 @@ import ldlcm
 import numpy as np
 
 from lddaemon.control.controllers import ControllerSpec
-from lddaemon.control.whole_body import WholeBodyController
+from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
 from lddaemon.core import config as configlib
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon import rate
-from lddaemon.daemon.behaviour import Behaviour
+from lddaemon.daemon.behaviour import WALK_MODES, Behaviour
 from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.config import Configs, load_configs
 from lddaemon.daemon.fault_log import FaultLog
@@ -117,6 +117,7 @@ class Daemon:
         self.fault_log = FaultLog()
         self.tick_count = 0
         self._control_failed = False
+        self._landed = False  # SAFE's last command was the landing's (F28)
         self.ready_sent = False
         self.healthy = False
         self.q_pin = np.zeros(robot.NQ)  # the measured state in Pinocchio's order
@@ -178,20 +179,37 @@ class Daemon:
         return mode
 
     def _control(self, mode: Mode, was: Mode, obs: Observation) -> None:
-        """The command for ``mode`` (``was``: the mode of the last tick): LIMP, the damped
-        hold of SAFE, or the mode's reference through the whole-body controller."""
+        """The command for ``mode`` (``was``: the mode of the last tick): LIMP, SAFE's
+        landing then damped hold, or the mode's reference through the whole-body controller."""
         est = obs.est
         if est is None or mode in (Mode.WAITING, Mode.LIMP):
             self.command.fill_limp()
             return
+        frozen = bool(obs.faults & Fault.ROBOT_FROZEN)
         if mode == Mode.SAFE:
-            self.command.fill_hold(est.q if self.supervisor.entered else None)  # the posture at entry
+            sv = self.supervisor
+            # A stale state during a walk (a stall, lost states): the swing foot is set
+            # down on the plan before any hold (F28; the damped hold mid-swing tipped a
+            # robot on three legs), for as long as the walk could resume.
+            ref = (self.behaviour.landing(sv.entered, frozen)
+                   if sv.resume_mode in WALK_MODES and sv.mode_time <= sv.resume_s else None)
+            if ref is not None:
+                self.model.update(*self.behaviour.ref_state)  # no measured state: the plan's
+                self._servo(ref, self.operator.spec)
+                self._landed = True
+                return
+            # The damped hold: of the posture measured at entry, or of the landing's.
+            self.command.fill_hold(est.q if sv.entered else self.command.q_d if self._landed else None)
+            self._landed = False
             return
         self.q_pin[:], self.v_pin[:] = robot.pinocchio_state(est.p_WB, est.quat_WB, est.v_WB_W, est.w_WB_B,
                                                              est.q, est.qd, self.model.ordering)
         self.model.update(self.q_pin, self.v_pin)
-        ref, spec = self.behaviour.reference(mode, was, est, bool(obs.faults & Fault.ROBOT_FROZEN),
-                                             self.health.heightmap)
+        ref, spec = self.behaviour.reference(mode, was, est, frozen, self.health.heightmap)
+        self._servo(ref, spec)
+
+    def _servo(self, ref: WholeBodyReference, spec: ControllerSpec) -> None:
+        """``ref`` through the whole-body controller ``spec`` (model updated), commanded."""
         normals = self.health.ground_normals()
         out = self.wbc.compute(ref, spec, normals)  # eqs. 4, 6, 7, 9
         self.health.measure_friction(ref.stance, normals)

@@ -16,7 +16,8 @@ the mode's motion has got:
   touch-down (Table I).
 
 The other modes (WAITING, LIMP, SAFE) command no reference: the daemon's tick
-sends LIMP or the damped hold for them.
+sends LIMP or the damped hold for them; but SAFE on a stale state during a walk
+first sets the swing foot down on the plan (:meth:`Behaviour.landing`).
 """
 
 from __future__ import annotations
@@ -160,13 +161,45 @@ class Behaviour:
             self.distance += float(np.hypot(*(xy - self._last_xy)))
             self._last_xy = xy.copy()
         r = w.reference(est.p_WB, yaw) if mode in WALK_MODES else w.reference()
+        self._fill(r, ref)
+        if r.swing_leg >= 0:
+            self.swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
+
+    def landing(self, entered: bool, frozen: bool) -> WholeBodyReference | None:
+        """SAFE on a stale state during a walk (docs/faults.md F28): the swing in progress
+        goes on along the plan to its touch-down (:meth:`Walker.land`), then the plan's
+        posture is held at rest on four feet. There is no measured state to track from:
+        the model is to be updated at the plan's (:attr:`ref_state`). ``entered``: SAFE's
+        first tick; ``frozen``: the robot's watchdog holds it, the plan waits. None
+        without a plan in force (a walk's first plan being made)."""
+        w = self.walker
+        if w.plan is None or w.starting:
+            return None
+        if entered:
+            w.land()
+        landed = w.coast(advance=not frozen)
+        ref = self._ref
+        self._fill(w.reference(), ref)
+        if landed:
+            ref.qd_d[:] = 0.0
+            ref.vdot_d[:] = 0.0
+            ref.stance[:] = True
+            self._ref_qv[1][:] = 0.0
+        return ref
+
+    @property
+    def ref_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The generalized ``(q (19,), v (18,))`` of the reference last filled (Pinocchio's
+        order, the reference's world frame)."""
+        return self._ref_qv
+
+    def _fill(self, r: Reference, ref: WholeBodyReference) -> None:
+        """The whole-body reference of the plan's reference ``r``."""
         generalized_reference(r, self.model.ordering, out=(*self._ref_qv, ref.vdot_d))
         ref.q_d[:] = r.q_d
         ref.qd_d[:] = r.qd_d
         ref.stance[:] = r.stance
         self.plan_ref = r
-        if r.swing_leg >= 0:
-            self.swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
 
     def _hold_reference(self, ref: WholeBodyReference) -> None:
         """Hold the joint angles last commanded, at rest on four feet (while planning)."""

@@ -124,9 +124,10 @@ class Supervisor:
     the course after ``balance_s`` of balancing without an operator START;
     ``sit_after_walk``: sit (then go limp) when the course is done, else keep
     balancing; ``limp_after_s``: time in SAFE before the joints go limp
-    (a fall or e-stop ends limp; a stale state keeps the damped hold);
+    (a fall or e-stop ends limp; a stale state keeps SAFE's hold: the daemon's tick);
     ``resume_s``: a stale state that recovers within this time (a process or
-    link stall) returns to the interrupted mode, whose plan was paused; a
+    link stall) returns to the interrupted mode, whose plan SAFE paused (a walk's
+    after setting its swing foot down: the daemon's tick, F28); a
     longer outage stands the robot up again from wherever it is. While the
     robot reports UNDERVOLTAGE (LOW_POWER, for LOW_POWER_AFTER_S without a
     break) a walk stops at the end of its step, the robot sits down and goes

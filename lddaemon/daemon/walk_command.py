@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lddaemon.planning.gait import Target
+from lddaemon.planning.gait import Target, wrap_angle
 
 
 @dataclass(frozen=True)
@@ -67,6 +67,27 @@ def pose_in_reference(view: tuple, pose) -> np.ndarray:
     c, s = math.cos(theta), math.sin(theta)
     x, y = pose[0] - to[0], pose[1] - to[1]
     return np.array([frm[0] + c * x + s * y, frm[1] - s * x + c * y, pose[2] - theta])
+
+
+def point_in_world(view: tuple, p) -> np.ndarray:
+    """A point (3,) of the reference in W, through the drift ``view`` (z unchanged)."""
+    to, frm, theta = view
+    c, s = math.cos(theta), math.sin(theta)
+    x, y = p[0] - frm[0], p[1] - frm[1]
+    return np.array([to[0] + c * x - s * y, to[1] + s * x + c * y, p[2]])
+
+
+def drift_toward(view: tuple, c_m: np.ndarray, c_r: np.ndarray, theta: float, step_m: float,
+                 turn_rad: float) -> tuple:
+    """The drift ``view`` moved toward a fit (measured and reference stance centres ``c_m``,
+    ``c_r`` (2,) [m], rotation ``theta`` [rad]: ``references.stance_drift``) by at most
+    ``step_m`` and ``turn_rad`` (inf: in full)."""
+    theta_old = view[2]
+    theta = theta_old + min(max(wrap_angle(theta - theta_old), -turn_rad), turn_rad)
+    p_old = point_in_world(view, np.array([c_r[0], c_r[1], 0.0]))[:2]
+    d = c_m - p_old
+    n = float(np.hypot(*d))
+    return (p_old + (d if n <= step_m else d * (step_m / n)), c_r, theta)
 
 
 def integrate_twist(origin, twist, t: float) -> np.ndarray:

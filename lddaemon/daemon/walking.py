@@ -39,7 +39,7 @@ import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.daemon import planner_process
-from lddaemon.daemon.walk_command import Targets, WalkCommand, pose_in_reference
+from lddaemon.daemon.walk_command import Targets, WalkCommand, drift_toward, point_in_world, pose_in_reference
 from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.cog import CogStart
 from lddaemon.planning.gait import pose_error, wrap_angle
@@ -50,6 +50,7 @@ from lddaemon.planning.references import (
     com_from_trunk,
     plan_walk,
     stance_drift,
+    swing_aim,
 )
 from lddaemon.planning.terrain import HeightMap
 
@@ -67,6 +68,8 @@ REPLAN_LEAD_REALTIME_S = 0.08
 # force has pairs left), a first plan after START_LATE_S.
 REPLAN_LATE_S = 0.05
 START_LATE_S = 1.0
+# A landing (Walker.land) stops this long [s] before its touch-down.
+LAND_SHORT_S = 1e-6
 # Swings of a new plan made with it, in the planner process (the first two: a plan is
 # replaced at its second lift-off).
 SWINGS_MADE_AHEAD = 2
@@ -119,6 +122,7 @@ class Walker:
         self._done_at: float | None = None  # walk time at which the plan in force ended
         self.late_joins: deque[float] = deque(maxlen=HISTORY)  # [s] after its lift-off (real time)
         self.given_up = 0  # replannings given up (real time)
+        self._land_at = 0.0  # plan time [s] a landing ends (land, coast)
 
     @property
     def lead(self) -> float:  # [s] a replanning is started this long before its lift-off
@@ -150,10 +154,7 @@ class Walker:
 
     def to_world(self, p) -> np.ndarray:
         """A point (3,) of the reference in W, through the drift in force (z unchanged)."""
-        to, frm, theta = self._view
-        c, s = math.cos(theta), math.sin(theta)
-        x, y = p[0] - frm[0], p[1] - frm[1]
-        return np.array([to[0] + c * x - s * y, to[1] + s * x + c * y, p[2]])
+        return point_in_world(self._view, p)
 
     # --- planning --------------------------------------------------------------------
 
@@ -353,19 +354,11 @@ class Walker:
         # slid off an unperceived edge must not swing the whole plan round in one step.
         # Near the goal the steps are small and holonomic: the drift is taken in full, or
         # the walk would end off the goal by what the limits held back.
-        final = self.command.final
-        near = final is not None and float(np.hypot(*(c_m - final[:2]))) <= self.cfg.turn_toward_goal_m
-        full = full or near
-        _, _, theta_old = self._view
-        limit = math.inf if full else math.radians(self.cfg.drift_turn_deg)
-        theta = theta_old + min(max(wrap_angle(theta - theta_old), -limit), limit)
-        p_old = self.to_world(np.array([c_r[0], c_r[1], 0.0]))[:2]
-        d = c_m - p_old
-        n = float(np.hypot(*d))
-        step = math.inf if full else self.cfg.drift_step_m
-        p_new = p_old + (d if n <= step else d * (step / n))
-        self._view = (p_new, c_r, theta)
-        self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], theta])
+        final, cfg = self.command.final, self.cfg
+        full = full or (final is not None and float(np.hypot(*(c_m - final[:2]))) <= cfg.turn_toward_goal_m)
+        self._view = drift_toward(self._view, c_m, c_r, theta, math.inf if full else cfg.drift_step_m,
+                                  math.inf if full else math.radians(cfg.drift_turn_deg))
+        self.drift = np.array([c_m[0] - c_r[0], c_m[1] - c_r[1], self._view[2]])
 
     def arrive(self, p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, speed: float,
                heightmap: HeightMap | None) -> bool:
@@ -427,33 +420,41 @@ class Walker:
                 return float(sp.step_poses[k][2])
         return None
 
+    def land(self) -> None:
+        """Set the swing foot down with no state to see by (SAFE on a stale state,
+        docs/faults.md F28): :meth:`coast` runs the plan clock to the touch-down of the
+        swing in progress (now, in a four-leg phase), the foot aimed as it was."""
+        ph = self.plan.phase_at(self.t)
+        # Just short of the touch-down, that instant being the next lift-off: the foot
+        # is down (the swing ends at rest) and the plan never passes a lift-off blind.
+        self._land_at = max(self.t, ph.t1 - LAND_SHORT_S) if ph.swing_leg >= 0 else self.t
+        if self._swing_hold is not None and self._swing_hold[0] == ph.step:
+            self._frozen_map = (ph.step, self._swing_hold[3])
+
+    def coast(self, advance: bool = True) -> bool:
+        """One period of plan time (``advance``) toward the landing of :meth:`land`, no
+        replanning, no state; True once landed."""
+        if advance and self.t < self._land_at:
+            self.t = min(self.t + self.period, self._land_at)
+            self.walk_t += self.period
+        return self.t >= self._land_at
+
     def reference(self, p_WB=None, yaw: float | None = None) -> Reference:
         """The reference now; with the estimated trunk ``p_WB`` (3,) [m, W] and ``yaw``
         [rad], the swing foot is aimed from where the trunk really is
-        (:meth:`WalkPlan.sample`'s ``swing_map``)."""
+        (:meth:`WalkPlan.sample`'s ``swing_map``); a map frozen for this swing is kept
+        without them."""
         plan = self.plan
         ph = plan.phase_at(self.t)
-        if p_WB is None or ph.swing_leg < 0:
+        if ph.swing_leg < 0:
             return plan.sample(self.t)
         if self._frozen_map is not None and self._frozen_map[0] == ph.step:
             return plan.sample(self.t, self._frozen_map[1])
-        est = self.to_reference((p_WB[0], p_WB[1], yaw))
-        rx, ry, ryaw = plan.trunk_pose(self.t)
-        ref_xy = np.array([rx, ry])
-        d = wrap_angle(ryaw - est[2])  # the estimate wraps at +-pi, the reference does not
-        A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
-        b = ref_xy - A @ est[:2]
+        if p_WB is None:
+            return plan.sample(self.t)
         p1 = plan.steps.stances[ph.step + 1][ph.swing_leg, :2]
-        # A trunk far off its reference (a wobble, a stumble) is not chased: the map moves
-        # the foothold by at most swing_aim_max_m, scaled down as a whole (15 mm let the
-        # low-gain trunk's wobble feed into the footholds: a fall in 1 of 4 runs).
-        shift = A @ p1 + b - p1
-        n = float(np.hypot(*shift))
-        if n > self.cfg.swing_aim_max_m:
-            k = self.cfg.swing_aim_max_m / n
-            d *= k
-            A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
-            b = ref_xy - A @ (ref_xy + k * (est[:2] - ref_xy))
+        A, b = swing_aim(plan.trunk_pose(self.t), self.to_reference((p_WB[0], p_WB[1], yaw)), p1,
+                         self.cfg.swing_aim_max_m)
         self._swing_hold = (ph.step, ph.t1, A @ p1 + b, (A, b))
         return plan.sample(self.t, (A, b))
 

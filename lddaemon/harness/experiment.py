@@ -43,6 +43,7 @@ import numpy as np
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon.supervisor import fault_names
 from lddaemon.daemon.walk_command import integrate_twist
+from lddaemon.estimation.falls import tilt_deg
 from lddaemon.model.model_error import ModelError
 from lddaemon.telemetry.footholds import TouchdownJudge
 
@@ -426,16 +427,19 @@ def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: fl
 
 
 def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_s: float = 1.0,
-                     run_s: float = 6.0, distance_m: float = 2.0, speed_mps: float = 0.08) -> dict:
+                     run_s: float = 6.0, distance_m: float = 2.0, speed_mps: float = 0.08,
+                     change_s: float | None = None) -> dict:
     """A walk on flat ground whose radio changes while it walks, in lockstep over memq://.
 
     The robot stands up and walks ``distance_m`` straight ahead (the automatic walk); once it
     has walked ``onset_s`` [s], the simulated link becomes that of config/sim.yaml with
     ``sim_overrides`` (dotted keys, as run_lockstep_walk's; only ``link`` is taken, e.g.
     ``{"link.to_robot.loss": 0.6}``: :meth:`sim_robot.main.SimRunner.set_link`); the run ends
-    ``run_s`` [s] later, or at a fall.
+    ``run_s`` [s] later, or at a fall. ``change_s``: the link is the configured one again this
+    long [s] after the onset (an outage: ``{"link.to_host.loss": 0.999999}``), None: for good.
     Returns :meth:`WalkMonitor.summary` (the run is not ended by the walk stopping) and, from
-    the onset on: ``distance_after_onset_m`` (truth trunk x), ``link_fault_after_s`` (first
+    the onset on: ``distance_after_onset_m`` (truth trunk x), ``max_tilt_after_onset_deg``
+    (the truth trunk's largest angle from upright), ``link_fault_after_s`` (first
     status with LINK_DEGRADED or LINK_LOST; None if none), ``stopped_walking_after_s`` (first
     status in a mode that ends a walk, WALK_OVER_MODES: not SAFE, a stall resumes; None if
     none), ``modes_after_onset`` (every mode shown, in order of first appearance) and
@@ -450,9 +454,11 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
     tp = transport.Transport("memq://")
     monitor = WalkMonitor(tp)
     pair = LockstepPair(tp, cfgs, "flat", seed=seed)
+    base = pair.runner.cfg.link
     onset_t = onset_x = None
     link_fault_t = stopped_t = None
     modes: list[str] = []
+    tilt = 0.0
     try:
         while pair.runner.sim.t < walk_time_bound(distance_m, speed_mps, None, None) and not monitor.falls:
             pair.period()
@@ -461,6 +467,11 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
                     pair.runner.set_link(link)
                     onset_t, onset_x = monitor.t, monitor.truth.qpos[0]
                 continue
+            if change_s is not None and link is not base and monitor.t - onset_t >= change_s - 1e-9:
+                pair.runner.set_link(base)
+                link = base
+            quat = robot.quat_wxyz_to_xyzw(np.asarray(monitor.truth.qpos[robot.QPOS_QUAT_WB]))
+            tilt = max(tilt, tilt_deg(robot.rotation_from_quat_xyzw(quat)))
             s = monitor.status
             if s.mode_name not in modes:
                 modes.append(s.mode_name)
@@ -477,6 +488,7 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
     if onset_t is None:
         raise RuntimeError(f"{controller} seed {seed}: the walk never went on for {onset_s} s")
     out.update(distance_after_onset_m=round(float(monitor.truth.qpos[0] - onset_x), 4),
+               max_tilt_after_onset_deg=round(tilt, 2),
                link_fault_after_s=None if link_fault_t is None else round(link_fault_t - onset_t, 3),
                stopped_walking_after_s=None if stopped_t is None else round(stopped_t - onset_t, 3),
                modes_after_onset=modes, walking_at_end=monitor.status.mode in WALKING_MODES)

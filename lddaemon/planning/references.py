@@ -71,7 +71,7 @@ from lddaemon.model.leg_ik import leg_ik_motion_clamped
 from lddaemon.planning.attitude import body_rates_zyx, rotation_zyx, trunk_attitude
 from lddaemon.planning.cog import FOUR_LEG, PITCH, ROLL, YAW, CogPlan, CogStart, plan_cog
 from lddaemon.planning.footholds import StepSequence, nominal_feet_B
-from lddaemon.planning.gait import StepPlan, Target, plan_steps
+from lddaemon.planning.gait import StepPlan, Target, plan_steps, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
 from lddaemon.planning.swing import SwingTrajectory, shank_offset
@@ -321,6 +321,27 @@ class WalkPlan:
 # Fraction of a swing over which a swing map is blended in (smoothstep): in full
 # from mid-swing on, while the foot still moves across, well before it comes down.
 SWING_MAP_RISE = 0.5
+
+
+def swing_aim(ref_pose, est_pose, p1: np.ndarray, max_shift_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """The swing map ``(A (2, 2), b (2,))`` of :meth:`WalkPlan.sample`: the planar rigid map
+    that takes the trunk as estimated, ``est_pose`` (x, y [m], yaw [rad]), onto the
+    reference's ``ref_pose`` (both in the reference's frame), scaled down as a whole so that
+    it moves the foothold ``p1`` (2,) [m] by at most ``max_shift_m``: a trunk far off its
+    reference (a wobble, a stumble) is not chased (15 mm let the low-gain trunk's wobble
+    feed into the footholds: a fall in 1 of 4 runs)."""
+    ref_xy = np.array([ref_pose[0], ref_pose[1]])
+    est_xy = np.asarray(est_pose[:2], dtype=float)
+    d = wrap_angle(ref_pose[2] - est_pose[2])  # the estimate wraps at +-pi, the reference does not
+    A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
+    b = ref_xy - A @ est_xy
+    n = float(np.hypot(*(A @ p1 + b - p1)))
+    if n > max_shift_m:
+        k = max_shift_m / n
+        d *= k
+        A = np.array([[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]])
+        b = ref_xy - A @ (ref_xy + k * (est_xy - ref_xy))
+    return A, b
 
 
 def _map_swing(swing_map, s: float, ds: float, p, v, a) -> None:

@@ -211,3 +211,21 @@ def test_early_touch_down_raises_that_foot_until_its_next_lift_off(cfg):
     assert walk.sample(nxt.t0).p_WF[leg][2] == pytest.approx(z)
     # No contact, or a foot on its planned height: nothing changes.
     assert not walk.touch_down_early(t, np.zeros(robot.NUM_LEGS, dtype=bool), feet)
+
+
+def test_the_swing_aim_takes_the_estimate_onto_the_reference_within_its_bound():
+    from lddaemon.planning.references import swing_aim
+
+    ref, est, p1 = (0.2, 0.0, 0.1), (0.198, 0.001, 0.1 + math.radians(0.2)), np.array([0.3, 0.1])
+    A, b = swing_aim(ref, est, p1, 0.005)  # a small offset: the full rigid map
+    assert np.allclose(A @ np.array(est[:2]) + b, ref[:2], atol=1e-12)
+    d = math.radians(-0.2)
+    assert np.allclose(A, [[math.cos(d), -math.sin(d)], [math.sin(d), math.cos(d)]], atol=1e-12)
+    # Far off: the angle and the offset scaled down together, so that p1 moves by the bound to
+    # first order (the rotation's second-order term makes it a little less: 4.94 mm here).
+    far = (0.15, 0.04, 0.1 - math.radians(10.0))
+    A, b = swing_aim(ref, far, p1, 0.005)
+    assert 0.0045 <= float(np.hypot(*(A @ p1 + b - p1))) <= 0.005
+    # the estimate's yaw wraps at +-pi, the reference's does not
+    A, _ = swing_aim((0.0, 0.0, 2 * math.pi + 0.01), (0.0, 0.0, 0.0), p1, 1.0)
+    assert A[1, 0] == pytest.approx(math.sin(0.01))

@@ -36,3 +36,23 @@ def test_summary_counts_runs_flags_and_times():
     assert lines[("none", "LG-F/ID")]["walked"] == 1
     assert set(ls.CONDITIONS) >= {"cmd_loss_20", "state_loss_20", "latency_20ms_jitter_5ms", "cmd_loss_60",
                                   "state_loss_60"}
+
+
+def test_an_outage_is_a_run_per_onset_and_seed_labelled_with_its_length():
+    runs = ls.plan_runs(["state_outage"], ["LG-F/ID", "HG-PD"], [0, 1], 2.0, onsets=[1.0, 1.13],
+                        run_s=3.0, change_s=0.3)
+    assert len(runs) == 8 and len({r.key for r in runs}) == 8  # resumable: every run its own key
+    assert {r.tags["condition"] for r in runs} == {"state_outage for 0.3 s"}
+    assert {(r.tags["onset_s"], r.tags["change_s"], r.tags["run_s"]) for r in runs} == {
+        (1.0, 0.3, 3.0), (1.13, 0.3, 3.0)}
+    assert runs[0].walk["sim_overrides"] == {"link.to_host.loss": 0.999999}
+    # without an onset the link is so from the start: no onset tags
+    assert ls.plan_runs(["none"], ["HG-PD"], [0], 1.0)[0].tags == {"condition": "none"}
+
+
+def test_the_tilt_after_the_onset_is_averaged_and_its_largest_kept():
+    rows = [_row(condition="state_outage for 0.3 s", walking_at_end=True, max_tilt_after_onset_deg=4.0),
+            _row(condition="state_outage for 0.3 s", walking_at_end=True, max_tilt_after_onset_deg=8.0)]
+    s = ls.summarise(rows)[0]
+    assert (s["mean_max_tilt_deg"], s["max_tilt_deg"]) == (6.0, 8.0)
+    assert ls.summarise([_row()])[0]["max_tilt_deg"] is None
