@@ -15,7 +15,8 @@ Without ``--onset`` the link is so from the start (stand-up included:
 with ``--onset S [S ...]`` it changes once the robot has walked S seconds (a run per onset and
 seed) and the run goes on for ``--run`` seconds after that; with ``--for L`` the link is the
 configured one again L seconds after the onset (``state_outage``: a stall of the robot's
-states; ``lddaemon.harness.experiment.link_change_walk``). The runs are a
+states; ``lddaemon.harness.experiment.link_change_walk``); ``estop`` keeps the link and sends
+an operator ESTOP at the onset. The runs are a
 campaign (lddaemon.harness.campaign: forked, logged to OUT.jsonl, ``--resume``). Per condition
 and controller: runs that walked the course (from the start) or were still walking at the end
 (``--onset``) without a fall; runs that fell; runs that ended short without a fall, the daemon
@@ -54,7 +55,9 @@ CONDITIONS = {
     "cmd_loss_60": {"link.to_robot.loss": 0.6},
     "state_loss_60": {"link.to_host.loss": 0.6},
     "state_outage": {"link.to_host.loss": 0.999999},  # every state lost (1.0 is refused), with --for
+    "estop": {},  # the link as configured, an operator ESTOP at the onset (OPERATOR)
 }
+OPERATOR = {"estop": "ESTOP"}  # condition -> operator command sent at the onset
 DEFAULT_CONTROLLERS = ("LG-F/ID", "HG-PD")
 DEFAULT_SEEDS = (0, 1, 2)
 # [1] a course counts as walked when the trunk covered this part of it (the goal's arrival
@@ -75,7 +78,8 @@ def plan_runs(conditions, controllers, seeds, distance_m: float, onsets: list[fl
         if onset is None:
             return {"condition": name}
         label = name if change_s is None else f"{name} for {change_s:g} s"
-        return {"condition": label, "onset_s": onset, "run_s": run_s, "change_s": change_s}
+        return {"condition": label, "onset_s": onset, "run_s": run_s, "change_s": change_s,
+                "operator": OPERATOR.get(name)}
     return [campaign.Run(c, "flat", s, walk={"distance_m": distance_m, "sim_overrides": CONDITIONS[name]},
                          tags=tags(name, onset))
             for name, c, onset, s in itertools.product(conditions, controllers, onsets or [None], seeds)]
@@ -89,7 +93,7 @@ def walk_then_degrade(spec, url: str) -> dict:
     try:
         s = link_change_walk(spec["controller"], walk["sim_overrides"], seed=spec["seed"],
                              onset_s=tags["onset_s"], run_s=tags["run_s"], distance_m=walk["distance_m"],
-                             change_s=tags.get("change_s"))
+                             change_s=tags.get("change_s"), operator=tags.get("operator"))
     except Exception as e:  # noqa: BLE001 - a run's failure is a result of the campaign
         return {"summary": None, "error": f"{type(e).__name__}: {e}"}
     return {"summary": s, "error": None}

@@ -24,7 +24,10 @@ class operator_command_t(object):
     STOP = 2
     """ Finish the current step, stand, then sit. """
     ESTOP = 3
-    """ Immediate safe stop (damped hold, then limp). """
+    """
+    Immediate safe stop (while walking the swing foot set down first, then the
+    damped hold, then limp).
+    """
     SET_SPEED = 4
     """ value = desired forward speed [m/s]. """
     SET_CONTROLLER = 5

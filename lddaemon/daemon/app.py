@@ -37,7 +37,7 @@ from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
 from lddaemon.core import config as configlib
 from lddaemon.core import protocol, robot, transport
 from lddaemon.daemon import rate
-from lddaemon.daemon.behaviour import WALK_MODES, Behaviour
+from lddaemon.daemon.behaviour import Behaviour
 from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.config import Configs, load_configs
 from lddaemon.daemon.fault_log import FaultLog
@@ -188,11 +188,10 @@ class Daemon:
         frozen = bool(obs.faults & Fault.ROBOT_FROZEN)
         if mode == Mode.SAFE:
             sv = self.supervisor
-            # A stale state during a walk (a stall, lost states): the swing foot is set
-            # down on the plan before any hold (F28; the damped hold mid-swing tipped a
-            # robot on three legs), for as long as the walk could resume.
-            ref = (self.behaviour.landing(sv.entered, frozen)
-                   if sv.resume_mode in WALK_MODES and sv.mode_time <= sv.resume_s else None)
+            # A stale state, a VICON outage or an e-stop during a walk: the swing foot is
+            # set down on the plan before any hold (F28; the damped hold mid-swing tipped
+            # a robot on three legs).
+            ref = self.behaviour.landing(sv.entered, frozen) if sv.landing() else None
             if ref is not None:
                 self.model.update(*self.behaviour.ref_state)  # no measured state: the plan's
                 self._servo(ref, self.operator.spec)

@@ -32,15 +32,13 @@ from lddaemon.core import robot
 from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.operator import OperatorDesk
 from lddaemon.daemon.standup import PostureMove
-from lddaemon.daemon.supervisor import Mode, Supervisor
+from lddaemon.daemon.supervisor import WALK_MODES, Mode, Supervisor
 from lddaemon.daemon.walk_command import WalkCommand, trunk_yaw
 from lddaemon.daemon.walking import Walker
 from lddaemon.estimation.estimator import TrunkEstimate
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.references import Reference, generalized_reference
 from lddaemon.planning.terrain import HeightMap
-
-WALK_MODES = (Mode.WALKING, Mode.STOPPING)  # a walk's plan advances
 
 
 class Behaviour:

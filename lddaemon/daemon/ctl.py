@@ -202,7 +202,7 @@ def build_parser() -> _CtlParser:
     sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
     for name, help_ in [("start", "stand up if needed, then walk"),
                         ("stop", "finish the step, stand, then sit"),
-                        ("estop", "immediate safe stop (latched)"),
+                        ("estop", "safe stop, latched: a swing in progress lands, then hold, then limp"),
                         ("stand", "stand up and balance, do not walk"),
                         ("reset", "clear a latched fault, return to waiting")]:
         sub.add_parser(name, help=help_)

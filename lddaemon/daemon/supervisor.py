@@ -69,6 +69,11 @@ LOW_POWER_AFTER_S = 0.5
 LINK_FAULTS = Fault.LINK_DEGRADED | Fault.LINK_LOST
 SAFE_FAULTS = (Fault.STALE_STATE | Fault.FALL | Fault.ESTOP | Fault.CONTROL_ERROR | Fault.STALE_MOCAP
                | Fault.ROBOT_KILLSWITCH)
+# SAFE entered from a walk for these alone first sets the swing foot down on the plan
+# (Supervisor.landing, docs/faults.md F28): a hold mid-swing tipped the trunk over the
+# missing leg. Not after a fall, a failed controller or the robot's own kill switch.
+LANDING_FAULTS = Fault.STALE_STATE | Fault.STALE_MOCAP | Fault.ESTOP
+WALK_MODES = (Mode.WALKING, Mode.STOPPING)  # a walk's plan advances
 
 
 # (fault, its bit as an int), in declaration order: bit tests on ints, several per tick,
@@ -147,6 +152,7 @@ class Supervisor:
     resume_s: float = 0.5
     mode: Mode = Mode.WAITING
     resume_mode: Mode | None = None  # mode interrupted by a stale state
+    safe_from: Mode | None = None  # mode SAFE interrupted, whatever the fault
     low_power_s: float = 0.0  # how long LOW_POWER has been active without a break
     link_stopped_walk: bool = False  # a walk the link stopped, to go on when it is good again
     link_sat: bool = False  # the link sat the robot down: held seated, up when it is good again
@@ -157,6 +163,8 @@ class Supervisor:
 
     def _go(self, mode: Mode) -> None:
         if mode != self.mode:
+            if mode == Mode.SAFE:
+                self.safe_from = self.mode
             self.mode = mode
             self.mode_time = 0.0
             self.entered = True
@@ -173,6 +181,12 @@ class Supervisor:
         and balances. The STOP is kept (a resumed walk must not outlive it), unlike a START
         or STAND in SAFE, which would start a motion by themselves when a fault clears."""
         return Mode.STOPPING if req.stop and resume == Mode.WALKING else resume
+
+    def landing(self) -> bool:
+        """SAFE sets the swing foot in progress down on the plan first: entered from a walk
+        for LANDING_FAULTS alone, within ``resume_s`` of its start (then the hold)."""
+        return (self.mode == Mode.SAFE and self.safe_from in WALK_MODES and self.mode_time <= self.resume_s
+                and not self.faults.active & SAFE_FAULTS & ~LANDING_FAULTS)
 
     def force(self, mode: Mode) -> None:
         """Switch mode outside the rules (the shell found the current mode infeasible)."""

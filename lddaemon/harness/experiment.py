@@ -428,7 +428,7 @@ def goal_walk_in_process(cfgs, scenario: str, goal, seed: int = 0, max_sim_s: fl
 
 def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_s: float = 1.0,
                      run_s: float = 6.0, distance_m: float = 2.0, speed_mps: float = 0.08,
-                     change_s: float | None = None) -> dict:
+                     change_s: float | None = None, operator: str | None = None) -> dict:
     """A walk on flat ground whose radio changes while it walks, in lockstep over memq://.
 
     The robot stands up and walks ``distance_m`` straight ahead (the automatic walk); once it
@@ -437,6 +437,8 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
     ``{"link.to_robot.loss": 0.6}``: :meth:`sim_robot.main.SimRunner.set_link`); the run ends
     ``run_s`` [s] later, or at a fall. ``change_s``: the link is the configured one again this
     long [s] after the onset (an outage: ``{"link.to_host.loss": 0.999999}``), None: for good.
+    ``operator``: an operator command sent at the onset too (an ``operator_command_t``
+    constant's name, e.g. ``"ESTOP"``).
     Returns :meth:`WalkMonitor.summary` (the run is not ended by the walk stopping) and, from
     the onset on: ``distance_after_onset_m`` (truth trunk x), ``max_tilt_after_onset_deg``
     (the truth trunk's largest angle from upright), ``link_fault_after_s`` (first
@@ -466,6 +468,10 @@ def link_change_walk(controller: str, sim_overrides: dict, seed: int = 0, onset_
                 if monitor.walk_t0 is not None and monitor.t - monitor.walk_t0 >= onset_s:
                     pair.runner.set_link(link)
                     onset_t, onset_x = monitor.t, monitor.truth.qpos[0]
+                    if operator is not None:
+                        cmd = ldlcm.operator_command_t()
+                        cmd.seq, cmd.command = protocol.next_operator_seq(0), getattr(cmd, operator)
+                        tp.publish(transport.CH_OPERATOR, cmd)
                 continue
             if change_s is not None and link is not base and monitor.t - onset_t >= change_s - 1e-9:
                 pair.runner.set_link(base)

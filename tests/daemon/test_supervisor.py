@@ -232,3 +232,38 @@ def test_lost_link_sits_down_and_stands_up_again_when_the_link_is_good():
     assert all(step(sv) == Mode.LIMP for _ in range(10))
     assert step(sv, lost) == Mode.LIMP
     assert all(step(sv) == Mode.LIMP for _ in range(10))
+
+
+def _walking() -> Supervisor:
+    sv = make(resume_s=0.5)
+    step(sv)
+    step(sv, standup_done=True)
+    while step(sv) != Mode.WALKING:
+        pass
+    return sv
+
+
+def test_safe_from_a_walk_lands_first_for_a_stale_input_or_an_estop_only():
+    """Supervisor.landing (F28): the swing foot set down on the plan before SAFE's hold."""
+    for fault in (Fault.STALE_STATE, Fault.STALE_MOCAP, Fault.ESTOP):
+        sv = _walking()
+        assert step(sv, fault) == Mode.SAFE and sv.safe_from == Mode.WALKING and sv.landing(), fault
+        for _ in range(round(0.5 / DT) - 1):
+            step(sv, fault)
+        assert sv.landing(), fault  # for resume_s ...
+        step(sv, fault)
+        assert not sv.landing(), fault  # ... then the hold
+    for fault in (Fault.FALL, Fault.CONTROL_ERROR, Fault.ROBOT_KILLSWITCH,
+                  Fault.STALE_STATE | Fault.FALL):
+        sv = _walking()
+        assert step(sv, fault) == Mode.SAFE and not sv.landing(), fault
+    sv = _walking()
+    step(sv, Fault.STALE_STATE)
+    assert sv.landing()
+    step(sv, Fault.STALE_STATE | Fault.FALL)  # a fall during the landing ends it
+    assert not sv.landing()
+    sv = make()  # not from a walk: balancing
+    step(sv)
+    step(sv, standup_done=True)
+    assert step(sv, Fault.STALE_STATE) == Mode.SAFE and sv.safe_from == Mode.BALANCING
+    assert not sv.landing()

@@ -61,7 +61,8 @@ def test_the_drift_moves_toward_its_fit_by_at_most_its_limits():
     view = (np.zeros(2), np.zeros(2), 0.0)
     c_m, c_r = np.array([0.05, 0.0]), np.zeros(2)
     to, frm, theta = drift_toward(view, c_m, c_r, 0.2, 0.01, math.radians(1.0))
-    assert np.allclose(to, [0.01, 0.0]) and np.array_equal(frm, c_r) and theta == pytest.approx(math.radians(1.0))
+    assert np.allclose(to, [0.01, 0.0]) and np.array_equal(frm, c_r)
+    assert theta == pytest.approx(math.radians(1.0))
     to, _, theta = drift_toward(view, c_m, c_r, 0.2, math.inf, math.inf)  # in full
     assert np.allclose(to, c_m) and theta == pytest.approx(0.2)
     # the rotation is the wrapped difference: 350 deg more is 10 deg less
