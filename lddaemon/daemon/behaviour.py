@@ -153,8 +153,9 @@ class Behaviour:
         if not frozen and (mode == Mode.WALKING or (mode == Mode.STOPPING and not w.four_leg())):
             w.advance(self.model.p_WF.copy(), self.operator.speed, heightmap, replan=mode == Mode.WALKING)
         self._track_touchdown(w.plan.phase_at(w.t).swing_leg)
-        if mode in WALK_MODES:  # a swing foot on unperceived terrain stops there
+        if mode in WALK_MODES:  # unperceived terrain: a swing foot stops on it, a stance foot follows down
             w.plan.touch_down_early(w.t, est.contact, self.model.p_WF)
+            w.plan.settle(w.t, est.contact, self.model.p_WF)  # a stance foot that slid off an edge
             xy = est.p_WB[:2]
             self.distance += float(np.hypot(*(xy - self._last_xy)))
             self._last_xy = xy.copy()

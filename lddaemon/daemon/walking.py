@@ -304,8 +304,7 @@ class Walker:
                 if t_next - t_lift > REPLAN_LATE_S:
                     self.close()
                     self.given_up += 1
-                    log.warning("replanning not done %.0f ms after its lift-off: given up, the "
-                                "plan in force goes on", 1e3 * REPLAN_LATE_S)
+                    log.warning("replanning not done %.0f ms after lift-off: given up", 1e3 * REPLAN_LATE_S)
                 self.t = t_next
                 return
             self._job = None
@@ -313,6 +312,7 @@ class Walker:
             if new is not None:
                 if t_lift <= self.t:  # its lift-off was in an earlier period: it joins late
                     self.late_joins.append(t_next - t_lift)
+                new.settle_to(plan.feet_at(t_lift))  # stance heights settled while it was made
                 self._take(new)
                 self.t = min(t_next - t_lift, new.duration)
                 return

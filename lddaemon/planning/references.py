@@ -95,6 +95,12 @@ _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRAC
 # early (WalkPlan.touch_down_early); below it, a contact is the planned touch-down
 # within the foot-height estimate's error (a few mm: VICON + kinematics).
 EARLY_TOUCHDOWN_MIN = 0.005
+# A stance foot measured this much [m] below its planned height sank (slid off the edge of
+# an unperceived block it touched down early on): its planned height follows it down by
+# at most SETTLE_STEP_M per call (a tick), to the measured height but not below the map's
+# ground (WalkPlan.settle).
+SETTLE_MIN_M = 0.005
+SETTLE_STEP_M = 0.002
 
 
 
@@ -299,20 +305,58 @@ class WalkPlan:
         self._move_foothold(ph.step, z=z)
         return True
 
+    def settle(self, t: float, contact, p_WF) -> bool:
+        """Follow a stance foot down that stands lower than planned (unperceived terrain).
+
+        ``t``, ``contact``, ``p_WF`` as :meth:`touch_down_early`. A stance foot in contact
+        more than ``SETTLE_MIN_M`` below its planned height (a foot that touched down early
+        on an unperceived block's edge and slid off it) has its height lowered toward the
+        measured one by at most ``SETTLE_STEP_M``, not below the height map's ground, until
+        its next lift-off: held where the plan thought it was, the leg lifted it off the
+        ground it had slid onto and the trunk tipped over that corner (the real-time
+        course demo). Only heights change; the COG plan stays. True if the plan changed.
+        """
+        ph = self.phase_at(t)
+        changed = False
+        for leg in range(robot.NUM_LEGS):
+            row = self.steps.stances[ph.stance_index]
+            if leg == ph.swing_leg or not contact[leg]:
+                continue
+            z_plan, z = float(row[leg, 2]), float(p_WF[leg][2])
+            if z >= z_plan - SETTLE_MIN_M:
+                continue
+            if self.heightmap is not None:
+                z = max(z, float(self.heightmap.height_at(row[leg, :2])) + robot.FOOT_RADIUS)
+            if z < z_plan:
+                self._move_stance(leg, ph.stance_index, z=max(z, z_plan - SETTLE_STEP_M))
+                changed = True
+        return changed
+
+    def settle_to(self, feet: np.ndarray) -> None:
+        """Lower the stance this plan starts from to ``feet`` (4, 3) [m] where they stand
+        lower: the plan it replaces settled them (:meth:`settle`) while this one was made."""
+        for leg in range(robot.NUM_LEGS):
+            if feet[leg, 2] < self.steps.stances[0][leg, 2]:
+                self._move_stance(leg, 0, z=float(feet[leg, 2]))
+
     def hold_foothold(self, step: int, xy) -> None:
         """The foot of ``step`` stands at ``xy`` (2,) [m] (where a mapped swing put it) until
         its next lift-off, which then starts from there."""
         self._move_foothold(step, xy=xy)
 
     def _move_foothold(self, step: int, xy=None, z: float | None = None) -> None:
-        leg = int(self.steps.legs[step])
+        self._move_stance(int(self.steps.legs[step]), step + 1, xy, z)
+
+    def _move_stance(self, leg: int, first_row: int, xy=None, z: float | None = None) -> None:
+        """Move ``leg``'s foot to ``xy`` and/or height ``z`` in the stance rows from
+        ``first_row`` to the one before its next lift-off."""
         legs, stances = self.steps.legs, self.steps.stances.copy()
-        later = [k for k in range(step + 1, len(legs)) if legs[k] == leg]
+        later = [k for k in range(first_row, len(legs)) if legs[k] == leg]
         last_row = later[0] if later else len(stances) - 1  # the stance before its next lift-off
         if xy is not None:
-            stances[step + 1:last_row + 1, leg, :2] = xy
+            stances[first_row:last_row + 1, leg, :2] = xy
         if z is not None:
-            stances[step + 1:last_row + 1, leg, 2] = z
+            stances[first_row:last_row + 1, leg, 2] = z
         self.steps = StepSequence(legs, stances, self.steps.yaws)
         if later:  # its next swing starts from there (made again when asked for)
             self._swings.pop(later[0], None)

@@ -229,3 +229,51 @@ def test_the_swing_aim_takes_the_estimate_onto_the_reference_within_its_bound():
     # the estimate's yaw wraps at +-pi, the reference's does not
     A, _ = swing_aim((0.0, 0.0, 2 * math.pi + 0.01), (0.0, 0.0, 0.0), p1, 1.0)
     assert A[1, 0] == pytest.approx(math.sin(0.01))
+
+
+def test_a_stance_foot_that_sank_is_followed_down_step_by_step_to_the_ground(cfg):
+    from lddaemon.planning.references import SETTLE_MIN_M, SETTLE_STEP_M
+
+    walk = course(cfg, 0.5)
+    ph = next(ph for ph in walk.cog.phases if ph.swing_leg >= 0)
+    leg, t_low = ph.swing_leg, ph.t0 + 0.8 * (ph.t1 - ph.t0)
+    contact = np.ones(robot.NUM_LEGS, dtype=bool)
+    feet = walk.sample(t_low).p_WF.copy()
+    z_floor = feet[leg, 2]
+    feet[leg, 2] += 0.03  # touched down early on something 3 cm up ...
+    assert walk.touch_down_early(t_low, contact, feet)
+    nxt = next(p for p in walk.cog.phases if p.swing_leg == leg and p.t0 > ph.t1)
+    t = 0.5 * (ph.t1 + nxt.t0)  # ... and, standing on it, slid off onto the floor
+    feet = walk.sample(t).p_WF.copy()
+    assert feet[leg, 2] == pytest.approx(z_floor + 0.03)
+    feet[leg, 2] = z_floor
+    assert not walk.settle(t, np.zeros(robot.NUM_LEGS, dtype=bool), feet)  # no contact: nothing
+    assert walk.settle(t, contact, feet)
+    assert walk.sample(t).p_WF[leg][2] == pytest.approx(z_floor + 0.03 - SETTLE_STEP_M)  # one step
+    for _ in range(round(0.03 / SETTLE_STEP_M)):
+        walk.settle(t, contact, feet)
+    # Followed to within SETTLE_MIN_M of where it stands, for the rest of its stance and
+    # the start of its next swing; the other feet as planned.
+    z = walk.sample(t).p_WF[leg][2]
+    assert z_floor <= z <= z_floor + SETTLE_MIN_M
+    assert walk.sample(nxt.t0).p_WF[leg][2] == pytest.approx(z)
+    assert not walk.settle(t, contact, feet)
+    # Never below the height map's ground: a map 1 cm above the floor it slid onto stops it there.
+    walk = course(cfg, 0.5)
+    walk.touch_down_early(t_low, contact, np.where(np.arange(4)[:, None] == leg, feet + [0, 0, 0.03], feet))
+    walk.heightmap = HeightMap.flat(z_floor + 0.01 - robot.FOOT_RADIUS, center=(0.25, 0.0), size=2.0)
+    for _ in range(round(0.03 / SETTLE_STEP_M) + 2):
+        walk.settle(t, contact, feet)
+    assert walk.sample(t).p_WF[leg][2] == pytest.approx(z_floor + 0.01)
+
+
+def test_a_new_plan_starts_from_the_heights_its_predecessor_settled_to(cfg):
+    walk = course(cfg, 0.5)
+    feet = walk.steps.stances[0].copy()
+    lower = feet.copy()
+    lower[1, 2] -= 0.02  # FR settled 2 cm lower, HL 1 cm higher (not this plan's business)
+    lower[2, 2] += 0.01
+    walk.settle_to(lower)
+    assert walk.steps.stances[0][1, 2] == pytest.approx(feet[1, 2] - 0.02)
+    assert walk.steps.stances[0][2, 2] == pytest.approx(feet[2, 2])
+    assert np.array_equal(walk.steps.stances[0][[0, 3]], feet[[0, 3]])
