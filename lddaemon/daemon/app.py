@@ -193,19 +193,24 @@ class Daemon:
             # a robot on three legs).
             ref = self.behaviour.landing(sv.entered, frozen) if sv.landing() else None
             if ref is not None:
-                self.model.update(*self.behaviour.ref_state)  # no measured state: the plan's
+                self.model.update(*self.behaviour.ref_state)  # the plan's state: not the robot's
                 self._servo(ref, self.operator.spec)
+                self._update_model(est)  # the measured one again, for the next tick's observers
                 self._landed = True
                 return
             # The damped hold: of the posture measured at entry, or of the landing's.
             self.command.fill_hold(est.q if sv.entered else self.command.q_d if self._landed else None)
             self._landed = False
             return
+        self._update_model(est)
+        ref, spec = self.behaviour.reference(mode, was, est, frozen, self.health.heightmap)
+        self._servo(ref, spec)
+
+    def _update_model(self, est) -> None:
+        """The rigid-body model at the estimated state ``est``."""
         self.q_pin[:], self.v_pin[:] = robot.pinocchio_state(est.p_WB, est.quat_WB, est.v_WB_W, est.w_WB_B,
                                                              est.q, est.qd, self.model.ordering)
         self.model.update(self.q_pin, self.v_pin)
-        ref, spec = self.behaviour.reference(mode, was, est, frozen, self.health.heightmap)
-        self._servo(ref, spec)
 
     def _servo(self, ref: WholeBodyReference, spec: ControllerSpec) -> None:
         """``ref`` through the whole-body controller ``spec`` (model updated), commanded."""

@@ -16,8 +16,9 @@ the mode's motion has got:
   touch-down (Table I).
 
 The other modes (WAITING, LIMP, SAFE) command no reference: the daemon's tick
-sends LIMP or the damped hold for them; but SAFE on a stale state during a walk
-first sets the swing foot down on the plan (:meth:`Behaviour.landing`).
+sends LIMP or the damped hold for them; but SAFE entered from a walk for a stale
+state, a stale VICON pose or an e-stop first sets the swing foot down on the plan
+(:meth:`Behaviour.landing`).
 """
 
 from __future__ import annotations
@@ -165,10 +166,10 @@ class Behaviour:
             self.swing_target[:] = w.to_world(r.p_WF_touchdown)  # where the robot is to step, in W
 
     def landing(self, entered: bool, frozen: bool) -> WholeBodyReference | None:
-        """SAFE on a stale state during a walk (docs/faults.md F28): the swing in progress
-        goes on along the plan to its touch-down (:meth:`Walker.land`), then the plan's
-        posture is held at rest on four feet. There is no measured state to track from:
-        the model is to be updated at the plan's (:attr:`ref_state`). ``entered``: SAFE's
+        """SAFE entered from a walk (``Supervisor.landing``, docs/faults.md F28): the swing
+        in progress goes on along the plan to its touch-down (:meth:`Walker.land`), then the
+        plan's posture is held at rest on four feet. No measured state is tracked (it may be
+        stale): the model is to be updated at the plan's (:attr:`ref_state`). ``entered``: SAFE's
         first tick; ``frozen``: the robot's watchdog holds it, the plan waits. None
         without a plan in force (a walk's first plan being made)."""
         w = self.walker

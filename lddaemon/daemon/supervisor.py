@@ -153,6 +153,7 @@ class Supervisor:
     mode: Mode = Mode.WAITING
     resume_mode: Mode | None = None  # mode interrupted by a stale state
     safe_from: Mode | None = None  # mode SAFE interrupted, whatever the fault
+    landing_armed: bool = False  # this SAFE sets the swing foot down first (landing)
     low_power_s: float = 0.0  # how long LOW_POWER has been active without a break
     link_stopped_walk: bool = False  # a walk the link stopped, to go on when it is good again
     link_sat: bool = False  # the link sat the robot down: held seated, up when it is good again
@@ -164,7 +165,7 @@ class Supervisor:
     def _go(self, mode: Mode) -> None:
         if mode != self.mode:
             if mode == Mode.SAFE:
-                self.safe_from = self.mode
+                self.safe_from, self.landing_armed = self.mode, False  # step() arms it
             self.mode = mode
             self.mode_time = 0.0
             self.entered = True
@@ -184,9 +185,9 @@ class Supervisor:
 
     def landing(self) -> bool:
         """SAFE sets the swing foot in progress down on the plan first: entered from a walk
-        for LANDING_FAULTS alone, within ``resume_s`` of its start (then the hold)."""
-        return (self.mode == Mode.SAFE and self.safe_from in WALK_MODES and self.mode_time <= self.resume_s
-                and not self.faults.active & SAFE_FAULTS & ~LANDING_FAULTS)
+        for LANDING_FAULTS alone (by the rules: not forced), no other SAFE fault since, within
+        ``resume_s`` of its start (then the hold)."""
+        return self.mode == Mode.SAFE and self.landing_armed and self.mode_time <= self.resume_s
 
     def force(self, mode: Mode) -> None:
         """Switch mode outside the rules (the shell found the current mode infeasible)."""
@@ -216,8 +217,11 @@ class Supervisor:
             if self.mode != Mode.SAFE and self.mode != Mode.LIMP and self.mode != Mode.WAITING:
                 self.resume_mode = self.mode if only_stale else None
                 self._go(Mode.SAFE)
+                self.landing_armed = self.safe_from in WALK_MODES
             elif not only_stale:
                 self.resume_mode = None
+            if active & SAFE_FAULTS & ~LANDING_FAULTS:  # decided at entry, revoked for good
+                self.landing_armed = False
             if not only_stale:  # a fall, an e-stop, ...: nothing the link held goes on
                 self.link_sat = self.link_stopped_walk = False
             self.resume_mode = self._stopped(self.resume_mode, req)

@@ -121,8 +121,7 @@ class Walker:
         self._start: tuple | None = None  # (future, time waited [s]) of a walk's first plan
         self._done_at: float | None = None  # walk time at which the plan in force ended
         self.late_joins: deque[float] = deque(maxlen=HISTORY)  # [s] after its lift-off (real time)
-        self.given_up = 0  # replannings given up (real time)
-        self._land_at = 0.0  # plan time [s] a landing ends (land, coast)
+        self.given_up, self._land_at = 0, 0.0  # replannings given up (real time); a landing's end [s]
 
     @property
     def lead(self) -> float:  # [s] a replanning is started this long before its lift-off
@@ -421,29 +420,30 @@ class Walker:
         return None
 
     def land(self) -> None:
-        """Set the swing foot down with no state to see by (SAFE on a stale state,
-        docs/faults.md F28): :meth:`coast` runs the plan clock to the touch-down of the
-        swing in progress (now, in a four-leg phase), the foot aimed as it was."""
+        """Set the swing foot down on the plan before SAFE's hold (docs/faults.md F28):
+        :meth:`coast` runs the plan clock to the touch-down of the swing in progress (now,
+        in a four-leg phase), the foot aimed as it was; a replanning late for its lift-off
+        is given up (it would join after the landing, in the middle of its own swing)."""
+        if self._job is not None and self._job[0] <= self.t:
+            self.close()
+            self.given_up += 1
         ph = self.plan.phase_at(self.t)
-        # Just short of the touch-down, that instant being the next lift-off: the foot
-        # is down (the swing ends at rest) and the plan never passes a lift-off blind.
+        # 1 us short of the touch-down (maybe the next lift-off): down, no lift-off passed.
         self._land_at = max(self.t, ph.t1 - LAND_SHORT_S) if ph.swing_leg >= 0 else self.t
         if self._swing_hold is not None and self._swing_hold[0] == ph.step:
             self._frozen_map = (ph.step, self._swing_hold[3])
 
     def coast(self, advance: bool = True) -> bool:
-        """One period of plan time (``advance``) toward the landing of :meth:`land`, no
-        replanning, no state; True once landed."""
+        """A period (``advance``) toward :meth:`land`'s touch-down; True once landed."""
         if advance and self.t < self._land_at:
             self.t = min(self.t + self.period, self._land_at)
             self.walk_t += self.period
         return self.t >= self._land_at
 
     def reference(self, p_WB=None, yaw: float | None = None) -> Reference:
-        """The reference now; with the estimated trunk ``p_WB`` (3,) [m, W] and ``yaw``
-        [rad], the swing foot is aimed from where the trunk really is
-        (:meth:`WalkPlan.sample`'s ``swing_map``); a map frozen for this swing is kept
-        without them."""
+        """The reference now; with the estimated trunk ``p_WB`` (3,) [m, W] and ``yaw`` [rad]
+        the swing foot is aimed from where the trunk really is (:meth:`WalkPlan.sample`'s
+        ``swing_map``); a map frozen for this swing is kept without them."""
         plan = self.plan
         ph = plan.phase_at(self.t)
         if ph.swing_leg < 0:

@@ -97,8 +97,8 @@ _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRAC
 EARLY_TOUCHDOWN_MIN = 0.005
 # A stance foot measured this much [m] below its planned height sank (slid off the edge of
 # an unperceived block it touched down early on): its planned height follows it down by
-# at most SETTLE_STEP_M per call (a tick), to the measured height but not below the map's
-# ground (WalkPlan.settle).
+# at most SETTLE_STEP_M per call (a tick), to within SETTLE_MIN_M of the measured height
+# and not below the map's ground (WalkPlan.settle).
 SETTLE_MIN_M = 0.005
 SETTLE_STEP_M = 0.002
 

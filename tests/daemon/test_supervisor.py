@@ -267,3 +267,21 @@ def test_safe_from_a_walk_lands_first_for_a_stale_input_or_an_estop_only():
     step(sv, standup_done=True)
     assert step(sv, Fault.STALE_STATE) == Mode.SAFE and sv.safe_from == Mode.BALANCING
     assert not sv.landing()
+
+
+def test_a_landing_is_decided_when_safe_starts_and_revoked_for_good():
+    # A failed controller first (not a landing fault), then a stale state alone: no landing,
+    # though only landing faults are left (the landing never started: Walker.land unarmed).
+    sv = _walking()
+    step(sv, Fault.CONTROL_ERROR)
+    assert not sv.landing()
+    assert step(sv, Fault.STALE_STATE) == Mode.SAFE and not sv.landing()
+    # The shell's forced SAFE (an exception in the tick) never lands, whatever follows.
+    sv = _walking()
+    sv.force(Mode.SAFE)
+    assert step(sv, Fault.STALE_STATE) == Mode.SAFE and not sv.landing()
+    # A new SAFE from a walk is decided anew.
+    sv = _walking()
+    step(sv, Fault.ESTOP | Fault.ROBOT_KILLSWITCH)
+    assert not sv.landing()
+    assert step(sv, Fault.ESTOP) == Mode.SAFE and not sv.landing()  # latched e-stop, kill switch gone

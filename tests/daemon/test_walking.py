@@ -142,3 +142,39 @@ def test_real_time_a_stop_while_the_first_plan_is_made_abandons_the_walk(monkeyp
     assert seen[-1][0] == ldlcm.daemon_status_t.BALANCING and not walker.starting
     assert walker.plan is None and distance < 0.01
     assert sum(s[1] == "planning" for s in seen) < 5  # abandoned, not waited out
+
+
+class _Pending:
+    """A plan's future still being made (cancel only)."""
+
+    cancelled = False
+
+    def cancel(self) -> bool:
+        self.cancelled = True
+        return True
+
+
+def test_a_landing_gives_up_a_replanning_late_for_its_lift_off():
+    """Walker.land (F28): in real time a replanning may be pending past its lift-off; after a
+    landing it would join a whole swing late, in the middle of its own swing: given up. A
+    replanning for a lift-off still ahead is kept. The landing stops 1 us short of the touch-down."""
+    from lddaemon.daemon.config import load_configs
+    from lddaemon.daemon.walking import LAND_SHORT_S, Walker
+    from lddaemon.planning.references import plan_to_goal, standing_stance
+
+    cfg = load_configs("daemon").planner
+    w = Walker(cfg, 0.01, (0.03, 0.05), wait=False)
+    p_WB = (0.0, 0.0, cfg.trunk_height)
+    w.plan = plan_to_goal(standing_stance(cfg, p_WB), p_WB, 0.0, (0.5, 0.0, 0.0), cfg, 0.08)
+    ph = next(p for p in w.plan.cog.phases if p.swing_leg >= 0)
+    w.t = 0.5 * (ph.t0 + ph.t1)
+    late, ahead = _Pending(), _Pending()
+    w._job = (ph.t0, late)  # its lift-off was this swing's: late
+    w.land()
+    assert w._job is None and late.cancelled and w.given_up == 1
+    w._job = (ph.t1, ahead)
+    w.land()
+    assert w._job == (ph.t1, ahead) and not ahead.cancelled and w.given_up == 1
+    while not w.coast():
+        pass
+    assert abs(w.t - (ph.t1 - LAND_SHORT_S)) < 1e-12
