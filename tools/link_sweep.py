@@ -164,14 +164,15 @@ def main(argv: list[str] | None = None) -> int:
     distance = args.distance or (1.0 if args.onset is None else 2.0)
     if args.change_s is not None and args.onset is None:
         p.error("--for needs --onset")
-    onset = args.onset
-    runs = plan_runs(args.conditions, args.controllers, args.seeds, distance, onset, args.run, args.change_s)
+    runs = plan_runs(args.conditions, args.controllers, args.seeds, distance, args.onset, args.run,
+                     args.change_s)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    if onset is not None:
+    if args.onset is not None:
         campaign.prepare()  # the imports, once before the forks (run_campaign does it for its own work)
     res = campaign.run_campaign(runs, args.out.with_suffix(".jsonl"),
                                 judge=lambda rec: (outcome(campaign.flat_row(rec)) != "fell", ""),
-                                work=None if onset is None else walk_then_degrade, **campaign.options(args))
+                                work=None if args.onset is None else walk_then_degrade,
+                                **campaign.options(args))
     rows = res.rows()
     table = markdown_table(summarise(rows), COLUMNS)
     args.out.with_suffix(".json").write_text(json.dumps(rows, indent=1))

@@ -117,7 +117,6 @@ class Daemon:
         self.fault_log = FaultLog()
         self.tick_count = 0
         self._control_failed = False
-        self._landed = False  # SAFE's last command was the landing's (F28)
         self.ready_sent = False
         self.healthy = False
         self.q_pin = np.zeros(robot.NQ)  # the measured state in Pinocchio's order
@@ -196,11 +195,9 @@ class Daemon:
                 self.model.update(*self.behaviour.ref_state)  # the plan's state: not the robot's
                 self._servo(ref, self.operator.spec)
                 self._update_model(est)  # the measured one again, for the next tick's observers
-                self._landed = True
+                self.command.hold_here()  # the damped hold after it holds where it landed
                 return
-            # The damped hold: of the posture measured at entry, or of the landing's.
-            self.command.fill_hold(est.q if sv.entered else self.command.q_d if self._landed else None)
-            self._landed = False
+            self.command.fill_hold(est.q if sv.entered else None)  # the posture at entry (or landed)
             return
         self._update_model(est)
         ref, spec = self.behaviour.reference(mode, was, est, frozen, self.health.heightmap)

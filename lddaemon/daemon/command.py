@@ -61,6 +61,10 @@ class CommandWriter:
         s = self.safety
         self._fill_uniform(ldlcm.robot_command_t.PD, self.hold_q, s.hold_kp, s.hold_kd)
 
+    def hold_here(self) -> None:
+        """The joint set points last filled become the posture the damped hold holds."""
+        self.hold_q[:] = self.msg.q_d
+
     def fill_safe(self, last_state: ldlcm.robot_state_t | None) -> None:
         """Damped hold of the last measured posture (or limp before any state)."""
         if last_state is None:

@@ -65,3 +65,17 @@ def test_the_hold_of_a_posture_beyond_the_joint_limits_stays_within_them():
         np.testing.assert_array_equal(w.q_d[1::3], robot.Q_MAX[1::3])
     finally:
         tp.close()
+
+
+def test_the_set_points_last_filled_become_the_held_posture():
+    """CommandWriter.hold_here (F28): after a landing, the damped hold holds where it landed."""
+    w, _, tp = writer_and_inbox()
+    try:
+        w.fill_hold(np.zeros(robot.NUM_JOINTS))
+        landed = np.linspace(-0.4, 0.4, robot.NUM_JOINTS)
+        w.msg.q_d = list(landed)  # as the landing's servo set points leave it
+        w.hold_here()
+        w.fill_hold()
+        assert harness.is_hold_command(w.msg, landed, SAFETY.hold_kp, SAFETY.hold_kd)
+    finally:
+        tp.close()
