@@ -52,7 +52,7 @@ link:
 # Only what the real robot reports is used (VICON pose, joint encoders, foot force
 # sensors, IMU), never the simulator's truth. Tilt is checked in every mode, the other
 # criteria only in BALANCING, WALKING and STOPPING (standing up starts sitting or lying).
-# Margins measured in the walks are in README "Safety".
+# Margins measured in the walks are in docs/results.md, "Falls".
 fall:
   # |roll| or |pitch| beyond this -> FALL, immediately; relative to the planned trunk while a
   # walk's plan is in force (it tilts the trunk with the terrain, up to planner.yaml

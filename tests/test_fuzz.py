@@ -25,7 +25,7 @@ COUNTED_FRACTION = 0.7 * (1 - 1 / len(KINDS))
 # would stop it; the loaded 2-core machine alone moves it by ~20% (and a 0.3 s window by
 # far more: the mean over the fuzz, not its slowest second as tools/fuzz.py judges).
 RATE_FRACTION = 0.5
-MAX_GAP_MS = 1000.0  # [ms] no stall: generous for the loaded machine (a stall is seconds)
+MAX_GAP_MS = 1000.0  # [ms] between two of the daemon's ticks: no stall, generous for the loaded machine
 DAEMON_CHANNELS = (transport.CH_STATE, transport.CH_MOCAP, transport.CH_HEIGHTMAP, transport.CH_OPERATOR)
 
 
@@ -40,7 +40,7 @@ def test_fuzz_every_input_channel_standing_and_walking(udpm_url, tmp_path):
         assert not r["fell"] and "FALL" not in r["faults_seen"], (what, r["faults_seen"])
         assert r["commands_checked"] > 0, what
         assert r["commands_out_of_limits"] == 0, (what, r["out_of_limits_example"])
-        assert r["max_status_gap_ms"] < MAX_GAP_MS, what
+        assert r["max_tick_period_ms"] < MAX_GAP_MS, what
         assert r["tick_rate_hz"] >= RATE_FRACTION * r["tick_rate_before_hz"], (what, r)
         if r["phase"] == "walking":
             assert "WALKING" in r["modes"], what

@@ -16,7 +16,7 @@ import pytest
 
 from lddaemon.harness.experiment import run_lockstep_walk
 
-# The bars (README "Measured"). The planned course is a little longer
+# The bars (README "Measured", docs/results.md). The planned course is a little longer
 # than the bar because the trunk ends the plan centred on its final stance.
 FLAT_BAR_M = 2.0
 FLAT_COURSE_M = 2.15
@@ -41,7 +41,7 @@ def test_lg_f_id_walks_2m_on_flat_ground(udpm_url):
     assert s["mean_speed_mps"] >= MIN_SPEED_MPS
 
 
-# The fastest crawl measured to pass seeds 0-9 (README "Speed"): 0.14 m/s on 14 cm steps.
+# The fastest crawl measured to pass seeds 0-9 (docs/results.md, "Speed"): 0.14 m/s on 14 cm steps.
 FAST_SPEED_MPS, FAST_STEP_M, FAST_BAR_MPS = 0.14, 0.14, 0.11
 
 

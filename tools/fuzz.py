@@ -7,8 +7,10 @@ while the robot stands, and again while it walks: random bytes, a right fingerpr
 random bytes, truncations, bit flips, overwrites, trailing bytes and replays of the real
 messages it hears, real messages of another type, NaN / inf / extremes in any float,
 absurd counts and enum codes (lddaemon.harness.fuzz.KINDS). Measured per channel and phase:
-the loop's rate (whole run and slowest second), the longest gap between statuses, deadline
-misses, what the receivers counted (the daemon's rejected_messages; the robot's late
+the daemon's loop from its own clock and tick counter in each status (the rate over the whole
+run and in its slowest second, the longest period between two ticks), the gap between statuses
+as the fuzzer received them and the statuses it lost (its own socket shares the flooded group),
+deadline misses, what the receivers counted (the daemon's rejected_messages; the robot's late
 commands and refusals; per reason from each process's exit line), modes, faults, freezes,
 falls, and whether every command the daemon sent stayed within the robot's limits.
 
@@ -36,11 +38,14 @@ from lddaemon.harness.fuzz import BASELINE, CHANNEL_TYPES, FuzzMeasure, fuzz_rig
 
 OUT = REPO_ROOT / "out" / "fuzz.json"
 PORT0 = 27400
-# The slowest 1 s window of statuses during the fuzz against the rate in the 2 s before it:
-# "the loop keeps its rate". Relative, because the shared 2-core machine alone moves the rate
+# The slowest 1 s window of the daemon's ticks during the fuzz against its rate in the 2 s
+# before it: "the loop keeps its rate". Relative, because the shared 2-core machine alone moves the rate
 # (44-82 Hz at a load average of 14, docs/faults.md); the absolute rates are in the table.
 MIN_RATE_FRACTION = 0.9
-# [ms] the longest gap between two statuses: three periods (the state timeout is 30 ms).
+# [ms] the longest period between two of the daemon's ticks: three periods (the state timeout
+# is 30 ms). Judged on the daemon's own report (status period_ms), not on when the fuzzer heard
+# the statuses: under a flood the fuzzer's listener stalled for seconds and then received the
+# statuses in a burst while the daemon ticked at 100 Hz (session 16, docs/faults.md "Fuzzing").
 MAX_GAP_MS = 30.0
 
 
@@ -58,8 +63,8 @@ def verdict(r: FuzzMeasure) -> tuple[str, str]:
     if r.tick_rate_min_hz < MIN_RATE_FRACTION * r.tick_rate_before_hz:
         bad.append(f"loop {r.tick_rate_min_hz:.0f} Hz in its slowest second "
                    f"({r.tick_rate_before_hz:.0f} Hz before)")
-    if r.max_status_gap_ms > MAX_GAP_MS:
-        bad.append(f"status gap {r.max_status_gap_ms:.0f} ms")
+    if r.max_tick_period_ms > MAX_GAP_MS:
+        bad.append(f"a tick {r.max_tick_period_ms:.0f} ms after the one before")
     if r.phase == "walking" and "WALKING" not in r.modes:
         bad.append("never walking")
     return ("BUG" if bad else "ok"), ", ".join(bad) or "-"
@@ -68,8 +73,9 @@ def verdict(r: FuzzMeasure) -> tuple[str, str]:
 def markdown(rows: list[dict]) -> str:
     """The table: one line per (channel, phase), the verdict judged from the row."""
     head = ("| channel | phase | packets | rate [Hz] | loop [Hz]: before / mean / slowest s | longest "
-            "gap [ms] | daemon CPU [cores]: before / during | dropped (daemon / robot, both phases, by "
-            "reason) | late cmds | modes | faults | freezes | fell | cmds out of limits | verdict |")
+            "tick period [ms] (listener: longest status gap [ms], statuses lost) | daemon CPU [cores]: "
+            "before / during | dropped (daemon / robot, both phases, by reason) | late cmds | modes | "
+            "faults | freezes | fell | cmds out of limits | verdict |")
     lines = [head, "|" + "---|" * 15]
     for r in rows:
         ch = r["channel"]
@@ -83,7 +89,8 @@ def markdown(rows: list[dict]) -> str:
         rate = f"{r['tick_rate_before_hz']:.0f} / {r['tick_rate_hz']:.1f} / {r['tick_rate_min_hz']:.0f}"
         lines.append(
             f"| {ch} | {r['phase']} | {r['packets']} | {r['packets'] / r['duration_s']:.0f} | {rate} | "
-            f"{r['max_status_gap_ms']:.0f} | {r['daemon_cpu_before']:.2f} / {r['daemon_cpu_during']:.2f} | "
+            f"{r['max_tick_period_ms']:.0f} ({r['max_status_gap_ms']:.0f}, {r['statuses_lost']}) | "
+            f"{r['daemon_cpu_before']:.2f} / {r['daemon_cpu_during']:.2f} | "
             f"{drops or '-'} / {rdrops or '-'} | {r['late_commands']} | "
             f"{_modes(r['modes'])} | {','.join(r['faults_seen']) or '-'} | {r['robot_freezes']} | "
             f"{'yes' if r['fell'] else 'no'} | {r['commands_out_of_limits']} of {r['commands_checked']} | "

@@ -12,6 +12,7 @@ daemon sent stayed within the robot's limits.
 
 from __future__ import annotations
 
+import bisect
 import math
 import os
 import random
@@ -183,10 +184,16 @@ class FuzzMeasure:
     packets: int
     duration_s: float
     kinds: dict
-    tick_rate_hz: float  # statuses per second over the whole fuzz
-    tick_rate_before_hz: float  # statuses per second in the RATE_BEFORE_S before the fuzz
+    # The daemon's loop from its own clock and counter in each status (utime, tick): ticks run
+    # per second of the daemon's time. What the listener receives can come late or not at all
+    # (its socket shares the flooded multicast group, its thread this process's GIL with the
+    # fuzzer): a status's counters stay true whenever it arrives.
+    tick_rate_hz: float  # over the whole fuzz
+    tick_rate_before_hz: float  # in the RATE_BEFORE_S before the fuzz
     tick_rate_min_hz: float  # the slowest 1 s window
-    max_status_gap_ms: float
+    max_tick_period_ms: float  # the longest start-to-start period of a tick, as its status reports it
+    max_status_gap_ms: float  # the longest gap between statuses as the listener received them
+    statuses_lost: int  # statuses the listener never received (gaps in their tick numbers)
     deadline_misses: int
     daemon_rejected: int  # rejected_messages growth in LD_STATUS (the daemon's transport)
     late_commands: int  # robot_state_t.late_packets growth (commands the robot dropped as old)
@@ -223,18 +230,32 @@ def command_limit_error(c: ldlcm.robot_command_t, tau_limit: np.ndarray) -> str 
     return None
 
 
-def _rate_windows(times_ns: list[int], t0: int, t1: int) -> list[float]:
-    """Statuses per second in each whole second from ``t0`` to ``t1`` [ns] (the whole
-    span, as a rate, if it is shorter than two seconds)."""
-    n = int((t1 - t0) // NS)
+def daemon_tick_rate(points: list[tuple[int, int]]) -> float:
+    """Ticks per second of the daemon's clock between the first and last of ``points``
+    (``(utime [us], tick)`` of received statuses, in time order); nan if fewer than two."""
+    if len(points) < 2 or points[-1][0] <= points[0][0]:
+        return math.nan
+    return (points[-1][1] - points[0][1]) * 1e6 / (points[-1][0] - points[0][0])
+
+
+def daemon_rate_windows(points: list[tuple[int, int]], t0_us: int, t1_us: int) -> list[float]:
+    """The daemon's ticks per second in each whole second from ``t0_us`` to ``t1_us`` of its
+    clock, each over the received statuses that bracket the second (the last at or before its
+    start, the first at or after its end), so that a stall falls into the windows it overlaps
+    however few statuses arrived; the whole span's rate if it is shorter than two seconds."""
+    n = int((t1_us - t0_us) // 1_000_000)
     if n < 2:
-        return [len(times_ns) * NS / (t1 - t0)] if t1 > t0 else []
-    counts = [0.0] * n
-    for t in times_ns:
-        k = int((t - t0) // NS)
-        if 0 <= k < n:
-            counts[k] += 1
-    return counts
+        r = daemon_tick_rate([p for p in points if t0_us <= p[0] <= t1_us])
+        return [] if math.isnan(r) else [r]
+    times = [p[0] for p in points]
+    out = []
+    for k in range(n):
+        lo, hi = t0_us + k * 1_000_000, t0_us + (k + 1) * 1_000_000
+        a = max(bisect.bisect_right(times, lo) - 1, 0)
+        b = min(bisect.bisect_left(times, hi), len(points) - 1)
+        r = daemon_tick_rate([points[a], points[b]]) if b > a else math.nan
+        out.append(0.0 if math.isnan(r) else r)  # no status at all around that second: none counted
+    return out
 
 
 def measure(rig: Rig, m: Mark, channel: str, phase: str, kinds: Counter, t_end_ns: int,
@@ -248,9 +269,12 @@ def measure(rig: Rig, m: Mark, channel: str, phase: str, kinds: Counter, t_end_n
     truths = [tr for t, tr in ls.truths[m.truths:] if t <= t_end_ns]
     times = [t for t, _ in sts]
     dur = (t_end_ns - m.t_ns) / NS
-    windows = _rate_windows(times, m.t_ns, t_end_ns)
-    before = [t for t, _ in ls.statuses[:m.statuses] if t >= m.t_ns - RATE_BEFORE_S * NS]
+    points = sorted((s.utime, s.tick) for _, s in sts)
+    windows = daemon_rate_windows(points, m.t_ns // 1000, t_end_ns // 1000)
+    t_before = m.t_ns - RATE_BEFORE_S * NS
+    before = sorted((s.utime, s.tick) for t, s in ls.statuses[:m.statuses] if t >= t_before)
     gaps = [(b - a) / 1e6 for a, b in zip([m.t_ns, *times], [*times, t_end_ns], strict=True)]
+    lost = sum(max(b[1] - a[1] - 1, 0) for a, b in zip(points, points[1:], strict=False))
     cmds = [c for t, c in ls.commands[m.commands:] if t <= t_end_ns and hash(c.encode()) not in forged]
     bad = [(c.seq, e) for c in cmds if (e := command_limit_error(c, tau_limit))]
     faults: set[str] = set()
@@ -263,10 +287,12 @@ def measure(rig: Rig, m: Mark, channel: str, phase: str, kinds: Counter, t_end_n
     late = (states[-1].late_packets - states[0].late_packets) if len(states) > 1 else 0
     return FuzzMeasure(
         channel=channel, phase=phase, packets=sum(kinds.values()), duration_s=round(dur, 2),
-        kinds=dict(kinds), tick_rate_hz=round(len(sts) / dur, 1) if dur > 0 else 0.0,
-        tick_rate_before_hz=round(len(before) / RATE_BEFORE_S, 1),
-        tick_rate_min_hz=float(min(windows)) if windows else 0.0,
+        kinds=dict(kinds), tick_rate_hz=_rounded(daemon_tick_rate(points)),
+        tick_rate_before_hz=_rounded(daemon_tick_rate(before)),
+        tick_rate_min_hz=round(min(windows), 1) if windows else 0.0,
+        max_tick_period_ms=round(max((s.period_ms for _, s in sts), default=math.inf), 1),
         max_status_gap_ms=round(max(gaps), 1) if gaps else math.inf,
+        statuses_lost=lost,
         deadline_misses=(sts[-1][1].deadline_misses - sts[0][1].deadline_misses) if sts else 0,
         daemon_rejected=(sts[-1][1].rejected_messages - sts[0][1].rejected_messages) if sts else 0,
         late_commands=late,
@@ -277,6 +303,10 @@ def measure(rig: Rig, m: Mark, channel: str, phase: str, kinds: Counter, t_end_n
         daemon_alive=rig.daemon.alive(), sim_alive=rig.sim.alive(),
         commands_checked=len(cmds), commands_out_of_limits=len(bad),
         out_of_limits_example=f"seq {bad[0][0]}: {bad[0][1]}" if bad else "")
+
+
+def _rounded(rate: float) -> float:
+    return 0.0 if math.isnan(rate) else round(rate, 1)
 
 
 _DROPPED = re.compile(r"inputs dropped: (.*)$", re.M)

@@ -526,8 +526,10 @@ def is_hold_command(c: ldlcm.robot_command_t, q_hold, hold_kp: float, hold_kd: f
 def tick_rate_hz(statuses: list[tuple[int, ldlcm.daemon_status_t]]) -> float:
     """Statuses *received* per second over ``statuses`` (nan if fewer than two).
 
-    Counted by arrival, not by ``tick`` (which counts skipped ticks too): a loop
-    stuck on a bad packet publishes nothing and shows here as a low rate.
+    Counted by arrival: a loop stuck on a bad packet publishes nothing and shows here
+    as a low rate, but so does a listener that falls behind or loses statuses (under a
+    flood of the group it shares): the live fuzz counts the daemon's own ticks instead
+    (``lddaemon.harness.fuzz.daemon_rate_windows``).
     """
     if len(statuses) < 2:
         return math.nan

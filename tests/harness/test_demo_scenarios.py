@@ -31,7 +31,8 @@ KNOWN_FAILING: dict[str, str] = {
 # [m] truth trunk (x, y) against the goal at the end. The daemon judges arrival from its
 # estimate within its own tolerance (3 cm); this bound only catches an estimate that
 # is far off the truth while the daemon says "reached": the VICON-based estimate is good
-# to about a centimetre, the flat-ground goal walks end 0-19 mm off (README, "Measured").
+# to about a centimetre, the flat-ground goal walks end 0-19 mm off (docs/results.md,
+# "Walking where it is sent").
 TRUTH_GOAL_BOUND_M = 0.05
 
 

@@ -11,7 +11,8 @@ fz = load_tool("fuzz")
 
 def _row(**over) -> dict:
     row = dict(channel="LD_STATE", phase="walking", packets=1000, duration_s=0.5, kinds={"flip": 1000},
-               tick_rate_hz=99.0, tick_rate_before_hz=100.0, tick_rate_min_hz=98.0, max_status_gap_ms=12.0,
+               tick_rate_hz=99.0, tick_rate_before_hz=100.0, tick_rate_min_hz=98.0, max_tick_period_ms=12.0,
+               max_status_gap_ms=12.0, statuses_lost=0,
                deadline_misses=0, daemon_rejected=900, late_commands=0, refused_states=0,
                modes=["WALKING"], faults_seen=["BAD_INPUT"], safe_ticks=0, robot_freezes=0, fell=False,
                daemon_alive=True, sim_alive=True, commands_checked=50, commands_out_of_limits=0,
@@ -28,7 +29,9 @@ def _row(**over) -> dict:
     ({"commands_out_of_limits": 1}, "BUG"),
     ({"tick_rate_min_hz": 80.0}, "BUG"),
     ({"tick_rate_min_hz": 80.0, "tick_rate_before_hz": 85.0}, "ok"),  # the machine, not the fuzz
-    ({"max_status_gap_ms": 45.0}, "BUG"),
+    ({"max_tick_period_ms": 45.0}, "BUG"),
+    # the fuzzer's own listener stalled and lost statuses; the daemon's ticks were on time
+    ({"max_status_gap_ms": 2700.0, "statuses_lost": 40}, "ok"),
     ({"modes": ["WALKING", "SAFE"]}, "ok"),
     ({"modes": ["BALANCING"]}, "BUG"),
 ])

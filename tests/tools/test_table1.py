@@ -29,9 +29,9 @@ def run(controller, height, outcome, seed=0, **kw) -> dict:
 
 
 def test_the_board_is_the_scenario_files_and_the_readmes():
-    # Read from config/scenarios/box_3cm.yaml, not copied; the README quotes 0.30-0.40 m.
+    # Read from config/scenarios/box_3cm.yaml, not copied; docs/results.md quotes 0.30-0.40 m.
     assert (table1.BOARD_START_X, table1.BOARD_END_X) == pytest.approx((0.30, 0.40))
-    assert "board at x = 0.30-0.40 m" in (robot.REPO_ROOT / "README.md").read_text()
+    assert "board at x = 0.30-0.40 m" in (robot.REPO_ROOT / "docs" / "results.md").read_text()
     assert table1.FOOT_RADIUS is robot.FOOT_RADIUS and table1.CONTROLLERS == CONTROLLER_NAMES
 
 
