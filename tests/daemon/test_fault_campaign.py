@@ -87,7 +87,7 @@ REFUSED_COUNT = 10
 FOREIGN_COUNT = 20  # half of another session, half with a seq far ahead
 REFUSAL_TIMEOUT_S = 5.0  # [s] counted in the next state (10 ms); generous for the loaded VM
 CONFIG_EXIT_TIMEOUT_S = 60.0  # [s] a bad config must stop the program (imports on a loaded VM)
-WALK_S = 1.0  # [s] of walking before STOP and after the second START
+WALK_S = 1.0  # [s] of walking before STOP
 
 
 @pytest.fixture(scope="module")
@@ -434,11 +434,15 @@ def test_walk_stop_walk_again_keeps_the_daemon_alive(rig):
     rig.operator(Op.STOP)
     rig.wait_status(lambda st: st.mode == S.BALANCING, RECOVER_TIMEOUT_S, "BALANCING after STOP",
                     after=len(ls.statuses))
+    # A stall of the loaded machine just before the STOP degrades the link, and the daemon
+    # refuses new walks until it is healthy again, by design ("operator start refused", CI,
+    # session 16): the second START is sent to a healthy, balancing daemon.
+    assert rig.wait_healthy(RECOVER_TIMEOUT_S, modes=(S.BALANCING,)) is not None, rig.logs()
     m = rig.mark()
     rig.operator(Op.START)
-    time.sleep(WALK_S)
+    rig.wait_status(lambda st: st.mode == S.WALKING, RECOVER_TIMEOUT_S, "WALKING after STOP and START",
+                    after=m.statuses)
     assert rig.daemon.alive(), rig.daemon.log_text()[-1500:]
-    assert any(st.mode == S.WALKING for _, st in ls.statuses[m.statuses:])
 
 
 # --- the robot's rule, unit level -----------------------------------------------------------------
