@@ -75,14 +75,16 @@ PANEL_B_HEIGHTS_CM = (2.0, 4.0, 6.0, 7.0)  # the rows of the paper's Table I b)
 TABLE1B_MODEL_ERROR = {"mass": 0.10, "com_m": 0.003, "drive": 0.5}
 
 
-def _board_geometry() -> tuple[float, float]:
-    """x [m] of the board's near and far edge (trunk-start relative) in the scenario file."""
+def _board_geometry() -> tuple[float, float, float, float]:
+    """x [m] of the board's near and far edge (trunk-start relative), and y [m] of its right
+    and left end, in the scenario file."""
     f = load_scenario(SCENARIO).features["obstacle"]
-    return f.x - f.length / 2, f.x + f.length / 2
+    return f.x - f.length / 2, f.x + f.length / 2, f.y - f.width / 2, f.y + f.width / 2
 
 
-#: The board's x extent [m], from config/scenarios/box_3cm.yaml (0.30 .. 0.40 today).
-BOARD_START_X, BOARD_END_X = _board_geometry()
+#: The board's extent [m], from config/scenarios/box_3cm.yaml (x 0.30 .. 0.40, y -0.5 .. 0.5
+#: today).
+BOARD_START_X, BOARD_END_X, BOARD_RIGHT_Y, BOARD_LEFT_Y = _board_geometry()
 #: A fall with every foot centre this far short of the board's near edge never reached it.
 NOT_REACHED_MARGIN_M = 0.05
 #: The controllers, in the product's order, which is the paper's column order.
@@ -112,7 +114,11 @@ def judge(s: dict, board_start_x: float = BOARD_START_X, board_end_x: float = BO
           foot_radius: float = FOOT_RADIUS) -> tuple[str, str]:
     """Verdict of one run's summary: ``(outcome, reason)``, outcome ``"P"``, ``"F"``, ``"S"`` or ``"X"``.
 
-    P: no fall, the trunk and every foot (centre - radius) beyond ``board_end_x`` at the end.
+    P: no fall, the trunk and every foot (centre - radius) beyond ``board_end_x`` at the end,
+    the trunk between the board's ends in y: a robot that pushed against the board's face,
+    turned and walked round its end is not a pass (LG-ID, 7 cm, a wrong model, seed 8 ended
+    at y = 0.81 m with the board's end at 0.5: session 16). Summaries without
+    ``final_trunk_y_m`` (logs made before it) are judged on x alone.
     X: fell with every foot still short of the board (never reached it).
     F: fell (the simulator saw the trunk or a knee on the terrain, or the daemon latched FALL).
     S: did not fall but did not cross (the daemon aborted the walk, or it ended short).
@@ -129,6 +135,10 @@ def judge(s: dict, board_start_x: float = BOARD_START_X, board_end_x: float = BO
     if trunk <= board_end_x or min(feet) - foot_radius <= board_end_x:
         return "S", (f"stopped short: trunk x = {trunk:.2f} m, rearmost foot x = {min(feet):.2f} m "
                      f"(board ends at {board_end_x:.2f} m)")
+    y = s.get("final_trunk_y_m")
+    if y is not None and not BOARD_RIGHT_Y < y < BOARD_LEFT_Y:
+        return "S", (f"went round the board's end: trunk y = {y:.2f} m (the board spans "
+                     f"{BOARD_RIGHT_Y:.2f} .. {BOARD_LEFT_Y:.2f} m)")
     return "P", "crossed without falling"
 
 

@@ -27,8 +27,8 @@ Metrics (all from truth unless named):
   ``final_yaw_deg`` always;
 * ``walk_ended`` (the daemon ended the walk: BALANCING after the course, or
   STANDING_UP/SITTING/LIMP after an aborted one), ``sim_time_s``, and where
-  the robot ended: ``final_trunk_x_m`` and ``final_feet_x_m`` (truth, W, legs
-  FL, FR, HL, HR).
+  the robot ended: ``final_trunk_x_m``, ``final_trunk_y_m`` and ``final_feet_x_m``
+  (truth, W, legs FL, FR, HL, HR).
 """
 
 from __future__ import annotations
@@ -184,6 +184,7 @@ class WalkMonitor:
             "walk_ended": bool(self.walked),
             "sim_time_s": round(self.t, 3),
             "final_trunk_x_m": round(float(self.truth.qpos[0]), 4) if self.truth else None,
+            "final_trunk_y_m": round(float(self.truth.qpos[1]), 4) if self.truth else None,
             "final_feet_x_m": ([round(float(p[0]), 4) for p in self.truth.p_WF]
                                if self.truth else None),
         }

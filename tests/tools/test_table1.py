@@ -31,6 +31,7 @@ def run(controller, height, outcome, seed=0, **kw) -> dict:
 def test_the_board_is_the_scenario_files_and_the_readmes():
     # Read from config/scenarios/box_3cm.yaml, not copied; docs/results.md quotes 0.30-0.40 m.
     assert (table1.BOARD_START_X, table1.BOARD_END_X) == pytest.approx((0.30, 0.40))
+    assert (table1.BOARD_RIGHT_Y, table1.BOARD_LEFT_Y) == pytest.approx((-0.5, 0.5))
     assert "board at x = 0.30-0.40 m" in (robot.REPO_ROOT / "docs" / "results.md").read_text()
     assert table1.FOOT_RADIUS is robot.FOOT_RADIUS and table1.CONTROLLERS == CONTROLLER_NAMES
 
@@ -47,6 +48,11 @@ def test_pass_needs_no_fall_and_everything_beyond_the_board():
     assert table1.judge(summary(feet=(0.6, 0.6, END + table1.FOOT_RADIUS + 0.001, 0.6)))[0] == "P"
     # No fall, stopped in front of the board (the daemon aborted the walk).
     assert table1.judge(summary(trunk=0.25, feet=(0.29, 0.29, 0.1, 0.1)))[0] == "S"
+    # Beyond the board in x, but round its end (session 16: LG-ID 7 cm seed 8 of panel b)
+    # ended at y = 0.81 m): not a crossing; across it, however oblique, is.
+    assert table1.judge(summary(final_trunk_y_m=0.81))[0] == "S"
+    assert "round the board's end" in table1.judge(summary(final_trunk_y_m=-0.6))[1]
+    assert table1.judge(summary(final_trunk_y_m=0.3))[0] == "P"
     # No result at all.
     assert table1.judge({"error": "boom"})[0] == "F"
     assert table1.judge(summary(trunk=None))[0] == "F"
@@ -118,12 +124,12 @@ def test_walk_monitor_reports_where_the_robot_ended():
     assert mon.summary("X")["final_feet_x_m"] is None
     truth = ldlcm.sim_truth_t()
     truth.utime = 2_000_000
-    truth.qpos = [0.5] + [0.0] * 18
+    truth.qpos = [0.5, -0.25] + [0.0] * 17
     truth.p_WF = [[0.6, 0.1, 0.0], [0.61, -0.1, 0.0], [0.4, 0.1, 0.0], [0.41, -0.1, 0.0]]
     from lddaemon.core import transport
     tp.handlers[transport.CH_SIM_TRUTH](truth)
     s = mon.summary("X")
-    assert s["final_trunk_x_m"] == 0.5
+    assert s["final_trunk_x_m"] == 0.5 and s["final_trunk_y_m"] == -0.25
     assert s["final_feet_x_m"] == [0.6, 0.61, 0.4, 0.41]
     assert s["walk_ended"] is False and s["sim_time_s"] == 2.0
 
