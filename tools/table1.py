@@ -111,14 +111,15 @@ PAPER_TRACKING_MM = (1.2, 1.1, 2.5, 2.1, 3.9, 3.4, 2.9, 2.9, None, None, 6.3, 3.
 # ----------------------------------------------------------------------------- verdict
 
 def judge(s: dict, board_start_x: float = BOARD_START_X, board_end_x: float = BOARD_END_X,
-          foot_radius: float = FOOT_RADIUS) -> tuple[str, str]:
+          foot_radius: float = FOOT_RADIUS, board_y: tuple[float, float] = (BOARD_RIGHT_Y, BOARD_LEFT_Y)
+          ) -> tuple[str, str]:
     """Verdict of one run's summary: ``(outcome, reason)``, outcome ``"P"``, ``"F"``, ``"S"`` or ``"X"``.
 
     P: no fall, the trunk and every foot (centre - radius) beyond ``board_end_x`` at the end,
-    the trunk between the board's ends in y: a robot that pushed against the board's face,
-    turned and walked round its end is not a pass (LG-ID, 7 cm, a wrong model, seed 8 ended
-    at y = 0.81 m with the board's end at 0.5: session 16). Summaries without
-    ``final_trunk_y_m`` (logs made before it) are judged on x alone.
+    the trunk between the board's ends ``board_y`` (right, left) in y: a robot that pushed
+    against the board's face, turned and walked round its end is not a pass (LG-ID, 7 cm, a
+    wrong model, seed 8 ended at y = 0.81 m with the board's end at 0.5: session 16).
+    Summaries without ``final_trunk_y_m`` (logs made before it) are judged on x alone.
     X: fell with every foot still short of the board (never reached it).
     F: fell (the simulator saw the trunk or a knee on the terrain, or the daemon latched FALL).
     S: did not fall but did not cross (the daemon aborted the walk, or it ended short).
@@ -136,9 +137,9 @@ def judge(s: dict, board_start_x: float = BOARD_START_X, board_end_x: float = BO
         return "S", (f"stopped short: trunk x = {trunk:.2f} m, rearmost foot x = {min(feet):.2f} m "
                      f"(board ends at {board_end_x:.2f} m)")
     y = s.get("final_trunk_y_m")
-    if y is not None and not BOARD_RIGHT_Y < y < BOARD_LEFT_Y:
+    if y is not None and not board_y[0] < y < board_y[1]:
         return "S", (f"went round the board's end: trunk y = {y:.2f} m (the board spans "
-                     f"{BOARD_RIGHT_Y:.2f} .. {BOARD_LEFT_Y:.2f} m)")
+                     f"{board_y[0]:.2f} .. {board_y[1]:.2f} m)")
     return "P", "crossed without falling"
 
 

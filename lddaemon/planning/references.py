@@ -317,9 +317,9 @@ class WalkPlan:
         course demo). Only heights change; the COG plan stays. True if the plan changed.
         """
         ph = self.phase_at(t)
+        row = self.steps.stances[ph.stance_index]  # a move below changes only its own leg's column
         changed = False
         for leg in range(robot.NUM_LEGS):
-            row = self.steps.stances[ph.stance_index]
             if leg == ph.swing_leg or not contact[leg]:
                 continue
             z_plan, z = float(row[leg, 2]), float(p_WF[leg][2])
