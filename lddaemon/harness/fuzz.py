@@ -29,7 +29,7 @@ from ldlcm import daemon_status_t as S
 
 from lddaemon.core import protocol, transport
 from lddaemon.core.robot import Q_MAX, Q_MIN
-from lddaemon.harness.rig import NS, Mark, Rig, RigOptions, valid_message
+from lddaemon.harness.rig import NS, Mark, Rig, RigOptions, daemon_tick_rate, valid_message
 
 # How a packet is broken. "replay" is an exact copy of an older real message; "flip" one
 # bit of the newest one; "float" / "int" an 8- / 4-byte big-endian value written anywhere
@@ -228,14 +228,6 @@ def command_limit_error(c: ldlcm.robot_command_t, tau_limit: np.ndarray) -> str 
     if (ff > np.asarray(c.tau_max) + 1e-9).any() or (ff < np.asarray(c.tau_min) - 1e-9).any():
         return "feedforward beyond the torque limits"
     return None
-
-
-def daemon_tick_rate(points: list[tuple[int, int]]) -> float:
-    """Ticks per second of the daemon's clock between the first and last of ``points``
-    (``(utime [us], tick)`` of received statuses, in time order); nan if fewer than two."""
-    if len(points) < 2 or points[-1][0] <= points[0][0]:
-        return math.nan
-    return (points[-1][1] - points[0][1]) * 1e6 / (points[-1][0] - points[0][0])
 
 
 def daemon_rate_windows(points: list[tuple[int, int]], t0_us: int, t1_us: int) -> list[float]:

@@ -523,18 +523,22 @@ def is_hold_command(c: ldlcm.robot_command_t, q_hold, hold_kp: float, hold_kd: f
             and not any(x for f in c.f_d for x in f))
 
 
-def tick_rate_hz(statuses: list[tuple[int, ldlcm.daemon_status_t]]) -> float:
-    """Statuses *received* per second over ``statuses`` (nan if fewer than two).
-
-    Counted by arrival: a loop stuck on a bad packet publishes nothing and shows here
-    as a low rate, but so does a listener that falls behind or loses statuses (under a
-    flood of the group it shares): the live fuzz counts the daemon's own ticks instead
-    (``lddaemon.harness.fuzz.daemon_rate_windows``).
-    """
-    if len(statuses) < 2:
+def daemon_tick_rate(points: list[tuple[int, int]]) -> float:
+    """Ticks per second of the daemon's clock between the first and last of ``points``
+    (``(utime [us], tick)`` of received statuses, in time order); nan if fewer than two."""
+    if len(points) < 2 or points[-1][0] <= points[0][0]:
         return math.nan
-    dt = (statuses[-1][0] - statuses[0][0]) / NS
-    return (len(statuses) - 1) / dt if dt > 0 else math.nan
+    return (points[-1][1] - points[0][1]) * 1e6 / (points[-1][0] - points[0][0])
+
+
+def tick_rate_hz(statuses: list[tuple[int, ldlcm.daemon_status_t]]) -> float:
+    """The daemon's control ticks per second of its own clock over ``statuses`` (nan if
+    fewer than two): each status carries its tick number and time, so a loop that stalls
+    shows as a low rate however many of its statuses the listener heard, and a listener
+    that falls behind or loses statuses under a flood of the group it shares (its arrival
+    rate read 0 Hz and gaps of seconds while the daemon ticked at 100 Hz: docs/faults.md,
+    "Fuzzing") does not."""
+    return daemon_tick_rate(sorted((s.utime, s.tick) for _, s in statuses))
 
 
 # --- the rig ------------------------------------------------------------------------------------------

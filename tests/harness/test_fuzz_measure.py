@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import pytest
 
-from lddaemon.harness.fuzz import daemon_rate_windows, daemon_tick_rate
+from lddaemon.harness.fuzz import daemon_rate_windows
+from lddaemon.harness.rig import daemon_tick_rate
 
 PERIOD_US = 10_000  # the daemon's 100 Hz
 
