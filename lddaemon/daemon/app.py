@@ -36,7 +36,7 @@ from lddaemon.control.controllers import ControllerSpec
 from lddaemon.control.whole_body import WholeBodyController, WholeBodyReference
 from lddaemon.core import config as configlib
 from lddaemon.core import protocol, robot, transport
-from lddaemon.daemon import rate
+from lddaemon.daemon import rate, slow_ticks
 from lddaemon.daemon.behaviour import Behaviour
 from lddaemon.daemon.command import CommandWriter
 from lddaemon.daemon.config import Configs, load_configs
@@ -312,10 +312,14 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     sys.setswitchinterval(PLANNER_SWITCH_INTERVAL_S)
     rate.gc_freeze_after_startup()
     loop_t = 0.0
+    slow = slow_ticks.SlowTicks(d.period_s * 1e3)
     try:
         while not (stop.is_set() or signals.stop.is_set()):
+            previous_compute_ms = pacer.last_compute_ms
             timing = pacer.wait(tp.drain)
             now_ns = time.monotonic_ns()
+            if not lockstep:
+                slow.observe(timing, previous_compute_ms, now_ns)
             if timing.timed_out:
                 # Lockstep: the simulator steps only on our command. Until it has been
                 # silent for LOCKSTEP_STALE_S of wall time, resend the last command (it
@@ -353,7 +357,8 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
         daemon.command.fill_safe(daemon.health.last_state)
         daemon._publish_command(time.monotonic_ns())
         daemon.close()
-        log.info("stopped after %d ticks; safe command published", daemon.tick_count)
+        log.info("stopped after %d ticks (%d started late: slow tick lines); safe command published",
+                 daemon.tick_count, slow.count)
         log.info("inputs dropped: %s | %s", tp.rejected_summary(), daemon.health.streams.summary())
         tp.close()
     return 0

@@ -77,6 +77,12 @@ class TickTiming:
     period_ms: float = math.nan  # wake_ns - previous wake_ns [ms]; NaN on the first tick
     skipped: int = 0  # ticks (lockstep: states) dropped just before this one
     timed_out: bool = False  # lockstep only: no fresh state within the timeout
+    # CPU time over the same interval as period_ms [ms] (NaN on the first tick): the loop
+    # thread's own, and the whole process's (every thread). A period much longer than the
+    # thread's CPU is time the loop did not run: waiting, another thread holding the GIL
+    # (process CPU much larger than the thread's) or the OS running other processes.
+    thread_cpu_ms: float = math.nan
+    process_cpu_ms: float = math.nan
 
 
 class TimingStats:
@@ -196,6 +202,7 @@ class _PacerBase:
         self.last_overran = False  # the last finished tick missed its deadline
         self._tick_start_ns = 0
         self._in_tick = False
+        self._thread_ns = self._process_ns = 0  # CPU clocks at the last tick's start [ns]
 
     def _budget_end_ns(self) -> int:
         raise NotImplementedError
@@ -225,7 +232,12 @@ class _PacerBase:
     def _start_tick(self, wake_ns: int, deadline_ns: int, skipped: int,
                     timed_out: bool) -> TickTiming:
         t = self.timing
-        t.period_ms = (wake_ns - t.wake_ns) / NS_PER_MS if t.tick >= 0 else math.nan
+        first = t.tick < 0
+        t.period_ms = math.nan if first else (wake_ns - t.wake_ns) / NS_PER_MS
+        thread_ns, process_ns = time.thread_time_ns(), time.process_time_ns()
+        t.thread_cpu_ms = math.nan if first else (thread_ns - self._thread_ns) / NS_PER_MS
+        t.process_cpu_ms = math.nan if first else (process_ns - self._process_ns) / NS_PER_MS
+        self._thread_ns, self._process_ns = thread_ns, process_ns
         t.tick = self.ticks
         t.deadline_ns = deadline_ns
         t.wake_ns = wake_ns

@@ -92,6 +92,12 @@ def test_notify_ready_watchdog_stopping(tmp_path, udpm_url):
         daemon.send(signal.SIGCONT)
         assert manager.times("WATCHDOG=1", t_sigstop + EDGE_MARGIN_NS, t_sigcont) == []
         wait_until(lambda: manager.times("WATCHDOG=1", t_sigcont), 5.0, "pings after SIGCONT")
+        # The loop says why its tick came late (lddaemon/daemon/slow_ticks.py): stopped, the
+        # process used no CPU, so neither its own work nor another thread was the cause.
+        slow = [line for line in daemon.log_text().splitlines() if "slow tick" in line]
+        stopped = [line for line in slow if "off the CPU" in line
+                   and float(line.split("started ")[1].split(" ms")[0]) >= 0.8 * SIGSTOP_S * 1e3]
+        assert stopped, slow
 
         # -- SIGTERM: STOPPING=1, last; exit code 0.
         t_term = time.monotonic_ns()
