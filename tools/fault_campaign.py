@@ -97,6 +97,7 @@ FLOOD_RATE_FRACTION = 0.8
 # [s] after the robot first reports UNDERVOLTAGE, for the daemon to show it and end the walk
 UNDERVOLTAGE_REACTION_S = 5.0
 UNDERVOLTAGE_WAIT_S = 20.0  # [s] from the walk's start, for the battery of 8a to run low
+UNDERVOLTAGE_SUSTAIN_S = 0.2  # [s] the robot's flag held this long is the battery low, not a sag
 # [s] after the walk ended, for the daemon to sit the robot down and go limp (the sit-down
 # takes behaviour.sit_s; the rest is margin for the loaded machine)
 UNDERVOLTAGE_LIMP_S = 10.0
@@ -148,6 +149,25 @@ def _first(items: Callable[[], list], start: int, pred: Callable, timeout_s: flo
         if time.monotonic() > deadline:
             return None
         time.sleep(0.01)
+
+
+def first_sustained_state(rig: Rig, pred: Callable, sustain_s: float, timeout_s: float):
+    """(receive time [ns], message) of the first robot state, since the rig started, that
+    begins a run of states all satisfying ``pred`` for at least ``sustain_s`` [s], waiting up
+    to ``timeout_s`` for one; or None."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        run = None
+        for t, st in rig.listener.states:
+            if not pred(st):
+                run = None
+            elif run is None:
+                run = (t, st)
+            elif t - run[0] >= sustain_s * NS:
+                return run
+        if time.monotonic() > deadline:
+            return None
+        time.sleep(0.05)
 
 
 def first_status(rig: Rig, m: Mark, pred: Callable, timeout_s: float, after: int | None = None):
@@ -1015,6 +1035,7 @@ def f_second_daemon(c: Campaign, workdir: Path) -> Result:
     rig = c.get_rig(RigOptions(), "standing")
     m = rig.mark()
     late0 = rig.listener.states[-1][1].late_packets
+    first_session = rig.listener.states[-1][1].session  # the host session the robot obeys
     second = daemon_proc(rig.url, workdir / f"second_daemon{c.n_rigs}.log",
                          f"behaviour.standup_s={rig.options.standup_s}")
     try:
@@ -1038,6 +1059,12 @@ def f_second_daemon(c: Campaign, workdir: Path) -> Result:
     if second_line:
         noticed["second daemon"] = second_line
     res.measured["noticed_by"] = noticed
+    # Refused: the robot stayed with the first daemon's session (robot_state_t.session) and
+    # counted the other's commands as foreign.
+    states = rig.listener.states[m.states:]
+    res.measured["robot_obeyed_second"] = any(st.session != first_session for _, st in states)
+    res.measured["robot_refused_foreign"] = (states[-1][1].foreign_commands - states[0][1].foreign_commands
+                                             if len(states) > 1 else 0)
     res.kind = "second_daemon"
     res.detection = ("; ".join(f"{who}: {line.rsplit(': ', 1)[-1]}" for who, line in noticed.items())
                      or "by neither daemon") + (f"; the robot dropped {late1 - late0} commands as late"
@@ -1133,8 +1160,11 @@ def f_undervoltage(c: Campaign) -> Result:
     rig = c.get_rig(RigOptions(sim_sets=("battery.v_full=7.2", "battery.drain_rate=0.05")), "walking",
                     fresh=True)
     m = rig.mark()
-    hit = first_state(rig, Mark(0, 0, 0, 0, 0, 0, 0), lambda s: s.status & RS.UNDERVOLTAGE,
-                      UNDERVOLTAGE_WAIT_S)
+    # The battery running low, not a blip: the stand-up's current sag can flag UNDERVOLTAGE
+    # for a few ms (session 17: 4 ms while standing up; the case then took that blip for the
+    # crossing and judged the walk's going on a missing reaction).
+    hit = first_sustained_state(rig, lambda s: s.status & RS.UNDERVOLTAGE, UNDERVOLTAGE_SUSTAIN_S,
+                                UNDERVOLTAGE_WAIT_S)
     res.measured["undervoltage_reported"] = hit is not None
     if hit is not None:
         # From the first state with the flag: the daemon's fault, and whether the walk ended.
@@ -1148,7 +1178,7 @@ def f_undervoltage(c: Campaign) -> Result:
         res.measured["walk_ended"] = ended is not None
         if shown is not None:
             res.reaction_ms = round((shown[0] - hit[0]) / 1e6, 1)
-            res.reaction = "ROBOT_UNDERVOLTAGE in LD_STATUS, from the first robot state with the flag"
+            res.reaction = "ROBOT_UNDERVOLTAGE in LD_STATUS, from the first robot state of the held flag"
         if ended is not None:
             res.measured["walk_ended_ms"] = round((ended[0] - hit[0]) / 1e6, 1)
             res.measured["mode_after"] = ended[1].mode_name
@@ -1605,7 +1635,10 @@ def _j_foreign_command(r: Result) -> Judgement:
 
 
 def _j_second_daemon(r: Result) -> Judgement:
-    return _judge_simple(r, bool(r.measured["noticed_by"]), gap_if_undetected=True)
+    # Refused too: a robot that took the second daemon's session was moved by another host
+    # (rows measured before session 17 lack the measurement and are judged on detection).
+    obeyed = ["the robot obeyed the second daemon"] if r.measured.get("robot_obeyed_second") else []
+    return _judge_simple(r, bool(r.measured["noticed_by"]), obeyed, gap_if_undetected=True)
 
 
 def _j_daemon_killed(r: Result) -> Judgement:

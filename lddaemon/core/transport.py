@@ -600,6 +600,22 @@ class Transport:
             handled += 1
         return handled
 
+    def drain_within(self, timeout_s: float) -> int:
+        """:meth:`drain`, but handle messages only until ``timeout_s`` [s] after the call (at
+        least one if one is pending); the rest stay queued for the next call.
+
+        The control loop waits with this (``RateKeeper.wait``): a backlog of broken packets
+        is cheap per packet but not free, and drained in full from a wait with 2 ms left it
+        started the next tick 15-20 ms late (the live fuzz on LD_HEIGHTMAP and LD_OPERATOR,
+        session 17: "slow tick" lines, the loop's own work between ticks).
+        """
+        end_ns = time.monotonic_ns() + round(timeout_s * 1e9)
+        handled = self.drain(timeout_s, max_events=1)
+        while handled and handled < MAX_EVENTS_PER_DRAIN and time.monotonic_ns() < end_ns \
+                and self.lc.handle_timeout(0) > 0:
+            handled += 1
+        return handled
+
     def wait_for(self, inbox: Inbox, timeout_s: float) -> bool:
         """Drain until ``inbox`` has a fresh message or ``timeout_s`` [s] of wall time pass."""
         deadline = time.monotonic() + timeout_s

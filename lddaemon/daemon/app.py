@@ -313,10 +313,12 @@ def run(cfgs: Configs | None = None, *, url: str | None = None, lockstep: bool =
     rate.gc_freeze_after_startup()
     loop_t = 0.0
     slow = slow_ticks.SlowTicks(d.period_s * 1e3)
+    # Real time: drain no longer than the wait has left, a backlog waits for the next slack.
+    wait_fn = tp.drain if lockstep else tp.drain_within
     try:
         while not (stop.is_set() or signals.stop.is_set()):
             previous_compute_ms = pacer.last_compute_ms
-            timing = pacer.wait(tp.drain)
+            timing = pacer.wait(wait_fn)
             now_ns = time.monotonic_ns()
             if not lockstep:
                 slow.observe(timing, previous_compute_ms, now_ns)

@@ -398,6 +398,9 @@ def valid_message(channel: str, seq: int = 10**9):
         m.height = [[0.0, 0.0], [0.0, 0.0]]
     elif channel == transport.CH_COMMAND:
         m = protocol.new_command()
+    elif channel == transport.CH_SIM_PUSH:
+        m = ldlcm.sim_push_t()
+        m.impulse_W, m.duration = [0.5, 0.0, 0.0], 0.1
     else:
         m = ldlcm.operator_command_t()
         m.command = ldlcm.operator_command_t.GET_PARAM

@@ -11,7 +11,8 @@ Pure layout: this module only builds ``rerun.blueprint`` objects (no I/O).
   daemon's mode / planner phase / faults as state lanes, distance walked, forward speed
   and the foothold error at touch-down, on truth and as the daemon estimates it.
 * ``legs``: one sub-tab per leg: joint angle q against its set point q_d,
-  motor torque tau against the feedforward ff, per joint; the three axes of
+  motor torque tau against the feedforward ff, per joint, with red marks where the
+  robot flags the joint at a motion limit or its torque saturated; the three axes of
   the foot force sensor, measured against the force the daemon asked for.
 * ``timing``: the daemon's compute time, wake-up lateness, tick period,
   robot state age, deadline misses / skipped ticks / watchdog freezes,
@@ -64,6 +65,9 @@ LCM_REJECTED = "lcm/rejected"  # messages the recorder's transport dropped (cumu
 EYE_START = (-0.55, 0.65, 0.45)
 
 JOINT_SIGNALS = ("q", "q_d", "tau", "ff")
+# The robot's per-joint flags (robot_state_t.joint_flags) as markers on the joint's plots,
+# only at the samples that have them: flag name -> (the signal marked, the plot's label).
+JOINT_FLAG_MARKS = {"saturated": ("tau", "torque saturated"), "at_limit": ("q", "at a motion limit")}
 FOOT_SIGNALS = ("force", "force_d")  # measured, desired (robot_command_t.f_d)
 
 
@@ -73,7 +77,8 @@ def daemon_path(field: str) -> str:
 
 
 def joint_path(leg: int, joint: int, signal: str) -> str:
-    """Path of a joint scalar (one of :data:`JOINT_SIGNALS`), e.g. ``joints/FL/HIP_RX/q``."""
+    """Path of a joint scalar (one of :data:`JOINT_SIGNALS` or :data:`JOINT_FLAG_MARKS`), e.g.
+    ``joints/FL/HIP_RX/q``."""
     return f"joints/{LEGS[leg]}/{JOINTS[joint]}/{signal}"
 
 
@@ -128,10 +133,11 @@ def overview() -> rrb.Container:
 def _leg(leg: int) -> rrb.Container:
     name = LEGS[leg]
     joints = range(JOINTS_PER_LEG)
-    angles = [_plot(f"{name} {JOINTS[j]}: q, q_d [rad]", joint_path(leg, j, "q"), joint_path(leg, j, "q_d"))
+    angles = [_plot(f"{name} {JOINTS[j]}: q, q_d [rad]; marks: at a motion limit", joint_path(leg, j, "q"),
+                    joint_path(leg, j, "q_d"), joint_path(leg, j, "at_limit"))
               for j in joints]
-    torques = [_plot(f"{name} {JOINTS[j]}: tau, ff [N m]", joint_path(leg, j, "tau"),
-                     joint_path(leg, j, "ff"))
+    torques = [_plot(f"{name} {JOINTS[j]}: tau, ff [N m]; marks: torque saturated", joint_path(leg, j, "tau"),
+                     joint_path(leg, j, "ff"), joint_path(leg, j, "saturated"))
                for j in joints]
     forces = [_plot(f"{name} foot force {AXES[a]} in L: measured, desired [N]", foot_path(leg, "force", a),
                     foot_path(leg, "force_d", a))

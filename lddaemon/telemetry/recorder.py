@@ -64,6 +64,10 @@ STANCE = (44, 160, 44)  # green: feet on the ground / in the planned support
 SWING = REFERENCE
 TRUTH = (140, 140, 140)  # grey: simulator truth
 UNPERCEIVED_COLOR = (214, 39, 40)  # red: terrain the daemon was not shown
+FLAG_COLOR = UNPERCEIVED_COLOR  # the same red: a joint the robot flags (saturated, at a motion limit)
+# robot_state_t.joint_flags bit of each of dashboards.JOINT_FLAG_MARKS
+FLAG_BITS = {"saturated": ldlcm.robot_state_t.TORQUE_SATURATED,
+             "at_limit": ldlcm.robot_state_t.AT_MOTION_LIMIT}
 # The two drawn robots [RGBA 0..1]: measured opaque blue, truth a translucent grey over it.
 ROBOT_RGBA = {dash.ROBOT: (*(c / 255 for c in MEASURED), 1.0),
               dash.TRUTH_ROBOT: (*(c / 255 for c in TRUTH), 0.5)}
@@ -252,7 +256,7 @@ class TelemetryRecorder:
         self._t = math.nan  # robot time of the newest state [s]
         self._last_flush_t = math.nan
         nj, nl = robot.NUM_JOINTS, robot.NUM_LEGS
-        self.state = _Columns({"q": nj, "q_d": nj, "tau": nj, "ff": nj, "force": 3 * nl})
+        self.state = _Columns({"q": nj, "q_d": nj, "tau": nj, "ff": nj, "force": 3 * nl, "flags": nj})
         self.command = _Columns({"f_d": 3 * nl})
         self.status = _Columns({"v": len(DAEMON_SCALARS), "touchdown": 3, "trunk": 3, "swing": 1})
         # The daemon's trunk estimate (LD_STATUS), at the robot time of the state it was made from.
@@ -318,6 +322,10 @@ class TelemetryRecorder:
                 series += [(dash.foot_path(leg, "force", a), "measured", MEASURED),
                            (dash.foot_path(leg, "force_d", a), "desired", REFERENCE)]
         static += [(path, rr.SeriesLines(names=name, colors=[color])) for path, name, color in series]
+        static += [(dash.joint_path(leg, j, flag), rr.SeriesPoints(names=label, colors=[FLAG_COLOR],
+                                                                   markers="cross", marker_sizes=3.0))
+                   for leg in range(robot.NUM_LEGS) for j in range(robot.JOINTS_PER_LEG)
+                   for flag, (_, label) in dash.JOINT_FLAG_MARKS.items()]
         for path, archetype in static:
             self.rec.log(path, archetype, static=True)
 
@@ -328,7 +336,8 @@ class TelemetryRecorder:
         if math.isnan(self._last_flush_t):  # the first state opens the first rate window
             self._last_flush_t = self._t
             self._received_at_flush = self.received
-        self.state.append(self._t, q=m.q, q_d=m.q_d, tau=m.tau, ff=m.ff_d, force=np.ravel(m.foot_force))
+        self.state.append(self._t, q=m.q, q_d=m.q_d, tau=m.tau, ff=m.ff_d, force=np.ravel(m.foot_force),
+                          flags=m.joint_flags)
 
     def _on_command(self, m: ldlcm.robot_command_t) -> None:
         if m.state_utime >= 0:
@@ -469,6 +478,11 @@ class TelemetryRecorder:
                 i = robot.joint_index(leg, j)
                 for name in dash.JOINT_SIGNALS:
                     self._send_scalars(dash.joint_path(leg, j, name), times, s[name][:, i])
+                for flag, (signal, _) in dash.JOINT_FLAG_MARKS.items():
+                    marked = (s["flags"][:, i].astype(int) & FLAG_BITS[flag]) != 0
+                    if marked.any():  # the signal's value at the flagged samples only
+                        self._send_scalars(dash.joint_path(leg, j, flag), _times(t[marked]),
+                                           s[signal][marked, i])
             for a in range(3):
                 self._send_scalars(dash.foot_path(leg, "force", a), times, s["force"][:, 3 * leg + a])
 

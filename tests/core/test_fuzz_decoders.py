@@ -1,9 +1,10 @@
 """Property-based fuzzing (hypothesis) of what the daemon and the robot decode and validate.
 
 Every channel either process reads (LD_STATE, LD_MOCAP, LD_HEIGHTMAP, LD_OPERATOR into the
-daemon; LD_COMMAND into the robot): random bytes, a right fingerprint before random
-bytes, truncations, bit flips, byte overwrites and trailing bytes of real messages,
-NaN / inf in any float, absurd array sizes and unknown enum codes. Properties:
+daemon; LD_COMMAND into the robot; SIM_PUSH, an operator's push, into the simulator): random
+bytes, a right fingerprint before random bytes, truncations, bit flips, byte overwrites and
+trailing bytes of real messages, NaN / inf in any float, absurd array sizes and unknown enum
+codes. Properties:
 
 * the transport never raises and accounts for every packet exactly once: accepted, or
   counted under one of ``transport.REASONS``;
@@ -12,7 +13,9 @@ NaN / inf in any float, absurd array sizes and unknown enum codes. Properties:
   command_from_msg and command_refusal) does not raise;
 * a bit-flipped copy of a message already received is never accepted (every flip
   lands in the fingerprint, a count, a float the validators bound, or leaves a
-  sequence field equal: ``transport.SEQUENCE_FIELDS``);
+  sequence field equal: ``transport.SEQUENCE_FIELDS``); not on SIM_PUSH, which has no
+  stream rules (a push sent twice pushes twice: a simulator's test tool, not the robot's
+  protocol) and whose accepted pushes are only bounded;
 * decoding is cheap whatever the size fields claim (no allocation from a forged count).
 
 The live form (both processes, the robot standing and walking, the same kinds of packet:
@@ -31,19 +34,27 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
+from lddaemon.core import config as configlib
 from lddaemon.core import protocol, transport
 from lddaemon.core.robot import NUM_JOINTS, Q_MAX, Q_MIN
 from lddaemon.harness import fuzz
 from lddaemon.harness.rig import valid_message
-from sim_robot.protocol import command_from_msg
+from sim_robot.protocol import MAX_PUSH_IMPULSE_N_S, MAX_PUSH_S, command_from_msg, push_refusal
+from sim_robot.sim_config import SimConfig
 
+SERVO_RATE_HZ = configlib.load(SimConfig, "sim").servo_rate_hz  # the simulator's, for its push check
 CHANNELS = {  # channel -> type, validator: exactly what each receiver subscribes with
     transport.CH_STATE: (ldlcm.robot_state_t, protocol.validate_robot_state),
     transport.CH_MOCAP: (ldlcm.mocap_t, protocol.validate_mocap),
     transport.CH_HEIGHTMAP: (ldlcm.heightmap_t, protocol.validate_heightmap),
     transport.CH_OPERATOR: (ldlcm.operator_command_t, protocol.validate_operator_command),
     transport.CH_COMMAND: (ldlcm.robot_command_t, protocol.validate_robot_command),
+    transport.CH_SIM_PUSH: (ldlcm.sim_push_t, lambda m: push_refusal(m, SERVO_RATE_HZ)),
 }
+# The channels with stream rules (a repeat or an older copy is dropped): all but SIM_PUSH.
+STREAMS = [ch for ch in CHANNELS if ch != transport.CH_SIM_PUSH]
+# A real message of another type ("wrong_type"), for the channels the live fuzz does not cover
+OTHER_CHANNEL = {**fuzz.OTHER_CHANNEL, transport.CH_SIM_PUSH: transport.CH_OPERATOR}
 EXAMPLES = 300  # per property: ~1-3 s each here
 # [s] one decode of any packet (the fastest of 3: the loaded machine's scheduling stalls are
 # not the decoder's): a forged size must not make it allocate or loop (~0.1 ms normally)
@@ -77,7 +88,7 @@ def packets(draw, channel: str):
     live fuzz's own kinds), the randomness of the kind from a drawn seed."""
     real = _real(channel, draw(st.integers(1, 10**6))).encode()
     old = _real(channel, draw(st.integers(1, 10**6))).encode()
-    other = _real(fuzz.OTHER_CHANNEL[channel]).encode()
+    other = _real(OTHER_CHANNEL[channel]).encode()
     kind = draw(st.sampled_from(fuzz.KINDS))
     return fuzz.mutate(kind, real, old, other, random.Random(draw(st.integers(0, 2**32 - 1))))
 
@@ -97,6 +108,9 @@ def _use(channel: str, msg) -> None:
         protocol.height_grid_from_message(msg)
     elif channel == transport.CH_OPERATOR:
         assert msg.command in protocol.OPERATOR_COMMANDS
+    elif channel == transport.CH_SIM_PUSH:  # what the simulator applies: bounded
+        assert 0.0 < msg.duration <= MAX_PUSH_S
+        assert max(abs(j) for j in msg.impulse_W) <= MAX_PUSH_IMPULSE_N_S
     elif channel == transport.CH_COMMAND:
         cmd = command_from_msg(msg)  # the robot's own intake
         assert len(cmd.q_d) == NUM_JOINTS
@@ -134,7 +148,7 @@ def test_any_packet_is_accepted_safely_or_counted_once(channel, receiver):
     assert set(tp.rejected) <= set(transport.REASONS)
 
 
-@pytest.mark.parametrize("channel", list(CHANNELS))
+@pytest.mark.parametrize("channel", STREAMS)
 def test_a_bit_flipped_copy_of_a_received_message_is_never_accepted(channel, receiver):
     msg_type, validator = CHANNELS[channel]
     tp = receiver

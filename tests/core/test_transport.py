@@ -163,6 +163,24 @@ def test_drain_is_bounded(tr):
     assert tr.drain() == 6
 
 
+def test_drain_within_stops_at_its_time_and_leaves_the_rest_queued(tr):
+    # 200 messages whose handling costs 0.2 ms of CPU each (a backlog of broken packets is
+    # cheap, not free): a wait with 10 ms left handles at most about 50 of them, the next
+    # drain the rest. Bounds, not timings: under load it handles fewer, never all.
+    def costly(_msg) -> None:
+        t0 = time.thread_time_ns()
+        while time.thread_time_ns() - t0 < 200_000:
+            pass
+
+    tr.subscribe(CH_STATE, ldlcm.robot_state_t, on_message=costly)
+    for seq in range(200):
+        tr.publish(CH_STATE, _state(seq))
+    first = tr.drain_within(0.01)
+    assert 1 <= first < 200
+    assert tr.drain() == 200 - first
+    assert tr.drain_within(0.0) == 0  # nothing pending: no wait, nothing handled
+
+
 def test_drain_waits_up_to_the_timeout(tr):
     inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t)
     t0 = time.monotonic()

@@ -51,7 +51,8 @@ def test_each_leg_tab_shows_only_its_own_leg_and_all_of_it():
     assert [tab.name for tab in legs.contents] == list(LEGS)
     for leg, tab in enumerate(legs.contents):
         paths = {p for v in views(tab) for p in view_paths(v)}
-        expected = {dash.joint_path(leg, j, s) for j in range(3) for s in dash.JOINT_SIGNALS}
+        expected = {dash.joint_path(leg, j, s) for j in range(3) for s in (*dash.JOINT_SIGNALS,
+                                                                           *dash.JOINT_FLAG_MARKS)}
         expected |= {dash.foot_path(leg, s, a) for a in range(3) for s in dash.FOOT_SIGNALS}
         assert paths == expected, LEGS[leg]
 

@@ -393,6 +393,42 @@ def test_the_recorder_draws_what_the_map_does_not_show(tmp_path):
                                                      (0.6, 0.0, 0.015), (0.6, 0.02, 0.015)], atol=1e-6)
 
 
+def test_flagged_joints_are_marked_at_their_samples_only(tmp_path):
+    """FR KNEE_RY torque-saturated in states 3-5 of 10, HL HIP_RX at a motion limit in state 7:
+    marks at those samples, on the torque and the angle (exact: the values are copied)."""
+    from lddaemon.core import protocol
+
+    knee, hip = robot.joint_index(robot.FR, robot.KNEE_RY), robot.joint_index(robot.HL, robot.HIP_RX)
+    rrd = tmp_path / "flags.rrd"
+    with transport.Transport("memq://") as tp:
+        recorder = TelemetryRecorder(tp, rrd)
+        for k in range(10):
+            m = protocol.new_state()
+            m.seq, m.utime = k + 1, 1_000_000 + 10_000 * k
+            m.tau = [0.1 * k + 0.01 * i for i in range(robot.NUM_JOINTS)]
+            m.q = [0.2 + 0.001 * k] * robot.NUM_JOINTS
+            flags = [0] * robot.NUM_JOINTS
+            if 3 <= k <= 5:
+                flags[knee] = ldlcm.robot_state_t.TORQUE_SATURATED
+            if k == 7:
+                flags[hip] = ldlcm.robot_state_t.AT_MOTION_LIMIT | ldlcm.robot_state_t.USER_LIMIT
+            m.joint_flags = flags
+            tp.publish(transport.CH_STATE, m)
+            recorder.poll(0.0)
+        recorder.close()
+    rec = Recording(rrd)
+    t, v = rec.rows(dash.joint_path(robot.FR, robot.KNEE_RY, "saturated"), "Scalars:scalars")
+    assert np.allclose(t, [1.03, 1.04, 1.05])
+    assert np.allclose(np.ravel(v), [0.1 * k + 0.01 * knee for k in (3, 4, 5)])
+    t, v = rec.rows(dash.joint_path(robot.HL, robot.HIP_RX, "at_limit"), "Scalars:scalars")
+    assert np.allclose(t, [1.07]) and np.allclose(np.ravel(v), [0.207])
+    marked = {p for p in rec.temporal_paths if p.endswith(("/saturated", "/at_limit"))}
+    assert marked == {"/" + dash.joint_path(robot.FR, robot.KNEE_RY, "saturated"),
+                      "/" + dash.joint_path(robot.HL, robot.HIP_RX, "at_limit")}
+    # every joint's marks are declared (named, red), flagged or not
+    assert "/" + dash.joint_path(robot.FL, robot.HIP_RX, "saturated") in rec.static
+
+
 def test_every_daemon_mode_has_a_lane_colour():
     assert set(MODE_COLORS) == {mode.name for mode in Mode}
 

@@ -86,6 +86,18 @@ def test_the_undervoltage_verdict_follows_the_measurements(measured, fell, verdi
     assert fc.judge(r).verdict == verdict
 
 
+@pytest.mark.parametrize("measured, verdict", [
+    ({"noticed_by": {"first daemon": "FOREIGN_COMMAND"}, "robot_obeyed_second": False}, "ok"),
+    ({"noticed_by": {"first daemon": "FOREIGN_COMMAND"}, "robot_obeyed_second": True}, "BUG"),
+    ({"noticed_by": {}, "robot_obeyed_second": False}, "GAP"),
+    ({"noticed_by": {"second daemon": "FOREIGN_COMMAND"}}, "ok"),  # a row from before the measure
+])
+def test_the_second_daemon_verdict_needs_the_robot_to_refuse_it(measured, verdict):
+    r = fc.Result("6b", "second daemon", "standing", "udpm", "-", fell=False, daemon_survived=True,
+                  recovered=True, kind="second_daemon", measured=measured)
+    assert fc.judge(r).verdict == verdict
+
+
 def _link(loss: float, **measured) -> fc.Result:
     heavy = loss >= fc.MUST_NOTICE_LOSS
     base = {"loss": loss, "link_flagged": heavy, "still_walking": not heavy, "walking_again": True,
