@@ -276,10 +276,20 @@ def test_foreign_and_far_ahead_commands_are_refused_by_the_robot(rig):
     # A freeze the injection caused starts at least a watchdog timeout after it began: one
     # sooner is the loaded machine's (the daemon starved before the mark; in make test a
     # freeze began 2 ms after it, the daemon's commands then in order).
+    # Nor is one right after the robot itself stopped for longer than a watchdog timeout (its
+    # states stopped coming): a stalled simulator catches up on resuming faster than commands
+    # follow, and its watchdog freezes it (docs/faults.md, rows 1a-1b; CI at f3f6d2c: the
+    # daemon saw STALE_STATE for 147 ms, then the freeze, the refused commands never applied).
     watchdog_ns = configlib.load(SimConfig, "sim").watchdog_timeout * 1e9
+    state_times = [t for t, _ in ls.states]
+
+    def robot_stalled_before(t_ns: int) -> bool:
+        recent = [t for t in state_times if t_ns - 10 * watchdog_ns <= t <= t_ns]
+        return len(recent) < 2 or any(b - a > watchdog_ns for a, b in zip(recent, recent[1:], strict=False))
+
     truths = ls.truths[max(0, m.truths - 1):]
     frozen = [t for (_, a), (t, b) in zip(truths, truths[1:], strict=False)
-              if b.frozen and not a.frozen and t - m.t_ns >= watchdog_ns]
+              if b.frozen and not a.frozen and t - m.t_ns >= watchdog_ns and not robot_stalled_before(t)]
     sent = [(round((t - m.t_ns) / 1e6), c.seq) for t, c in ls.commands[m.commands:]][:40]
     assert not frozen, (f"the robot froze {len(frozen)} times from {(frozen[0] - m.t_ns) / 1e6:.0f} "
                         "ms after the injection began (a refused command applied, or the daemon "
