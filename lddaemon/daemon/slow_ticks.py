@@ -27,23 +27,24 @@ def slow_tick_report(t: rate.TickTiming, period_ms: float, previous_compute_ms: 
     """One line on where the time before tick ``t`` went, or None if it started within
     SLOW_TICK_PERIODS periods (``period_ms`` [ms], nominal) of the one before.
 
-    ``previous_compute_ms``: the work time of the tick before. The reading, from the CPU
-    clocks of :class:`TickTiming`: that tick's own work if it overran the period; else
-    other threads of the daemon if they used more than half the time the loop thread did
-    not run (they held the GIL); else the OS if the loop thread was off the CPU for more
-    than half the interval (other processes ran); else the loop's own work between ticks
-    (draining messages, a collection in the slack).
+    ``previous_compute_ms``: the work time of the tick before (wall clock). The reading, from
+    the CPU clocks of :class:`TickTiming`: if the loop thread ran for less than half the
+    interval, other threads of the daemon when they used more than half the rest (they held
+    the GIL), else the OS (other processes ran, or it stopped this one); the wall clock alone
+    cannot tell, as a process stopped in the middle of a tick's work shows a long work time
+    (CI, a SIGSTOP: 600 ms of "work" with 8 ms of CPU). If the loop did run: the tick before's
+    own work when it overran the period, else the loop's work between ticks (draining
+    messages, a collection in the slack).
     """
     if not t.period_ms > SLOW_TICK_PERIODS * period_ms:
         return None
     idle = t.period_ms - t.thread_cpu_ms
     others = t.process_cpu_ms - t.thread_cpu_ms
-    if previous_compute_ms > period_ms:
+    if idle > 0.5 * t.period_ms:
+        cause = ("other threads of the daemon held the GIL" if others > 0.5 * idle else
+                 "the loop thread was off the CPU (the OS ran other processes, or stopped this one)")
+    elif previous_compute_ms > period_ms:
         cause = "the previous tick's own work"
-    elif others > 0.5 * idle:
-        cause = "other threads of the daemon held the GIL"
-    elif idle > 0.5 * t.period_ms:
-        cause = "the loop thread was off the CPU (the OS ran other processes, or stopped this one)"
     else:
         cause = "the loop's own work between ticks (draining messages, collecting garbage)"
     return (f"slow tick {t.tick}: started {t.period_ms:.1f} ms after the one before (period "

@@ -34,10 +34,12 @@ def test_a_tick_on_time_is_not_reported():
     ((71.0, 3.0, 3.5), 1.5, "the loop thread was off the CPU"),
     # The loop itself was busy between ticks (draining a flood).
     ((71.0, 60.0, 61.0), 1.5, "the loop's own work between ticks"),
+    # Stopped in the middle of a tick's work: a long work time on the wall clock, no CPU.
+    ((612.0, 7.9, 8.7), 600.0, "the loop thread was off the CPU"),
 ])
 def test_the_cause_follows_the_cpu_clocks(timing, previous_compute_ms, cause):
     line = slow_tick_report(_timing(*timing), PERIOD_MS, previous_compute_ms)
-    assert line is not None and cause in line and "71.0 ms" in line, line
+    assert line is not None and cause in line and f"started {timing[0]:.1f} ms" in line, line
 
 
 def test_one_line_a_second_and_every_slow_tick_counted(caplog):
