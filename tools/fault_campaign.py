@@ -156,18 +156,26 @@ def first_sustained_state(rig: Rig, pred: Callable, sustain_s: float, timeout_s:
     begins a run of states all satisfying ``pred`` for at least ``sustain_s`` [s], waiting up
     to ``timeout_s`` for one; or None."""
     deadline = time.monotonic() + timeout_s
+    run, i = None, 0  # the run in progress, and the next state to look at
     while True:
-        run = None
-        for t, st in rig.listener.states:
+        states = rig.listener.states
+        for t, st in states[i:]:
             if not pred(st):
                 run = None
             elif run is None:
                 run = (t, st)
             elif t - run[0] >= sustain_s * NS:
                 return run
+        i = len(states)
         if time.monotonic() > deadline:
             return None
         time.sleep(0.05)
+
+
+def foreign_refused_since(rig: Rig, m: Mark) -> int:
+    """Commands the robot refused as another session's since the mark (robot_state_t.foreign_commands)."""
+    states = rig.listener.states[m.states:]
+    return states[-1][1].foreign_commands - states[0][1].foreign_commands if len(states) > 1 else 0
 
 
 def first_status(rig: Rig, m: Mark, pred: Callable, timeout_s: float, after: int | None = None):
@@ -1013,9 +1021,8 @@ def f_foreign_limp(c: Campaign) -> Result:
                if "dropping message" in ln]
     if dropped:
         res.measured["daemon_dropped"] = dropped
-    states = rig.listener.states[m.states:]
-    if len(states) > 1:
-        res.measured["robot_refused_foreign"] = states[-1][1].foreign_commands - states[0][1].foreign_commands
+    if len(rig.listener.states) - m.states > 1:
+        res.measured["robot_refused_foreign"] = foreign_refused_since(rig, m)
     res.kind = "foreign_command"  # detected: FOREIGN_COMMAND (refusals counted, or a session not ours)
     res.detection = (f"flags seen: {','.join(flags) or '-'}"
                      + (" (the robot froze meanwhile)" if frozen else ""))
@@ -1061,10 +1068,9 @@ def f_second_daemon(c: Campaign, workdir: Path) -> Result:
     res.measured["noticed_by"] = noticed
     # Refused: the robot stayed with the first daemon's session (robot_state_t.session) and
     # counted the other's commands as foreign.
-    states = rig.listener.states[m.states:]
-    res.measured["robot_obeyed_second"] = any(st.session != first_session for _, st in states)
-    res.measured["robot_refused_foreign"] = (states[-1][1].foreign_commands - states[0][1].foreign_commands
-                                             if len(states) > 1 else 0)
+    res.measured["robot_obeyed_second"] = any(st.session != first_session
+                                              for _, st in rig.listener.states[m.states:])
+    res.measured["robot_refused_foreign"] = foreign_refused_since(rig, m)
     res.kind = "second_daemon"
     res.detection = ("; ".join(f"{who}: {line.rsplit(': ', 1)[-1]}" for who, line in noticed.items())
                      or "by neither daemon") + (f"; the robot dropped {late1 - late0} commands as late"

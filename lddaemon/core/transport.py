@@ -585,36 +585,34 @@ class Transport:
         """Messages dropped so far, all reasons."""
         return sum(self.rejected.values())
 
-    def drain(self, timeout_s: float = 0.0, max_events: int = MAX_EVENTS_PER_DRAIN) -> int:
+    def drain(self, timeout_s: float = 0.0, max_events: int = MAX_EVENTS_PER_DRAIN,
+              until_ns: int | None = None) -> int:
         """Handle every pending message; wait up to ``timeout_s`` [s] for the first.
 
         Returns the number of LCM events handled (accepted or dropped). Stops
-        after ``max_events`` so a flood cannot hold the caller.
+        after ``max_events`` so a flood cannot hold the caller, and, with
+        ``until_ns`` [ns, monotonic], once that time has passed (after at least
+        one event): the rest stay queued for the next call.
         """
         handled = 0
         if timeout_s > 0.0:
             ready, _, _ = select.select([self.lc.fileno()], [], [], timeout_s)
             if not ready:
                 return 0
-        while handled < max_events and self.lc.handle_timeout(0) > 0:
+        while (handled < max_events and (until_ns is None or handled == 0 or time.monotonic_ns() < until_ns)
+               and self.lc.handle_timeout(0) > 0):
             handled += 1
         return handled
 
     def drain_within(self, timeout_s: float) -> int:
-        """:meth:`drain`, but handle messages only until ``timeout_s`` [s] after the call (at
-        least one if one is pending); the rest stay queued for the next call.
+        """:meth:`drain` that handles messages only until ``timeout_s`` [s] after the call.
 
         The control loop waits with this (``RateKeeper.wait``): a backlog of broken packets
         is cheap per packet but not free, and drained in full from a wait with 2 ms left it
         started the next tick 15-20 ms late (the live fuzz on LD_HEIGHTMAP and LD_OPERATOR,
         session 17: "slow tick" lines, the loop's own work between ticks).
         """
-        end_ns = time.monotonic_ns() + round(timeout_s * 1e9)
-        handled = self.drain(timeout_s, max_events=1)
-        while handled and handled < MAX_EVENTS_PER_DRAIN and time.monotonic_ns() < end_ns \
-                and self.lc.handle_timeout(0) > 0:
-            handled += 1
-        return handled
+        return self.drain(timeout_s, until_ns=time.monotonic_ns() + round(timeout_s * 1e9))
 
     def wait_for(self, inbox: Inbox, timeout_s: float) -> bool:
         """Drain until ``inbox`` has a fresh message or ``timeout_s`` [s] of wall time pass."""
