@@ -138,3 +138,20 @@ def test_an_unplannable_foothold_stops_the_walk_before_it():
     assert s["falls"] == 0 and s["walk_ended"] and s["final_mode"] == "BALANCING"
     assert not s["reached"] and s["walk_reason"].startswith("blocked: ")
     assert s["final_trunk_x_m"] < 0.35  # on the near platform
+
+
+@pytest.mark.slow
+def test_a_foot_landed_early_keeps_its_height_in_the_plan_made_while_it_swung(monkeypatch):
+    """The course's unperceived blocks with the real-time replanning lead (80 ms ahead of a
+    lift-off, often while the previous swing is still in the air): a foot that then lands
+    early on a block stands in the new plan where it landed (``WalkPlan.join_heights``).
+    Before, the new plan took it back to the floor's height (3.7 cm down here) and the trunk
+    tipped over it: seeds 2, 10, 14 of 0-19 fell, lockstep, as the real-time demo did."""
+    from lddaemon.daemon import walking
+    from sim_robot.scenarios import load_scenario
+
+    monkeypatch.setattr(walking, "REPLAN_LEAD_S", walking.REPLAN_LEAD_REALTIME_S)
+    s = run_lockstep_walk("LG-F/ID", "course", url="memq://", seed=2,
+                          goal=tuple(load_scenario("course").goal_pose))
+    print(json.dumps(s))
+    assert s["falls"] == 0 and s["reached"]

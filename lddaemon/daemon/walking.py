@@ -311,7 +311,7 @@ class Walker:
             if new is not None:
                 if t_lift <= self.t:  # its lift-off was in an earlier period: it joins late
                     self.late_joins.append(t_next - t_lift)
-                new.settle_to(plan.feet_at(t_lift))  # stance heights settled while it was made
+                new.join_heights(plan.feet_at(t_lift))  # heights moved while it was made
                 self._take(new)
                 self.t = min(t_next - t_lift, new.duration)
                 return

@@ -332,11 +332,15 @@ class WalkPlan:
                 changed = True
         return changed
 
-    def settle_to(self, feet: np.ndarray) -> None:
-        """Lower the stance this plan starts from to ``feet`` (4, 3) [m] where they stand
-        lower: the plan it replaces settled them (:meth:`settle`) while this one was made."""
+    def join_heights(self, feet: np.ndarray) -> None:
+        """Start this plan's stance from the heights of ``feet`` (4, 3) [m], the feet of the
+        plan it replaces at the join: that plan moved them while this one was made, up where
+        a swing foot touched down early on unperceived ground (:meth:`touch_down_early`),
+        down where a stance foot slid off an edge (:meth:`settle`). Dropped, a foot that had
+        landed 3.7 cm up on the course's first block was pushed back down toward the floor
+        and the trunk tipped over it (lockstep, the real-time replanning lead: docs/planning.md)."""
         for leg in range(robot.NUM_LEGS):
-            if feet[leg, 2] < self.steps.stances[0][leg, 2]:
+            if feet[leg, 2] != self.steps.stances[0][leg, 2]:
                 self._move_stance(leg, 0, z=float(feet[leg, 2]))
 
     def hold_foothold(self, step: int, xy) -> None:

@@ -267,13 +267,17 @@ def test_a_stance_foot_that_sank_is_followed_down_step_by_step_to_the_ground(cfg
     assert walk.sample(t).p_WF[leg][2] == pytest.approx(z_floor + 0.01)
 
 
-def test_a_new_plan_starts_from_the_heights_its_predecessor_settled_to(cfg):
+def test_a_new_plan_starts_from_the_heights_its_predecessor_moved_the_feet_to(cfg):
     walk = course(cfg, 0.5)
     feet = walk.steps.stances[0].copy()
-    lower = feet.copy()
-    lower[1, 2] -= 0.02  # FR settled 2 cm lower, HL 1 cm higher (not this plan's business)
-    lower[2, 2] += 0.01
-    walk.settle_to(lower)
+    moved = feet.copy()
+    moved[1, 2] -= 0.02  # FR settled 2 cm lower (slid off an edge)
+    moved[2, 2] += 0.0365  # HL touched down early on a block 3.65 cm up
+    walk.join_heights(moved)
     assert walk.steps.stances[0][1, 2] == pytest.approx(feet[1, 2] - 0.02)
-    assert walk.steps.stances[0][2, 2] == pytest.approx(feet[2, 2])
+    assert walk.steps.stances[0][2, 2] == pytest.approx(feet[2, 2] + 0.0365)
     assert np.array_equal(walk.steps.stances[0][[0, 3]], feet[[0, 3]])
+    # HL stands there until its next lift-off, and its next swing starts from there.
+    k = int(np.flatnonzero(walk.steps.legs == 2)[0])
+    assert np.all(walk.steps.stances[:k + 1, 2, 2] == pytest.approx(feet[2, 2] + 0.0365))
+    assert walk.swing(k).p0[2] == pytest.approx(feet[2, 2] + 0.0365)
