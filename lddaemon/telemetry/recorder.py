@@ -473,13 +473,14 @@ class TelemetryRecorder:
             return
         times = _times(t)
         self.robots[dash.ROBOT].send_joints(times, s["q"])
+        flags = s["flags"].astype(np.int64)  # robot_state_t.joint_flags bits, once per flush
         for leg in range(robot.NUM_LEGS):
             for j in range(robot.JOINTS_PER_LEG):
                 i = robot.joint_index(leg, j)
                 for name in dash.JOINT_SIGNALS:
                     self._send_scalars(dash.joint_path(leg, j, name), times, s[name][:, i])
                 for flag, (signal, _) in dash.JOINT_FLAG_MARKS.items():
-                    marked = (s["flags"][:, i].astype(int) & FLAG_BITS[flag]) != 0
+                    marked = (flags[:, i] & FLAG_BITS[flag]) != 0
                     if marked.any():  # the signal's value at the flagged samples only
                         self._send_scalars(dash.joint_path(leg, j, flag), _times(t[marked]),
                                            s[signal][marked, i])
