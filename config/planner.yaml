@@ -12,6 +12,7 @@ turn_toward_goal_m: 0.15  # [m] farther from a goal the robot faces it and walks
 horizon_pairs: 3     # pairs planned at each lift-off; the last closes into a square stance
 drift_step_m: 0.01   # [m] most by which the drift correction moves per replanning (one per step)
 drift_turn_deg: 1.0  # [deg] most by which it turns per replanning
+stance_measured_max_m: 0.01  # [m] a stance foot measured within this of its reference stands there; farther off it keeps its foothold
 swing_aim_max_m: 0.005  # [m] most a swing foot's target moves to aim it from the estimated trunk (8: 6 mm error, 15: a fall in 1 of 4)
 trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees bent; 0.14-0.15 left too little reach into rock valleys and tracked worse)
 trunk_tilt_gain: 1.0  # the trunk's pitch and roll follow the plane of the stance feet (0: level)

@@ -5,19 +5,18 @@ moves a target pose along), the :class:`~lddaemon.planning.references.WalkPlan`
 in force and its clock. Each tick of WALKING or STOPPING it advances the
 plan clock and returns the reference; at every lift-off it plans the next
 ``horizon_pairs`` pairs anew from the stance as measured (kinematics +
-VICON), the previous reference moved onto it by the drift so that the joint
-references stay continuous (``lddaemon.planning.references``, "Joining
-plans"); the plan then lives in the real world and the goal is the robot's. Each plan ends at rest
+VICON): each foot that landed since stands in the plan where it is measured
+(blended in, :meth:`Walker._rebase`), the rest of the difference is the drift
+that moves the targets; the joint references stay continuous
+(``lddaemon.planning.references``, "Joining plans"). Each plan ends at rest
 in a square stance, so a plan that cannot be replaced (a replanning that
 fails, a blocked foothold) still brings the robot to a stop on four legs.
 
-A new goal, velocity or speed takes effect at the next lift-off. A walk is
-over when its plan is: the goal is then reached if the estimated trunk pose
-is within ``goal_tolerance_m`` and ``goal_tolerance_deg`` of it.
+A new goal, velocity or speed takes effect at the next lift-off. A walk is over when
+its plan is: the goal is reached if the estimated trunk pose is within the tolerances.
 
-Every plan is made in the planner process, the first one from rest too: the
-tick never carries a plan's 15-40 ms (100 ms and more on a loaded machine:
-made in the tick it froze the robot's watchdog at the start of walks). In
+Every plan is made in the planner process, the first one from rest too: the tick
+never carries a plan's 15-40 ms (made in the tick, it froze the robot's watchdog). In
 real time the loop never waits for one: a walk starts when its first plan is
 in (the robot holds its posture meanwhile), a replanning starts earlier
 (``REPLAN_LEAD_REALTIME_S``), and one late for its lift-off joins when it
@@ -112,10 +111,12 @@ class Walker:
         self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
         # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
         self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
-        # (step, touch-down time, mapped foothold xy, map) of the swing in progress; a map
-        # frozen for the rest of a swing whose foothold a plan being made relies on
+        # (step, touch-down time, mapped foothold xy, map) of the swing in progress; a map frozen
+        # for the rest of a swing whose foothold a plan being made relies on; feet measured since
+        # their touch-down
         self._swing_hold: tuple | None = None
         self._frozen_map: tuple | None = None
+        self._rebased = np.zeros(robot.NUM_LEGS, dtype=bool)
         planner_process.start()
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
         self._start: tuple | None = None  # (future, time waited [s]) of a walk's first plan
@@ -166,6 +167,7 @@ class Walker:
         :meth:`collect_start` takes the plan."""
         self.close()
         self.walk_t = 0.0
+        self._rebased[:] = False
         if self.plan is not None:
             held = self.plan.cog_state(self.t)
             start = CogStart(held.p, np.zeros_like(held.p), np.zeros_like(held.p))
@@ -217,10 +219,8 @@ class Walker:
 
     @staticmethod
     def _plan_job(args) -> tuple[WalkPlan | Exception, float]:
-        """``plan_walk(*args)`` and its CPU time [ms] (pure math); runs in the planner
-        process. The swings of
-        the plan's first two steps (all a replanned plan uses) are made here too, not
-        in the tick that first samples them (~0.6 ms each); outside the time reported."""
+        """``plan_walk(*args)`` and its CPU time [ms], in the planner process; the swings of
+        its first two steps (all a replanned plan uses; ~0.6 ms each) made too, untimed."""
         t0 = time.thread_time()
         try:
             out: WalkPlan | Exception = plan_walk(*args)
@@ -311,7 +311,7 @@ class Walker:
             if new is not None:
                 if t_lift <= self.t:  # its lift-off was in an earlier period: it joins late
                     self.late_joins.append(t_next - t_lift)
-                new.join_heights(plan.feet_at(t_lift))  # heights moved while it was made
+                new.join(plan, t_lift)  # heights and feet moved while it was made
                 self._take(new)
                 self.t = min(t_next - t_lift, new.duration)
                 return
@@ -333,9 +333,24 @@ class Walker:
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
         self._update_drift(plan.feet_at(self.t), p_WF, stood)
+        self._rebase(plan, p_WF, stood, ph.swing_leg)
         args = self._plan_args(plan.feet_at(ph.t0), plan.cog_state(ph.t0), ph.swing_leg, speed,
-                               heightmap, self._other_side_yaw(plan, ph.step, ph.swing_leg))
+                               heightmap, plan.other_side_yaw(ph.step, ph.swing_leg))
         self._job = (ph.t0, planner_process.submit(self._plan_job, args))
+
+    def _rebase(self, plan: WalkPlan, p_WF: np.ndarray, stood, lifting: int) -> None:
+        """Stance legs follow the real feet (issue 13 item 3): a foot that ``stood``, unmeasured
+        since its touch-down, stands in ``plan`` where measured (``p_WF`` [m, W] through the drift,
+        if within ``stance_measured_max_m``; :meth:`WalkPlan.stand_at`). Once per stance (later
+        the trunk estimate's wobble would move it); ``lifting`` after its swing."""
+        ref = plan.feet_at(self.t)
+        for leg in range(robot.NUM_LEGS):
+            if stood[leg] and not self._rebased[leg]:
+                xy = self.to_reference(p_WF[leg])[:2]
+                if leg != lifting and math.dist(xy, ref[leg, :2]) <= self.cfg.stance_measured_max_m:
+                    plan.stand_at(leg, self.t, xy)
+                self._rebased[leg] = True
+        self._rebased[lifting] = False
 
     @staticmethod
     def _result(future) -> tuple[WalkPlan | Exception, float]:
@@ -349,10 +364,9 @@ class Walker:
         """Fit the drift of the measured feet ``p_WF`` from the reference's ``ref_WF`` (the
         feet ``stood`` on the ground) and move the drift in force toward it."""
         c_m, c_r, theta = stance_drift(ref_WF, p_WF, stood)
-        # Move the drift in force toward the fit by at most one increment: a foot that
-        # slid off an unperceived edge must not swing the whole plan round in one step.
-        # Near the goal the steps are small and holonomic: the drift is taken in full, or
-        # the walk would end off the goal by what the limits held back.
+        # At most one increment: a foot that slid off an unperceived edge must not swing the
+        # whole plan round. Near the goal the steps are small and holonomic: in full, or the
+        # walk would end off the goal by what the limits held back.
         final, cfg = self.command.final, self.cfg
         full = full or (final is not None and float(np.hypot(*(c_m - final[:2]))) <= cfg.turn_toward_goal_m)
         self._view = drift_toward(self._view, c_m, c_r, theta, math.inf if full else cfg.drift_step_m,
@@ -364,12 +378,10 @@ class Walker:
         """The plan is done: True if the walk goes on to correct its arrival.
 
         The plan's end is held for ``ARRIVAL_SETTLE_S`` (the robot settles; a walk
-        started while it still sways tipped it over). A walk that then stands outside
-        the arrival tolerances of its goal (the last steps slipped after the last drift
-        was taken) walks again from where it stands, with the drift measured now taken
-        in full, at most ``ARRIVAL_RETRIES`` times; not after a blocked or failed plan,
-        whose reason stands.
-        """
+        started while it still sways tipped it over). A walk then outside the arrival
+        tolerances (the last steps slipped after the last drift was taken) walks again from
+        where it stands, the drift now taken in full, at most ``ARRIVAL_RETRIES`` times; not
+        after a blocked or failed plan, whose reason stands."""
         final = None if self.command is None else self.command.final
         if final is None or self.reason or self._retries >= ARRIVAL_RETRIES:
             return False
@@ -399,25 +411,13 @@ class Walker:
 
     def drop_plan(self) -> None:
         """Forget the plan in force: the robot stands up anew (after an e-stop, a fall, a
-        sit). Its reference, held where the walk was cut off (a foot in the air, the COG
-        between stances), no longer describes the robot: balancing on it held a foot up,
-        and a walk from it fell at its first replanning. The command stays (a walk the link
-        stopped goes on); the next walk starts from the stance as measured. A goal or
-        velocity walk in progress is abandoned (until a walk resumes it)."""
+        sit); its reference, held where the walk was cut off, no longer describes the robot
+        (balanced on, it held a foot up). The command stays (a walk the link stopped goes on)
+        from the stance as measured; a goal or velocity walk in progress is abandoned."""
         self.close()
         self.plan = None
         if self.goal_state in (_S.GOAL_ACTIVE, _S.GOAL_VELOCITY):
             self.goal_state, self.reason = _S.GOAL_ABANDONED, "interrupted: the robot stood up again"
-
-    @staticmethod
-    def _other_side_yaw(plan: WalkPlan, step: int, leg: int) -> float | None:
-        """Planned yaw of the pose the other side than ``leg``'s last stepped to, in ``plan``
-        before ``step`` (None if it did not step in this plan: the start's yaw is used)."""
-        sp, legs = plan.step_plan, plan.steps.legs
-        for k in range(step - 1, -1, -1):
-            if robot.SIDE[legs[k]] != robot.SIDE[leg]:
-                return float(sp.step_poses[k][2])
-        return None
 
     def land(self) -> None:
         """Set the swing foot down on the plan before SAFE's hold (docs/faults.md F28):

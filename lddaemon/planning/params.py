@@ -37,7 +37,10 @@ class PlannerConfig:
     fast correction, from a foot that slid off an unperceived edge, swings
     the plan round; docs/planning.md); ``swing_aim_max_m`` [m] the most a
     swing foot's target is moved to aim it from the trunk as estimated rather
-    than from the reference trunk.
+    than from the reference trunk; ``stance_measured_max_m`` [m]: a stance foot
+    measured within this of its reference after its touch-down stands there in the
+    plan (the stance legs follow the real feet); one farther off (caught on a
+    face, sliding off an edge) keeps its foothold.
 
     Timing: ``swing_min_duration`` [s] shortest swing of one leg;
     ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
@@ -81,6 +84,7 @@ class PlannerConfig:
     horizon_pairs: int
     drift_step_m: float
     swing_aim_max_m: float
+    stance_measured_max_m: float
     drift_turn_deg: float
     swing_min_duration: float
     four_leg_min_duration: float
@@ -117,7 +121,7 @@ class PlannerConfig:
         for name in positive:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
-        for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "m_s", "g",
+        for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "stance_measured_max_m", "m_s", "g",
                      "swing_clearance", "swing_step_height", "swing_flat_relief", "swing_relief",
                      "foothold_search_radius",
                      "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",

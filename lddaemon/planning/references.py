@@ -45,12 +45,15 @@ Joining plans
 A daemon replans at every lift-off. The new plan starts from the COG state
 (:class:`~lddaemon.planning.cog.CogStart`) and the stance feet of the
 reference it replaces, so trunk, feet and joint references are continuous
-(C2). The robot drifts from its reference (feet slip, land off their
-footholds): :func:`stance_drift` measures that drift from the stance feet,
-and the daemon takes it out through what the plan aims at (its targets seen
-in the reference's frame) and sees the height map through it, so that the
-footholds the planner picks are looked up where the real feet will go.
-Re-basing each plan on the measured feet instead was tried and is not used
+(C2). A foot lands off its foothold: the daemon moves it, once per stance,
+to where it is measured (:meth:`WalkPlan.stand_at`, blended in C2 over
+``STAND_BLEND_S``; a new plan takes over a blend in progress,
+:meth:`WalkPlan.join_blends`), so that the stance legs hold the trunk relative
+to the real feet. The robot still drifts from its reference (feet slip):
+:func:`stance_drift` measures that drift from the stance feet, and the daemon
+takes it out through what the plan aims at (its targets seen in the
+reference's frame) and sees the height map through it, so that the footholds
+the planner picks are looked up where the real feet will go
 (docs/planning.md, "Replanning").
 
 Cost: a plan of a few pairs (footholds, COG splines, swings) takes a few ms
@@ -188,6 +191,9 @@ class WalkPlan:
         self.step_plan = step_plan
         self.duration = cog.duration
         self._starts = [float(ph.t0) for ph in cog.phases]  # sorted phase start times [s]
+        # Stance feet moved to where they were measured, blended in: (leg, t0 [s], T [s],
+        # dxy (2,) [m]); the foot stands at its row's xy less dxy (1 - S((t - t0) / T)).
+        self._blends: list[tuple[int, float, float, np.ndarray]] = []
 
     def swing(self, step: int) -> SwingTrajectory:
         """The swing of ``step``, made when first asked for (a replanned walk uses only its
@@ -258,6 +264,12 @@ class WalkPlan:
         feet = self.steps.stances[ph.stance_index].copy()
         v_f = np.zeros((robot.NUM_LEGS, 3))
         a_f = np.zeros((robot.NUM_LEGS, 3))
+        for leg, t0, T, dxy in self._blends:
+            if leg != ph.swing_leg and t < t0 + T:
+                S, dS, ddS = smoothstep5((t - t0) / T)
+                feet[leg, :2] -= (1.0 - S) * dxy
+                v_f[leg, :2] = (dS / T) * dxy
+                a_f[leg, :2] = (ddS / (T * T)) * dxy
         if ph.swing_leg >= 0:
             leg = ph.swing_leg
             feet[leg], v_f[leg], a_f[leg] = self.swing(ph.step)(t)
@@ -268,9 +280,14 @@ class WalkPlan:
 
     def feet_at(self, t: float) -> np.ndarray:
         """The feet (4, 3) [m, W] of :meth:`sample` at ``t`` [s] (no swing map), without the
-        trunk and joint references it also solves for (a replanning's stance)."""
+        trunk and joint references it also solves for, a stance foot being moved
+        (:meth:`stand_at`) where it goes: a replanning's stance, the drift's reference."""
         t = min(max(float(t), 0.0), self.duration)
-        return self._feet(t, self.phase_at(t))[0]
+        ph = self.phase_at(t)
+        feet = self.steps.stances[ph.stance_index].copy()
+        if ph.swing_leg >= 0:
+            feet[ph.swing_leg] = self.swing(ph.step)(t)[0]
+        return feet
 
     def trunk_pose(self, t: float) -> tuple[float, float, float]:
         """The reference trunk's planar pose (x, y [m], yaw [rad]) at ``t`` [s], without the
@@ -280,6 +297,15 @@ class WalkPlan:
         c = self.cog.spline.values(t)[0]
         x, y, _ = _trunk(c, feet.tolist())
         return x, y, c[YAW]
+
+    def other_side_yaw(self, step: int, leg: int) -> float | None:
+        """Planned yaw [rad] of the pose the other side than ``leg``'s last stepped to before
+        ``step`` (None if it did not step in this plan: the start's yaw is used)."""
+        legs = self.steps.legs
+        for k in range(step - 1, -1, -1):
+            if robot.SIDE[legs[k]] != robot.SIDE[leg]:
+                return float(self.step_plan.step_poses[k][2])
+        return None
 
     def touch_down_early(self, t: float, contact, p_WF) -> bool:
         """Adapt the plan to a swing foot that met the ground early (unperceived terrain).
@@ -348,6 +374,28 @@ class WalkPlan:
         its next lift-off, which then starts from there."""
         self._move_foothold(step, xy=xy)
 
+    def stand_at(self, leg: int, t: float, xy) -> None:
+        """``leg``'s foot, in stance at ``t`` [s], stands at ``xy`` (2,) [m] (where it was
+        measured) until its next lift-off, which then starts from there; moved there over
+        ``STAND_BLEND_S`` (C2: a step in a stance leg's q_d is a step in its PD torque),
+        finished before that lift-off. Its height stays (:meth:`touch_down_early` and
+        :meth:`settle` own it)."""
+        ph = self.phase_at(t)
+        dxy = np.asarray(xy, dtype=float) - self.steps.stances[ph.stance_index][leg, :2]
+        lift = next((p.t0 for p in self.cog.phases if p.swing_leg == leg and p.t0 > t), self.duration)
+        T = min(STAND_BLEND_S, lift - t)
+        self._blends = [b for b in self._blends if b[0] != leg and t < b[1] + b[2]]
+        if T > 0.0:
+            self._blends.append((leg, t, T, dxy))
+        self._move_stance(leg, ph.stance_index, xy=xy)
+
+    def join(self, old: WalkPlan, t_join: float) -> None:
+        """Take over what the plan ``old`` changed since this one was made from its
+        :meth:`feet_at` (``t_join`` [s]: the join, this plan's 0): its heights
+        (:meth:`join_heights`) and its feet moved by :meth:`stand_at` still on their way."""
+        self.join_heights(old.feet_at(t_join))
+        self._blends = [(leg, t0 - t_join, T, dxy) for leg, t0, T, dxy in old._blends if t_join < t0 + T]
+
     def _move_foothold(self, step: int, xy=None, z: float | None = None) -> None:
         self._move_stance(int(self.steps.legs[step]), step + 1, xy, z)
 
@@ -365,6 +413,10 @@ class WalkPlan:
         if later:  # its next swing starts from there (made again when asked for)
             self._swings.pop(later[0], None)
 
+
+# [s] a stance foot moved to where it was measured (WalkPlan.stand_at) gets there over
+# this long (or until its lift-off, if sooner).
+STAND_BLEND_S = 0.2
 
 # Fraction of a swing over which a swing map is blended in (smoothstep): in full
 # from mid-swing on, while the foot still moves across, well before it comes down.

@@ -178,3 +178,59 @@ def test_a_landing_gives_up_a_replanning_late_for_its_lift_off():
     while not w.coast():
         pass
     assert abs(w.t - (ph.t1 - LAND_SHORT_S)) < 1e-12
+
+
+def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
+    """Issue 13 item 3: at each replanning a foot that stands (and has not been measured
+    since its touch-down) is moved in the plan in force to where it is measured, seen
+    through the drift; the stance legs then hold the trunk relative to the real feet.
+    Later measurements of the same stance do not move it (a stance foot does not follow
+    the trunk estimate's wobble); after its next swing it is measured again."""
+    import numpy as np
+
+    from lddaemon.daemon.config import load_configs
+    from lddaemon.daemon.walk_command import WalkCommand
+    from lddaemon.daemon.walking import Walker
+    from lddaemon.planning.references import plan_to_goal, standing_stance
+
+    cfg = load_configs("daemon").planner
+    w = Walker(cfg, 0.01, (0.03, 0.05), wait=True)
+    p_WB = (0.0, 0.0, cfg.trunk_height)
+    w.set_command(WalkCommand(goal=(0.6, 0.0, 0.0)))
+    w.plan = plan_to_goal(standing_stance(cfg, p_WB), p_WB, 0.0, (0.6, 0.0, 0.0), cfg, 0.08)
+    # The real feet: the reference's, FR 6 mm ahead and HL 4 mm outward (not a rigid
+    # motion: the drift's fit cannot take it), FL 25 mm back (caught on something: farther
+    # than stance_measured_max_m, it keeps its foothold); later HR 5 mm to the left as well.
+    off = np.zeros((4, 3))
+    off[1, 0], off[2, 1], off[0, 0] = 0.006, 0.004, -0.025
+    ref0 = w.plan.feet_at(0.0)[:, :2].copy()
+    seen = []  # per replanning: feet measured (reference frame), re-based flags, plan's feet
+    try:
+        while len(seen) < 5:
+            ph = w.plan.phase_at(w.t)
+            measured = w.plan.feet_at(w.t) + off
+            if ph.swing_leg >= 0:
+                measured[ph.swing_leg] = np.nan  # in the air: not measured
+            job = w._job
+            w.advance(measured, 0.08, None, replan=True)
+            if w._job is not None and w._job is not job:  # a replanning was submitted
+                seen.append(([w.to_reference(m)[:2] for m in measured], w._rebased.copy(),
+                             w.plan.feet_at(w.t)[:, :2].copy(), ph.swing_leg))
+                off[3, 1] = 0.005
+    finally:
+        w.close()
+    meas0, rebased0, feet0, _ = seen[0]
+    lifted = [leg for leg in range(4) if not rebased0[leg]]
+    assert len(lifted) == 1  # the foot lifting off at the first replanning's lift-off
+    assert lifted != [0]
+    np.testing.assert_array_equal(feet0[0], ref0[0])  # FL: too far off, not moved
+    for leg in set(range(1, 4)) - set(lifted):  # stand where measured; tolerance: rounding of the maps
+        np.testing.assert_allclose(feet0[leg], meas0[leg], atol=1e-12)
+    meas1, _, feet1, swinging1 = seen[1]
+    kept = [leg for leg in range(4) if rebased0[leg] and leg != swinging1]
+    assert 3 in kept
+    for leg in kept:
+        np.testing.assert_allclose(feet1[leg], feet0[leg], atol=1e-12)  # not moved again
+    assert np.hypot(*(meas1[3] - feet1[3])) > 0.002  # measured elsewhere now (2.6 mm after the fit)
+    later = next(k for k in range(2, len(seen)) if seen[k][1][lifted[0]])
+    np.testing.assert_allclose(seen[later][2][lifted[0]], seen[later][0][lifted[0]], atol=1e-12)

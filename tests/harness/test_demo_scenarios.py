@@ -22,8 +22,6 @@ from sim_robot.scenarios import load_scenario, scenario_names
 # xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
     "barrier": "blocked after 0.30 m: no foothold for FL on or over the 8 cm barrier within reach",
-    "logs": "blocked after 0.66 m: no foothold for HR near (0.545, -0.098) m within reach (seeds 1-4 cross; "
-            "seed 0 crossed before the gentler lift of swing_lift_fraction_flat)",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
 }

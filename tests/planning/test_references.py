@@ -281,3 +281,39 @@ def test_a_new_plan_starts_from_the_heights_its_predecessor_moved_the_feet_to(cf
     k = int(np.flatnonzero(walk.steps.legs == 2)[0])
     assert np.all(walk.steps.stances[:k + 1, 2, 2] == pytest.approx(feet[2, 2] + 0.0365))
     assert walk.swing(k).p0[2] == pytest.approx(feet[2, 2] + 0.0365)
+
+
+def test_a_stance_foot_moved_where_it_was_measured_gets_there_c2_and_the_next_plan_goes_on(cfg):
+    """``stand_at`` (the daemon's stance legs following the real feet): the foot's
+    reference moves to the new xy over STAND_BLEND_S with continuous position, velocity and
+    acceleration, q_d, qd_d, qdd_d differentiable through it; ``feet_at`` gives where it
+    goes (a replanning's stance); a plan that replaces it mid-blend goes on with the blend."""
+    from lddaemon.planning.references import STAND_BLEND_S
+
+    old = course(cfg, 1.0)
+    swings = [ph for ph in old.cog.phases if ph.swing_leg >= 0]
+    ph = swings[2]
+    t = ph.t0 - 0.05  # four-leg support before the third lift-off
+    leg = next(lg for lg in range(robot.NUM_LEGS) if lg != ph.swing_leg)
+    before = old.sample(t)
+    xy = before.p_WF[leg, :2] + np.array([0.004, -0.003])
+    old.stand_at(leg, t, xy)
+    at = old.sample(t)
+    for k in range(3):  # tolerance: the smoothstep's value and slopes at 0, exactly 0
+        np.testing.assert_allclose([at.q_d, at.qd_d, at.qdd_d][k], [before.q_d, before.qd_d, before.qdd_d][k],
+                                   atol=1e-12)
+    np.testing.assert_allclose(old.feet_at(t)[leg, :2], xy, atol=0.0)
+    for s in np.linspace(t + 0.01, t + STAND_BLEND_S - 0.01, 7):  # finite differences, FD_* tolerances
+        a, b, c = old.sample(s - FD_H), old.sample(s + FD_H), old.sample(s)
+        np.testing.assert_allclose((b.q_d - a.q_d) / (2 * FD_H), c.qd_d, atol=FD_TOL_QD)
+        np.testing.assert_allclose((b.qd_d - a.qd_d) / (2 * FD_H), c.qdd_d, atol=FD_TOL_QDD)
+    t_join = ph.t0  # the replanning's lift-off, 50 ms into the 200 ms blend
+    a = old.sample(t_join)
+    goal = Target((1.0, 0.0, 0.0))
+    new = plan_walk(old.feet_at(t_join), old.cog_state(t_join), ph.swing_leg, lambda _j: goal, cfg, SPEED,
+                    max_pairs=3)
+    new.join(old, t_join)
+    b = new.sample(0.0)
+    jumps = [np.abs(b.q_d - a.q_d).max(), np.abs(b.qd_d - a.qd_d).max(), np.abs(b.qdd_d - a.qdd_d).max()]
+    assert np.all(np.array(jumps) <= JOIN_TOL), jumps
+    np.testing.assert_allclose(new.sample(STAND_BLEND_S).p_WF[leg, :2], xy, atol=1e-12)
