@@ -470,6 +470,7 @@ class Transport:
         self.rejected_by_channel: Counter[tuple[str, str]] = Counter()
         self.last_reject: dict[str, str] = {}  # channel -> "reason: detail" of its last drop
         self.send_errors = 0
+        self.receive_errors = 0  # drains that LCM's receive ended with an error
         self._subs: list[_Subscription] = []
 
     # -- receiving ---------------------------------------------------------
@@ -599,9 +600,17 @@ class Transport:
             ready, _, _ = select.select([self.lc.fileno()], [], [], timeout_s)
             if not ready:
                 return 0
-        while (handled < max_events and (until_ns is None or handled == 0 or time.monotonic_ns() < until_ns)
-               and self.lc.handle_timeout(0) > 0):
-            handled += 1
+        try:
+            while (handled < max_events and (until_ns is None or handled == 0 or time.monotonic_ns() < until_ns)
+                   and self.lc.handle_timeout(0) > 0):
+                handled += 1
+        except OSError as e:
+            # LCM returns -1 when a signal interrupts its receive (SIGTERM at shutdown: the
+            # real-time demo's daemon exited with this traceback once in ten runs) or its
+            # socket fails. Never out of the control loop: a dead socket shows as stale inputs.
+            if self.receive_errors == 0:
+                log.warning("LCM receive failed: %s; further failures are only counted", e)
+            self.receive_errors += 1
         return handled
 
     def drain_within(self, timeout_s: float) -> int:

@@ -181,6 +181,35 @@ def test_drain_within_stops_at_its_time_and_leaves_the_rest_queued(tr):
     assert tr.drain_within(0.0) == 0  # nothing pending: no wait, nothing handled
 
 
+def test_a_failed_receive_ends_the_drain_counted_and_logged_once(tr, caplog):
+    """lcm_handle_timeout() returns -1 (OSError) when a signal interrupts it or its socket
+    fails: the drain returns what it handled, it never raises into the control loop."""
+    inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t)
+    tr.publish(CH_STATE, _state(1))
+    real, calls = tr.lc, []
+
+    class Failing:
+        def handle_timeout(self, ms):
+            calls.append(ms)
+            if len(calls) == 2:
+                raise OSError("lcm_handle_timeout() returned -1")
+            return real.handle_timeout(ms)
+
+        def __getattr__(self, name):  # publish, fileno: the real instance's
+            return getattr(real, name)
+
+    tr.lc = Failing()
+    try:
+        assert tr.drain() == 1 and inbox.msg.seq == 1
+        assert tr.receive_errors == 1
+        calls.clear()
+        tr.publish(CH_STATE, _state(2))
+        assert tr.drain() == 1 and inbox.msg.seq == 2 and tr.receive_errors == 2
+    finally:
+        tr.lc = real
+    assert sum("LCM receive failed" in r.message for r in caplog.records) == 1
+
+
 def test_drain_waits_up_to_the_timeout(tr):
     inbox = tr.subscribe(CH_STATE, ldlcm.robot_state_t)
     t0 = time.monotonic()
