@@ -601,7 +601,8 @@ class Transport:
             if not ready:
                 return 0
         try:
-            while (handled < max_events and (until_ns is None or handled == 0 or time.monotonic_ns() < until_ns)
+            while (handled < max_events
+                   and (until_ns is None or handled == 0 or time.monotonic_ns() < until_ns)
                    and self.lc.handle_timeout(0) > 0):
                 handled += 1
         except OSError as e:
