@@ -66,9 +66,9 @@ def test_the_pacer_measures_the_loop_thread_s_cpu():
         pass
     busy = pacer.wait()
     assert busy.thread_cpu_ms >= 5.0
-    # The process includes the thread. Tolerance: the two clocks are read one after the other,
-    # and a preemption between the reads (at this tick or the last) shifts one delta against
-    # the other: 34 us once in CI on the loaded 2-core machine.
+    # The process includes the thread. Tolerance: the two clocks are read one after the other
+    # and not accounted alike by the kernel (the process's can trail the thread's): 34 us
+    # once in CI on the loaded 2-core machine; 0.5 ms keeps the check against 5 ms of work.
     assert busy.process_cpu_ms >= busy.thread_cpu_ms - 0.5
     assert busy.thread_cpu_ms <= busy.period_ms + 0.01  # one thread cannot use more than the wall
     pacer.tick_done()
