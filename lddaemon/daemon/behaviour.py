@@ -152,8 +152,7 @@ class Behaviour:
         # A frozen robot holds its joints (its watchdog): the plan waits with it, so that
         # the references do not jump ahead when the robot is re-enabled.
         if not frozen and (mode == Mode.WALKING or (mode == Mode.STOPPING and not w.four_leg())):
-            w.advance(self.model.p_WF.copy(), self.operator.speed, heightmap, replan=mode == Mode.WALKING,
-                      contact=est.contact)
+            w.advance(self.model.p_WF.copy(), self.operator.speed, heightmap, replan=mode == Mode.WALKING)
         self._track_touchdown(w.plan.phase_at(w.t).swing_leg)
         if mode in WALK_MODES:  # unperceived terrain: a swing foot stops on it, a stance foot follows down
             w.plan.touch_down_early(w.t, est.contact, self.model.p_WF)

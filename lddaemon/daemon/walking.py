@@ -266,16 +266,16 @@ class Walker:
         # Its first swing was planned now, even if the COG makes it wait a little.
         self._replanned = next((ph.step for ph in plan.cog.phases if ph.swing_leg >= 0), -1)
 
-    def advance(self, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None, replan: bool,
-                contact=None) -> None:
+    def advance(self, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None, replan: bool) -> None:
         """One period of plan time; at a lift-off (``replan``: WALKING) a new plan.
 
-        The new plan continues the reference (its stance and COG state). The measured feet
-        ``p_WF`` (4, 3) [m, W] (kinematics + VICON) against the reference's give its drift
-        (:func:`~lddaemon.planning.references.stance_drift`); the drift in force follows it by
-        at most ``drift_step_m`` and ``drift_turn_deg`` per replanning and moves the targets
-        into the reference's frame and the height map's lookups out of it. Feet measured in
-        ``contact`` (4,) bool (None: all) stand where measured (:meth:`_rebase`).
+        The new plan continues the reference (its stance and COG state). The
+        measured feet ``p_WF`` (4, 3) [m, W] (kinematics + VICON; all four are
+        on the ground at a lift-off) against the reference's give its drift
+        (:func:`~lddaemon.planning.references.stance_drift`); the drift in force
+        follows it by at most ``drift_step_m`` and ``drift_turn_deg`` per
+        replanning and moves the targets into the reference's frame and the
+        height map's lookups out of it.
         """
         plan = self.plan
         t_next = min(self.t + self.period, plan.duration)
@@ -294,7 +294,7 @@ class Walker:
             ph = next((p for p in plan.cog.phases if p.swing_leg >= 0 and self.t < p.t0 <= t_next
                        + self.lead and p.step != self._replanned), None)
             if ph is not None:
-                self._submit(ph, p_WF, speed, heightmap, contact)
+                self._submit(ph, p_WF, speed, heightmap)
         if self._job is not None and self._job[0] <= t_next:
             # Its lift-off falls in this period: the new plan starts at that instant, where
             # every foot is on the ground and the old plan's state is its own (C2 join).
@@ -317,7 +317,7 @@ class Walker:
                 return
         self.t = t_next
 
-    def _submit(self, ph, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None, contact) -> None:
+    def _submit(self, ph, p_WF: np.ndarray, speed: float, heightmap: HeightMap | None) -> None:
         """Start planning from the lift-off ``ph`` of the plan in force, ahead of it."""
         plan = self.plan
         self._replanned = ph.step
@@ -333,7 +333,7 @@ class Walker:
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
         self._update_drift(plan.feet_at(self.t), p_WF, stood)
-        self._rebase(plan, p_WF, stood if contact is None else stood & contact, ph.swing_leg)
+        self._rebase(plan, p_WF, stood, ph.swing_leg)
         args = self._plan_args(plan.feet_at(ph.t0), plan.cog_state(ph.t0), ph.swing_leg, speed,
                                heightmap, plan.other_side_yaw(ph.step, ph.swing_leg))
         self._job = (ph.t0, planner_process.submit(self._plan_job, args))

@@ -212,9 +212,7 @@ def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
             if ph.swing_leg >= 0:
                 measured[ph.swing_leg] = np.nan  # in the air: not measured
             job = w._job
-            contact = np.ones(4, dtype=bool)
-            contact[1] = bool(seen)  # FR not in contact at the first replanning (lagging, still up)
-            w.advance(measured, 0.08, None, replan=True, contact=contact)
+            w.advance(measured, 0.08, None, replan=True)
             if w._job is not None and w._job is not job:  # a replanning was submitted
                 seen.append(([w.to_reference(m)[:2] for m in measured], w._rebased.copy(),
                              w.plan.feet_at(w.t)[:, :2].copy(), ph.swing_leg))
@@ -222,16 +220,13 @@ def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
     finally:
         w.close()
     meas0, rebased0, feet0, _ = seen[0]
-    lifted = [leg for leg in range(4) if not rebased0[leg] and leg != 1]
+    lifted = [leg for leg in range(4) if not rebased0[leg]]
     assert len(lifted) == 1  # the foot lifting off at the first replanning's lift-off
     assert lifted != [0]
     np.testing.assert_array_equal(feet0[0], ref0[0])  # FL: too far off, not moved
-    np.testing.assert_array_equal(feet0[1], ref0[1])  # FR: not in contact, not moved
-    assert not rebased0[1]  # and measured at the next replanning
-    for leg in set(range(2, 4)) - set(lifted):  # stand where measured; tolerance: rounding of the maps
+    for leg in set(range(1, 4)) - set(lifted):  # stand where measured; tolerance: rounding of the maps
         np.testing.assert_allclose(feet0[leg], meas0[leg], atol=1e-12)
     meas1, _, feet1, swinging1 = seen[1]
-    assert seen[1][1][1]  # FR measured once in contact
     kept = [leg for leg in range(4) if rebased0[leg] and leg != swinging1]
     assert 3 in kept
     for leg in kept:
