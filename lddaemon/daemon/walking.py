@@ -111,12 +111,11 @@ class Walker:
         self.drift = np.zeros(3)  # measured minus reference stance (x, y [m], theta [rad]), last replan
         # The drift in force (to, from, theta): W = to + R(theta) (reference - from).
         self._view: tuple = (np.zeros(2), np.zeros(2), 0.0)
-        # (step, touch-down time, mapped foothold xy, map) of the swing in progress; a map frozen
-        # for the rest of a swing whose foothold a plan being made relies on; feet measured since
-        # their touch-down
+        # (step, touch-down time, mapped foothold xy, map) of the swing in progress; a map
+        # frozen for the rest of a swing whose foothold a plan being made relies on
         self._swing_hold: tuple | None = None
         self._frozen_map: tuple | None = None
-        self._rebased = np.zeros(robot.NUM_LEGS, dtype=bool)
+        self._rebased = np.zeros(robot.NUM_LEGS, dtype=bool)  # feet measured since their touch-down
         planner_process.start()
         self._job: tuple | None = None  # (lift-off time [s], future) of a plan being made
         self._start: tuple | None = None  # (future, time waited [s]) of a walk's first plan
@@ -332,18 +331,18 @@ class Walker:
                 plan.hold_foothold(step, xy)
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
-        self._update_drift(plan.feet_at(self.t), p_WF, stood)
-        self._rebase(plan, p_WF, stood, ph.swing_leg)
+        feet = plan.feet_at(self.t)
+        self._update_drift(feet, p_WF, stood)
+        self._rebase(plan, feet, p_WF, stood, ph.swing_leg)
         args = self._plan_args(plan.feet_at(ph.t0), plan.cog_state(ph.t0), ph.swing_leg, speed,
                                heightmap, plan.other_side_yaw(ph.step, ph.swing_leg))
         self._job = (ph.t0, planner_process.submit(self._plan_job, args))
 
-    def _rebase(self, plan: WalkPlan, p_WF: np.ndarray, stood, lifting: int) -> None:
+    def _rebase(self, plan: WalkPlan, ref: np.ndarray, p_WF: np.ndarray, stood, lifting: int) -> None:
         """Stance legs follow the real feet (issue 13 item 3): a foot that ``stood``, unmeasured
         since its touch-down, stands in ``plan`` where measured (``p_WF`` [m, W] through the drift,
-        if within ``stance_measured_max_m``; :meth:`WalkPlan.stand_at`). Once per stance (later
-        the trunk estimate's wobble would move it); ``lifting`` after its swing."""
-        ref = plan.feet_at(self.t)
+        if within ``stance_measured_max_m`` of ``ref``, its feet now; :meth:`WalkPlan.stand_at`).
+        Once per stance (later the trunk estimate's wobble would move it); ``lifting`` after its swing."""
         for leg in range(robot.NUM_LEGS):
             if stood[leg] and not self._rebased[leg]:
                 xy = self.to_reference(p_WF[leg])[:2]

@@ -48,7 +48,7 @@ reference it replaces, so trunk, feet and joint references are continuous
 (C2). A foot lands off its foothold: the daemon moves it, once per stance,
 to where it is measured (:meth:`WalkPlan.stand_at`, blended in C2 over
 ``STAND_BLEND_S``; a new plan takes over a blend in progress,
-:meth:`WalkPlan.join_blends`), so that the stance legs hold the trunk relative
+:meth:`WalkPlan.join`), so that the stance legs hold the trunk relative
 to the real feet. The robot still drifts from its reference (feet slip):
 :func:`stance_drift` measures that drift from the stance feet, and the daemon
 takes it out through what the plan aims at (its targets seen in the
@@ -259,12 +259,14 @@ class WalkPlan:
                          Rm @ dw_B, np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
                          ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd))
 
-    def _feet(self, t: float, ph, swing_map=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Feet positions, velocities, accelerations (4, 3) each at ``t`` in phase ``ph``."""
+    def _feet(self, t: float, ph, swing_map=None, blended: bool = True
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Feet positions, velocities, accelerations (4, 3) each at ``t`` in phase ``ph``;
+        ``blended`` False: the stance feet being moved (:meth:`stand_at`) where they go."""
         feet = self.steps.stances[ph.stance_index].copy()
         v_f = np.zeros((robot.NUM_LEGS, 3))
         a_f = np.zeros((robot.NUM_LEGS, 3))
-        for leg, t0, T, dxy in self._blends:
+        for leg, t0, T, dxy in self._blends if blended else ():
             if leg != ph.swing_leg and t < t0 + T:
                 S, dS, ddS = smoothstep5((t - t0) / T)
                 feet[leg, :2] -= (1.0 - S) * dxy
@@ -283,11 +285,7 @@ class WalkPlan:
         trunk and joint references it also solves for, a stance foot being moved
         (:meth:`stand_at`) where it goes: a replanning's stance, the drift's reference."""
         t = min(max(float(t), 0.0), self.duration)
-        ph = self.phase_at(t)
-        feet = self.steps.stances[ph.stance_index].copy()
-        if ph.swing_leg >= 0:
-            feet[ph.swing_leg] = self.swing(ph.step)(t)[0]
-        return feet
+        return self._feet(t, self.phase_at(t), blended=False)[0]
 
     def trunk_pose(self, t: float) -> tuple[float, float, float]:
         """The reference trunk's planar pose (x, y [m], yaw [rad]) at ``t`` [s], without the
