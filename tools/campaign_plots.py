@@ -30,6 +30,18 @@ def wilson_interval(k: int, n: int, z: float = Z_95) -> tuple[float, float]:
     return (0.0 if k == 0 else max(0.0, centre - half)), (1.0 if k == n else min(1.0, centre + half))
 
 
+def mcnemar_p(won: int, lost: int) -> float:
+    """Exact two-sided McNemar p of paired pass/fail results: ``won`` pairs pass only in the
+    second run of the pair, ``lost`` only in the first. The chance of a split at least this
+    uneven if each changed pair were as likely to go either way (no effect): 2 P(X <=
+    min(won, lost)), X ~ Binomial(won + lost, 1/2), at most 1; 1 with no changed pair."""
+    n = won + lost
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(won, lost) + 1)) / 2.0 ** n
+    return min(1.0, 2.0 * tail)
+
+
 def pass_counts(rows: Sequence[dict], x_key: str, group_key: str = "controller") -> dict:
     """{group: {x: (passes, runs)}} over rows with a numeric ``x_key``; rows with an
     ``error`` (no result) are left out."""

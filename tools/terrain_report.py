@@ -3,6 +3,7 @@
     .venv/bin/python tools/terrain_report.py --memq            # all scenarios, LG-F/ID and HG-PD, seeds 0-4
     .venv/bin/python tools/terrain_report.py --memq --scenarios barrier blocks --seeds 0
     .venv/bin/python tools/terrain_report.py --memq --scenarios step --set features.platform.height=0.07
+    .venv/bin/python tools/terrain_report.py --compare out/old.json out/new.json   # seed by seed
 
 Each run stands the robot up on the scenario (sim_robot places it at ``start``) and sends
 it to the scenario's goal (``Scenario.goal_pose``: as written, or 0.3 m beyond the last
@@ -31,6 +32,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # tools/walk_report.py
 
+from campaign_plots import mcnemar_p, wilson_interval  # noqa: E402
 from walk_report import markdown_table  # noqa: E402
 
 from lddaemon.core import config as configlib  # noqa: E402
@@ -46,7 +48,8 @@ DEFAULT_SEEDS = (0, 1, 2, 3, 4)
 # (config/daemon.yaml goal_tolerance_m); 2 cm more for the estimate's error against truth.
 PASS_POSITION_TOL_M = 0.05
 TABLE_COLUMNS = ("scenario", "controller", "passes", "fell", "blocked", "mean_speed_mps", "foothold_error_mm",
-                 "failure_causes")
+                 "failure_causes", "pass_rate_95ci")
+COMPARE_COLUMNS = ("scenario", "controller", "seeds", "passes_old", "passes_new", "won", "lost", "p")
 RUN_COLUMNS = ("scenario", "controller", "seed", "passed", "falls", "reached", "final_position_error_m",
                "final_trunk_x_m", "distance_m", "mean_speed_mps", "foothold_error_mm", "walk_reason")
 
@@ -116,7 +119,8 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
     and those that stopped safely in front of terrain they found no footholds on
     ("blocked"), mean speed [m/s] and mean foothold error in W [mm] over its runs (None
     where no run measured it), and why the runs that did not pass ended (their
-    ``failure`` causes, lddaemon/harness/failures.py, counted; "?" for a run without one)."""
+    ``failure`` causes, lddaemon/harness/failures.py, counted; "?" for a run without one),
+    and the Wilson 95 % interval of the pass rate over its seeds ("0.57-1.00" for 5 of 5)."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
         groups.setdefault(tuple(r.get(k) for k in key), []).append(r)
@@ -124,13 +128,41 @@ def summarise(rows: list[dict], key=("scenario", "controller")) -> list[dict]:
     for k, rs in groups.items():
         n_pass = sum(bool(r.get("passed")) for r in rs)
         fh = _mean(r.get("foothold_error_mm") for r in rs)
+        lo, hi = wilson_interval(n_pass, len(rs))
         out.append({**dict(zip(key, k, strict=True)), "passed": n_pass, "runs": len(rs),
                     "passes": f"{n_pass}/{len(rs)}",
                     "fell": sum(bool(r.get("falls")) for r in rs),
                     "blocked": sum(str(r.get("walk_reason", "")).startswith("blocked") for r in rs),
                     "mean_speed_mps": _mean(r.get("mean_speed_mps") for r in rs if "error" not in r),
                     "foothold_error_mm": None if fh is None else round(fh, 1),
-                    "failure_causes": cause_counts(r for r in rs if not r.get("passed"))})
+                    "failure_causes": cause_counts(r for r in rs if not r.get("passed")),
+                    "pass_rate_95ci": f"{lo:.2f}-{hi:.2f}"})
+    return out
+
+
+def compare(old: list[dict], new: list[dict], key=("scenario", "controller")) -> list[dict]:
+    """Two reports' rows run by run (matched on ``key`` and seed; a run in one report only is
+    left out): per ``key`` and over all (scenario "all"), the seeds both ran, the passes in
+    each, the seeds that pass only in ``new`` ("won") and only in ``old`` ("lost"), and the
+    exact McNemar ``p`` of that split (tools/campaign_plots.py). On the terrain board a
+    seed's outcome flips with any change of the walk (docs/planning.md, "Seeds and
+    noise"), so a difference of a few passes in 5 or 20 seeds is read against ``p``."""
+    def index(rows):
+        return {(*(r.get(k) for k in key), r.get("seed")): bool(r.get("passed")) for r in rows}
+
+    a, b = index(old), index(new)
+    groups: dict[tuple, list[tuple[bool, bool]]] = {}
+    for k in a:  # in the old report's order
+        if k in b:
+            groups.setdefault(k[:-1], []).append((a[k], b[k]))
+    every = [pair for pairs in groups.values() for pair in pairs]
+    out = []
+    for k, pairs in [*groups.items(), (("all",) + ("",) * (len(key) - 1), every)]:
+        won = sum(n and not o for o, n in pairs)
+        lost = sum(o and not n for o, n in pairs)
+        out.append({**dict(zip(key, k, strict=True)), "seeds": len(pairs),
+                    "passes_old": sum(o for o, _ in pairs), "passes_new": sum(n for _, n in pairs),
+                    "won": won, "lost": lost, "p": round(mcnemar_p(won, lost), 3)})
     return out
 
 
@@ -180,7 +212,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=REPO_ROOT / "out" / "terrain_report.json")
     p.add_argument("--table-from", type=Path, metavar="JSON",
                    help="only tabulate the runs of an earlier report's JSON (nothing is run)")
+    p.add_argument("--compare", type=Path, nargs=2, metavar=("OLD", "NEW"),
+                   help="compare two reports' JSON seed by seed (won, lost, McNemar p; nothing is run)")
     args = p.parse_args(argv)
+    if args.compare is not None:
+        old, new = (json.loads(path.read_text()) for path in args.compare)
+        print(markdown_table(compare(old, new), COMPARE_COLUMNS))
+        return 0
     if args.table_from is not None:
         print(markdown_table(summarise(json.loads(args.table_from.read_text())), TABLE_COLUMNS))
         return 0

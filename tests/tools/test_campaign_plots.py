@@ -62,3 +62,16 @@ def test_wilson_interval_inverts_the_score_test():
     for n in (1, 3, 10, 24, 100):
         for k in range(n + 1):
             assert plots.wilson_interval(k, n) == pytest.approx(_score_test_bounds(k, n), abs=1e-9), (k, n)
+
+
+@pytest.mark.parametrize("won, lost, p", [
+    (0, 0, 1.0),       # nothing changed
+    (5, 0, 0.0625),    # 2 / 2^5: five one-way flips are not yet 5 % evidence
+    (6, 0, 0.03125),
+    (3, 1, 0.625),     # 2 (1 + 4) / 16
+    (2, 2, 1.0),       # capped at 1
+    (1, 7, 0.0703125),  # 2 (1 + 8) / 256, symmetric in won and lost
+])
+def test_mcnemar_p_exact_values(won, lost, p):
+    assert plots.mcnemar_p(won, lost) == pytest.approx(p, rel=1e-12)
+    assert plots.mcnemar_p(lost, won) == pytest.approx(p, rel=1e-12)

@@ -47,6 +47,8 @@ def test_summary_counts_passes_and_averages_per_scenario_and_controller():
     assert [(x["scenario"], x["controller"], x["passes"]) for x in s] == [
         ("step", "LG-F/ID", "1/2"), ("gap", "HG-PD", "1/1")]
     assert s[0]["mean_speed_mps"] == pytest.approx(0.06) and s[0]["foothold_error_mm"] == 10.0
+    # 1 of 2 says little: the Wilson interval over the seeds; 1 of 1 is not certainty either.
+    assert (s[0]["pass_rate_95ci"], s[1]["pass_rate_95ci"]) == ("0.09-0.91", "0.21-1.00")
 
 
 def test_the_table_counts_falls_and_safe_stops_and_can_be_made_from_a_saved_report(tmp_path, capsys):
@@ -120,3 +122,25 @@ def test_one_short_sweep_run_reports_what_happened(tmp_path):
     assert r["passed"] is False and r["sim_time_s"] <= 4.0 + 1e-6
     (f,) = data["findings"]
     assert f["passes"] == "0.12: 0/1" and f["largest_passing"] is None
+
+
+def test_two_reports_are_compared_seed_by_seed(tmp_path, capsys):
+    def runs(passes: dict) -> list[dict]:
+        return [dict(row(), scenario=s, controller="LG-F/ID", seed=seed, passed=ok)
+                for (s, seed), ok in passes.items()]
+
+    old = runs({("blocks", 0): True, ("blocks", 1): False, ("blocks", 2): False, ("blocks", 3): True,
+                ("logs", 0): True, ("logs", 9): True})
+    new = runs({("blocks", 0): True, ("blocks", 1): True, ("blocks", 2): True, ("blocks", 3): False,
+                ("logs", 0): False, ("logs", 7): True})  # logs seeds 9 and 7: in one report only
+    blocks, logs, every = report.compare(old, new)
+    assert (blocks["seeds"], blocks["passes_old"], blocks["passes_new"], blocks["won"], blocks["lost"]) == (
+        4, 2, 3, 2, 1)
+    assert blocks["p"] == 1.0  # 2 (1 + 3) / 8, capped
+    assert (logs["seeds"], logs["won"], logs["lost"], logs["p"]) == (1, 0, 1, 1.0)
+    assert (every["scenario"], every["seeds"], every["won"], every["lost"]) == ("all", 5, 2, 2)
+    paths = [tmp_path / "old.json", tmp_path / "new.json"]
+    for path, rows in zip(paths, (old, new), strict=True):
+        path.write_text(json.dumps(rows))
+    assert report.main(["--compare", *map(str, paths)]) == 0
+    assert "| blocks | LG-F/ID | 4 | 2 | 3 | 2 | 1 | 1.0 |" in capsys.readouterr().out
