@@ -41,7 +41,9 @@ def ok(rig: Rig, capsys, *argv: str) -> str:
         code, out, err = run_ctl(rig, capsys, *argv)
         if code == 0:
             return out
-        assert code == 1 and "SAFE (STALE_STATE" in err, (code, out, err, rig.logs())
+        # A stall's SAFE: still stale at the answer, or stale when the request arrived and
+        # cleared by the tick that answered it ("SAFE (-)", seen once in CI).
+        assert code == 1 and ("SAFE (STALE_STATE" in err or "SAFE (-)" in err), (code, out, err, rig.logs())
     raise AssertionError(f"ctl {' '.join(argv)} refused {RETRIES} times: {err}")
 
 
