@@ -26,7 +26,11 @@ tilts it over the stance with the nominal foothold
 (:func:`~lddaemon.planning.attitude.trunk_attitude`; with the cheapest candidate
 where the nominal lies in a pit), and its lower leg must stay
 ``shank_clearance`` above the height map (:func:`leg_fits`). The cheapest
-candidate wins.
+candidate wins. A hind foot is also checked where the trunk will be at its next
+lift-off, as the plan made with it predicts (``lift_off_poses``, from
+:func:`~lddaemon.planning.references.plan_walk`'s second try): lifted by
+``LIFT_OFF_CHECK_DZ``, its knee bent further and forward, under the capsule's whole
+footprint (:func:`lift_off_fits`).
 """
 
 from __future__ import annotations
@@ -119,10 +123,13 @@ def foothold_cost(hm: HeightMap, xy: np.ndarray, xy_nominal: np.ndarray,
 # Points along the shank capsule's axis, foot centre (0) to its upper end (1), kept above
 # the ground.
 SHANK_SAMPLES = (0.3, 0.5, 0.75, 1.0)
+# Offsets (5, 2) [m] of the capsule's width from its axis, for leg_fits' footprint.
+_FOOTPRINT = np.array([(0.0, 0.0), (robot.SHANK_RADIUS, 0.0), (-robot.SHANK_RADIUS, 0.0),
+                       (0.0, robot.SHANK_RADIUS), (0.0, -robot.SHANK_RADIUS)])
 
 
 def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = None,
-             clearance: float = 0.0) -> bool:
+             clearance: float = 0.0, footprint: bool = False) -> bool:
     """True if ``leg`` reaches foot centre ``p_WF`` (3,) [m, W] from each trunk pose
     ``(x, y, z, yaw, pitch, roll)`` [m, rad] (Z-Y-X angles) and, with a height map
     ``hm``, its lower leg (the shank capsule, radius ``robot.SHANK_RADIUS``) stays
@@ -130,7 +137,9 @@ def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = Non
     or a front foot just past the edge of a step down, would rest its shank on the edge.
     The ground is the map's cell ceiling (:meth:`HeightMap.ceiling_at`): the bilinear
     height let a hind shank into the face of a 2 cm cell's block (docs/planning.md,
-    "The blocks board")."""
+    "The blocks board"). ``footprint``: the ceiling under the capsule's whole width (its
+    radius either side of the axis along x and y), not only under its axis: a block's face
+    within the radius ahead of the axis but in the next cell is seen."""
     try:
         for x, y, z, yaw, pitch, roll in trunk_poses:
             R = rotation_zyx(yaw, pitch, roll)
@@ -140,11 +149,37 @@ def leg_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap | None = Non
                 continue
             k = np.asarray(R) @ shank_top_fk(leg, q) + (x, y, z)
             pts = p_WF + np.outer(SHANK_SAMPLES, k - p_WF)
-            if np.any(hm.ceiling_at(pts[:, :2]) > pts[:, 2] - robot.SHANK_RADIUS - clearance):
+            if footprint:
+                under = hm.ceiling_at((pts[:, None, :2] + _FOOTPRINT).reshape(-1, 2))
+                ground = under.reshape(len(pts), -1).max(axis=1)
+            else:
+                ground = hm.ceiling_at(pts[:, :2])
+            if np.any(ground > pts[:, 2] - robot.SHANK_RADIUS - clearance):
                 return False
     except UnreachableError:
         return False
     return True
+
+
+# [m] A lifting foot is checked this high above its foothold: as a foot lifts, its knee
+# bends and (a hind knee) moves forward; 3 cm of lift swept a hind shank's top 1.3 cm
+# forward, into a block's face (docs/planning.md, "The blocks board: the knee at lift-off").
+LIFT_OFF_CHECK_DZ = 0.03
+# [m] The trunk pose a plan predicts at a foot's next lift-off, moved this far ahead along
+# its heading: the plan's horizon ends in a closing half step, and the real lift-off came
+# 0.9 cm further on average (1-3 cm in a quarter of the steps) on the blocks board.
+LIFT_OFF_AHEAD_M = 0.01
+
+
+def lift_off_fits(leg: int, p_WF: np.ndarray, trunk_poses, hm: HeightMap, cfg: PlannerConfig) -> bool:
+    """True if ``leg``'s foot at ``p_WF`` (3,) [m, W], lifted by LIFT_OFF_CHECK_DZ, fits
+    (:func:`leg_fits`, ``shank_clearance``, under the capsule's footprint) at each trunk
+    pose ``(x, y, z, yaw, pitch, roll)`` [m, rad] moved LIFT_OFF_AHEAD_M along its yaw:
+    the knee as the foot leaves the ground."""
+    lifted = np.array([p_WF[0], p_WF[1], p_WF[2] + LIFT_OFF_CHECK_DZ])
+    ahead = [(x + LIFT_OFF_AHEAD_M * math.cos(yaw), y + LIFT_OFF_AHEAD_M * math.sin(yaw), z, yaw, pitch, roll)
+             for x, y, z, yaw, pitch, roll in trunk_poses]
+    return not ahead or leg_fits(leg, lifted, ahead, hm, cfg.shank_clearance, footprint=True)
 
 
 # A candidate must advance the foot by this fraction of its nominal step (if that step is
@@ -169,7 +204,7 @@ def _search_grid(radius: float, step: float, along: float) -> np.ndarray:
 
 
 def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_yaw, z_trunk_above: float,
-                    cfg: PlannerConfig, other_feet=None, p_from=None) -> np.ndarray:
+                    cfg: PlannerConfig, other_feet=None, p_from=None, lift_off_poses=()) -> np.ndarray:
     """Best foot centre (3,) [m] in W near ``xy_nominal`` (see the module docstring).
 
     ``trunk_xy_yaw``: trunk poses (k, 3) ``(x, y, yaw)`` [m, rad] from which the
@@ -179,7 +214,9 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_ya
     height with the candidate and tilted with those four feet, as the COG plan puts
     the trunk (a foot in a valley then needs a longer leg). ``p_from`` (3,) [m, W]: where
     the foot stands now; a candidate must then advance it by at least MIN_ADVANCE of the
-    nominal step (a band candidate behind it would only mark time).
+    nominal step (a band candidate behind it would only mark time). ``lift_off_poses``:
+    trunk poses ``(x, y, z, yaw, pitch, roll)`` [m, rad] at which the foot, lifted by
+    ``LIFT_OFF_CHECK_DZ``, must fit as well (:func:`lift_off_fits`).
     """
     c, s = math.cos(trunk_xy_yaw[-1][2]), math.sin(trunk_xy_yaw[-1][2])
     grid = _search_grid(cfg.foothold_search_radius, cfg.foothold_search_step, cfg.foothold_search_along)
@@ -219,7 +256,8 @@ def select_foothold(leg: int, xy_nominal: np.ndarray, hm: HeightMap, trunk_xy_ya
         else:
             z_trunk = (float(others[:, 2].sum()) + z[k]) / robot.NUM_LEGS + z_trunk_above
             poses = [(t[0], t[1], z_trunk, t[2], *a) for t, a in zip(trunk_xy_yaw, attitudes, strict=True)]
-        if leg_fits(leg, p, poses, hm, cfg.shank_clearance):
+        if (leg_fits(leg, p, poses, hm, cfg.shank_clearance)
+                and lift_off_fits(leg, p, lift_off_poses, hm, cfg)):
             return p
         reason = "acceptable candidates are out of reach or put the lower leg on the ground"
     raise NoFootholdError(leg, np.array([*xy_nominal, 0.0]), reason)

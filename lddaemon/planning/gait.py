@@ -160,7 +160,8 @@ def _stance_yaw(p_WF: np.ndarray, cfg: PlannerConfig) -> float:
 def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Target], cfg: PlannerConfig,
                heightmap: HeightMap | None = None, max_pairs: int | None = None,
                yaw0: float | None = None, other_yaw: float | None = None,
-               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD)) -> StepPlan:
+               reached_tol: tuple[float, float] = (POSE_REACHED_M, POSE_REACHED_RAD),
+               lift_off_poses: dict[int, tuple] | None = None) -> StepPlan:
     """Footholds of the next pairs from the stance ``p_WF`` (4, 3) [m, W].
 
     ``next_leg``: the leg that lifts off first (a front leg: its hind leg has
@@ -170,7 +171,10 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
     the feet). ``other_yaw``: planned yaw [rad] of the pose the other side
     stepped to (default ``yaw0``; the feet's own direction if both are None).
     ``reached_tol``: (distance [m], yaw [rad]) within which a target counts as
-    reached (the plan closes instead of stepping again).
+    reached (the plan closes instead of stepping again). ``lift_off_poses``: step index
+    (into the returned sequence) -> trunk poses at which that step's foot must also leave
+    the ground (:func:`~lddaemon.planning.footholds.lift_off_fits`; from
+    :func:`~lddaemon.planning.references.plan_walk`'s check of an earlier try).
     Without a height map the ground is flat at the stance's mean foot-centre
     height.
     """
@@ -200,7 +204,8 @@ def plan_steps(p_WF: np.ndarray, next_leg: int, target_of: Callable[[int], Targe
         for frac in (1.0,) if closing else (1.0, *SHORTER_STEPS):
             y = y_prev + frac * (y_want - y_prev)
             try:
-                step = _pair_footholds(pair, y, y_prev, here, nominal_B, z_flat, cfg, heightmap)
+                step = _pair_footholds(pair, y, y_prev, here, nominal_B, z_flat, cfg, heightmap,
+                                       _pair_lift_offs(lift_off_poses, len(legs), pair))
                 break
             except NoFootholdError as e:
                 blocked = str(e)
@@ -246,8 +251,14 @@ def _unwrap(yaws: np.ndarray) -> np.ndarray:
     return out
 
 
-def _pair_footholds(pair, y, y_prev, stance, nominal_B, z_flat, cfg, heightmap):
-    """[(leg, foot centre (3,))] for the legs of ``pair`` stepping to pose ``y``.
+def _pair_lift_offs(lift_off_poses: dict[int, tuple] | None, first_step: int, pair) -> tuple:
+    """The lift-off poses of each leg of ``pair`` (its steps from ``first_step`` on)."""
+    return tuple((lift_off_poses or {}).get(first_step + i, ()) for i in range(len(pair)))
+
+
+def _pair_footholds(pair, y, y_prev, stance, nominal_B, z_flat, cfg, heightmap, lift_offs=None):
+    """[(leg, foot centre (3,))] for the legs of ``pair`` stepping to pose ``y``
+    (``lift_offs``: per leg of the pair, trunk poses of its next lift-off to check).
 
     Reach and the lower leg's clearance are checked from the trunk poses at both ends
     of the new stance, the other side's pose ``y_prev`` (lift-off) and ``y``
@@ -261,13 +272,14 @@ def _pair_footholds(pair, y, y_prev, stance, nominal_B, z_flat, cfg, heightmap):
     ahead = y + (y - y_prev)
     trunk = [(y_prev[0], y_prev[1], y_prev[2]), (y[0], y[1], y[2]), (ahead[0], ahead[1], ahead[2])]
     feet = stance.copy()
-    for leg in pair:
+    for i, leg in enumerate(pair):
         xy = y[:2] + R @ nominal_B[leg, :2]
         if heightmap is None:
             p = np.array([xy[0], xy[1], z_flat])
         else:
             others = np.delete(feet, leg, axis=0)
-            p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg, others, stance[leg])
+            p = select_foothold(leg, xy, heightmap, trunk, cfg.trunk_height, cfg, others, stance[leg],
+                                () if lift_offs is None else lift_offs[i])
         feet[leg] = p
         out.append((leg, p))
     return out

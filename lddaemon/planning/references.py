@@ -73,7 +73,7 @@ from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik_motion_clamped
 from lddaemon.planning.attitude import body_rates_zyx, rotation_zyx, trunk_attitude
 from lddaemon.planning.cog import FOUR_LEG, PITCH, ROLL, YAW, CogPlan, CogStart, plan_cog
-from lddaemon.planning.footholds import StepSequence, nominal_feet_B
+from lddaemon.planning.footholds import StepSequence, lift_off_fits, nominal_feet_B
 from lddaemon.planning.gait import StepPlan, Target, plan_steps, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
@@ -98,6 +98,9 @@ _TRUNK_GAIN = 1.0 / (robot.TOTAL_MASS - robot.NUM_LEGS * LEG_MASS * LEG_COM_FRAC
 # early (WalkPlan.touch_down_early); below it, a contact is the planned touch-down
 # within the foot-height estimate's error (a few mm: VICON + kinematics).
 EARLY_TOUCHDOWN_MIN = 0.005
+# Plans made at most per replanning: the first, and again with the lift-off poses of its
+# footholds that failed (plan_walk).
+LIFT_OFF_TRIES = 2
 # A stance foot measured this much [m] below its planned height sank (slid off the edge of
 # an unperceived block it touched down early on): its planned height follows it down by
 # at most SETTLE_STEP_M per call (a tick), to within SETTLE_MIN_M of the measured height
@@ -578,12 +581,48 @@ def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, confi
     A foothold that cannot be found shortens the walk (``step_plan.blocked``).
     """
     p_WF = np.asarray(p_WF, dtype=float).reshape(robot.NUM_LEGS, 3)
-    sp = plan_steps(p_WF, next_leg, target_of, config, heightmap, max_pairs, yaw0=float(start.p[YAW]),
-                    other_yaw=other_yaw, **({} if reached_tol is None else {"reached_tol": reached_tol}))
-    steps = sp.steps
-    final = steps.stances[-1]
-    cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap)
-    return WalkPlan(steps, cog, config, heightmap, sp)
+    lift_offs: dict[int, tuple] = {}
+    for attempt in range(LIFT_OFF_TRIES):
+        sp = plan_steps(p_WF, next_leg, target_of, config, heightmap, max_pairs, yaw0=float(start.p[YAW]),
+                        other_yaw=other_yaw, lift_off_poses=lift_offs,
+                        **({} if reached_tol is None else {"reached_tol": reached_tol}))
+        steps = sp.steps
+        final = steps.stances[-1]
+        cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap)
+        plan = WalkPlan(steps, cog, config, heightmap, sp)
+        if heightmap is None or attempt == LIFT_OFF_TRIES - 1:
+            break
+        # A hind foothold whose knee, at the leg's next lift-off as this plan moves the
+        # trunk, would meet the terrain: planned again with that pose checked too.
+        conflicts = lift_off_conflicts(plan, heightmap, config)
+        new = {k: pose for k, pose in conflicts.items() if k not in lift_offs}
+        if not new:
+            break
+        lift_offs.update({k: (pose,) for k, pose in new.items()})
+    return plan
+
+
+def lift_off_conflicts(plan: WalkPlan, hm: HeightMap, cfg: PlannerConfig) -> dict[int, tuple]:
+    """Hind steps of ``plan`` whose foot does not leave the ground again cleanly: step
+    index -> the trunk pose ``(x, y, z, yaw, pitch, roll)`` [m, rad] at its leg's next
+    lift-off in the plan, where :func:`~lddaemon.planning.footholds.lift_off_fits` fails.
+    Hind legs only: their knees point forward and move forward as the foot lifts, into
+    what is ahead (a front knee moves back and up, away from it; checking the front legs
+    too changed no pass rate on the blocks board: 21 of 40 either way)."""
+    swings = [ph for ph in plan.cog.phases if ph.swing_leg >= 0]
+    out = {}
+    for i, ph in enumerate(swings):
+        if robot.IS_FRONT[ph.swing_leg]:
+            continue
+        nxt = next((q for q in swings[i + 1:] if q.swing_leg == ph.swing_leg), None)
+        if nxt is None:
+            continue
+        c = plan.cog.spline.values(nxt.t0)[0]
+        x, y, z = _trunk(c, plan.feet_at(nxt.t0).tolist())
+        pose = (x, y, z, c[YAW], c[PITCH], c[ROLL])
+        if not lift_off_fits(ph.swing_leg, plan.steps.stances[ph.step + 1][ph.swing_leg], (pose,), hm, cfg):
+            out[ph.step] = pose
+    return out
 
 
 def plan_to_goal(p_WF: np.ndarray, p_WB: np.ndarray, yaw: float, goal, config: PlannerConfig, v: float,

@@ -7,7 +7,14 @@ import pytest
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik, shank_top_fk
-from lddaemon.planning.footholds import NoFootholdError, select_foothold
+from lddaemon.planning.footholds import (
+    LIFT_OFF_AHEAD_M,
+    LIFT_OFF_CHECK_DZ,
+    NoFootholdError,
+    leg_fits,
+    lift_off_fits,
+    select_foothold,
+)
 from lddaemon.planning.terrain import HeightMap
 
 from .conftest import standing, steps_to, terrain
@@ -106,3 +113,46 @@ def test_a_front_foot_steps_over_a_narrow_gap_with_the_trunk_as_planned(cfg, wid
     p = select_foothold(robot.FL, nominal, hm, trunk, cfg.trunk_height, cfg, others, p_WF[robot.FL])
     assert p[0] >= 0.35 + width + cfg.foot_patch_radius - 1e-9  # beyond the gap, off its edge
     assert p[2] == pytest.approx(robot.FOOT_RADIUS)
+
+
+def test_the_footprint_check_sees_a_face_within_the_capsule_radius_of_its_axis(cfg):
+    """On the scenarios' 2 cm cells, a hind shank's top 6 mm behind a grid node, a block
+    from the next node on (its face between the two, as on the blocks board): the ceiling
+    under the axis has no block corner; the capsule's 1.2 cm radius reaches into the
+    block's cell (the hind knee on the board's first row)."""
+    foot_B = np.array([-0.5 * cfg.stance_length, 0.075, -cfg.trunk_height])
+    top_B = shank_top_fk(robot.HL, leg_ik(robot.HL, foot_B))
+    resolution, node = 0.02, 0.30  # a grid node (the map's nodes: 2 cm apart from -0.2)
+    trunk = np.array([node - 0.006 - top_B[0], 0.0, robot.FOOT_RADIUS + cfg.trunk_height])
+    p, top = trunk + foot_B, trunk + top_B
+    hm = terrain(lambda xs: np.where(xs >= node + resolution - 1e-9, top[2], 0.0), resolution)
+    assert hm.ceiling_at(top[:2]) == 0.0 and hm.ceiling_at(top[:2] + (robot.SHANK_RADIUS, 0.0)) > 0.0
+    pose = [(*trunk, 0.0, 0.0, 0.0)]
+    assert leg_fits(robot.HL, p, pose, hm, cfg.shank_clearance)
+    assert not leg_fits(robot.HL, p, pose, hm, cfg.shank_clearance, footprint=True)
+    # The block one more cell away: it fits either way.
+    far = terrain(lambda xs: np.where(xs >= node + 2 * resolution - 1e-9, top[2], 0.0), resolution)
+    assert leg_fits(robot.HL, p, pose, far, cfg.shank_clearance, footprint=True)
+
+
+def test_a_lifting_hind_foot_moves_its_knee_forward(cfg):
+    """lift_off_fits checks the leg as the foot leaves the ground: a hind knee bends further
+    and moves forward, by about 1 cm for the 3 cm checked (what touched a block's face on the
+    blocks board while the standing leg cleared it)."""
+    trunk = np.array([0.20, 0.0, robot.FOOT_RADIUS + cfg.trunk_height])
+    p = np.array([0.20 - 0.5 * cfg.stance_length, 0.075, robot.FOOT_RADIUS])
+    standing_top = shank_top_fk(robot.HL, leg_ik(robot.HL, p - trunk))
+    lifted = p + (0.0, 0.0, LIFT_OFF_CHECK_DZ)
+    lifted_top = shank_top_fk(robot.HL, leg_ik(robot.HL, lifted - trunk))
+    sweep = lifted_top[0] - standing_top[0]
+    print(f"shank top moves {1e3 * sweep:.1f} mm forward as the foot lifts {1e3 * LIFT_OFF_CHECK_DZ:.0f} mm")
+    assert 0.005 < sweep < 0.02
+    # A face just beyond the standing knee's reach: standing fits, lifting does not.
+    # (one 2 mm cell of margin: the ceiling of the cell the capsule's front reaches)
+    edge = trunk[0] + standing_top[0] + robot.SHANK_RADIUS + 0.004
+    hm = terrain(lambda xs: np.where(xs >= edge, 0.10, 0.0), resolution=0.002)
+    pose = (*trunk, 0.0, 0.0, 0.0)
+    pose_back = (trunk[0] - LIFT_OFF_AHEAD_M, *trunk[1:], 0.0, 0.0, 0.0)  # lift_off_fits moves it ahead
+    assert leg_fits(robot.HL, p, [pose], hm, cfg.shank_clearance, footprint=True)
+    assert not lift_off_fits(robot.HL, p, [pose_back], hm, cfg)
+    assert lift_off_fits(robot.HL, p - (0.03, 0.0, 0.0), [pose_back], hm, cfg)  # 3 cm further back

@@ -10,11 +10,11 @@ import pytest
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
-from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk
+from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk, references
 from lddaemon.planning.gait import Target
 from lddaemon.planning.terrain import HeightMap
 
-from .conftest import SPEED, course, standing
+from .conftest import SPEED, course, standing, terrain
 
 FK_TOL = 1e-6  # [m] issue: FK(q_d) reproduces the planned feet
 # Stance feet, world frame, via FK of the joint references: still to rounding.
@@ -317,3 +317,24 @@ def test_a_stance_foot_moved_where_it_was_measured_gets_there_c2_and_the_next_pl
     jumps = [np.abs(b.q_d - a.q_d).max(), np.abs(b.qd_d - a.qd_d).max(), np.abs(b.qdd_d - a.qdd_d).max()]
     assert np.all(np.array(jumps) <= JOIN_TOL), jumps
     np.testing.assert_allclose(new.sample(STAND_BLEND_S).p_WF[leg, :2], xy, atol=1e-12)
+
+
+@pytest.mark.parametrize("step_x", [0.27, 0.33, 0.39])
+def test_a_hind_foothold_is_placed_so_that_its_knee_clears_a_step_up_at_lift_off(cfg, monkeypatch, step_x):
+    """A 5 cm step up across the path (2 cm cells, as the scenarios' maps): the foothold
+    search alone, checking reach and the shank at the pair poses, puts a hind foot where,
+    at its next lift-off as the COG plan moves the trunk, its knee meets the step's face
+    (the blocks board's first row); plan_walk's second try moves that foothold so that
+    it clears (a hind foot 2 cm further back, or the next one elsewhere as the trunk then
+    moves)."""
+    hm = terrain(lambda xs: np.where(xs >= step_x, 0.05, 0.0), resolution=0.02)
+    p_WF, p_WB = standing(cfg)
+    monkeypatch.setattr(references, "LIFT_OFF_TRIES", 1)
+    first = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, hm)
+    conflicts = references.lift_off_conflicts(first, hm, cfg)
+    assert conflicts and all(not robot.IS_FRONT[first.steps.legs[k]] for k in conflicts)
+    monkeypatch.undo()
+    plan = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, hm)
+    assert references.lift_off_conflicts(plan, hm, cfg) == {}
+    moved = [k for k in conflicts if np.any(plan.steps.stances[k + 1] != first.steps.stances[k + 1])]
+    assert moved  # a foot that would have met the face stands elsewhere
