@@ -19,6 +19,7 @@ trunk_tilt_gain: 1.0  # the trunk's pitch and roll follow the plane of the stanc
 max_trunk_tilt_deg: 15.0  # [deg] at most: front and hind legs within 1.5 cm of their flat length over an 8 cm barrier; at 25 deg the hind hips sank 4 cm and a hind shank met the floor
 swing_min_duration: 0.15      # [s] shortest swing of one leg
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
+load_transfer_s: 0.0          # [s] four-leg support added inside each pair, and the ramp of a foot's load after touch-down and before lift-off; 0: the paper's split, the load switched in one tick (0.04 measured: no more passes, slope_15 worse; docs/planning.md, "Load transfer")
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment
 swing_clearance: 0.025        # [m] foot sphere above the terrain hull while moving horizontally
 swing_lift_fraction: 0.3      # fraction of a swing spent lifting (same for lowering), over perceived relief

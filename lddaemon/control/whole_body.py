@@ -9,7 +9,10 @@ generalized acceleration ``qdd_d`` and the stance set):
    least_tangential`` (config/controller.yaml), where those forces need more friction
    than ``friction_coefficient``, the internal forces of three or four stance feet are
    moved toward the least tangential force about the ground's normals, as far as
-   needed, ``tau_ID`` with them (:mod:`lddaemon.control.force_distribution`);
+   needed, ``tau_ID`` with them (:mod:`lddaemon.control.force_distribution`); and a
+   stance foot the plan is loading or unloading (``load`` below 1: just landed, about to
+   lift off) hands its force on to the others, the solution blended with the one
+   without that foot (``WholeBodyController._transfer_load``);
 2. the control law of eq. 6 and the force term of eq. 9 mapped onto what the
    robot executes at 400 Hz (:class:`~lddaemon.control.controllers.ServoMapper`);
 3. limits: ``q_d`` inside the joint range, ``ff_d`` inside the motor torque
@@ -45,18 +48,26 @@ class WholeBodyReference:
     ``q_d`` (12,) [rad], ``qd_d`` (12,) [rad/s]: joint set points, API order;
     ``vdot_d`` (18,): desired generalized acceleration in Pinocchio's
     convention (base linear/angular in B, then joints) [m/s^2, rad/s^2];
-    ``stance`` (4,) bool: feet assumed fixed on the ground (constraints of eq. 2).
+    ``stance`` (4,) bool: feet assumed fixed on the ground (constraints of eq. 2);
+    ``load`` (4,): the share of its eq. 7 force each stance foot is to carry (1: all of it;
+    the plan ramps it at touch-downs and lift-offs, docs/planning.md "Load transfer").
     """
 
     q_d: np.ndarray
     qd_d: np.ndarray
     vdot_d: np.ndarray
     stance: np.ndarray
+    load: np.ndarray
 
     @classmethod
     def zeros(cls) -> WholeBodyReference:
         return cls(np.zeros(robot.NUM_JOINTS), np.zeros(robot.NUM_JOINTS), np.zeros(robot.NV),
-                   np.ones(robot.NUM_LEGS, dtype=bool))
+                   np.ones(robot.NUM_LEGS, dtype=bool), np.ones(robot.NUM_LEGS))
+
+    def on_four_feet(self) -> None:
+        """All four feet in stance, each carrying its full share."""
+        self.stance[:] = True
+        self.load[:] = 1.0
 
     def joint_accelerations(self) -> np.ndarray:
         """View of the joint part of ``vdot_d`` (12,)."""
@@ -85,6 +96,7 @@ class WholeBodyController:
         self._stance_buffers = tuple((np.zeros((3 * k, robot.NV)), np.zeros(3 * k))
                                      for k in range(robot.NUM_LEGS + 1))
         self.lam_W = np.zeros((robot.NUM_LEGS, 3))
+        self._lam_sub = np.zeros((robot.NUM_LEGS, 3))
         self.result: InverseDynamicsResult | None = None
         # Joint range kept slightly inside the hard limits so the servo never
         # drives a joint into its end stop.
@@ -105,22 +117,59 @@ class WholeBodyController:
         """Run-time k_F; ValueError (from :class:`ControllerConfig`'s one check) if out of bounds."""
         self.set_config(replace(self.config, k_F=k_F))
 
+    def _solve(self, stance: np.ndarray, vdot_d: np.ndarray, normals_W: np.ndarray) -> InverseDynamicsResult:
+        """Eqs. 4 and 7 with the feet of ``stance`` (4,) bool fixed, the least-tangential
+        correction with it where configured (``normals_W`` (4, 3)); the result is the
+        solver's for that number of feet, overwritten by the next solve with as many."""
+        m = self.model
+        Jc, _ = m.stance_jacobian(stance, out=self._stance_buffers[int(np.count_nonzero(stance))])
+        res = self.fbid.solve(m.M, m.h, Jc, vdot_d)
+        if self.config.force_distribution == "least_tangential" and res.valid and res.k >= 9:
+            d = least_tangential(Jc, res.lam, normals_W[stance], self.config.friction_coefficient)
+            res.lam += d
+            res.tau -= Jc[:, robot.NV_BASE:].T @ d
+        return res
+
+    def _transfer_load(self, ref: WholeBodyReference, normals_W: np.ndarray,
+                       res: InverseDynamicsResult) -> None:
+        """Four stance feet, some with ``load`` below 1: ``res`` (and ``lam_W``) become the
+        blend of the solutions with all four feet and with each such foot left out, weighted
+        ``1 - load`` (all four: the rest). Each is a solution of eq. 2 for the same ``qdd_d``
+        (it keeps every stance foot still), so the blend is one too; at a load of 0 it is the
+        solution the next tick computes with that foot in the air, at 1 the four-foot one,
+        so eq. 7's forces move continuously where the constraint set switches."""
+        partial = np.flatnonzero(ref.stance & (ref.load < 1.0))
+        w_out = 1.0 - ref.load[partial]
+        if w_out.sum() > 1.0:  # more to hand on than one foot's share: shares of the feet left out
+            w_out /= w_out.sum()
+        tau = (1.0 - w_out.sum()) * res.tau
+        lam = (1.0 - w_out.sum()) * self.lam_W
+        for leg, w in zip(partial.tolist(), w_out.tolist(), strict=True):
+            sub = ref.stance.copy()
+            sub[leg] = False
+            r = self._solve(sub, ref.vdot_d, normals_W)
+            if not r.valid:
+                return  # the four-foot solution stands
+            tau += w * r.tau
+            lam += w * scatter_stance_forces(r.lam, sub, self._lam_sub)
+        res.tau[:] = tau
+        self.lam_W[:] = lam
+        res.lam[:] = lam[ref.stance].ravel()
+
     def compute(self, ref: WholeBodyReference, spec: ControllerSpec,
                 normals_W: np.ndarray | None = None) -> ServoSetpoints:
         """Servo inputs for ``ref`` under controller ``spec`` (model already updated).
         ``normals_W`` (4, 3): unit ground normals at the feet, W (None: vertical), for
         ``force_distribution: least_tangential`` (redistributed where eq. 7's forces need
-        more than ``friction_coefficient``)."""
+        more than ``friction_coefficient``). On four feet, ``ref.load`` below 1 hands a
+        foot's force on (:meth:`_transfer_load`)."""
         m = self.model
-        Jc, _ = m.stance_jacobian(ref.stance, out=self._stance_buffers[int(np.count_nonzero(ref.stance))])
-        res = self.fbid.solve(m.M, m.h, Jc, ref.vdot_d)
+        n = FLAT_NORMALS if normals_W is None else normals_W
+        res = self._solve(ref.stance, ref.vdot_d, n)
         self.result = res
-        if self.config.force_distribution == "least_tangential" and res.valid and res.k >= 9:
-            n = FLAT_NORMALS if normals_W is None else normals_W
-            d = least_tangential(Jc, res.lam, n[ref.stance], self.config.friction_coefficient)
-            res.lam += d
-            res.tau -= Jc[:, robot.NV_BASE:].T @ d
         scatter_stance_forces(res.lam, ref.stance, self.lam_W)
+        if res.valid and res.k == 3 * robot.NUM_LEGS and ref.load.min() < 1.0:
+            self._transfer_load(ref, n, res)
         # tau_ID of eq. 4 plus the drive losses at the desired joint rates: viscous
         # damping and Coulomb friction, smoothed over FRICTION_SMOOTHING_RAD_S.
         d, f = self._drive, self._friction

@@ -183,7 +183,7 @@ class Behaviour:
         if landed:
             ref.qd_d[:] = 0.0
             ref.vdot_d[:] = 0.0
-            ref.stance[:] = True
+            ref.on_four_feet()
             self._ref_qv[1][:] = 0.0
         return ref
 
@@ -199,6 +199,7 @@ class Behaviour:
         ref.q_d[:] = r.q_d
         ref.qd_d[:] = r.qd_d
         ref.stance[:] = r.stance
+        ref.load[:] = r.load
         self.plan_ref = r
 
     def _hold_reference(self, ref: WholeBodyReference) -> None:
@@ -206,7 +207,7 @@ class Behaviour:
         ref.q_d[:] = self.command.msg.q_d
         ref.qd_d[:] = 0.0
         ref.vdot_d[:] = 0.0
-        ref.stance[:] = True
+        ref.on_four_feet()
 
     def _track_touchdown(self, swing_leg: int) -> None:
         """At a planned touch-down: count it and measure the foothold error (Table I).

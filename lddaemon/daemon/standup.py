@@ -54,4 +54,4 @@ class PostureMove:
         """Fill ``ref`` with the move's sample one period on, on four feet."""
         self.traj.sample(self.traj.t + self.period, ref.q_d, ref.qd_d, ref.joint_accelerations())
         ref.vdot_d[:robot.NV_BASE] = 0.0  # quasi-static: the ID carries the weight on four feet
-        ref.stance[:] = True
+        ref.on_four_feet()

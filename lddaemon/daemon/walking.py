@@ -331,6 +331,7 @@ class Walker:
                 plan.hold_foothold(step, xy)
                 self._frozen_map = (step, smap)
                 self._swing_hold = None
+        stood &= ~plan.taking_load(self.t)  # unsettled: measured at the next replanning, as in the air
         feet = plan.feet_at(self.t)
         self._update_drift(feet, p_WF, stood)
         self._rebase(plan, feet, p_WF, stood, ph.swing_leg)

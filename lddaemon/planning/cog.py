@@ -17,11 +17,12 @@ IF-CH line of pair n + 1. Per pair n the planner computes:
    pair two steps later) - the point of the largest achievable margin.
 2. **t_s**: the time of the three-leg phase (both swings). We use distances
    along the heading ``f`` of the stance: ``t_s(n) = (SO(n) - SI(n)) . f / v_f``
-   (at least two ``swing_min_duration``) and likewise for the four-leg segment
-   (at least ``four_leg_min_duration``), so that the forward motion is uniform
-   at ``v_f`` (the paper's step 2 states the distance ||DCO(n), DCO(n+1)||; a
-   time needs the speed). A segment with little forward motion (turning in
-   place, stepping sideways) takes ``2 |SO - SI| / v`` instead (mean speed v / 2).
+   (at least two ``swing_min_duration``; plus ``load_transfer_s`` for a pair of two
+   swings, step 7) and likewise for the four-leg segment (at least
+   ``four_leg_min_duration``), so that the forward motion is uniform at ``v_f`` (the
+   paper's step 2 states the distance ||DCO(n), DCO(n+1)||; a time needs the speed). A
+   segment with little forward motion (turning in place, stepping sideways) takes
+   ``2 |SO - SI| / v`` instead (mean speed v / 2).
 3. **m = max(0, m_s - g |v_f|)**: ``D(n)`` shifted back by m and forward by m.
 4. **|v_y| = max(0, |v_f| (1 - g |v_f| / m_s))**, signed towards the side I of
    pair n (the COG crosses D(n) from the C-side region of pair n to the
@@ -35,7 +36,9 @@ IF-CH line of pair n + 1. Per pair n the planner computes:
    legs), velocity ``v_f f + v_y l`` (``l`` the heading's left) and zero
    acceleration at every knot.
 7. **Split at t_s / 2**: hind swing in the first half of SI -> SO, front swing
-   in the second half.
+   in the second half; here with ``load_transfer_s`` of four-leg support about the
+   split, over which the load moves from the front foot to the hind one (the paper's
+   switch in one instant makes eq. 7's forces jump; docs/planning.md, "Load transfer").
 
 Heading frame and speed: ``f`` is the planned trunk yaw of the stance after
 the crossing. The forward speed ``v_f = alpha v`` scales the desired speed
@@ -344,8 +347,11 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         so = so_all[n + 1]
         f_mean = fwd[n] + fwd[n + 1]
         f_mean /= np.linalg.norm(f_mean)
+        # The swings' time and, between the two of a pair, the load transfer's (added: the
+        # swings keep the time they had; shortened by it, LG-F/ID tripped more on blocks).
         t_min = cfg.swing_min_duration * len(steps)
-        ts = _segment_duration(a_xy, so, f_mean, alpha[n] * v, v, t_min)
+        transfer = cfg.load_transfer_s * (len(steps) - 1)
+        ts = _segment_duration(a_xy, so, f_mean, alpha[n] * v, v, t_min) + transfer
         pair_segments.append((t, t + ts, steps))
         knot(ts, so, vel[n + 1], last[n])
         if n < P - 1:
@@ -366,7 +372,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
             k_h, k_f = steps
             ih, if_ = int(seq.legs[k_h]), int(seq.legs[k_f])
             t_l, t_h, t_f = split_times(spline, ta, tb, stances[k_h], stances[k_f], ih, if_, m,
-                                        cfg.swing_min_duration)
+                                        cfg.swing_min_duration, cfg.load_transfer_s)
             if t_l > ta:
                 phases.append(Phase(ta, t_l, FOUR_LEG, -1, -1, k_h))
             phases.append(Phase(t_l, t_h, f"swing_{robot.LEGS[ih]}", ih, k_h, k_h))
@@ -409,7 +415,7 @@ def triangle_margins(cs: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 
 def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarray, ih: int, if_: int,
-                m: float, swing_min: float) -> tuple[float, float, float]:
+                m: float, swing_min: float, transfer: float = 0.0) -> tuple[float, float, float]:
     """Hind lift-off ``t_l``, touch-down ``t_h`` and front lift-off ``t_f`` [s] of the pair on ``[ta, tb]``.
 
     The paper's step 7 puts ``t_h = t_f = (ta + tb) / 2`` and ``t_l = ta``. On
@@ -422,6 +428,10 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     start with the COG short of the hind triangle's margin: the hind leg then
     lifts off when the COG has entered it (``t_l > ta``). Each swing keeps at
     least ``swing_min`` [s] (less margin rather than a swing too fast to track).
+    ``transfer`` [s]: the split point becomes four-leg support this long about it
+    (``t_f - t_h``, shortened where a swing would get less than ``swing_min``), over
+    which the load moves from the front foot to the hind one (``load_transfer_s``);
+    the COG is in both triangles there, so each swing's checks still hold.
     """
     keep = np.ones(len(before), dtype=bool)
     keep[ih] = False
@@ -442,7 +452,7 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     t_mid = min(max(t_mid, t_l + swing_min), max(t_l, tb - swing_min))
     i_mid = int(np.argmin(np.abs(ts - t_mid)))
     if ok_h[i_l: i_mid + 1].all() and ok_f[i_mid:].all():
-        return t_l, t_mid, t_mid
+        return t_l, *_transfer_window(t_mid, t_l, tb, swing_min, transfer)
     # Last time up to which the hind swing is safe, first time from which the front swing is.
     bad_h = np.flatnonzero(~ok_h[i_l:]) + i_l
     t_h = ts[bad_h[0] - 1] if len(bad_h) and bad_h[0] > i_l else (ts[-1] if not len(bad_h) else ts[i_l])
@@ -452,9 +462,17 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
            else (ts[0] if not len(bad_f) else ts[-1]))
     t_f = float(min(t_f, max(t_h, tb - swing_min)))
     if t_f <= t_h:
-        t = min(max(t_mid, t_f), t_h)
-        return t_l, t, t
+        return t_l, *_transfer_window(min(max(t_mid, t_f), t_h), t_l, tb, swing_min, transfer)
     return t_l, t_h, t_f
+
+
+def _transfer_window(t: float, t_l: float, tb: float, swing_min: float,
+                     transfer: float) -> tuple[float, float]:
+    """Hind touch-down and front lift-off [s] ``transfer`` [s] apart about the split ``t``
+    (inside the window where the COG is in both triangles), the hind swing (from ``t_l``) and
+    the front one (to ``tb``) keeping ``swing_min`` [s] where they had it."""
+    half = 0.5 * transfer
+    return min(t, max(t - half, t_l + swing_min)), max(t, min(t + half, tb - swing_min))
 
 
 def front_lift_off(spline, ta: float, tb: float, stance: np.ndarray, if_: int, m: float,

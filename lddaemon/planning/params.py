@@ -44,6 +44,11 @@ class PlannerConfig:
 
     Timing: ``swing_min_duration`` [s] shortest swing of one leg;
     ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
+    ``load_transfer_s`` [s] four-leg support between a pair's hind touch-down and its
+    front lift-off (where the COG allows and both swings keep ``swing_min_duration``),
+    and the time over which a foot's load ramps up after its touch-down and down before
+    its lift-off in every four-leg support (0: the paper's split, the load switched in
+    one tick; docs/planning.md, "Load transfer");
     ``start_stop_min_duration`` [s] shortest start (rest -> first SI) and stop
     (last SO -> rest) segment.
 
@@ -88,6 +93,7 @@ class PlannerConfig:
     drift_turn_deg: float
     swing_min_duration: float
     four_leg_min_duration: float
+    load_transfer_s: float
     start_stop_min_duration: float
     swing_clearance: float
     swing_lift_fraction: float
@@ -122,6 +128,7 @@ class PlannerConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "stance_measured_max_m", "m_s", "g",
+                     "load_transfer_s",
                      "swing_clearance", "swing_step_height", "swing_flat_relief", "swing_relief",
                      "foothold_search_radius",
                      "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",

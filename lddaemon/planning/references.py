@@ -40,6 +40,13 @@ Jacobians: ``qd = J^-1 v_BF_B``, ``qdd = J^-1 (a_BF_B - Jdot qd)``, with
 A stance foot has ``v_WF = a_WF = 0``: the joint references move the trunk
 and keep the stance feet still.
 
+Load: in four-leg support the foot that landed takes up its share of eq. 7's forces
+over the first ``load_transfer_s`` and the foot about to lift off hands its share on
+over the last (quintic ramps, :meth:`WalkPlan.load`; inside a pair the two overlap);
+the controller blends its solution with the one without that foot
+(:class:`~lddaemon.control.whole_body.WholeBodyController`), so that eq. 7's forces
+do not jump where the stance changes.
+
 Joining plans
 -------------
 A daemon replans at every lift-off. The new plan starts from the COG state
@@ -154,7 +161,8 @@ class Reference:
     (4,) bool. ``phase``: "four_leg" or "swing_<LEG>"; ``swing_leg`` API index
     or -1; ``p_WF_touchdown`` (3,) planned foothold of the swing leg (NaN if
     none). Joints (API order): ``q_d`` [rad], ``qd_d`` [rad/s], ``qdd_d``
-    [rad/s^2], (12,) each.
+    [rad/s^2], (12,) each. ``load`` (4,): each stance foot's share of its force
+    (:meth:`WalkPlan.load`).
     """
 
     t: float
@@ -175,6 +183,7 @@ class Reference:
     q_d: np.ndarray
     qd_d: np.ndarray
     qdd_d: np.ndarray
+    load: np.ndarray
 
 
 class WalkPlan:
@@ -194,9 +203,13 @@ class WalkPlan:
         self.step_plan = step_plan
         self.duration = cog.duration
         self._starts = [float(ph.t0) for ph in cog.phases]  # sorted phase start times [s]
+        self._swings_at = [ph for ph in cog.phases if ph.swing_leg >= 0]
+        self._swing_t0 = [float(ph.t0) for ph in self._swings_at]
         # Stance feet moved to where they were measured, blended in: (leg, t0 [s], T [s],
         # dxy (2,) [m]); the foot stands at its row's xy less dxy (1 - S((t - t0) / T)).
         self._blends: list[tuple[int, float, float, np.ndarray]] = []
+        # The loads at this plan's start (WalkPlan.join: where the plan it replaces left them).
+        self._load0 = np.ones(robot.NUM_LEGS)
 
     def swing(self, step: int) -> SwingTrajectory:
         """The swing of ``step``, made when first asked for (a replanned walk uses only its
@@ -214,6 +227,50 @@ class WalkPlan:
     def phase_at(self, t: float):
         k = bisect.bisect_right(self._starts, t) - 1  # as np.searchsorted(side="right"), cheaper
         return self.cog.phases[min(max(k, 0), len(self.cog.phases) - 1)]
+
+    def load(self, t: float) -> np.ndarray:
+        """Each foot's share (4,) of its eq. 7 force at ``t`` [s]: 0 in the air and 1 on the
+        ground, but in four-leg support (one phase or several) ramped (quintic) from 0 over
+        its first ``load_transfer_s`` for the foot that landed at its start and to 0 over its
+        last for the foot that lifts off at its end (where the support is shorter, over all
+        of it). A plan ramps on from the loads it joined with (:meth:`join`); a lift-off
+        right at a touch-down (no four-leg support between: a swing that had to wait for the
+        COG used up the time) switches in one tick."""
+        t = min(max(float(t), 0.0), self.duration)
+        load = np.ones(robot.NUM_LEGS)
+        ph = self.phase_at(t)
+        if ph.swing_leg >= 0:
+            load[ph.swing_leg] = 0.0
+            return load
+        T = self.config.load_transfer_s
+        if T <= 0.0:
+            return load
+        i = bisect.bisect_right(self._swing_t0, t)  # swings before t: [0, i)
+        t_start = self._swings_at[i - 1].t1 if i > 0 else 0.0
+        t_end = self._swings_at[i].t0 if i < len(self._swings_at) else math.inf
+        ramp = max(min(T, t_end - t_start), 1e-9)
+        up = smoothstep5((t - t_start) / ramp)[0]
+        if i > 0:
+            load[self._swings_at[i - 1].swing_leg] = up
+        else:  # what the plan it replaced left ramps on up
+            load += (self._load0 - 1.0) * (1.0 - up)
+        if i < len(self._swings_at):  # (one the plan it replaced had unloaded is not loaded again)
+            leg = self._swings_at[i].swing_leg
+            held = load[leg] if i > 0 else self._load0[leg]
+            load[leg] = min(held, 1.0 - smoothstep5((t - (t_end - ramp)) / ramp)[0])
+        return load
+
+    def taking_load(self, t: float) -> np.ndarray:
+        """(4,) bool: the foot that landed less than ``load_transfer_s`` before ``t`` [s], still
+        taking up its load (:meth:`load`). It has not settled: measured 10 ms after its
+        touch-down for the stance to follow (the daemon's replanning), HG-PD's foothold error on
+        flat went from 2.8 to 6.2 mm (docs/planning.md, "Load transfer")."""
+        landing = np.zeros(robot.NUM_LEGS, dtype=bool)
+        i = bisect.bisect_right(self._swing_t0, t)
+        if i > 0 and self.phase_at(t).swing_leg < 0:
+            leg = self._swings_at[i - 1].swing_leg
+            landing[leg] = bool(self.load(t)[leg] < 1.0)
+        return landing
 
     def cog_state(self, t: float) -> CogStart:
         """The COG spline's state at ``t`` [s]: where a plan replacing this one starts."""
@@ -234,6 +291,7 @@ class WalkPlan:
         t = min(max(float(t), 0.0), self.duration)
         ph = self.phase_at(t)
         feet, v_f, a_f = self._feet(t, ph, swing_map)
+        load = self.load(t)
         stance = np.ones(robot.NUM_LEGS, dtype=bool)
         touchdown = np.full(3, np.nan)
         if ph.swing_leg >= 0:
@@ -260,7 +318,7 @@ class WalkPlan:
         Rm = np.array(R)
         return Reference(t, np.array(p_B), Rm, np.array(v_B), Rm @ w_B, np.array(a_B),
                          Rm @ dw_B, np.array([c[0], c[1], c[2]]), feet, v_f, a_f, stance,
-                         ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd))
+                         ph.name, ph.swing_leg, touchdown, np.array(q), np.array(qd), np.array(qdd), load)
 
     def _feet(self, t: float, ph, swing_map=None, blended: bool = True
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -395,6 +453,8 @@ class WalkPlan:
         :meth:`feet_at` (``t_join`` [s]: the join, this plan's 0): its heights
         (:meth:`join_heights`) and its feet moved by :meth:`stand_at` still on their way."""
         self.join_heights(old.feet_at(t_join))
+        # The loads just before the join (a lift-off: the lifting foot's is 0 there).
+        self._load0 = old.load(math.nextafter(t_join, -math.inf))
         self._blends = [(leg, t0 - t_join, T, dxy) for leg, t0, T, dxy in old._blends if t_join < t0 + T]
 
     def _move_foothold(self, step: int, xy=None, z: float | None = None) -> None:

@@ -4,6 +4,10 @@ The redistribution must keep the motion (eq. 2 with the new torque and forces), 
 forces that fit ``friction_coefficient`` alone, bring those that do not down to it, and
 not unload a foot; in full, on flat ground it removes the least-norm torque's inward lean
 (docs/planning.md, pipeline item 7).
+
+The load transfer (``WholeBodyController._transfer_load``): a stance foot with a load below
+1 hands its force on, the solution blended with the one without that foot; eq. 2 must hold
+and the ends must be the four-foot and the three-foot solutions.
 """
 
 from __future__ import annotations
@@ -25,17 +29,22 @@ from lddaemon.planning.posture import joint_angles_for_feet
 
 RNG = np.random.default_rng(14)
 SLOPE = np.radians(15.0)
+FLAT = np.tile([0.0, 0.0, 1.0], (robot.NUM_LEGS, 1))
 RAMP_NORMAL = np.array([-np.sin(SLOPE), 0.0, np.cos(SLOPE)])  # uphill towards +x
 
 
-def _solve(distribution: str, stance_legs, normals, pitch: float = 0.0):
+def _solve(distribution: str, stance_legs, normals, pitch: float = 0.0, load=None, support=None):
+    """The controller's eq. 4 and 7 at rest with ``stance_legs`` fixed (``load`` (4,): the
+    feet's shares), the trunk 70 % of the way to the centroid of the three ``support`` legs
+    (default: the stance legs, if three)."""
     robot_cfg = config.load(robot.RobotConfig, "robot")
     ctrl = dataclasses.replace(config.load(ControllerConfig, "controller"), force_distribution=distribution)
     model = RigidBodyModel(robot_cfg)
     wbc = WholeBodyController(model, robot_cfg, ctrl)
     feet = nominal_feet_B(config.load(PlannerConfig, "planner")).copy()
-    if len(stance_legs) == 3:  # the trunk 70 % of the way to the support triangle's centroid
-        feet[:, :2] -= 0.7 * feet[list(stance_legs), :2].mean(axis=0)
+    support = stance_legs if support is None and len(stance_legs) == 3 else support
+    if support is not None:
+        feet[:, :2] -= 0.7 * feet[list(support), :2].mean(axis=0)
     q_joints = joint_angles_for_feet(feet)
     quat = [0.0, np.sin(pitch / 2), 0.0, np.cos(pitch / 2)]  # xyzw, about y
     q, v = robot.pinocchio_state(np.array([0.0, 0.0, 0.15]), quat, np.zeros(3), np.zeros(3),
@@ -46,6 +55,8 @@ def _solve(distribution: str, stance_legs, normals, pitch: float = 0.0):
     ref.vdot_d[:] = 0.0
     ref.stance[:] = False
     ref.stance[list(stance_legs)] = True
+    if load is not None:
+        ref.load[:] = load
     wbc.compute(ref, ControllerSpec.parse("LG-F/ID"), normals)
     Jc, _ = model.stance_jacobian(ref.stance)
     return wbc, model, ref, Jc
@@ -93,3 +104,47 @@ def test_fewer_than_three_feet_unchanged():
     Jc = RNG.normal(size=(6, robot.NV))
     lam = RNG.normal(size=6)
     assert np.all(least_tangential(Jc, lam, np.tile([0.0, 0.0, 1.0], (2, 1))) == 0.0)
+
+
+FOUR = (0, 1, 2, 3)
+
+
+def _forces(stance_legs, support, load=None):
+    wbc, model, ref, Jc = _solve("least_tangential", stance_legs, FLAT, load=load, support=support)
+    return wbc.lam_W.copy(), wbc.result.tau.copy(), model, Jc
+
+
+@pytest.mark.parametrize("leg", range(robot.NUM_LEGS))
+def test_a_lifting_foot_hands_its_force_on(leg):
+    """At load 0 the forces and torque are those the next tick computes with the foot in the
+    air, at 1 the four-foot ones, in between the blend; eq. 2 holds throughout. Tolerance:
+    rounding (the same solver on the same matrices)."""
+    others = tuple(i for i in FOUR if i != leg)
+    lam4, tau4, _, _ = _forces(FOUR, others)
+    lam3, tau3, _, _ = _forces(others, others)
+    assert np.all(lam3[leg] == 0.0) and lam4[leg, 2] > 1.0
+    for a in (0.0, 0.3, 1.0):
+        load = np.ones(robot.NUM_LEGS)
+        load[leg] = a
+        lam, tau, model, Jc = _forces(FOUR, others, load)
+        np.testing.assert_allclose(lam, a * lam4 + (1.0 - a) * lam3, atol=1e-9)
+        np.testing.assert_allclose(tau, a * tau4 + (1.0 - a) * tau3, atol=1e-9)
+        g = Jc.T @ lam.ravel()  # eq. 2 at rest: S^T tau + J_c^T lambda = h
+        g[robot.NV_BASE:] += tau
+        np.testing.assert_allclose(g, model.h, atol=1e-9)
+
+
+def test_inside_a_pair_the_load_moves_from_the_front_foot_to_the_hind_one():
+    """Both ramps at once (a hind foot landed, its pair's front foot lifting, loads summing
+    to 1): the blend of the two three-foot solutions, the four-foot one weighted 0."""
+    hind, front = robot.HL, robot.FL
+    without_h = tuple(i for i in FOUR if i != hind)
+    without_f = tuple(i for i in FOUR if i != front)
+    support = (robot.FR, robot.HR, robot.HL)  # the trunk over the diagonal both triangles share
+    lam_h, tau_h, _, _ = _forces(without_h, support)
+    lam_f, tau_f, _, _ = _forces(without_f, support)
+    load = np.ones(robot.NUM_LEGS)
+    load[hind], load[front] = 0.25, 0.75
+    lam, tau, _, _ = _forces(FOUR, support, load)
+    np.testing.assert_allclose(lam, 0.75 * lam_h + 0.25 * lam_f, atol=1e-9)
+    np.testing.assert_allclose(tau, 0.75 * tau_h + 0.25 * tau_f, atol=1e-9)

@@ -48,9 +48,9 @@ def test_plan_clock_waits_while_the_robot_is_frozen():
         for _ in range(FROZEN_PERIODS):
             period(True)
         assert daemon.walker.walk_t == t_frozen  # exactly: not one period further
-        for _ in range(10):
-            period(False)
-        assert daemon.walker.walk_t > t_frozen + 0.05  # walking on after re-enable
+        period(False)  # walking on after re-enable (it may stop soon: the stop holds the next
+        # four-leg point, and one comes every step)
+        assert daemon.walker.walk_t == pytest.approx(t_frozen + daemon.walker.period, abs=1e-9)
     finally:
         daemon.close()
         tp.close()

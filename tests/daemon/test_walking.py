@@ -8,6 +8,7 @@ as many ticks as wanted.
 from __future__ import annotations
 
 import ldlcm
+import pytest
 
 
 class _Slow:
@@ -180,12 +181,16 @@ def test_a_landing_gives_up_a_replanning_late_for_its_lift_off():
     assert abs(w.t - (ph.t1 - LAND_SHORT_S)) < 1e-12
 
 
-def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
+@pytest.mark.parametrize("load_transfer_s", [0.0, 0.04])
+def test_each_stance_foot_stands_where_it_was_measured_once_per_stance(load_transfer_s):
     """Issue 13 item 3: at each replanning a foot that stands (and has not been measured
     since its touch-down) is moved in the plan in force to where it is measured, seen
     through the drift; the stance legs then hold the trunk relative to the real feet.
     Later measurements of the same stance do not move it (a stance foot does not follow
-    the trunk estimate's wobble); after its next swing it is measured again."""
+    the trunk estimate's wobble); after its next swing it is measured again, not while it is
+    still taking up its load (a load transfer, docs/planning.md)."""
+    import dataclasses
+
     import numpy as np
 
     from lddaemon.daemon.config import load_configs
@@ -193,7 +198,7 @@ def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
     from lddaemon.daemon.walking import Walker
     from lddaemon.planning.references import plan_to_goal, standing_stance
 
-    cfg = load_configs("daemon").planner
+    cfg = dataclasses.replace(load_configs("daemon").planner, load_transfer_s=load_transfer_s)
     w = Walker(cfg, 0.01, (0.03, 0.05), wait=True)
     p_WB = (0.0, 0.0, cfg.trunk_height)
     w.set_command(WalkCommand(goal=(0.6, 0.0, 0.0)))
@@ -232,5 +237,8 @@ def test_each_stance_foot_stands_where_it_was_measured_once_per_stance():
     for leg in kept:
         np.testing.assert_allclose(feet1[leg], feet0[leg], atol=1e-12)  # not moved again
     assert np.hypot(*(meas1[3] - feet1[3])) > 0.002  # measured elsewhere now (2.6 mm after the fit)
+    # The next replanning comes while that foot is in the air, or (a transfer) takes up its
+    # load, landed 10 ms before: not measured yet, it has not settled.
+    assert not seen[1][1][lifted[0]]
     later = next(k for k in range(2, len(seen)) if seen[k][1][lifted[0]])
     np.testing.assert_allclose(seen[later][2][lifted[0]], seen[later][0][lifted[0]], atol=1e-12)

@@ -12,6 +12,9 @@ from lddaemon.planning.terrain import HeightMap
 
 # The configured desired speed (config/daemon.yaml behaviour.speed_mps) [m/s].
 SPEED = 0.08
+# [s] a load transfer inside each pair (config/planner.yaml load_transfer_s, off there:
+# docs/planning.md, "Load transfer"), for the tests of it.
+LOAD_TRANSFER_S = 0.04
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ from lddaemon.planning.cog import CogStart, plan_cog
 from lddaemon.planning.footholds import StepSequence
 from lddaemon.planning.references import com_from_trunk
 
-from .conftest import SPEED, standing, steps_to
+from .conftest import LOAD_TRANSFER_S, SPEED, standing, steps_to
 from .helpers import three_leg_margins
 
 # The COG must keep the margin in force; 1e-9 m allows rounding only: SI and SO
@@ -129,9 +129,12 @@ def test_swing_order_is_the_papers(cfg):
     swings = [ph.swing_leg for ph in cog.phases if ph.swing_leg >= 0]
     order = list(robot.CRAWL_SWING_ORDER)
     assert swings == (order * len(swings))[:len(swings)]
-    # Hind and front swings split the three-leg segment at t_s / 2 (the middle pairs:
-    # the closing half step into the square stance may move the split for its margins).
-    sw = [ph for ph in cog.phases if ph.swing_leg >= 0][:-2]
-    for hind, front in zip(sw[::2], sw[1::2], strict=True):
-        assert hind.t1 == front.t0
-        assert abs((hind.t1 - hind.t0) - (front.t1 - front.t0)) < 1e-12
+    # Hind and front swings split the three-leg segment at t_s / 2 with load_transfer_s of
+    # four-leg support about it (the middle pairs: the closing half step into the square
+    # stance may move the split for its margins); without it, the paper's split.
+    for transfer in (LOAD_TRANSFER_S, 0.0):
+        seq, cog = make(dataclasses.replace(cfg, load_transfer_s=transfer))
+        sw = [ph for ph in cog.phases if ph.swing_leg >= 0][:-2]
+        for hind, front in zip(sw[::2], sw[1::2], strict=True):
+            assert front.t0 - hind.t1 == pytest.approx(transfer, abs=1e-12)
+            assert abs((hind.t1 - hind.t0) - (front.t1 - front.t0)) < 1e-12

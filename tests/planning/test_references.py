@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -14,7 +15,7 @@ from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk, re
 from lddaemon.planning.gait import Target
 from lddaemon.planning.terrain import HeightMap
 
-from .conftest import SPEED, course, standing, terrain
+from .conftest import LOAD_TRANSFER_S, SPEED, course, standing, terrain
 
 FK_TOL = 1e-6  # [m] issue: FK(q_d) reproduces the planned feet
 # Stance feet, world frame, via FK of the joint references: still to rounding.
@@ -140,6 +141,48 @@ def test_joint_references_continuous_at_phase_switches(plan):
                                    np.abs(b.qdd_d - a.qdd_d).max()])
     print("joint jumps at phase switches (q, qd, qdd):", jumps)
     assert np.all(jumps <= [1e-6, 1e-5, 1e-2])
+
+
+@pytest.mark.parametrize("walk", sorted(PLANS))
+def test_the_load_ramps_down_before_each_lift_off_and_up_after_each_touch_down(cfg, walk):
+    """Each foot's share of its force (WalkPlan.load) is 0 in the air, 1 on the ground but in
+    four-leg support: nothing at a lift-off and at a touch-down, a quintic ramp of
+    ``load_transfer_s`` (or the whole support, if shorter) in between, continuous but where a
+    swing follows a swing; inside a pair the two shares sum to 1. Without the transfer
+    (load_transfer_s 0), 1 on the ground throughout."""
+    p_WF, p_WB = standing(cfg)
+    goal, ground = PLANS[walk]
+    hm = None if ground is None else ground()
+    plan = plan_to_goal(p_WF, p_WB, 0.0, goal, dataclasses.replace(cfg, load_transfer_s=0.0), SPEED, hm)
+    for t in np.linspace(0.0, plan.duration, 200):
+        assert np.all(plan.load(t)[plan.sample(t).stance] == 1.0)
+    cfg = dataclasses.replace(cfg, load_transfer_s=LOAD_TRANSFER_S)
+    plan = plan_to_goal(p_WF, p_WB, 0.0, goal, cfg, SPEED, hm)
+    phases = plan.cog.phases
+    swings = [ph for ph in phases if ph.swing_leg >= 0]
+    eps = 1e-9
+    supports = []  # (start, end, landed leg, lifting leg) of each four-leg support between swings
+    for a, b in zip(swings[:-1], swings[1:], strict=True):
+        assert plan.load(a.t1 - eps)[a.swing_leg] == 0.0 and plan.load(b.t0 + eps)[b.swing_leg] == 0.0
+        if b.t0 > a.t1:
+            supports.append((a.t1, b.t0, a.swing_leg, b.swing_leg))
+    assert supports
+    ramp = min(cfg.load_transfer_s, min(t1 - t0 for t0, t1, _, _ in supports))
+    for t0, t1, landed, lifting in supports:
+        assert plan.load(t0 + eps)[landed] < 1e-6 and plan.load(t1 - eps)[lifting] < 1e-6
+        ts = np.linspace(t0, t1, max(3, int((t1 - t0) / 1e-3) + 1))
+        loads = np.array([plan.load(t) for t in ts])
+        assert loads.min() >= 0.0 and loads.max() <= 1.0
+        # Quintic ramps: a slope of at most 15/8 per ramp time (1e-3 s samples, rounding).
+        assert np.abs(np.diff(loads, axis=0)).max() <= 1.875 * (ts[1] - ts[0]) / ramp + 1e-9
+        mid = loads[len(ts) // 2]
+        assert mid[landed] + mid[lifting] >= 1.0 - 1e-9  # never less than one foot's share handed on
+        others = [i for i in range(robot.NUM_LEGS) if i not in (landed, lifting)]
+        assert np.all(loads[:, others] == 1.0)
+    for ph in swings:
+        expected = np.ones(robot.NUM_LEGS)
+        expected[ph.swing_leg] = 0.0
+        np.testing.assert_array_equal(plan.load(0.5 * (ph.t0 + ph.t1)), expected)
 
 
 def test_starts_and_ends_at_rest(plan):
