@@ -33,20 +33,17 @@ from pathlib import Path
 import numpy as np
 
 from lddaemon.core import config, robot, transport
-from lddaemon.daemon.config import load_configs
+from lddaemon.harness.experiment import walk_configs
 from lddaemon.harness.lockstep import lockstep_pair
-from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning.params import PlannerConfig
 
 ROOT = Path(__file__).resolve().parent.parent
-G = 9.81  # [m/s^2]
-START_S = 5.0  # [s] simulated: stand-up and balancing, then the walk (at least 0.05 m/s)
+START_S = 5.0  # [s] simulated: stand-up and balancing, then the walk (at least 0.05 m/s on average)
 
 
-def measure(controller: str, scenario: str, distance_m: float, seed: int, planner: dict) -> dict:
-    overrides = {"behaviour.auto_walk": True, "controller": controller,
-                 "behaviour.walk_distance_m": distance_m}
-    cfgs = load_configs("daemon", overrides)
+def measure(controller: str, scenario: str, distance_m: float, seed: int, planner: dict,
+            speed_mps: float = 0.08) -> dict:
+    cfgs = walk_configs(controller, distance_m, speed_mps)
     cfgs = dataclasses.replace(cfgs, planner=config.load(PlannerConfig, "planner", planner))
     tp = transport.Transport("memq://")
     rows = []  # per period: stance (4,), predicted (4, 3), true (4, 3), feet (4, 3), walking
@@ -55,7 +52,7 @@ def measure(controller: str, scenario: str, distance_m: float, seed: int, planne
         d, sim = pair.daemon, pair.runner.sim
         ref = d.behaviour.plan_ref
         walking = ref is not None and d.supervisor.mode.name == "WALKING"
-        stance = ref.stance.copy() if walking else np.ones(4, dtype=bool)
+        stance = ref.stance.copy() if walking else np.ones(robot.NUM_LEGS, dtype=bool)
         rows.append((stance, d.wbc.lam_W.copy(), sim.leg_contact_force_W(), sim.foot_positions_W(), walking))
 
     walked = False
@@ -67,7 +64,7 @@ def measure(controller: str, scenario: str, distance_m: float, seed: int, planne
             walked = rows[-1][4]
     finally:
         tp.close()
-    weight = RigidBodyModel(config.load(robot.RobotConfig, "robot")).total_mass * G
+    weight = robot.TOTAL_MASS * robot.GRAVITY
     walk = [r for r in rows if r[4]]
     st = np.array([r[0] for r in walk])
     lam = np.array([r[1] for r in walk])
@@ -83,7 +80,7 @@ def measure(controller: str, scenario: str, distance_m: float, seed: int, planne
     lifting = [true[k - 1, leg, 2] / weight for k in switch for leg in np.flatnonzero(st[k - 1] & ~st[k])]
     # Slip: per foot, the xy path while in stance (plan) and in contact (truth: some normal force).
     slips = []
-    for leg in range(4):
+    for leg in range(robot.NUM_LEGS):
         run = 0.0
         for k in range(1, len(st)):
             on = st[k, leg] and st[k - 1, leg] and true[k, leg, 2] > 0.5 and true[k - 1, leg, 2] > 0.5
@@ -113,6 +110,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenario", default="flat")
     ap.add_argument("--distance", type=float, default=1.0, help="walk distance [m]")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--speed", type=float, default=0.08, help="desired speed [m/s]")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="planner override, e.g. load_transfer_s=0")
     ap.add_argument("--out", type=Path, default=ROOT / "out" / "load_transfer.json")
@@ -121,7 +119,7 @@ def main(argv=None) -> int:
     for kv in a.set:
         k, _, v = kv.partition("=")
         planner[k] = float(v)
-    res = measure(a.controller, a.scenario, a.distance, a.seed, planner)
+    res = measure(a.controller, a.scenario, a.distance, a.seed, planner, a.speed)
     a.out.parent.mkdir(parents=True, exist_ok=True)
     a.out.write_text(json.dumps(res, indent=1) + "\n")
     print(json.dumps(res, indent=1))

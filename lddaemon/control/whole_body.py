@@ -140,10 +140,12 @@ class WholeBodyController:
         so eq. 7's forces move continuously where the constraint set switches."""
         partial = np.flatnonzero(ref.stance & (ref.load < 1.0))
         w_out = 1.0 - ref.load[partial]
-        if w_out.sum() > 1.0:  # more to hand on than one foot's share: shares of the feet left out
-            w_out /= w_out.sum()
-        tau = (1.0 - w_out.sum()) * res.tau
-        lam = (1.0 - w_out.sum()) * self.lam_W
+        total = float(w_out.sum())
+        if total > 1.0:  # more to hand on than one foot's share: shares of the feet left out
+            w_out /= total
+            total = 1.0
+        tau = (1.0 - total) * res.tau
+        lam = (1.0 - total) * self.lam_W
         for leg, w in zip(partial.tolist(), w_out.tolist(), strict=True):
             sub = ref.stance.copy()
             sub[leg] = False

@@ -237,8 +237,11 @@ class WalkPlan:
         right at a touch-down (no four-leg support between: a swing that had to wait for the
         COG used up the time) switches in one tick."""
         t = min(max(float(t), 0.0), self.duration)
+        return self._load(t, self.phase_at(t))
+
+    def _load(self, t: float, ph) -> np.ndarray:
+        """:meth:`load` at ``t`` [s] (in range) in its phase ``ph``."""
         load = np.ones(robot.NUM_LEGS)
-        ph = self.phase_at(t)
         if ph.swing_leg >= 0:
             load[ph.swing_leg] = 0.0
             return load
@@ -265,11 +268,13 @@ class WalkPlan:
         taking up its load (:meth:`load`). It has not settled: measured 10 ms after its
         touch-down for the stance to follow (the daemon's replanning), HG-PD's foothold error on
         flat went from 2.8 to 6.2 mm (docs/planning.md, "Load transfer")."""
+        t = min(max(float(t), 0.0), self.duration)
+        ph = self.phase_at(t)
         landing = np.zeros(robot.NUM_LEGS, dtype=bool)
         i = bisect.bisect_right(self._swing_t0, t)
-        if i > 0 and self.phase_at(t).swing_leg < 0:
+        if i > 0 and ph.swing_leg < 0:
             leg = self._swings_at[i - 1].swing_leg
-            landing[leg] = bool(self.load(t)[leg] < 1.0)
+            landing[leg] = bool(self._load(t, ph)[leg] < 1.0)
         return landing
 
     def cog_state(self, t: float) -> CogStart:
@@ -291,7 +296,7 @@ class WalkPlan:
         t = min(max(float(t), 0.0), self.duration)
         ph = self.phase_at(t)
         feet, v_f, a_f = self._feet(t, ph, swing_map)
-        load = self.load(t)
+        load = self._load(t, ph)
         stance = np.ones(robot.NUM_LEGS, dtype=bool)
         touchdown = np.full(3, np.nan)
         if ph.swing_leg >= 0:
@@ -351,11 +356,16 @@ class WalkPlan:
     def trunk_pose(self, t: float) -> tuple[float, float, float]:
         """The reference trunk's planar pose (x, y [m], yaw [rad]) at ``t`` [s], without the
         joint references :meth:`sample` also solves for."""
+        x, y, _, yaw, _, _ = self.trunk_pose_zyx(t)
+        return x, y, yaw
+
+    def trunk_pose_zyx(self, t: float) -> tuple[float, float, float, float, float, float]:
+        """The reference trunk's pose ``(x, y, z, yaw, pitch, roll)`` [m, rad] at ``t`` [s]."""
         t = min(max(float(t), 0.0), self.duration)
         feet, _, _ = self._feet(t, self.phase_at(t))
         c = self.cog.spline.values(t)[0]
-        x, y, _ = _trunk(c, feet.tolist())
-        return x, y, c[YAW]
+        x, y, z = _trunk(c, feet.tolist())
+        return x, y, z, c[YAW], c[PITCH], c[ROLL]
 
     def other_side_yaw(self, step: int, leg: int) -> float | None:
         """Planned yaw [rad] of the pose the other side than ``leg``'s last stepped to before
@@ -677,9 +687,7 @@ def lift_off_conflicts(plan: WalkPlan, hm: HeightMap, cfg: PlannerConfig) -> dic
         nxt = next((q for q in swings[i + 1:] if q.swing_leg == ph.swing_leg), None)
         if nxt is None:
             continue
-        c = plan.cog.spline.values(nxt.t0)[0]
-        x, y, z = _trunk(c, plan.feet_at(nxt.t0).tolist())
-        pose = (x, y, z, c[YAW], c[PITCH], c[ROLL])
+        pose = plan.trunk_pose_zyx(nxt.t0)
         if not lift_off_fits(ph.swing_leg, plan.steps.stances[ph.step + 1][ph.swing_leg], (pose,), hm, cfg):
             out[ph.step] = pose
     return out
