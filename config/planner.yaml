@@ -18,6 +18,7 @@ trunk_height: 0.12   # [m] trunk origin above the mean foot-centre height (knees
 trunk_tilt_gain: 1.0  # the trunk's pitch and roll follow the plane of the stance feet (0: level)
 max_trunk_tilt_deg: 15.0  # [deg] at most: front and hind legs within 1.5 cm of their flat length over an 8 cm barrier; at 25 deg the hind hips sank 4 cm and a hind shank met the floor
 swing_min_duration: 0.15      # [s] shortest swing of one leg
+swing_max_accel: 0.0          # [m/s^2] most a swing foot accelerates along each axis, a swing that lifts high or steps far getting more time; 0: off (70 measured: no more passes, the blocks board's foothold error 8.2 -> 5.2 mm, but the step LG-F/ID 9 -> 7 of 10; docs/planning.md, "Swing time")
 four_leg_min_duration: 0.05   # [s] shortest four-leg support between pairs
 load_transfer_s: 0.0          # [s] four-leg support added inside each pair, and the ramp of a foot's load after touch-down and before lift-off; 0: the paper's split, the load switched in one tick (0.04 measured: no more passes, slope_15 worse; docs/planning.md, "Load transfer")
 start_stop_min_duration: 0.2  # [s] shortest start / stop segment

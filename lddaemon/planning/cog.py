@@ -17,8 +17,9 @@ IF-CH line of pair n + 1. Per pair n the planner computes:
    pair two steps later) - the point of the largest achievable margin.
 2. **t_s**: the time of the three-leg phase (both swings). We use distances
    along the heading ``f`` of the stance: ``t_s(n) = (SO(n) - SI(n)) . f / v_f``
-   (at least two ``swing_min_duration``; plus ``load_transfer_s`` for a pair of two
-   swings, step 7) and likewise for the four-leg segment (at least
+   (at least the time its swings need: each ``swing_min_duration``, or more where it lifts
+   high or steps far with ``swing_max_accel`` set; plus ``load_transfer_s`` for a pair of
+   two swings, step 7) and likewise for the four-leg segment (at least
    ``four_leg_min_duration``), so that the forward motion is uniform at ``v_f`` (the
    paper's step 2 states the distance ||DCO(n), DCO(n+1)||; a time needs the speed). A
    segment with little forward motion (turning in place, stepping sideways) takes
@@ -241,19 +242,23 @@ def diagonals(seq: StepSequence) -> np.ndarray:
 
 
 def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: PlannerConfig,
-             v: float, heightmap: HeightMap | None = None) -> CogPlan:
+             v: float, heightmap: HeightMap | None = None, swing_min=None) -> CogPlan:
     """Plan the COG path of ``seq`` (the seven steps; see the module docstring).
 
     ``start``: the state the plan begins in (:meth:`CogStart.at_rest` before a
     walk), ``c_final_xy`` (2,) [m] COG at the end (at rest), ``v`` [m/s] the
     desired speed, ``heightmap`` the ground the trunk's pitch and roll follow (None: the
-    stance feet's plane; :func:`~lddaemon.planning.attitude.trunk_attitude`).
+    stance feet's plane; :func:`~lddaemon.planning.attitude.trunk_attitude`);
+    ``swing_min`` (steps,) [s] the shortest time of each step's swing (None:
+    ``swing_min_duration`` each; :func:`~lddaemon.planning.references.swing_min_durations`).
     """
     v = float(v)
     if not v > 0.0:
         raise ValueError(f"speed must be > 0, got {v}")
     cf_xy = np.asarray(c_final_xy, dtype=float)
     stances = seq.stances
+    if swing_min is None:
+        swing_min = np.full(len(seq.legs), cfg.swing_min_duration)
     # Knot values of z, yaw, pitch, roll of a stance row (the rows knots use, once each).
     @functools.cache
     def zap(row: int) -> tuple[float, float, float, float]:
@@ -349,7 +354,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
         f_mean /= np.linalg.norm(f_mean)
         # The swings' time and, between the two of a pair, the load transfer's (added: the
         # swings keep the time they had; shortened by it, LG-F/ID tripped more on blocks).
-        t_min = cfg.swing_min_duration * len(steps)
+        t_min = float(sum(swing_min[k] for k in steps))
         transfer = cfg.load_transfer_s * (len(steps) - 1)
         ts = _segment_duration(a_xy, so, f_mean, alpha[n] * v, v, t_min) + transfer
         pair_segments.append((t, t + ts, steps))
@@ -372,7 +377,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
             k_h, k_f = steps
             ih, if_ = int(seq.legs[k_h]), int(seq.legs[k_f])
             t_l, t_h, t_f = split_times(spline, ta, tb, stances[k_h], stances[k_f], ih, if_, m,
-                                        cfg.swing_min_duration, cfg.load_transfer_s)
+                                        (swing_min[k_h], swing_min[k_f]), cfg.load_transfer_s)
             if t_l > ta:
                 phases.append(Phase(ta, t_l, FOUR_LEG, -1, -1, k_h))
             phases.append(Phase(t_l, t_h, f"swing_{robot.LEGS[ih]}", ih, k_h, k_h))
@@ -380,7 +385,7 @@ def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: Pl
             k_f = steps[0]
             if_ = int(seq.legs[k_f])
             t_h = ta
-            t_f = front_lift_off(spline, ta, tb, stances[k_f], if_, m, cfg.swing_min_duration)
+            t_f = front_lift_off(spline, ta, tb, stances[k_f], if_, m, swing_min[k_f])
         if t_f > t_h:  # no common point: hind touch-down, four legs, then front lift-off
             phases.append(Phase(t_h, t_f, FOUR_LEG, -1, -1, k_f))
         phases.append(Phase(t_f, tb, f"swing_{robot.LEGS[if_]}", if_, k_f, k_f))
@@ -415,7 +420,8 @@ def triangle_margins(cs: np.ndarray, tri: np.ndarray) -> np.ndarray:
 
 
 def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarray, ih: int, if_: int,
-                m: float, swing_min: float, transfer: float = 0.0) -> tuple[float, float, float]:
+                m: float, swing_min: tuple[float, float],
+                transfer: float = 0.0) -> tuple[float, float, float]:
     """Hind lift-off ``t_l``, touch-down ``t_h`` and front lift-off ``t_f`` [s] of the pair on ``[ta, tb]``.
 
     The paper's step 7 puts ``t_h = t_f = (ta + tb) / 2`` and ``t_l = ta``. On
@@ -427,7 +433,8 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     support in between (``t_f > t_h``). A plan made from measured feet may
     start with the COG short of the hind triangle's margin: the hind leg then
     lifts off when the COG has entered it (``t_l > ta``). Each swing keeps at
-    least ``swing_min`` [s] (less margin rather than a swing too fast to track).
+    least its ``swing_min`` [s] (hind, front) (less margin rather than a swing too
+    fast to track).
     ``transfer`` [s]: the split point becomes four-leg support this long about it
     (``t_f - t_h``, shortened where a swing would get less than ``swing_min``), over
     which the load moves from the front foot to the hind one (``load_transfer_s``);
@@ -446,33 +453,34 @@ def split_times(spline, ta: float, tb: float, before: np.ndarray, mid: np.ndarra
     t_mid = 0.5 * (ta + tb)
     i_mid = int(np.argmin(np.abs(ts - t_mid)))
     good = np.flatnonzero(ok_h[: i_mid + 1])
-    i_l = min(int(good[0]) if len(good) else 0, int(np.searchsorted(ts, max(ta, tb - 2.0 * swing_min))))
+    min_h, min_f = swing_min
+    i_l = min(int(good[0]) if len(good) else 0, int(np.searchsorted(ts, max(ta, tb - (min_h + min_f)))))
     t_l = float(ts[i_l])
     # A late hind lift-off moves the split so that both swings keep their time.
-    t_mid = min(max(t_mid, t_l + swing_min), max(t_l, tb - swing_min))
+    t_mid = min(max(t_mid, t_l + min_h), max(t_l, tb - min_f))
     i_mid = int(np.argmin(np.abs(ts - t_mid)))
     if ok_h[i_l: i_mid + 1].all() and ok_f[i_mid:].all():
         return t_l, *_transfer_window(t_mid, t_l, tb, swing_min, transfer)
     # Last time up to which the hind swing is safe, first time from which the front swing is.
     bad_h = np.flatnonzero(~ok_h[i_l:]) + i_l
     t_h = ts[bad_h[0] - 1] if len(bad_h) and bad_h[0] > i_l else (ts[-1] if not len(bad_h) else ts[i_l])
-    t_h = float(max(t_h, min(t_l + swing_min, tb - swing_min)))
+    t_h = float(max(t_h, min(t_l + min_h, tb - min_f)))
     bad_f = np.flatnonzero(~ok_f)
     t_f = (ts[bad_f[-1] + 1] if len(bad_f) and bad_f[-1] < len(ts) - 1
            else (ts[0] if not len(bad_f) else ts[-1]))
-    t_f = float(min(t_f, max(t_h, tb - swing_min)))
+    t_f = float(min(t_f, max(t_h, tb - min_f)))
     if t_f <= t_h:
         return t_l, *_transfer_window(min(max(t_mid, t_f), t_h), t_l, tb, swing_min, transfer)
     return t_l, t_h, t_f
 
 
-def _transfer_window(t: float, t_l: float, tb: float, swing_min: float,
+def _transfer_window(t: float, t_l: float, tb: float, swing_min: tuple[float, float],
                      transfer: float) -> tuple[float, float]:
     """Hind touch-down and front lift-off [s] ``transfer`` [s] apart about the split ``t``
     (inside the window where the COG is in both triangles), the hind swing (from ``t_l``) and
-    the front one (to ``tb``) keeping ``swing_min`` [s] where they had it."""
+    the front one (to ``tb``) keeping their ``swing_min`` [s] (hind, front) where they had it."""
     half = 0.5 * transfer
-    return min(t, max(t - half, t_l + swing_min)), max(t, min(t + half, tb - swing_min))
+    return min(t, max(t - half, t_l + swing_min[0])), max(t, min(t + half, tb - swing_min[1]))
 
 
 def front_lift_off(spline, ta: float, tb: float, stance: np.ndarray, if_: int, m: float,

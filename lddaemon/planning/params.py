@@ -42,7 +42,10 @@ class PlannerConfig:
     plan (the stance legs follow the real feet); one farther off (caught on a
     face, sliding off an edge) keeps its foothold.
 
-    Timing: ``swing_min_duration`` [s] shortest swing of one leg;
+    Timing: ``swing_min_duration`` [s] shortest swing of one leg; ``swing_max_accel``
+    [m/s^2] the most a swing foot accelerates along each axis, which lengthens a swing
+    that lifts high or steps far (:meth:`~lddaemon.planning.swing.SwingTrajectory.min_duration`;
+    0: off, the swing's time is the COG plan's alone; docs/planning.md, "Swing time");
     ``four_leg_min_duration`` [s] shortest four-leg support between pairs;
     ``load_transfer_s`` [s] four-leg support between a pair's hind touch-down and its
     front lift-off (where the COG allows and both swings keep ``swing_min_duration``),
@@ -92,6 +95,7 @@ class PlannerConfig:
     stance_measured_max_m: float
     drift_turn_deg: float
     swing_min_duration: float
+    swing_max_accel: float
     four_leg_min_duration: float
     load_transfer_s: float
     start_stop_min_duration: float
@@ -128,7 +132,7 @@ class PlannerConfig:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("drift_step_m", "drift_turn_deg", "swing_aim_max_m", "stance_measured_max_m", "m_s", "g",
-                     "load_transfer_s",
+                     "load_transfer_s", "swing_max_accel",
                      "swing_clearance", "swing_step_height", "swing_flat_relief", "swing_relief",
                      "foothold_search_radius",
                      "foothold_search_along", "w_slope", "w_roughness", "w_edge", "w_distance",

@@ -217,10 +217,7 @@ class WalkPlan:
         sw = self._swings.get(step)
         if sw is None:
             ph = next(p for p in self.cog.phases if p.step == step and p.swing_leg >= 0)
-            leg = ph.swing_leg
-            sw = SwingTrajectory(self.steps.stances[step][leg], self.steps.stances[step + 1][leg],
-                                 ph.t0, ph.t1 - ph.t0, self.config, self.heightmap,
-                                 shank_offset(leg, float(self.steps.yaws[step + 1]), self.config))
+            sw = step_swing(self.steps, step, ph.t0, ph.t1 - ph.t0, self.config, self.heightmap)
             self._swings[step] = sw
         return sw
 
@@ -635,6 +632,27 @@ def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
     return q if q[3] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
 
+def step_swing(steps: StepSequence, step: int, t0: float, T: float, cfg: PlannerConfig,
+               heightmap: HeightMap | None) -> SwingTrajectory:
+    """The swing of ``step`` of ``steps``, lifting off at ``t0`` [s] for ``T`` [s]."""
+    leg = int(steps.legs[step])
+    return SwingTrajectory(steps.stances[step][leg], steps.stances[step + 1][leg], t0, T, cfg, heightmap,
+                           shank_offset(leg, float(steps.yaws[step + 1]), cfg))
+
+
+def swing_min_durations(steps: StepSequence, cfg: PlannerConfig, heightmap: HeightMap | None) -> np.ndarray:
+    """(steps,) [s] the shortest time of each step's swing: ``swing_min_duration``, or longer
+    where its path would accelerate the foot by more than ``swing_max_accel`` (if > 0:
+    :meth:`~lddaemon.planning.swing.SwingTrajectory.min_duration`; on the blocks board a
+    hind foot lifted 6 cm in 40 ms, about 200 m/s^2, and its reaction at the hip rocked the
+    trunk off the third stance foot; docs/planning.md, "Swing time")."""
+    if cfg.swing_max_accel <= 0.0:
+        return np.full(len(steps.legs), cfg.swing_min_duration)
+    return np.array([max(cfg.swing_min_duration,
+                         step_swing(steps, k, 0.0, 1.0, cfg, heightmap).min_duration(cfg.swing_max_accel))
+                     for k in range(len(steps.legs))])
+
+
 def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, config: PlannerConfig, v: float,
               heightmap: HeightMap | None = None, max_pairs: int | None = None,
               other_yaw: float | None = None, reached_tol: tuple[float, float] | None = None) -> WalkPlan:
@@ -658,7 +676,8 @@ def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, confi
                         **({} if reached_tol is None else {"reached_tol": reached_tol}))
         steps = sp.steps
         final = steps.stances[-1]
-        cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap)
+        cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap,
+                       swing_min_durations(steps, config, heightmap))
         plan = WalkPlan(steps, cog, config, heightmap, sp)
         if heightmap is None or attempt == LIFT_OFF_TRIES - 1:
             break

@@ -59,6 +59,8 @@ from lddaemon.planning.terrain import HeightMap
 
 # Samples of s on which the clearance is imposed (denser than the hull's kinks).
 CLEARANCE_SAMPLES = 401
+# Peak of the quintic smoothstep's second derivative: S''((3 - sqrt 3) / 6) = 10 / sqrt 3.
+SMOOTHSTEP5_PEAK_ACCEL = 10.0 / math.sqrt(3.0)
 
 
 @functools.lru_cache(maxsize=16)
@@ -212,6 +214,16 @@ class SwingTrajectory:
         Z = z_end + (self.hull(u) + need - z_end) / rho
         lowest = max(self.p0[2], self.p1[2]) + max(self.clearance, self.step_height)
         return float(max(lowest, Z.max()))
+
+    def min_duration(self, a_max: float) -> float:
+        """[s] the shortest duration at which the foot accelerates by at most ``a_max`` [m/s^2]
+        along each axis: vertically over the lift and the descent (each ``beta T``), horizontally
+        over ``(1 - 2 a) T``. The path (its top ``Z`` too) does not depend on the duration, so a
+        swing that lifts 6 cm or steps 14 cm gets the time it needs; the peaks are
+        ``SMOOTHSTEP5_PEAK_ACCEL h / tau^2`` for a rise ``h`` over ``tau``."""
+        rise = max(self.Z - self.p0[2], self.Z - self.p1[2], 0.0) / self.beta ** 2
+        move = math.hypot(*(self.p1[:2] - self.p0[:2])) / (1.0 - 2.0 * self.a) ** 2
+        return math.sqrt(SMOOTHSTEP5_PEAK_ACCEL * max(rise, move) / a_max)
 
     def lowering(self, t: float) -> bool:
         """True while the foot is coming down (second half of the swing) at ``t`` [s]."""

@@ -381,3 +381,39 @@ def test_a_hind_foothold_is_placed_so_that_its_knee_clears_a_step_up_at_lift_off
     assert references.lift_off_conflicts(plan, hm, cfg) == {}
     moved = [k for k in conflicts if np.any(plan.steps.stances[k + 1] != first.steps.stances[k + 1])]
     assert moved  # a foot that would have met the face stands elsewhere
+
+
+# Sampled peaks against swing_max_accel: the split of a pair lies on the 1 ms grid of its
+# feasibility scan, so a swing may be up to 0.5 ms shorter than its minimum (under 1 %).
+SWING_ACCEL_TOL = 0.02
+SWING_MAX_ACCEL = 70.0  # [m/s^2] the bound measured (docs/planning.md, "Swing time")
+
+
+@pytest.mark.parametrize("bound", [SWING_MAX_ACCEL, 0.0])
+def test_a_swing_gets_the_time_its_path_needs(cfg, bound):
+    """With ``swing_max_accel`` set (70 m/s^2, measured; off in config/planner.yaml): on flat
+    ground at the configured speed every swing keeps ``swing_min_duration`` (the bound does
+    not bind on the nominal crawl); over a 6 cm step up the swings that climb it lift higher
+    and get longer, and no swing of either plan accelerates the foot by more than the bound
+    along an axis (sampled). Off (0), every swing's least time is ``swing_min_duration`` and
+    the climbing swings exceed 70 m/s^2 (the paper's timing)."""
+    cfg = dataclasses.replace(cfg, swing_max_accel=bound)
+    p_WF, p_WB = standing(cfg)
+    flat = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, terrain(lambda xs: 0.0 * xs))
+    np.testing.assert_array_equal(references.swing_min_durations(flat.steps, cfg, flat.heightmap),
+                                  cfg.swing_min_duration)
+    hm = terrain(lambda xs: np.where(xs >= 0.3, 0.06, 0.0), resolution=0.02)
+    step = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, hm)
+    need = references.swing_min_durations(step.steps, cfg, hm)
+    peaks = []
+    for plan in (flat, step):
+        for ph in plan.cog.phases:
+            if ph.swing_leg >= 0:
+                sw = plan.swing(ph.step)
+                peaks.append(np.abs(np.array([sw(t)[2] for t in np.linspace(ph.t0, ph.t1, 2001)])).max())
+    if bound > 0.0:
+        assert need.max() > 1.2 * cfg.swing_min_duration
+        assert max(peaks) <= bound * (1 + SWING_ACCEL_TOL)
+    else:
+        np.testing.assert_array_equal(need, cfg.swing_min_duration)
+        assert max(peaks) > 2.0 * SWING_MAX_ACCEL

@@ -189,3 +189,29 @@ def test_the_lift_is_gentler_where_the_map_shows_flat_ground(cfg):
     # smoothstep5's largest second derivative: 10 / sqrt(3) (at x = 1/2 -+ sqrt(3)/6); 1 %: sampling
     lift_s = cfg.swing_lift_fraction_flat * flat.T
     assert a_up == pytest.approx(10 / np.sqrt(3) * lift / lift_s**2, rel=0.01)
+
+
+def peak_accelerations(sw: SwingTrajectory, n: int = 4001) -> tuple[float, float]:
+    """The foot's largest vertical and horizontal acceleration [m/s^2], sampled."""
+    a = np.array([sw(t)[2] for t in np.linspace(sw.t0, sw.t0 + sw.T, n)])
+    return float(np.abs(a[:, 2]).max()), float(np.hypot(a[:, 0], a[:, 1]).max())
+
+
+@pytest.mark.parametrize("p1, hm", [
+    ([0.08, 0.0, 0.01], None),                     # flat: the 5 cm margin lifts it
+    ([0.16, 0.0, 0.01], None),                     # a long step: the horizontal bound
+    ([0.08, 0.0, 0.01], box_terrain(0.06, 0.03, 0.05)),  # over a 6 cm block: the lift
+])
+def test_min_duration_bounds_the_peak_accelerations(cfg, p1, hm):
+    """At ``min_duration(a_max)`` the sampled trajectory's larger peak (vertical or
+    horizontal) is ``a_max`` and neither exceeds it; a longer swing accelerates less (the path
+    and its top do not depend on the duration). 0.5 %: the sampling of the peak."""
+    a_max = 40.0
+    T = SwingTrajectory([0, 0, 0.01], p1, 0.0, 1.0, cfg, hm).min_duration(a_max)
+    sw = SwingTrajectory([0, 0, 0.01], p1, 0.0, T, cfg, hm)
+    a_z, a_xy = peak_accelerations(sw)
+    assert max(a_z, a_xy) == pytest.approx(a_max, rel=5e-3)
+    assert max(a_z, a_xy) <= a_max * (1 + 1e-9)
+    slow = SwingTrajectory([0, 0, 0.01], p1, 0.0, 1.5 * T, cfg, hm)
+    assert slow.Z == sw.Z
+    assert max(peak_accelerations(slow)) == pytest.approx(a_max / 1.5**2, rel=5e-3)
