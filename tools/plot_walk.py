@@ -22,7 +22,7 @@ from lddaemon.core import config, robot  # noqa: E402
 from lddaemon.planning import PlannerConfig, standing_stance  # noqa: E402
 from lddaemon.planning.cog import CogStart, plan_cog  # noqa: E402
 from lddaemon.planning.gait import Target, plan_steps  # noqa: E402
-from lddaemon.planning.references import com_from_trunk, swing_min_durations  # noqa: E402
+from lddaemon.planning.references import com_from_trunk  # noqa: E402
 
 DOCS = Path(__file__).resolve().parent.parent / "docs"
 COLORS = {robot.FL: "tab:blue", robot.FR: "tab:orange", robot.HL: "tab:green", robot.HR: "tab:red"}
@@ -38,8 +38,7 @@ def plan(cfg, speed, distance, step_length=None):
     seq = plan_steps(p_WF, robot.CRAWL_SWING_ORDER[0], lambda _j: goal, cfg).steps
     c0 = com_from_trunk(p_WB[:2], p_WF[:, :2].sum(axis=0))
     start = CogStart.at_rest(c0, float(p_WB[2]), 0.0)
-    return plan_cog(seq, start, seq.stances[-1][:, :2].mean(axis=0), cfg, speed, None,
-                    swing_min_durations(seq, cfg, None)), seq
+    return plan_cog(seq, start, seq.stances[-1][:, :2].mean(axis=0), cfg, speed), seq
 
 
 def draw(ax, cog, seq, label=None, color="k", details=True):

@@ -81,6 +81,7 @@ from lddaemon.planning.attitude import trunk_attitude
 from lddaemon.planning.footholds import StepSequence, side_legs
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import PiecewiseQuintic
+from lddaemon.planning.swing import swing_min_durations
 from lddaemon.planning.terrain import HeightMap
 
 # Smallest accepted cos of the angle between the crossing direction and the
@@ -242,23 +243,21 @@ def diagonals(seq: StepSequence) -> np.ndarray:
 
 
 def plan_cog(seq: StepSequence, start: CogStart, c_final_xy: np.ndarray, cfg: PlannerConfig,
-             v: float, heightmap: HeightMap | None = None, swing_min=None) -> CogPlan:
+             v: float, heightmap: HeightMap | None = None) -> CogPlan:
     """Plan the COG path of ``seq`` (the seven steps; see the module docstring).
 
     ``start``: the state the plan begins in (:meth:`CogStart.at_rest` before a
     walk), ``c_final_xy`` (2,) [m] COG at the end (at rest), ``v`` [m/s] the
     desired speed, ``heightmap`` the ground the trunk's pitch and roll follow (None: the
-    stance feet's plane; :func:`~lddaemon.planning.attitude.trunk_attitude`);
-    ``swing_min`` (steps,) [s] the shortest time of each step's swing (None:
-    ``swing_min_duration`` each; :func:`~lddaemon.planning.references.swing_min_durations`).
+    stance feet's plane; :func:`~lddaemon.planning.attitude.trunk_attitude`, and the
+    swings' shortest times, :func:`~lddaemon.planning.swing.swing_min_durations`).
     """
     v = float(v)
     if not v > 0.0:
         raise ValueError(f"speed must be > 0, got {v}")
     cf_xy = np.asarray(c_final_xy, dtype=float)
     stances = seq.stances
-    if swing_min is None:
-        swing_min = np.full(len(seq.legs), cfg.swing_min_duration)
+    swing_min = swing_min_durations(seq, cfg, heightmap)  # (steps,) [s]
     # Knot values of z, yaw, pitch, roll of a stance row (the rows knots use, once each).
     @functools.cache
     def zap(row: int) -> tuple[float, float, float, float]:

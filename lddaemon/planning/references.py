@@ -84,7 +84,7 @@ from lddaemon.planning.footholds import StepSequence, lift_off_fits, nominal_fee
 from lddaemon.planning.gait import StepPlan, Target, plan_steps, wrap_angle
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
-from lddaemon.planning.swing import SwingTrajectory, shank_offset
+from lddaemon.planning.swing import SwingTrajectory, step_swing
 from lddaemon.planning.terrain import HeightMap
 
 
@@ -190,9 +190,9 @@ class WalkPlan:
     """A planned crawl. ``duration`` [s]; :meth:`sample` for t in [0, duration].
 
     Attributes for inspection and plotting: ``steps`` (StepSequence), ``cog``
-    (CogPlan), :meth:`swing` (the SwingTrajectory of a step), ``config``,
-    ``step_plan`` (the :class:`~lddaemon.planning.gait.StepPlan`: poses,
-    blocked).
+    (CogPlan), :meth:`swing` (the SwingTrajectory of a step), ``swing_phases`` (the
+    COG plan's swing phases in order), ``config``, ``step_plan`` (the
+    :class:`~lddaemon.planning.gait.StepPlan`: poses, blocked).
     """
 
     def __init__(self, steps: StepSequence, cog: CogPlan, config: PlannerConfig,
@@ -203,8 +203,8 @@ class WalkPlan:
         self.step_plan = step_plan
         self.duration = cog.duration
         self._starts = [float(ph.t0) for ph in cog.phases]  # sorted phase start times [s]
-        self._swings_at = [ph for ph in cog.phases if ph.swing_leg >= 0]
-        self._swing_t0 = [float(ph.t0) for ph in self._swings_at]
+        self.swing_phases = [ph for ph in cog.phases if ph.swing_leg >= 0]
+        self._swing_t0 = [float(ph.t0) for ph in self.swing_phases]
         # Stance feet moved to where they were measured, blended in: (leg, t0 [s], T [s],
         # dxy (2,) [m]); the foot stands at its row's xy less dxy (1 - S((t - t0) / T)).
         self._blends: list[tuple[int, float, float, np.ndarray]] = []
@@ -246,16 +246,16 @@ class WalkPlan:
         if T <= 0.0:
             return load
         i = bisect.bisect_right(self._swing_t0, t)  # swings before t: [0, i)
-        t_start = self._swings_at[i - 1].t1 if i > 0 else 0.0
-        t_end = self._swings_at[i].t0 if i < len(self._swings_at) else math.inf
+        t_start = self.swing_phases[i - 1].t1 if i > 0 else 0.0
+        t_end = self.swing_phases[i].t0 if i < len(self.swing_phases) else math.inf
         ramp = max(min(T, t_end - t_start), 1e-9)
         up = smoothstep5((t - t_start) / ramp)[0]
         if i > 0:
-            load[self._swings_at[i - 1].swing_leg] = up
+            load[self.swing_phases[i - 1].swing_leg] = up
         else:  # what the plan it replaced left ramps on up
             load += (self._load0 - 1.0) * (1.0 - up)
-        if i < len(self._swings_at):  # (one the plan it replaced had unloaded is not loaded again)
-            leg = self._swings_at[i].swing_leg
+        if i < len(self.swing_phases):  # (one the plan it replaced had unloaded is not loaded again)
+            leg = self.swing_phases[i].swing_leg
             held = load[leg] if i > 0 else self._load0[leg]
             load[leg] = min(held, 1.0 - smoothstep5((t - (t_end - ramp)) / ramp)[0])
         return load
@@ -270,7 +270,7 @@ class WalkPlan:
         landing = np.zeros(robot.NUM_LEGS, dtype=bool)
         i = bisect.bisect_right(self._swing_t0, t)
         if i > 0 and ph.swing_leg < 0:
-            leg = self._swings_at[i - 1].swing_leg
+            leg = self.swing_phases[i - 1].swing_leg
             landing[leg] = bool(self._load(t, ph)[leg] < 1.0)
         return landing
 
@@ -632,27 +632,6 @@ def _quat_xyzw(R: list) -> tuple[float, float, float, float]:
     return q if q[3] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
 
-def step_swing(steps: StepSequence, step: int, t0: float, T: float, cfg: PlannerConfig,
-               heightmap: HeightMap | None) -> SwingTrajectory:
-    """The swing of ``step`` of ``steps``, lifting off at ``t0`` [s] for ``T`` [s]."""
-    leg = int(steps.legs[step])
-    return SwingTrajectory(steps.stances[step][leg], steps.stances[step + 1][leg], t0, T, cfg, heightmap,
-                           shank_offset(leg, float(steps.yaws[step + 1]), cfg))
-
-
-def swing_min_durations(steps: StepSequence, cfg: PlannerConfig, heightmap: HeightMap | None) -> np.ndarray:
-    """(steps,) [s] the shortest time of each step's swing: ``swing_min_duration``, or longer
-    where its path would accelerate the foot by more than ``swing_max_accel`` (if > 0:
-    :meth:`~lddaemon.planning.swing.SwingTrajectory.min_duration`; on the blocks board a
-    hind foot lifted 6 cm in 40 ms, about 200 m/s^2, and its reaction at the hip rocked the
-    trunk off the third stance foot; docs/planning.md, "Swing time")."""
-    if cfg.swing_max_accel <= 0.0:
-        return np.full(len(steps.legs), cfg.swing_min_duration)
-    return np.array([max(cfg.swing_min_duration,
-                         step_swing(steps, k, 0.0, 1.0, cfg, heightmap).min_duration(cfg.swing_max_accel))
-                     for k in range(len(steps.legs))])
-
-
 def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, config: PlannerConfig, v: float,
               heightmap: HeightMap | None = None, max_pairs: int | None = None,
               other_yaw: float | None = None, reached_tol: tuple[float, float] | None = None) -> WalkPlan:
@@ -676,8 +655,7 @@ def plan_walk(p_WF: np.ndarray, start: CogStart, next_leg: int, target_of, confi
                         **({} if reached_tol is None else {"reached_tol": reached_tol}))
         steps = sp.steps
         final = steps.stances[-1]
-        cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap,
-                       swing_min_durations(steps, config, heightmap))
+        cog = plan_cog(steps, start, final[:, :2].mean(axis=0), config, v, heightmap)
         plan = WalkPlan(steps, cog, config, heightmap, sp)
         if heightmap is None or attempt == LIFT_OFF_TRIES - 1:
             break
@@ -698,7 +676,7 @@ def lift_off_conflicts(plan: WalkPlan, hm: HeightMap, cfg: PlannerConfig) -> dic
     Hind legs only: their knees point forward and move forward as the foot lifts, into
     what is ahead (a front knee moves back and up, away from it; checking the front legs
     too changed no pass rate on the blocks board: 21 of 40 either way)."""
-    swings = [ph for ph in plan.cog.phases if ph.swing_leg >= 0]
+    swings = plan.swing_phases
     out = {}
     for i, ph in enumerate(swings):
         if robot.IS_FRONT[ph.swing_leg]:

@@ -52,7 +52,7 @@ import numpy as np
 
 from lddaemon.core import robot
 from lddaemon.model.leg_ik import leg_ik, shank_top_fk
-from lddaemon.planning.footholds import nominal_feet_B
+from lddaemon.planning.footholds import StepSequence, nominal_feet_B
 from lddaemon.planning.params import PlannerConfig
 from lddaemon.planning.splines import smoothstep5
 from lddaemon.planning.terrain import HeightMap
@@ -249,3 +249,24 @@ class SwingTrajectory:
         v = np.array([d[0] * du * iT, d[1] * du * iT, vz])
         a = np.array([d[0] * ddu * iT * iT, d[1] * ddu * iT * iT, az])
         return p, v, a
+
+
+def step_swing(steps: StepSequence, step: int, t0: float, T: float, cfg: PlannerConfig,
+               heightmap: HeightMap | None) -> SwingTrajectory:
+    """The swing of ``step`` of ``steps``, lifting off at ``t0`` [s] for ``T`` [s]."""
+    leg = int(steps.legs[step])
+    return SwingTrajectory(steps.stances[step][leg], steps.stances[step + 1][leg], t0, T, cfg, heightmap,
+                           shank_offset(leg, float(steps.yaws[step + 1]), cfg))
+
+
+def swing_min_durations(steps: StepSequence, cfg: PlannerConfig, heightmap: HeightMap | None) -> np.ndarray:
+    """(steps,) [s] the shortest time of each step's swing: ``swing_min_duration``, or longer
+    where its path would accelerate the foot by more than ``swing_max_accel`` (if > 0:
+    :meth:`SwingTrajectory.min_duration`; on the blocks board a
+    hind foot lifted 6 cm in 40 ms, about 200 m/s^2, and its reaction at the hip rocked the
+    trunk off the third stance foot; docs/planning.md, "Swing time")."""
+    if cfg.swing_max_accel <= 0.0:
+        return np.full(len(steps.legs), cfg.swing_min_duration)
+    return np.array([max(cfg.swing_min_duration,
+                         step_swing(steps, k, 0.0, 1.0, cfg, heightmap).min_duration(cfg.swing_max_accel))
+                     for k in range(len(steps.legs))])

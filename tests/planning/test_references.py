@@ -13,6 +13,7 @@ from lddaemon.model.leg_ik import leg_fk, leg_jacobian
 from lddaemon.model.rigid_body import RigidBodyModel
 from lddaemon.planning import generalized_reference, plan_to_goal, plan_walk, references
 from lddaemon.planning.gait import Target
+from lddaemon.planning.swing import swing_min_durations
 from lddaemon.planning.terrain import HeightMap
 
 from .conftest import LOAD_TRANSFER_S, SPEED, course, standing, terrain
@@ -400,11 +401,11 @@ def test_a_swing_gets_the_time_its_path_needs(cfg, bound):
     cfg = dataclasses.replace(cfg, swing_max_accel=bound)
     p_WF, p_WB = standing(cfg)
     flat = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, terrain(lambda xs: 0.0 * xs))
-    np.testing.assert_array_equal(references.swing_min_durations(flat.steps, cfg, flat.heightmap),
+    np.testing.assert_array_equal(swing_min_durations(flat.steps, cfg, flat.heightmap),
                                   cfg.swing_min_duration)
     hm = terrain(lambda xs: np.where(xs >= 0.3, 0.06, 0.0), resolution=0.02)
     step = plan_to_goal(p_WF, p_WB, 0.0, (0.5, 0.0, 0.0), cfg, SPEED, hm)
-    need = references.swing_min_durations(step.steps, cfg, hm)
+    need = swing_min_durations(step.steps, cfg, hm)
     peaks = []
     for plan in (flat, step):
         for ph in plan.cog.phases:
