@@ -33,9 +33,11 @@ docs/planning.md). Pure numpy.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from lddaemon.control.friction import friction_ratio
+from lddaemon.control.friction import MIN_NORMAL_FORCE, friction_ratio
 from lddaemon.core import robot
 
 #: [N] a foot's normal force is not lowered below this (or its own value, if smaller)
@@ -82,12 +84,16 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
     if N.shape[1] == 0:
         return np.zeros(k)
     fn = np.einsum("ij,ij->i", lam.reshape(n_feet, 3), nrm)
-    P = np.zeros((k, k))  # block diagonal: tangential projectors I - n n^T
-    W = np.zeros((k, k))  # and the weight on changing the normal forces
-    for i, ni in enumerate(nrm):
-        w = 1.0 / max(float(fn[i]), WEIGHT_FLOOR_N)
-        P[3 * i:3 * i + 3, 3 * i:3 * i + 3] = w * (np.eye(3) - np.outer(ni, ni))
-        W[3 * i:3 * i + 3, 3 * i:3 * i + 3] = w * NORMAL_WEIGHT * np.outer(ni, ni)
+    # Block diagonal, one block per foot: the tangential projectors I - n n^T and the
+    # weight on changing the normal forces, each over the foot's (floored) normal force.
+    w = 1.0 / np.maximum(fn, WEIGHT_FLOOR_N)
+    nn = nrm[:, :, None] * nrm[:, None, :]  # (n, 3, 3) outer products n n^T
+    P = np.zeros((n_feet, 3, n_feet, 3))
+    W = np.zeros((n_feet, 3, n_feet, 3))
+    feet = np.arange(n_feet)
+    P[feet, :, feet, :] = w[:, None, None] * (_EYE3 - nn)
+    W[feet, :, feet, :] = (w * NORMAL_WEIGHT)[:, None, None] * nn
+    P, W = P.reshape(k, k), W.reshape(k, k)
     PN = P @ N
     H = N.T @ PN + N.T @ W @ N
     H += RIDGE * max(float(np.trace(H)), 1e-12) * np.eye(H.shape[0])
@@ -101,8 +107,11 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
         if df < 0.0 and f0 + df < floor:
             a = min(a, max(0.0, (f0 - floor) / -df))
     if mu is not None:
-        a = _least_fraction(lam.reshape(n_feet, 3), d.reshape(n_feet, 3), nrm, mu, a)
+        a = _least_fraction(lam, d, nrm, mu, a)
     return a * d
+
+
+_EYE3 = np.eye(3)
 
 
 def _need(f: np.ndarray, nrm: np.ndarray) -> float:
@@ -111,14 +120,34 @@ def _need(f: np.ndarray, nrm: np.ndarray) -> float:
 
 
 def _least_fraction(lam: np.ndarray, d: np.ndarray, nrm: np.ndarray, mu: float, a_max: float) -> float:
-    """The least fraction of ``d`` (at most ``a_max``) with which the feet need at most ``mu``
-    (``lam`` alone needs more)."""
-    if _need(lam + a_max * d, nrm) > mu:
+    """The least fraction of ``d`` (k,) (at most ``a_max``) with which the feet need at most
+    ``mu`` (``lam`` (k,) alone needs more); ``nrm`` (k/3, 3).
+
+    Bisection on the need of ``lam + a d``, in scalar floats with :func:`friction_ratio`'s
+    operations in its order (the same bits; numpy's per-call cost on these 12 numbers was
+    most of the redistribution's time)."""
+    lam_l, d_l, n_l = lam.tolist(), d.tolist(), nrm.ravel().tolist()
+
+    def fits(a: float) -> bool:
+        worst = 0.0
+        for i in range(0, len(lam_l), 3):
+            fx, fy, fz = lam_l[i] + a * d_l[i], lam_l[i + 1] + a * d_l[i + 1], lam_l[i + 2] + a * d_l[i + 2]
+            nx, ny, nz = n_l[i], n_l[i + 1], n_l[i + 2]
+            fn = fx * nx + fy * ny + fz * nz
+            if fn < MIN_NORMAL_FORCE:
+                return False  # a foot that would have to pull: infinite need
+            tx, ty, tz = fx - fn * nx, fy - fn * ny, fz - fn * nz
+            ratio = math.sqrt(tx * tx + ty * ty + tz * tz) / fn
+            if not ratio <= worst:  # a nan propagates (and does not fit), as in friction_ratio
+                worst = ratio
+        return not worst > mu  # a nan fits, as it did not exceed mu in friction_ratio's test
+
+    if not fits(a_max):
         return a_max
     lo, hi = 0.0, a_max
     for _ in range(12):
         mid = 0.5 * (lo + hi)
-        if _need(lam + mid * d, nrm) > mu:
+        if not fits(mid):
             lo = mid
         else:
             hi = mid
