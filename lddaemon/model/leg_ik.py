@@ -61,6 +61,13 @@ LIMIT_TOLERANCE = 1e-9
 # than ~1/SINGULARITY_TOLERANCE. Singular are the straight or fully folded knee
 # and a foot at the height of the hip_ry joint in the leg plane (z = 0).
 SINGULARITY_TOLERANCE = 1e-3
+# The same measure below which leg_ik_motion_clamped treats a target as out of reach: a
+# reference's rates near the workspace's edge amplified up to ~1/measure. A hind foot's
+# reference coming back into reach with a nearly straight knee (measure 0.016) asked for
+# 400 rad/s and 4e6 rad/s^2, eq. 7 for 8 kN, and the saturated feedforward threw the
+# robot off all four feet (docs/planning.md, "The leg's reference at its workspace's
+# edge"); walking references stay above 0.1 (0.11-0.59 over flat, step, blocks, logs).
+REFERENCE_SINGULARITY_TOLERANCE = 0.05
 
 # The closed form assumes the chain of littledog.md: hip_ry offset purely lateral,
 # knee straight below hip_ry, foot offset in the leg plane. Fail at import if not.
@@ -334,12 +341,14 @@ _Inverse = tuple[tuple[float, float, float], tuple[float, float, float],
 
 
 def _inverse(leg: int, q_leg: tuple[float, float, float],
-             J: tuple[tuple[float, float, float], ...] | None = None) -> _Inverse:
+             J: tuple[tuple[float, float, float], ...] | None = None,
+             tolerance: float = SINGULARITY_TOLERANCE) -> _Inverse:
     """Rows ``(b x c, c x a, a x b)`` of ``det J(q_leg) J^-1`` and ``det`` (Cramer's rule, 3x3).
 
     ``J``: the Jacobian at ``q_leg`` if already made (:func:`_jacobian_at`). Cheaper
     than LAPACK here. Raises :class:`SingularLegError` when the normalised
-    determinant ``|det J| / prod |J_i|`` is below :data:`SINGULARITY_TOLERANCE`.
+    determinant ``|det J| / prod |J_i|`` is below ``tolerance``
+    (:data:`SINGULARITY_TOLERANCE`).
     """
     (a0, b0, c0), (a1, b1, c1), (a2, b2, c2) = _jacobian(leg, *q_leg) if J is None else J
     # Columns a, b, c of J; rows of J^-1 are (b x c, c x a, a x b) / det.
@@ -350,7 +359,7 @@ def _inverse(leg: int, q_leg: tuple[float, float, float],
     norms = math.sqrt((a0 * a0 + a1 * a1 + a2 * a2) * (b0 * b0 + b1 * b1 + b2 * b2)
                       * (c0 * c0 + c1 * c1 + c2 * c2))
     measure = abs(det) / max(norms, 1e-300)
-    if measure < SINGULARITY_TOLERANCE:
+    if measure < tolerance:
         raise SingularLegError(leg, np.array(q_leg), measure)
     return bc, ca, ab, det
 
@@ -400,7 +409,8 @@ def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
     """:func:`leg_ik_motion`, pulling an unreachable target back into the workspace.
 
     Returns ``(q_leg, qd_leg, qdd_leg, clamped)``. A target out of reach (or at
-    a singular posture) is moved towards the hip_rx joint along the line
+    a posture whose Jacobian's measure is below
+    :data:`REFERENCE_SINGULARITY_TOLERANCE`) is moved towards the hip_rx joint along the line
     joining them, by the first factor of :data:`WORKSPACE_SHRINK` that works;
     a target that needs a joint beyond its limits is moved towards the foot
     below the hip (:data:`LIMIT_SHRINK`). The clamped target is held (zero
@@ -408,7 +418,7 @@ def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
     instead of the controller failing.
     """
     try:
-        return (*leg_ik_motion(leg, p_BF_B, v_BF_B, a_BF_B), False)
+        return (*leg_ik_motion(leg, p_BF_B, v_BF_B, a_BF_B, REFERENCE_SINGULARITY_TOLERANCE), False)
     except (UnreachableError, SingularLegError) as e:
         error = e
     # Out of reach: towards the hip_rx joint. Beyond a joint limit (e.g. hip_rx for a
@@ -418,26 +428,28 @@ def leg_ik_motion_clamped(leg: int, p_BF_B, v_BF_B, a_BF_B):
         d = [float(p_BF_B[i]) - centre[i] for i in range(3)]
         for k in factors:
             try:
-                return (*leg_ik_motion(leg, [centre[i] + k * d[i] for i in range(3)], ZERO3, ZERO3),
-                        True)
+                return (*leg_ik_motion(leg, [centre[i] + k * d[i] for i in range(3)], ZERO3, ZERO3,
+                                       REFERENCE_SINGULARITY_TOLERANCE), True)
             except (UnreachableError, SingularLegError) as e:
                 error = e
     raise error
 
 
-def leg_ik_motion(leg: int, p_BF_B, v_BF_B, a_BF_B) -> tuple[tuple[float, float, float], ...]:
+def leg_ik_motion(leg: int, p_BF_B, v_BF_B, a_BF_B, tolerance: float = SINGULARITY_TOLERANCE
+                  ) -> tuple[tuple[float, float, float], ...]:
     """:func:`leg_ik`, :func:`leg_ik_velocity` and :func:`leg_ik_acceleration` in one pass.
 
     Foot position [m], velocity [m/s] and acceleration [m/s^2] in B (any
     3-sequences) -> ``(q_leg, qd_leg, qdd_leg)`` [rad, rad/s, rad/s^2], float
     triples in API joint order, bit-identical to the three functions; the
-    Jacobian is built and inverted once. Raises like them.
+    Jacobian is built and inverted once. Raises like them (``tolerance``: of the
+    Jacobian's measure, :func:`_inverse`).
     """
     q = _ik(leg, p_BF_B)
     # The leg-plane foot and the roll's cosine and sine once, for J and Jdot qd alike.
     plane = _plane(leg, q[1], q[2])
     c, s = math.cos(q[0]), math.sin(q[0])
-    inverse = _inverse(leg, q, _jacobian_at(leg, plane, c, s))
+    inverse = _inverse(leg, q, _jacobian_at(leg, plane, c, s), tolerance)
     qd = _solve(inverse, *_floats3(v_BF_B))
     jx, jy, jz = _jacobian_dot_qd_at(leg, plane, c, s, *qd)
     ax, ay, az = _floats3(a_BF_B)

@@ -268,6 +268,25 @@ def test_clamped_motion_pulls_a_target_beyond_a_joint_limit_towards_the_hip():
         assert np.linalg.norm(p - wide) < 0.5 * np.linalg.norm(np.array(_SAFE_POINT[leg]) - wide)
 
 
+def test_clamped_motion_holds_a_target_at_a_near_singular_posture():
+    """A hind foot's reference far behind and out from its hip (11 cm, 6 cm; logged on the
+    `step` scenario as it came back into reach) at a posture whose Jacobian's measure is
+    0.016: inverted, a 0.5 m/s foot velocity needs ~200 rad/s (and the rates' own Jdot qd
+    5e5 rad/s^2). The clamped IK treats it like a target out of reach: pulled in to a
+    posture of measure >= REFERENCE_SINGULARITY_TOLERANCE, held at rest, within 1 cm."""
+    from lddaemon.model.leg_ik import REFERENCE_SINGULARITY_TOLERANCE, leg_ik_motion, leg_ik_motion_clamped
+
+    leg, q_near = 2, np.array([0.47, 0.67, 0.3])
+    p = leg_fk(leg, q_near)
+    assert leg_ik.SINGULARITY_TOLERANCE < conditioning(leg, q_near) < REFERENCE_SINGULARITY_TOLERANCE
+    _, qd_raw, _ = leg_ik_motion(leg, p, (0.0, 0.0, 0.5), (0.0, 0.0, 0.0))
+    assert max(map(abs, qd_raw)) > 100.0  # what the reference asked for before
+    q, qd, qdd, clamped = leg_ik_motion_clamped(leg, p, (0.0, 0.0, 0.5), (0.0, 0.0, 0.0))
+    assert clamped and qd == (0.0, 0.0, 0.0) and qdd == (0.0, 0.0, 0.0)
+    assert conditioning(leg, np.array(q)) >= REFERENCE_SINGULARITY_TOLERANCE
+    assert np.linalg.norm(leg_fk(leg, np.array(q)) - p) < 0.01
+
+
 @pytest.mark.parametrize("leg", LEGS)
 def test_motion_in_one_pass_is_bit_identical_to_the_three_maps(leg):
     """leg_ik_motion (the tick's path: the leg-plane foot and the roll's sine and cosine
