@@ -288,6 +288,24 @@ def test_clamped_motion_holds_a_target_at_a_near_singular_posture():
 
 
 @pytest.mark.parametrize("leg", LEGS)
+def test_clamped_motion_answers_every_target_within_limits_and_well_conditioned(leg):
+    """The references' IK never raises (a tick must not fail on its reference): for targets
+    anywhere in a 0.5 m box about the hip, within reach or not, it returns angles within the
+    joint limits at a posture of measure >= REFERENCE_SINGULARITY_TOLERANCE."""
+    from lddaemon.model.leg_ik import REFERENCE_SINGULARITY_TOLERANCE, leg_ik_motion_clamped
+
+    rng = np.random.default_rng(40 + leg)
+    hip = robot.P_B_HIPRX[leg]
+    lo, hi = robot.Q_MIN[robot.leg_slice(leg)], robot.Q_MAX[robot.leg_slice(leg)]
+    for p in hip + rng.uniform([-0.25, -0.25, -0.25], [0.25, 0.25, 0.1], size=(2000, 3)):
+        q, qd, qdd, _ = leg_ik_motion_clamped(leg, p, (0.1, 0.0, 0.0), (0.0, 0.0, 1.0))
+        q = np.array(q)
+        assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+        assert conditioning(leg, q) >= REFERENCE_SINGULARITY_TOLERANCE * (1 - 1e-9)
+        assert np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))
+
+
+@pytest.mark.parametrize("leg", LEGS)
 def test_motion_in_one_pass_is_bit_identical_to_the_three_maps(leg):
     """leg_ik_motion (the tick's path: the leg-plane foot and the roll's sine and cosine
     computed once) returns exactly what leg_ik, leg_ik_velocity and leg_ik_acceleration do."""
