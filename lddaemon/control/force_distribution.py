@@ -33,11 +33,9 @@ docs/planning.md). Pure numpy.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from lddaemon.control.friction import MIN_NORMAL_FORCE, friction_ratio
+from lddaemon.control.friction import friction_need
 from lddaemon.core import robot
 
 #: [N] a foot's normal force is not lowered below this (or its own value, if smaller)
@@ -59,6 +57,7 @@ WEIGHT_FLOOR_N = 2.0
 RIDGE = 1e-6
 #: Singular values of J_b^T below this fraction of the largest count as zero.
 RANK_TOL = 1e-9
+_EYE3 = np.eye(3)
 
 
 def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
@@ -75,7 +74,7 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
     if n_feet < 3:
         return np.zeros(k)
     nrm = np.asarray(normals, dtype=float).reshape(n_feet, 3)
-    if mu is not None and _need(lam.reshape(n_feet, 3), nrm) <= mu:
+    if mu is not None and friction_need(lam.reshape(n_feet, 3).tolist(), nrm.tolist()) <= mu:
         return np.zeros(k)  # fits: nothing to move (and no solve, most ticks)
     Jb = Jc[:, :robot.NV_BASE]  # (k, 6): d gives the trunk the wrench Jb^T d
     _, s, Vt = np.linalg.svd(Jb.T)  # Jb^T (6, k) = U S V^T
@@ -111,36 +110,18 @@ def least_tangential(Jc: np.ndarray, lam: np.ndarray, normals: np.ndarray,
     return a * d
 
 
-_EYE3 = np.eye(3)
-
-
-def _need(f: np.ndarray, nrm: np.ndarray) -> float:
-    """The friction the forces ``f`` (n, 3) need at feet with normals ``nrm`` (n, 3)."""
-    return friction_ratio(f, np.ones(len(f), dtype=bool), nrm)
-
-
 def _least_fraction(lam: np.ndarray, d: np.ndarray, nrm: np.ndarray, mu: float, a_max: float) -> float:
     """The least fraction of ``d`` (k,) (at most ``a_max``) with which the feet need at most
     ``mu`` (``lam`` (k,) alone needs more); ``nrm`` (k/3, 3).
 
-    Bisection on the need of ``lam + a d``, in scalar floats with :func:`friction_ratio`'s
-    operations in its order (the same bits; numpy's per-call cost on these 12 numbers was
-    most of the redistribution's time)."""
-    lam_l, d_l, n_l = lam.tolist(), d.tolist(), nrm.ravel().tolist()
+    Bisection on the need of ``lam + a d``, in scalar floats (:func:`friction_need`; the same
+    bits as numpy's ``lam + a * d``, whose per-call cost on these 12 numbers was most of the
+    redistribution's time)."""
+    lam_l, d_l, n_l = lam.tolist(), d.tolist(), nrm.tolist()
 
     def fits(a: float) -> bool:
-        worst = 0.0
-        for i in range(0, len(lam_l), 3):
-            fx, fy, fz = lam_l[i] + a * d_l[i], lam_l[i + 1] + a * d_l[i + 1], lam_l[i + 2] + a * d_l[i + 2]
-            nx, ny, nz = n_l[i], n_l[i + 1], n_l[i + 2]
-            fn = fx * nx + fy * ny + fz * nz
-            if fn < MIN_NORMAL_FORCE:
-                return False  # a foot that would have to pull: infinite need
-            tx, ty, tz = fx - fn * nx, fy - fn * ny, fz - fn * nz
-            ratio = math.sqrt(tx * tx + ty * ty + tz * tz) / fn
-            if not ratio <= worst:  # a nan propagates (and does not fit), as in friction_ratio
-                worst = ratio
-        return not worst > mu  # a nan fits, as it did not exceed mu in friction_ratio's test
+        f = [x + a * dx for x, dx in zip(lam_l, d_l, strict=True)]
+        return not friction_need(zip(f[0::3], f[1::3], f[2::3], strict=True), n_l) > mu  # a nan fits
 
     if not fits(a_max):
         return a_max

@@ -12,6 +12,7 @@ coefficient (or a foot would have to pull).
 from __future__ import annotations
 
 import math
+from itertools import compress
 
 import numpy as np
 
@@ -30,14 +31,18 @@ def friction_ratio(lam_W: np.ndarray, stance: np.ndarray, normals_W: np.ndarray)
     ``normals_W`` (4, 3) unit ground normals at the feet. ``inf`` if a stance
     foot's normal force is below MIN_NORMAL_FORCE.
     """
-    # Scalar floats over the four feet: numpy's masking, einsum and norm on (4, 3) cost
-    # several times the arithmetic (this runs every tick).
+    on = np.asarray(stance, dtype=bool).tolist()
+    return friction_need(compress(np.asarray(lam_W, dtype=float).tolist(), on),
+                         compress(np.asarray(normals_W, dtype=float).tolist(), on))
+
+
+def friction_need(forces, normals) -> float:
+    """:func:`friction_ratio` of feet all in stance: ``forces`` and ``normals`` iterables of
+    float triples [N], [1] (W). Scalar floats: numpy's masking, einsum and norm on (4, 3)
+    cost several times the arithmetic (this runs every tick, and a dozen times in a
+    redistribution's bisection, force_distribution)."""
     worst = 0.0
-    for (fx, fy, fz), (nx, ny, nz), on in zip(np.asarray(lam_W, dtype=float).tolist(),
-                                              np.asarray(normals_W, dtype=float).tolist(),
-                                              np.asarray(stance, dtype=bool).tolist(), strict=True):
-        if not on:
-            continue
+    for (fx, fy, fz), (nx, ny, nz) in zip(forces, normals, strict=True):
         fn = fx * nx + fy * ny + fz * nz
         if fn < MIN_NORMAL_FORCE:
             return float("inf")
