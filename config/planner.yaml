@@ -34,7 +34,7 @@ terrain_profile_samples: 33   # samples of the terrain profile under a swing
 foothold_search_radius: 0.03  # [m] search radius around the nominal foothold
 foothold_search_step: 0.005   # [m] candidate grid spacing
 foothold_search_along: 0.10   # [m] a band of candidates (spacing 1 cm) this far ahead and behind: past a 15 cm gap, off an edge
-foot_patch_radius: 0.015      # [m] patch for roughness and edge measures
+foot_patch_radius: 0.0075     # [m] half-size of the square patch for roughness and edge measures: about the foothold error on relief (6-8 mm); 0.015 kept the feet off most of a 6 cm block's top and the blocks board passed 21 of 40 against 35 (docs/planning.md, "The foot patch")
 w_slope: 1.0         # cost per unit slope [1/(m/m)]
 w_roughness: 200.0   # cost per metre of roughness (1 mm -> 0.2)
 w_edge: 100.0        # cost per metre of height change in the patch (1 cm -> 1)

@@ -22,10 +22,6 @@ from sim_robot.scenarios import load_scenario, scenario_names
 # xfail is strict.
 KNOWN_FAILING: dict[str, str] = {
     "barrier": "blocked after 0.30 m: no foothold for FL on or over the 8 cm barrier within reach",
-    # About half of the seeds cross (22 of 40, session 21); seed 0 did before the hind-knee
-    # lift-off check and does not with it (a front shank on a block's edge, 1.1 s before the
-    # fall), while the 40-seed rate stayed (21 of 40 before): docs/planning.md.
-    "blocks": "tripped at 0.48 m: the front left shank on board_41's edge",
     "gap": "blocked after 0.27 m: no foothold for FR beyond the 10 cm gap within reach",
     "gap_15cm": "blocked after 0.23 m: no foothold for FL beyond the 15 cm gap within reach",
 }
