@@ -10,10 +10,13 @@ import pytest
 from lddaemon.core import robot
 from lddaemon.model import leg_ik
 from lddaemon.model.leg_ik import (
+    REFERENCE_SINGULARITY_TOLERANCE,
     SingularLegError,
     UnreachableError,
     leg_fk,
     leg_ik_acceleration,
+    leg_ik_motion,
+    leg_ik_motion_clamped,
     leg_ik_velocity,
     leg_jacobian,
     leg_jacobian_dot_qd,
@@ -231,7 +234,6 @@ def test_singular_leg_is_refused(leg):
 
 
 def test_clamped_motion_stretches_towards_an_unreachable_target():
-    from lddaemon.model.leg_ik import leg_fk, leg_ik_motion_clamped
 
     for leg in range(robot.NUM_LEGS):
         hip = robot.P_B_HIPRX[leg]
@@ -252,7 +254,7 @@ def test_clamped_motion_pulls_a_target_beyond_a_joint_limit_towards_the_hip():
     """Feet high and wide (swings over unperceived blocks with the trunk shifted
     sideways; targets logged on the demo course) need hip_rx beyond its limit: the
     clamped IK returns angles within the limits instead of raising."""
-    from lddaemon.model.leg_ik import _SAFE_POINT, UnreachableError, leg_fk, leg_ik, leg_ik_motion_clamped
+    from lddaemon.model.leg_ik import _SAFE_POINT, leg_ik
 
     for leg in range(robot.NUM_LEGS):
         leg_ik(leg, _SAFE_POINT[leg])  # the fallback's centre is reachable
@@ -274,7 +276,6 @@ def test_clamped_motion_holds_a_target_at_a_near_singular_posture():
     0.016: inverted, a 0.5 m/s foot velocity needs ~200 rad/s (and the rates' own Jdot qd
     5e5 rad/s^2). The clamped IK treats it like a target out of reach: pulled in to a
     posture of measure >= REFERENCE_SINGULARITY_TOLERANCE, held at rest, within 1 cm."""
-    from lddaemon.model.leg_ik import REFERENCE_SINGULARITY_TOLERANCE, leg_ik_motion, leg_ik_motion_clamped
 
     leg, q_near = 2, np.array([0.47, 0.67, 0.3])
     p = leg_fk(leg, q_near)
@@ -292,7 +293,6 @@ def test_clamped_motion_answers_every_target_within_limits_and_well_conditioned(
     """The references' IK never raises (a tick must not fail on its reference): for targets
     anywhere in a 0.5 m box about the hip, within reach or not, it returns angles within the
     joint limits at a posture of measure >= REFERENCE_SINGULARITY_TOLERANCE."""
-    from lddaemon.model.leg_ik import REFERENCE_SINGULARITY_TOLERANCE, leg_ik_motion_clamped
 
     rng = np.random.default_rng(40 + leg)
     hip = robot.P_B_HIPRX[leg]
@@ -309,7 +309,6 @@ def test_clamped_motion_answers_every_target_within_limits_and_well_conditioned(
 def test_motion_in_one_pass_is_bit_identical_to_the_three_maps(leg):
     """leg_ik_motion (the tick's path: the leg-plane foot and the roll's sine and cosine
     computed once) returns exactly what leg_ik, leg_ik_velocity and leg_ik_acceleration do."""
-    from lddaemon.model.leg_ik import leg_ik_motion
 
     rng = np.random.default_rng(10 + leg)
     for q in sample_branch(leg, 300, rng):
